@@ -29,15 +29,16 @@ import functools
 import sympy
 
 from bondgraph import state_equations
+from bondgraph.exceptions import ModelError
 from inversion import lie_analysis, linearising_law
 from inversion.codegen import compile_scalar_function
 
 from .models import control_model, stiffness_expression
 from .parameters import CylinderParameters
-from .sensors import DerivativeFilter, PositionSensor, PressureSensor
+from .sensors import DerivativeFilter
 from .servovalve import fit_polynomial_model
 
-__all__ = ["flatness_law", "control_analysis", "FlatnessController"]
+__all__ = ["flatness_law", "control_analysis", "FlatnessController", "LAWS", "paper_gains", "improved_gains"]
 
 W_Y, W_K = sympy.symbols("w_y w_K")
 
@@ -62,6 +63,53 @@ def flatness_law():
     return linearising_law(analysis, [W_Y, W_K])
 
 
+#: Controller laws of :class:`FlatnessController`.
+LAWS = ("paper", "improved")
+
+
+def paper_gains(params):
+    """Gains of the paper's law (23): ``lambda_K, lambda_y, lambda_v, lambda_a`` of *params*.
+
+    Examples
+    --------
+    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> paper_gains(CylinderParameters())["lambda_y"]
+    64000.0
+    """
+    return {"lambda_K": float(params.lambda_K), "lambda_y": float(params.lambda_y),
+            "lambda_v": float(params.lambda_v), "lambda_a": float(params.lambda_a)}
+
+
+def improved_gains(params, *, position_pole=None, integral_pole=None, stiffness_pole=None,
+                   stiffness_integral_pole=None):
+    """Gains of the improved law, by pole placement.
+
+    Position: with the integral ``z = int e dt`` of the error ``e = y - y_d``,
+    the linearised loop ``e^(3) = -lambda_a e'' - lambda_v e' - lambda_y e
+    - lambda_i z`` has the characteristic polynomial ``s^4 + lambda_a s^3 +
+    lambda_v s^2 + lambda_y s + lambda_i``, placed at ``(s + omega)^3 (s +
+    omega_i)``: the paper's triple pole ``omega`` (``params.position_pole``)
+    and a slower integral pole ``omega_i`` (``params.integral_pole``).
+    Stiffness: ``e_K' = -lambda_K e_K - lambda_Ki int e_K``, placed at
+    ``(s + omega_K)(s + omega_Ki)`` (``params.stiffness_pole``,
+    ``params.stiffness_integral_pole``).
+
+    Examples
+    --------
+    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> g = improved_gains(CylinderParameters(), position_pole=40.0, integral_pole=10.0,
+    ...                    stiffness_pole=30.0, stiffness_integral_pole=10.0)
+    >>> [g[k] for k in ("lambda_a", "lambda_v", "lambda_y", "lambda_i", "lambda_K", "lambda_Ki")]
+    [130.0, 6000.0, 112000.0, 640000.0, 40.0, 300.0]
+    """
+    w = float(params.position_pole if position_pole is None else position_pole)
+    wi = float(params.integral_pole if integral_pole is None else integral_pole)
+    k1 = float(params.stiffness_pole if stiffness_pole is None else stiffness_pole)
+    k2 = float(params.stiffness_integral_pole if stiffness_integral_pole is None else stiffness_integral_pole)
+    return {"lambda_a": 3 * w + wi, "lambda_v": 3 * w**2 + 3 * w * wi, "lambda_y": w**3 + 3 * w**2 * wi,
+            "lambda_i": w**3 * wi, "lambda_K": float(k1 + k2), "lambda_Ki": float(k1 * k2)}
+
+
 class FlatnessController:
     """Sampled flatness-based position and stiffness controller.
 
@@ -70,30 +118,54 @@ class FlatnessController:
     scenario : pneumatic_case.scenarios.Scenario
         Desired ``y`` (C^3) and ``K`` trajectories.
     params : CylinderParameters, optional
+        The controller's (nominal) knowledge of the bench.
+    law : {"paper", "improved"}
+        ``"paper"``: the paper's law (23), gains :func:`paper_gains`.
+        ``"improved"``: (23) plus integral action on the position and on
+        the stiffness, with anti-windup, gains :func:`improved_gains`.
     gains : mapping, optional
-        Override ``lambda_K, lambda_y, lambda_v, lambda_a``.
+        Override gains (``lambda_K, lambda_y, lambda_v, lambda_a``, and for
+        the improved law ``lambda_i, lambda_Ki``).
     valve_model : PolynomialValveModel, optional
         Model (16) for the flow-to-voltage inversion (default: a fit of the
-        plant's characteristic).
+        nominal valve characteristic).
     derivative_cutoff : float
         Cut-off (Hz) of the velocity filter.
     feedback : bool
         False for the open-loop (feedforward only) inverse: flows from the
         inverse model along the desired trajectory, voltages from (16) at the
         desired pressures.
+
+    Notes
+    -----
+    The controller receives **measured** values (the plant's sensors,
+    :class:`pneumatic_case.sensors.MeasurementChain`, quantise them and add
+    noise); it estimates the velocity by a filtered derivative of the
+    measured position and the acceleration from the measured pressures
+    through its model. Voltages are clipped to ``+-u_max`` (what the DAC can
+    output). Anti-windup of the improved law: the integrators are frozen at
+    a sample whose previous command saturated either valve (conditional
+    integration).
     """
 
-    def __init__(self, scenario, params=None, *, gains=None, valve_model=None, derivative_cutoff=60.0,
+    def __init__(self, scenario, params=None, *, law="paper", gains=None, valve_model=None, derivative_cutoff=60.0,
                  feedback=True):
+        if law not in LAWS:
+            raise ModelError(f"FlatnessController law must be one of {', '.join(LAWS)} (got {law!r})")
         self.scenario = scenario
+        self.law = law
         self.params = p = params if params is not None else CylinderParameters()
-        g = {"lambda_K": p.lambda_K, "lambda_y": p.lambda_y, "lambda_v": p.lambda_v, "lambda_a": p.lambda_a}
-        g.update(gains or {})
+        g = paper_gains(p) if law == "paper" else improved_gains(p)
+        unknown = sorted(set(gains or {}) - set(g))
+        if unknown:
+            raise ModelError(f"FlatnessController gains: unknown name(s) {', '.join(unknown)} for law {law!r} "
+                             f"(expected {', '.join(sorted(g))})")
+        g.update({k: float(v) for k, v in (gains or {}).items()})
         self.gains = g
         self.valve = valve_model if valve_model is not None else fit_polynomial_model(p)
         self.feedback = feedback
         eqs, analysis = control_analysis()
-        law = flatness_law()
+        law_exprs = flatness_law()
         pvals = {sympy.Symbol(k): v for k, v in eqs.graph.parameters.items() if v is not None}
         override = {sympy.Symbol(k): float(getattr(p, k)) for k in ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k",
                                                                  "r", "T_S", "M", "b")}
@@ -103,12 +175,13 @@ class FlatnessController:
         self._state_names = [s.name for s in x]
         K = stiffness_expression()
         accel = eqs.rhs[self._state_names.index("p_M")] / sympy.Symbol("M")
-        exprs = [law[sympy.Symbol("q_P")], law[sympy.Symbol("q_N")], K, accel]
+        exprs = [law_exprs[sympy.Symbol("q_P")], law_exprs[sympy.Symbol("q_N")], K, accel]
         self._law = compile_scalar_function([e.xreplace(pvals) for e in exprs], x + [W_Y, W_K],
                                             function_name="flatness_law")
-        self.position_sensor = PositionSensor(p.position_quantum)
-        self.pressure_sensor = PressureSensor(12, p.pressure_sensor_min, p.pressure_sensor_max)
         self.velocity = DerivativeFilter(p.Ts, derivative_cutoff, order=2)
+        self._integral_y = 0.0
+        self._integral_K = 0.0
+        self._saturated = False
         self._feedforward = None
         if not feedback:
             from .inversion_study import inverse_model
@@ -117,14 +190,17 @@ class FlatnessController:
                 "S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b")} | {"F_ext": float(p.F_ext)})
 
     def reset(self, y0):
-        """Start the velocity filter at rest at *y0*."""
+        """Start the velocity filter at rest at *y0* and empty the integrators."""
         self.velocity.reset(y0)
+        self._integral_y = 0.0
+        self._integral_K = 0.0
+        self._saturated = False
 
-    def __call__(self, d, y_true, P_P_true, P_N_true):
+    def __call__(self, d, y, P_P, P_N):
         """Voltages (u_P, u_N) and the estimates used.
 
         *d* holds the desired ``y, v, a, j, K, dK`` at the sample (floats);
-        the plant's true position and pressures go through the sensors.
+        *y*, *P_P*, *P_N* are the sensors' readings (m, Pa).
         """
         p = self.params
         if not self.feedback:
@@ -134,17 +210,24 @@ class FlatnessController:
             uP = float(self.valve.voltage(qP, PP))
             uN = float(self.valve.voltage(qN, PN))
             return uP, uN, {"q_P": qP, "q_N": qN, "K_hat": d["K"], "v_hat": d["v"], "a_hat": d["a"]}
-        y = float(self.position_sensor.measure(y_true))
-        PP = self.pressure_sensor.measure_scalar(P_P_true)
-        PN = self.pressure_sensor.measure_scalar(P_N_true)
+        y, PP, PN = float(y), float(P_P), float(P_N)
         v = float(self.velocity.update(y))
         x = {"p_M": p.M * v, "y": y, "P_P": PP, "P_N": PN}
         args = [x[n] for n in self._state_names]
         _, _, K, a = self._law(*args, 0.0, 0.0)
         g = self.gains
-        w_K = d["dK"] - g["lambda_K"] * (K - d["K"])
-        w_y = d["j"] - g["lambda_y"] * (y - d["y"]) - g["lambda_v"] * (v - d["v"]) - g["lambda_a"] * (a - d["a"])
+        e_y, e_K = y - d["y"], K - d["K"]
+        w_K = d["dK"] - g["lambda_K"] * e_K
+        w_y = d["j"] - g["lambda_y"] * e_y - g["lambda_v"] * (v - d["v"]) - g["lambda_a"] * (a - d["a"])
+        if self.law == "improved":
+            if not self._saturated:
+                self._integral_y += p.Ts * e_y
+                self._integral_K += p.Ts * e_K
+            w_y -= g["lambda_i"] * self._integral_y
+            w_K -= g["lambda_Ki"] * self._integral_K
         qP, qN, _, _ = self._law(*args, w_y, w_K)
         uP = self.valve.voltage_scalar(qP, PP)
         uN = self.valve.voltage_scalar(qN, PN)
+        limit = self.valve.u_max
+        self._saturated = abs(uP) >= limit or abs(uN) >= limit
         return uP, uN, {"q_P": qP, "q_N": qN, "K_hat": K, "v_hat": v, "a_hat": a}

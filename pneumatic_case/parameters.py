@@ -175,11 +175,16 @@ class CylinderParameters:
     pressure_adc_bits: int = 12
     pressure_sensor_min: float = 0.0
     pressure_sensor_max: float = 10e5
-    # Controller gains.
+    # Controller gains: the paper's law (23).
     lambda_K: float = 150.0  # tuned: the note's assumed 30 leaves 4-8 N/m steady error
     lambda_a: float = 120.0
     lambda_v: float = 4800.0
     lambda_y: float = 64000.0
+    # Controller poles of the improved law (pole placement, see controller.improved_gains).
+    position_pole: float = 40.0
+    integral_pole: float = 10.0
+    stiffness_pole: float = 30.0
+    stiffness_integral_pole: float = 10.0
 
     #: Field names whose values are assumptions (not from the paper).
     assumed: ClassVar[frozenset] = frozenset()
@@ -212,7 +217,8 @@ class CylinderParameters:
 
         positive = (
             "l M P_S P_E u_max S_P S_N V_Pd V_Nd bore rod_diameter P_atm r T_S T_cyl "
-            "q_max valve_frequency valve_damping Ts lambda_K lambda_a lambda_v lambda_y"
+            "q_max valve_frequency valve_damping Ts lambda_K lambda_a lambda_v lambda_y "
+            "position_pole integral_pole stiffness_pole stiffness_integral_pole"
         ).split()
         for name in positive:
             expect(name, getattr(self, name) > 0, "> 0")

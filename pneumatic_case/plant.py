@@ -1,41 +1,76 @@
-"""The realistic plant: thermal bond graph plus servovalves and friction.
+"""The realistic plant: thermal bond graph, servovalves, stick-slip friction, sensors.
 
-The state equations of the thermal model (1)-(4) come from the toolkit
-(:func:`bondgraph.state_equations` on :func:`pneumatic_case.models.thermal_model`);
-around them, in plain Python/sympy:
+The plant is an independent model of the bench: the state equations of the
+thermal model (1)-(4) come from the toolkit (:func:`bondgraph.state_equations`
+on :func:`pneumatic_case.models.thermal_model`), never from the controller's
+polytropic model; around them, in plain Python/sympy:
 
 * each servovalve's static characteristic, two ISO 6358 orifices (the same
   law as :func:`pneumatic_case.servovalve.static_flows`, written here as a
-  sympy expression so that it can join the generated code; a test checks
-  the two agree), with the enthalpy carried in (``c_p T_S``) and out
+  sympy expression so that it joins the generated code; a test checks the
+  two agree), with the enthalpy carried in (``c_p T_S``) and out
   (``c_p T_X``);
-* each servovalve's dynamics, a second-order lag (80 Hz, damping 0.7) on the
-  spool position, saturated at +-u_max;
-* dry friction with the Stribeck effect, regularised by ``tanh(v/v_eps)``
-  (the law of :func:`pneumatic_case.friction.stribeck_friction`).
+* each servovalve's dynamics, a second-order lag (bandwidth and damping of
+  the plant's own parameters) on the spool position, saturated at +-u_max;
+* dry friction, by default the **Karnopp stick-slip model** (the load
+  sticks, with the friction balancing the applied force up to the static
+  level ``F_static``, until the applied force exceeds it); the LuGre model
+  and the old smooth ``tanh`` form are options.
 
-Everything is generated into one scalar function (``math`` module) of the
-10 plant states and the two voltages, integrated by fixed-step RK4 between
-controller samples.
+Its parameters, :class:`PlantParameters`, are separate from the
+controller's: the controller is built from a nominal
+:class:`~pneumatic_case.parameters.CylinderParameters`, the plant from a
+possibly perturbed copy (:meth:`PlantParameters.perturbed`) plus what the
+controller never knows exactly: the friction model, sensor noise and
+quantisation, the valve transport delay.
+
+The bond-graph part is generated into one scalar function (``math`` module)
+of the 10 continuous states and the two voltages, with the friction force
+left out; friction enters only the load's momentum equation, ``dp/dt =
+F_app - F_f`` (checked when the plant is built), and is added by a small
+hybrid integrator (:meth:`Plant.step`, fixed-step RK4) that handles the
+stick/slip switching between steps.
 
 Examples
 --------
 >>> plant = Plant()
 >>> plant.state_names[:6]
 ['p_M', 'y', 'm_P', 'U_P', 'm_N', 'U_N']
+>>> plant.state_names[-1], plant.params.friction_model
+('friction_state', 'karnopp')
 """
 
+import dataclasses
 import functools
+import math
+from dataclasses import dataclass, field
 
 import sympy
 
 from bondgraph import state_equations
+from bondgraph.exceptions import ModelError, ValidationError
 from inversion.codegen import compile_scalar_function
 
 from .models import thermal_model
-from .parameters import ISO_RHO_REF, ISO_T_REF, CylinderParameters
+from .parameters import ISO_RHO_REF, ISO_T_REF, CylinderParameters, _iso_factor
 
-__all__ = ["Plant", "orifice_flow_expression", "friction_expression"]
+__all__ = ["Plant", "PlantParameters", "FRICTION_MODELS", "PERTURBATIONS", "orifice_flow_expression",
+           "friction_expression", "default_plant"]
+
+#: Friction models of the plant.
+FRICTION_MODELS = ("karnopp", "lugre", "tanh")
+
+#: Names accepted by :meth:`PlantParameters.perturbed` and the cylinder fields each one scales.
+PERTURBATIONS = {
+    "M": ("M",),
+    "b": ("b",),
+    "dry_friction": ("F_coulomb", "F_static"),
+    "dead_volume": ("V_Pd", "V_Nd"),
+    "valve_capacity": ("q_max",),
+    "valve_bandwidth": ("valve_frequency",),
+    "P_S": ("P_S",),
+    "T_S": ("T_S",),
+}
 
 
 def _clip(x, low, high):
@@ -59,6 +94,9 @@ def orifice_flow_expression(p_up, p_down, T_up, conductance, b_cr):
 def friction_expression(v, params, v_eps):
     """Stribeck dry friction regularised by ``tanh(v/v_eps)`` (N), sympy.
 
+    The plant's ``"tanh"`` friction model (the smooth form, which vanishes at
+    rest, so the load creeps under any force).
+
     Examples
     --------
     >>> round(float(friction_expression(1.0, CylinderParameters(), 1e-3)), 6)
@@ -68,28 +106,219 @@ def friction_expression(v, params, v_eps):
     return (F_c + (F_s - F_c) * sympy.exp(-(v / v_s) ** 2)) * sympy.tanh(v / v_eps)
 
 
+@dataclass(frozen=True)
+class PlantParameters:
+    """Everything the plant needs, including what the controller does not know exactly.
+
+    Parameters
+    ----------
+    cylinder : CylinderParameters
+        The bench's physical parameters as the plant sees them (default:
+        nominal, the controller's values). Valve bandwidth and damping are
+        ``cylinder.valve_frequency`` and ``cylinder.valve_damping``; the
+        sensor resolutions ``cylinder.position_quantum`` and
+        ``cylinder.pressure_adc_bits`` over the sensor range.
+    friction_model : {"karnopp", "lugre", "tanh"}
+        ``"karnopp"`` (default): stick-slip, the load stuck while
+        ``|F_app| <= F_static``; ``"lugre"``: the LuGre bristle model with
+        the same Stribeck curve; ``"tanh"``: the smooth Stribeck form with
+        regularisation ``tanh_velocity`` (the plant before issue 11).
+    stick_velocity : float
+        Karnopp stick band (m/s): sliding below it under a force within the
+        static level sticks (assumed 0.1 mm/s).
+    tanh_velocity : float
+        Regularisation velocity of the ``"tanh"`` model (m/s).
+    lugre_stiffness, lugre_damping : float
+        LuGre bristle stiffness ``sigma_0`` (N/m) and damping ``sigma_1``
+        (N s/m); assumed 1e5 N/m (0.15 mm presliding range at ``F_static``)
+        and 1300 N s/m (``sqrt(sigma_0 M)``, damping ratio 0.5).
+    position_noise_std : float
+        Standard deviation of the white noise on the position reading (m),
+        added before quantisation (assumed 1 micrometre, a fifth of the
+        resolution).
+    pressure_noise_std : float
+        Standard deviation of the noise on each pressure reading (Pa), added
+        before the ADC (assumed 100 Pa, 0.01 % of the 10 bar range, 0.4 LSB).
+    quantise : bool
+        Quantise the readings (False gives ideal resolution, noise kept).
+    valve_delay : float
+        Transport delay between the controller's command and the spool (s),
+        a multiple of the integration step (assumed 0.5 ms).
+
+    Examples
+    --------
+    >>> pp = PlantParameters().perturbed(M=1.5, dry_friction=2.0)
+    >>> pp.cylinder.M, pp.cylinder.F_static
+    (25.5, 30.0)
+    >>> PlantParameters(friction_model="coulomb")
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.ValidationError: PlantParameters.friction_model must be one of karnopp, lugre, tanh (got 'coulomb')
+    """
+
+    cylinder: CylinderParameters = field(default_factory=CylinderParameters)
+    friction_model: str = "karnopp"
+    stick_velocity: float = 1e-4
+    tanh_velocity: float = 1e-3
+    lugre_stiffness: float = 1e5
+    lugre_damping: float = 1300.0
+    position_noise_std: float = 1e-6
+    pressure_noise_std: float = 100.0
+    quantise: bool = True
+    valve_delay: float = 0.5e-3
+
+    def __post_init__(self):
+        problems = []
+        if not isinstance(self.cylinder, CylinderParameters):
+            problems.append(f"PlantParameters.cylinder must be a CylinderParameters (got {type(self.cylinder).__name__})")
+        if self.friction_model not in FRICTION_MODELS:
+            problems.append(f"PlantParameters.friction_model must be one of {', '.join(FRICTION_MODELS)} "
+                            f"(got {self.friction_model!r})")
+        for name, low in (("stick_velocity", "> 0"), ("tanh_velocity", "> 0"), ("lugre_stiffness", "> 0"),
+                          ("lugre_damping", ">= 0"), ("position_noise_std", ">= 0"),
+                          ("pressure_noise_std", ">= 0"), ("valve_delay", ">= 0")):
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            ok = ok and (value > 0 if low == "> 0" else value >= 0)
+            if not ok:
+                problems.append(f"PlantParameters.{name} must be a finite number {low} (got {value!r})")
+        if not isinstance(self.quantise, bool):
+            problems.append(f"PlantParameters.quantise must be True or False (got {self.quantise!r})")
+        if problems:
+            raise ValidationError(problems)
+
+    def replace(self, **changes):
+        """A copy with some fields changed (``dataclasses.replace``).
+
+        Examples
+        --------
+        >>> PlantParameters().replace(friction_model="tanh").friction_model
+        'tanh'
+        """
+        return dataclasses.replace(self, **changes)
+
+    def perturbed(self, **factors):
+        """A copy whose cylinder has some parameters multiplied by factors.
+
+        Parameters
+        ----------
+        **factors : float
+            Multiplicative factors (``> 0``) on ``M``, ``b``,
+            ``dry_friction`` (Coulomb and static levels), ``dead_volume``
+            (both chambers), ``valve_capacity`` (``q_max``),
+            ``valve_bandwidth`` (``valve_frequency``), ``P_S`` (supply
+            pressure), ``T_S`` (supply temperature).
+
+        Returns
+        -------
+        PlantParameters
+
+        Raises
+        ------
+        ValidationError
+            For an unknown name or a factor that is not a finite positive
+            number (every problem listed).
+
+        Notes
+        -----
+        The valves keep their sonic conductance when ``P_S`` or ``T_S``
+        change: ``q_max`` (defined as the flow from ``P_S`` at ``T_S``) is
+        recomputed so that :attr:`CylinderParameters.valve_conductance` is
+        the same (times ``valve_capacity`` when given): a lower supply
+        pressure gives less flow through the same valve.
+
+        Examples
+        --------
+        >>> nominal = PlantParameters()
+        >>> low = nominal.perturbed(P_S=0.9)
+        >>> round(low.cylinder.P_S), round(low.cylinder.valve_conductance / nominal.cylinder.valve_conductance, 12)
+        (630000, 1.0)
+        >>> nominal.perturbed(mass=2.0)
+        Traceback (most recent call last):
+        ...
+        bondgraph.exceptions.ValidationError: PlantParameters.perturbed: unknown factor 'mass' (expected one of M, b, dry_friction, dead_volume, valve_capacity, valve_bandwidth, P_S, T_S)
+        """
+        problems = []
+        for name, value in factors.items():
+            if name not in PERTURBATIONS:
+                problems.append(f"PlantParameters.perturbed: unknown factor {name!r} "
+                                f"(expected one of {', '.join(PERTURBATIONS)})")
+            elif (isinstance(value, bool) or not isinstance(value, (int, float))
+                  or not math.isfinite(value) or value <= 0):
+                problems.append(f"PlantParameters.perturbed: factor {name} must be a finite number > 0 (got {value!r})")
+        if problems:
+            raise ValidationError(problems)
+        c = self.cylinder
+        conductance = c.valve_conductance * factors.get("valve_capacity", 1.0)
+        changes = {}
+        for name, value in factors.items():
+            for fieldname in PERTURBATIONS[name]:
+                changes[fieldname] = getattr(c, fieldname) * float(value)
+        P_S, T_S = changes.get("P_S", c.P_S), changes.get("T_S", c.T_S)
+        factor = _iso_factor(c.P_atm / P_S, c.b_cr)
+        changes["q_max"] = conductance * P_S * ISO_RHO_REF * math.sqrt(ISO_T_REF / T_S) * factor
+        return dataclasses.replace(self, cylinder=c.replace(**changes))
+
+    def describe(self):
+        """The plant's assumptions as (name, value, why) lines for reports.
+
+        Examples
+        --------
+        >>> [name for name, _, _ in PlantParameters().describe()][:2]
+        ['friction model', 'Karnopp stick band']
+        """
+        c = self.cylinder
+        return [
+            ("friction model", self.friction_model,
+             "stick-slip: the load sticks until the applied force exceeds F_static" if self.friction_model == "karnopp"
+             else ("LuGre bristles" if self.friction_model == "lugre" else "smooth tanh form, no true stiction")),
+            ("Karnopp stick band", f"{self.stick_velocity * 1e3:g} mm/s", "assumed; below it the load sticks"),
+            ("dry friction", f"Coulomb {c.F_coulomb:g} N, static {c.F_static:g} N, v_s {c.v_stribeck:g} m/s",
+             "assumed (reference note)"),
+            ("viscous friction b", f"{c.b:g} N s/m", "assumed (reference note)"),
+            ("valve dynamics", f"{c.valve_frequency:g} Hz, damping {c.valve_damping:g}", "assumed (reference note)"),
+            ("valve transport delay", f"{self.valve_delay * 1e3:g} ms", "assumed"),
+            ("position sensor", f"{c.position_quantum * 1e6:g} um steps, noise {self.position_noise_std * 1e6:g} um rms"
+             + ("" if self.quantise else " (quantisation off)"), "assumed"),
+            ("pressure sensors", f"{c.pressure_adc_bits}-bit ADC over [{c.pressure_sensor_min / 1e5:g}, "
+             f"{c.pressure_sensor_max / 1e5:g}] bar, noise {self.pressure_noise_std:g} Pa rms"
+             + ("" if self.quantise else " (quantisation off)"), "assumed"),
+            ("heat exchange K_th", f"{c.K_th:g} W/(m^2 K)", "assumed (reference note)"),
+        ]
+
+
 class Plant:
     """The thermal plant with servovalves and friction, ready to integrate.
 
     Parameters
     ----------
-    params : CylinderParameters, optional
-    v_eps : float
-        Friction regularisation velocity (m/s).
+    params : PlantParameters or CylinderParameters, optional
+        A bare :class:`CylinderParameters` is taken as
+        ``PlantParameters(cylinder=params)`` (the other plant assumptions
+        nominal).
 
     Attributes
     ----------
+    params : PlantParameters
+    cylinder : CylinderParameters
+        ``params.cylinder``.
     equations : StateEquations
         The toolkit's state equations of the thermal bond graph.
     state_names : list of str
-        Bond-graph states then ``s_P, w_P, s_N, w_N`` (spool positions in V
-        and their rates).
+        Bond-graph states, then ``s_P, w_P, s_N, w_N`` (spool positions in V
+        and their rates), then ``friction_state``: 1.0 while the load is
+        stuck (Karnopp), the bristle deflection in m (LuGre), unused (tanh).
     """
 
-    def __init__(self, params=None, *, v_eps=1e-3):
-        self.params = params if params is not None else CylinderParameters()
-        self.v_eps = v_eps
-        p = self.params
+    def __init__(self, params=None):
+        if params is None:
+            params = PlantParameters()
+        elif isinstance(params, CylinderParameters):
+            params = PlantParameters(cylinder=params)
+        elif not isinstance(params, PlantParameters):
+            raise ModelError(f"Plant takes PlantParameters or CylinderParameters (got {type(params).__name__})")
+        self.params = params
+        self.cylinder = p = params.cylinder
         bg = thermal_model(p, enthalpy="inputs")
         self.equations = eqs = state_equations(bg)
         pvals = eqs.parameter_values()
@@ -111,55 +340,202 @@ class Plant:
             subs[sympy.Symbol(f"q_{side}")] = q_in - q_out
             subs[sympy.Symbol(f"H_{side}")] = p.c_p * (p.T_S * q_in - T * q_out)
             flows[side] = (q_in, q_out)
-        v = sympy.Symbol("p_M") / p.M
-        subs[sympy.Symbol("F_f")] = friction_expression(v, p, v_eps)
-        rhs = [e.xreplace(pvals).xreplace(subs) for e in eqs.rhs]
+        F_f = sympy.Symbol("F_f")
+        names = [s.name for s in states]
+        self._ip = names.index("p_M")
+        raw = [e.xreplace(pvals).xreplace(subs) for e in eqs.rhs]
+        slopes = [sympy.diff(e, F_f) for e in raw]
+        if slopes[self._ip] != -1 or any(s != 0 for i, s in enumerate(slopes) if i != self._ip):
+            raise ModelError("the thermal model's friction input F_f must enter only dp_M/dt, with slope -1")
+        rhs = [e.xreplace({F_f: 0}) for e in raw]
         w = 2 * sympy.pi * p.valve_frequency
         z = p.valve_damping
         rhs += [wP, w**2 * (uP - sP) - 2 * z * w * wP, wN, w**2 * (uN - sN) - 2 * z * w * wN]
-        self.state_names = [s.name for s in states] + ["s_P", "w_P", "s_N", "w_N"]
+        self.state_names = names + ["s_P", "w_P", "s_N", "w_N", "friction_state"]
+        self._n = len(names) + 4
         args = states + [sP, wP, sN, wN, uP, uN]
         self._rhs = compile_scalar_function(rhs, args, function_name="plant_rhs")
+        v = sympy.Symbol("p_M") / p.M
         measured = [outputs["y"], v, outputs["pressure_P"], outputs["pressure_N"],
                     outputs["temperature_P"], outputs["temperature_N"],
-                    flows["P"][0] - flows["P"][1], flows["N"][0] - flows["N"][1], subs[sympy.Symbol("F_f")]]
+                    flows["P"][0] - flows["P"][1], flows["N"][0] - flows["N"][1], rhs[self._ip]]
         self.measurement_names = ["y", "v", "P_P", "P_N", "T_P", "T_N", "q_P", "q_N", "F_f"]
         self._measure = compile_scalar_function(measured, states + [sP, wP, sN, wN], function_name="plant_outputs")
+        self._substep = {"karnopp": self._substep_karnopp, "lugre": self._substep_lugre,
+                         "tanh": self._substep_tanh}[params.friction_model]
 
+    # -- friction laws ------------------------------------------------------------------
+    def _curve(self, v):
+        c = self.cylinder
+        if c.v_stribeck == 0:
+            return c.F_coulomb
+        return c.F_coulomb + (c.F_static - c.F_coulomb) * math.exp(-((v / c.v_stribeck) ** 2))
+
+    def _lugre_force(self, v, z):
+        """LuGre force and bristle rate for velocity *v* and deflection *z*."""
+        pp = self.params
+        g = self._curve(v)
+        dz = v - pp.lugre_stiffness * abs(v) * z / g if g > 0 else v
+        return pp.lugre_stiffness * z + pp.lugre_damping * dz, dz
+
+    def friction_force(self, x, applied_force=None):
+        """Dry friction force ``F_f`` (N) at state *x* (sign convention of (1)).
+
+        Parameters
+        ----------
+        x : sequence of float
+            Plant state (:attr:`state_names`).
+        applied_force : float, optional
+            Every other force on the load (computed from *x* when omitted);
+            needed by the Karnopp model while stuck.
+        """
+        v = x[self._ip] / self.cylinder.M
+        model = self.params.friction_model
+        if model == "tanh":
+            return self._curve(v) * math.tanh(v / self.params.tanh_velocity)
+        if model == "lugre":
+            return self._lugre_force(v, x[self._n] if len(x) > self._n else 0.0)[0]
+        if v != 0.0:
+            return math.copysign(self._curve(v), v)
+        # at rest: the friction balances the applied force up to the static level, then breaks away
+        if applied_force is None:
+            applied_force = self._measure(*x[:self._n])[-1]
+        F_s = self.cylinder.F_static
+        return max(-F_s, min(F_s, applied_force))
+
+    # -- public evaluation --------------------------------------------------------------
     def derivative(self, x, u_P, u_N):
-        """Time derivative of the 10 plant states for voltages u_P, u_N."""
-        return self._rhs(*x, u_P, u_N)
+        """Time derivative of the plant's continuous states for voltages u_P, u_N.
+
+        *x* may omit the trailing ``friction_state`` (a LuGre deflection of
+        0). Returns the 10 continuous rates (and the bristle rate for LuGre);
+        with Karnopp friction a load at rest (``p_M = 0``) has the friction
+        that balances the applied force up to ``F_static``.
+        """
+        d = list(self._rhs(*x[:self._n], u_P, u_N))
+        v = x[self._ip] / self.cylinder.M
+        model = self.params.friction_model
+        if model == "lugre":
+            z = x[self._n] if len(x) > self._n else 0.0
+            F, dz = self._lugre_force(v, z)
+            d[self._ip] -= F
+            d.append(dz)
+            return d
+        d[self._ip] -= self.friction_force(x, d[self._ip])
+        return d
 
     def measure(self, x):
-        """Physical quantities of a state: dict y, v, P_P, P_N, T_P, T_N, q_P, q_N, F_f."""
-        return dict(zip(self.measurement_names, self._measure(*x)))
+        """Physical quantities of a state: dict y, v, P_P, P_N, T_P, T_N, q_P, q_N, F_f, F_app."""
+        values = self._measure(*x[:self._n])
+        out = dict(zip(self.measurement_names[:-1], values[:-1]))
+        out["F_app"] = values[-1]
+        out["F_f"] = self.friction_force(x, values[-1])
+        return out
 
     def initial_state(self, y0, P_P0, P_N0, T0=None):
-        """Rest state at position *y0* with the given chamber pressures."""
-        p = self.params
-        T0 = p.T_S if T0 is None else T0
+        """Rest state at position *y0* with the given chamber pressures, gas at *T0*.
+
+        *T0* defaults to the wall temperature ``T_cyl``; the load starts stuck
+        (Karnopp) or with relaxed bristles (LuGre).
+        """
+        p = self.cylinder
+        T0 = p.T_cyl if T0 is None else T0
         V_P, V_N = p.V_P(y0), p.V_N(y0)
         m_P = P_P0 * V_P / (p.r * T0)
         m_N = P_N0 * V_N / (p.r * T0)
         values = {"p_M": 0.0, "y": y0, "m_P": m_P, "U_P": m_P * p.c_v * T0,
-                  "m_N": m_N, "U_N": m_N * p.c_v * T0, "s_P": 0.0, "w_P": 0.0, "s_N": 0.0, "w_N": 0.0}
+                  "m_N": m_N, "U_N": m_N * p.c_v * T0, "s_P": 0.0, "w_P": 0.0, "s_N": 0.0, "w_N": 0.0,
+                  "friction_state": 1.0 if self.params.friction_model == "karnopp" else 0.0}
         return [values[n] for n in self.state_names]
 
+    # -- integration --------------------------------------------------------------------
     def step(self, x, u_P, u_N, dt, substeps):
-        """Advance *x* by ``dt`` with constant voltages (RK4, *substeps* steps)."""
+        """Advance *x* by ``dt`` with constant voltages (*substeps* RK4 steps)."""
         h = dt / substeps
-        f = self._rhs
-        n = len(x)
         for _ in range(substeps):
-            k1 = f(*x, u_P, u_N)
-            x2 = [x[i] + 0.5 * h * k1[i] for i in range(n)]
-            k2 = f(*x2, u_P, u_N)
-            x3 = [x[i] + 0.5 * h * k2[i] for i in range(n)]
-            k3 = f(*x3, u_P, u_N)
-            x4 = [x[i] + h * k3[i] for i in range(n)]
-            k4 = f(*x4, u_P, u_N)
-            x = [x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(n)]
+            x = self._substep(x, u_P, u_N, h)
         return x
+
+    def _rk4(self, x, u_P, u_N, h, rate):
+        n = len(x)
+        k1 = rate(x, u_P, u_N)
+        x2 = [x[i] + 0.5 * h * k1[i] for i in range(n)]
+        k2 = rate(x2, u_P, u_N)
+        x3 = [x[i] + 0.5 * h * k2[i] for i in range(n)]
+        k3 = rate(x3, u_P, u_N)
+        x4 = [x[i] + h * k3[i] for i in range(n)]
+        k4 = rate(x4, u_P, u_N)
+        return [x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(n)]
+
+    def _substep_tanh(self, x, u_P, u_N, h):
+        f, ip, M = self._rhs, self._ip, self.cylinder.M
+        curve, eps = self._curve, self.params.tanh_velocity
+
+        def rate(s, a, b):
+            d = list(f(*s, a, b))
+            v = s[ip] / M
+            d[ip] -= curve(v) * math.tanh(v / eps)
+            return d
+
+        return self._rk4(x[:self._n], u_P, u_N, h, rate) + [0.0]
+
+    def _substep_lugre(self, x, u_P, u_N, h):
+        f, ip, M, n = self._rhs, self._ip, self.cylinder.M, self._n
+        force = self._lugre_force
+
+        def rate(s, a, b):
+            d = list(f(*s[:n], a, b))
+            F, dz = force(s[ip] / M, s[n])
+            d[ip] -= F
+            d.append(dz)
+            return d
+
+        # the bristle equation has the rate sigma_0 |v| / g(v): sub-step to keep RK4 stable
+        v = abs(x[ip] / M)
+        stiff = self.params.lugre_stiffness * v / max(self.cylinder.F_coulomb, 1e-9)
+        pieces = max(1, math.ceil(h * stiff / 2.0))
+        hs = h / pieces
+        x = list(x)
+        for _ in range(pieces):
+            x = self._rk4(x, u_P, u_N, hs, rate)
+        return x
+
+    def _substep_karnopp(self, x, u_P, u_N, h):
+        f, ip, n, M = self._rhs, self._ip, self._n, self.cylinder.M
+        F_s = self.cylinder.F_static
+        xs = x[:n]
+        if xs[ip] == 0.0:  # stuck (the integrator zeroes the momentum when the load sticks)
+            applied = f(*xs, u_P, u_N)[ip]
+            if abs(applied) <= F_s:
+                def held(s, a, b):
+                    d = list(f(*s, a, b))
+                    d[ip] = 0.0
+                    return d
+
+                out = self._rk4(xs, u_P, u_N, h, held)
+                out[ip] = 0.0
+                return out + [1.0]
+            direction = math.copysign(1.0, applied)
+        else:
+            direction = math.copysign(1.0, xs[ip]) if xs[ip] != 0.0 else 1.0
+        curve = self._curve
+
+        def sliding(s, a, b):
+            d = list(f(*s, a, b))
+            p_M = s[ip]
+            sign = direction if p_M == 0.0 else math.copysign(1.0, p_M)
+            d[ip] -= sign * curve(p_M / M)
+            return d
+
+        out = self._rk4(xs, u_P, u_N, h, sliding)
+        p_new = out[ip]
+        crossed = p_new == 0.0 or math.copysign(1.0, p_new) != direction
+        if crossed or abs(p_new / M) < self.params.stick_velocity:
+            applied = f(*out, u_P, u_N)[ip]
+            if abs(applied) <= F_s:
+                out[ip] = 0.0
+                return out + [1.0]
+        return out + [0.0]
 
 
 @functools.lru_cache(maxsize=2)

@@ -29,6 +29,7 @@ __all__ = [
     "sample_times",
     "ZeroOrderHold",
     "DerivativeFilter",
+    "MeasurementChain",
 ]
 
 
@@ -390,3 +391,96 @@ class DerivativeFilter:
             f"DerivativeFilter(Ts={self.Ts!r}, cutoff={self.cutoff!r}, order={self.order!r}, "
             f"damping={self.damping!r})"
         )
+
+
+class MeasurementChain:
+    """What the controller reads: position and pressures through noisy, quantised sensors.
+
+    Each reading adds zero-mean Gaussian noise to the true value, then goes
+    through the sensor (quantisation, ADC saturation). The noise is drawn
+    from a seeded generator in blocks, so a run is reproducible and the
+    per-sample cost stays small.
+
+    Parameters
+    ----------
+    position_sensor : PositionSensor or None
+        None for an ideal (unquantised) reading.
+    pressure_sensor : PressureSensor or None
+        Both chambers' sensor; None for ideal readings.
+    position_noise_std, pressure_noise_std : float, optional
+        Noise standard deviations (m, Pa), ``>= 0``.
+    seed : int, optional
+        Seed of the noise generator.
+
+    Examples
+    --------
+    >>> from pneumatic_case.sensors import MeasurementChain, PositionSensor, PressureSensor
+    >>> chain = MeasurementChain(PositionSensor(5e-6), PressureSensor(12, 0.0, 10e5))
+    >>> chain.read(1.2e-5, 1e5, 2e5)
+    (1e-05, 100097.65625, 199951.171875)
+    >>> noisy = MeasurementChain(None, None, position_noise_std=1e-6, seed=3)
+    >>> noisy.read(0.0, 1e5, 1e5) == MeasurementChain(None, None, position_noise_std=1e-6, seed=3).read(0.0, 1e5, 1e5)
+    True
+    """
+
+    _BLOCK = 4096
+
+    def __init__(self, position_sensor, pressure_sensor, *, position_noise_std=0.0, pressure_noise_std=0.0, seed=0):
+        for name, value in (("position_noise_std", position_noise_std), ("pressure_noise_std", pressure_noise_std)):
+            if not (math.isfinite(value) and value >= 0):
+                raise ModelError(f"MeasurementChain.{name} must be finite and >= 0 (got {value!r})")
+        self.position_sensor = position_sensor
+        self.pressure_sensor = pressure_sensor
+        self.position_noise_std = float(position_noise_std)
+        self.pressure_noise_std = float(pressure_noise_std)
+        self.seed = seed
+        self._rng = np.random.default_rng(seed)
+        self._noise = []
+        self._next = 0
+
+    @classmethod
+    def from_plant_parameters(cls, plant_params, *, seed=0):
+        """The chain of a :class:`pneumatic_case.plant.PlantParameters`.
+
+        Examples
+        --------
+        >>> from pneumatic_case.plant import PlantParameters
+        >>> from pneumatic_case.sensors import MeasurementChain
+        >>> MeasurementChain.from_plant_parameters(PlantParameters(quantise=False)).position_sensor is None
+        True
+        """
+        c = plant_params.cylinder
+        quantised = plant_params.quantise
+        return cls(PositionSensor.from_parameters(c) if quantised else None,
+                   PressureSensor.from_parameters(c) if quantised else None,
+                   position_noise_std=plant_params.position_noise_std,
+                   pressure_noise_std=plant_params.pressure_noise_std, seed=seed)
+
+    def _draw(self):
+        if self._next >= len(self._noise):
+            block = self._rng.standard_normal((self._BLOCK, 3))
+            block[:, 0] *= self.position_noise_std
+            block[:, 1:] *= self.pressure_noise_std
+            self._noise = block.tolist()
+            self._next = 0
+        row = self._noise[self._next]
+        self._next += 1
+        return row
+
+    def read(self, y, P_P, P_N):
+        """Measured ``(y, P_P, P_N)`` (m, Pa, Pa) from the true values."""
+        if self.position_noise_std or self.pressure_noise_std:
+            ny, nP, nN = self._draw()
+            y, P_P, P_N = y + ny, P_P + nP, P_N + nN
+        if self.position_sensor is not None:
+            q = self.position_sensor.quantum
+            y = q * round(y / q) if q > 0 else y
+        if self.pressure_sensor is not None:
+            P_P = self.pressure_sensor.measure_scalar(P_P)
+            P_N = self.pressure_sensor.measure_scalar(P_N)
+        return float(y), float(P_P), float(P_N)
+
+    def __repr__(self):
+        return (f"MeasurementChain({self.position_sensor!r}, {self.pressure_sensor!r}, "
+                f"position_noise_std={self.position_noise_std!r}, pressure_noise_std={self.pressure_noise_std!r}, "
+                f"seed={self.seed!r})")
