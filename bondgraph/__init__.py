@@ -53,6 +53,7 @@ from .exceptions import (
     ValidationError,
 )
 from .graph import Bond, BondGraph
+from .control_export import linearize, to_control  # python-control imported only when called
 
 
 def load(path):
@@ -68,7 +69,7 @@ __all__ = [
     "BondGraph", "Bond", "Element", "Se", "Sf", "MSe", "MSf", "SeSf", "De", "Df", "Dq", "Dp",
     "DeDf", "ZeroJunction", "OneJunction", "TF", "MTF", "GY", "MGY", "R", "RField", "C", "I",
     "CField", "IField", "make_element", "t", "assign_causality", "CausalAssignment",
-    "state_equations", "StateEquations", "SimulationResult", "load",
+    "state_equations", "StateEquations", "SimulationResult", "load", "to_control", "linearize",
     "BondGraphError", "ModelError", "ValidationError", "ExpressionError", "ModelFileError",
     "CausalityError", "CausalConflict", "AlgebraicLoopError", "LawInversionError",
     "EquationError", "InversionError", "NotInvertibleError",

@@ -1,0 +1,374 @@
+"""Export of a bond graph's state equations to python-control.
+
+:func:`to_control` turns the forward model ``dx/dt = f(x, u)``,
+``y = h(x, u)`` of :func:`bondgraph.state_equations` into a
+``control.NonlinearIOSystem`` whose states, inputs and outputs carry the
+model's names (``q_C1``, the input signals, the detectors);
+:func:`linearize` gives its linearisation at an operating point as a
+``control.StateSpace``, from symbolic jacobians.
+
+python-control is an optional dependency (``pip install
+"bondgraph-inversion[control]"``); it is imported only when these functions
+are called.
+
+Examples
+--------
+>>> from bondgraph import BondGraph, Se, R, C, OneJunction
+>>> bg = BondGraph("rc", parameters={"R1": 2.0, "C1": 0.5})
+>>> bg.add(Se("u"), OneJunction("J"), R("R1"), C("C1"))
+>>> for a, b in [("u", "J"), ("J", "R1"), ("J", "C1")]: _ = bg.connect(a, b)
+>>> sys = to_control(bg)
+>>> sys.state_labels, sys.input_labels, sys.output_labels
+(['q_C1'], ['u'], ['q_C1'])
+>>> float(linearize(bg).A[0, 0])
+-1.0
+"""
+
+import math
+
+import numpy as np
+import sympy
+
+from .elements import t, to_expression
+from .equations import StateEquations, state_equations
+from .exceptions import BondGraphError, EquationError, ModelError
+from .graph import BondGraph
+
+__all__ = ["OptionalDependencyError", "to_control", "linearize"]
+
+
+class OptionalDependencyError(BondGraphError, ImportError):
+    """An optional dependency (python-control) is not installed."""
+
+
+def import_control():
+    """The ``control`` module, or a clear error saying how to install it."""
+    try:
+        import control
+    except ImportError:
+        raise OptionalDependencyError(
+            "python-control is not installed: pip install \"bondgraph-inversion[control]\" "
+            "(or pip install control)"
+        ) from None
+    return control
+
+
+def explicit_equations(model, where):
+    """State equations of *model* that python-control can run, else a project error.
+
+    *model* is a BondGraph or its StateEquations; the equations must be an
+    explicit ODE (no implicit loop) without input derivatives.
+    """
+    if isinstance(model, StateEquations):
+        eqs = model
+    elif isinstance(model, BondGraph):
+        eqs = state_equations(model)
+    else:
+        raise ModelError(f"{where}: expected a BondGraph or StateEquations (got {type(model).__name__})")
+    name = eqs.graph.name
+    if not eqs.explicit:
+        raise EquationError(
+            f"{where}: the state equations of {name!r} are implicit ("
+            + "; ".join(f"0 = {eq.lhs - eq.rhs}" for eq in eqs.implicit)
+            + "): python-control needs dx/dt = f(x, u)"
+        )
+    if eqs.input_derivatives:
+        raise EquationError(
+            f"{where}: the equations of {name!r} need input derivatives "
+            f"({', '.join(map(str, eqs.input_derivatives))}): derivative causality driven by a "
+            "source; python-control inputs cannot be differentiated"
+        )
+    return eqs
+
+
+def bound_parameters(graph, used, parameters, where):
+    """Numeric values of the parameters among *used* (symbols), defaults overridden.
+
+    Returns a dict parameter name -> float, sorted by name.
+    """
+    given = dict(parameters or {})
+    unknown = sorted(set(given) - set(graph.parameters))
+    if unknown:
+        raise ModelError(
+            f"{where}: unknown parameter(s) {', '.join(unknown)} "
+            f"(model {graph.name!r} has: {', '.join(sorted(graph.parameters)) or 'none'})"
+        )
+    names = sorted({s.name for s in used} & set(graph.parameters))
+    values, missing = {}, []
+    for name in names:
+        value = given.get(name, graph.parameters.get(name))
+        if value is None:
+            missing.append(name)
+            continue
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise ModelError(f"{where}: parameter '{name}' must be a number (got {value!r})") from None
+        if not math.isfinite(number):
+            raise ModelError(f"{where}: parameter '{name}' must be finite (got {value!r})")
+        values[name] = number
+    if missing:
+        raise ModelError(f"{where}: no numeric value for parameter(s) {', '.join(missing)}")
+    return values
+
+
+def _selected_outputs(eqs, outputs, where):
+    """Output labels and expressions: detectors, states, or expressions of them."""
+    if outputs is None:
+        if eqs.outputs:
+            return dict(eqs.outputs)
+        return {s.name: s for s in eqs.states}
+    states = {s.name: s for s in eqs.states}
+    if isinstance(outputs, str):
+        raise ModelError(f"{where}: outputs must be a list of names or a mapping (got the string {outputs!r})")
+    if hasattr(outputs, "items"):
+        detectors = {sympy.Symbol(k): v for k, v in eqs.outputs.items()}
+        chosen = {}
+        for label, expr in outputs.items():
+            if not isinstance(label, str) or not label:
+                raise ModelError(f"{where}: output labels must be non-empty strings (got {label!r})")
+            text = f"{where}: output '{label}'"
+            expr = eqs.graph.expression(expr, text) if isinstance(expr, str) else to_expression(expr, text)
+            expr = expr.xreplace(detectors)
+            known = set(eqs.states) | set(eqs.inputs) | {sympy.Symbol(p) for p in eqs.graph.parameters}
+            unknown = sorted(map(str, expr.free_symbols - known - {t}))
+            if unknown:
+                raise ModelError(f"{text} uses unknown name(s) {', '.join(unknown)}")
+            chosen[label] = expr
+        return chosen
+    chosen = {}
+    for name in outputs:
+        if name in eqs.outputs:
+            chosen[name] = eqs.outputs[name]
+        elif name in states:
+            chosen[name] = states[name]
+        else:
+            raise ModelError(
+                f"{where}: '{name}' is neither a detector nor a state of {eqs.graph.name!r} "
+                f"(detectors: {', '.join(eqs.outputs) or 'none'}; states: {', '.join(states) or 'none'})"
+            )
+    return chosen
+
+
+def vector_function(exprs, args, where):
+    """A fast scalar function of *args* returning a float array of *exprs*.
+
+    Arguments are dummified, so no model name reaches the generated source.
+    Math errors (a square root of a negative number, a division by zero)
+    become :class:`EquationError` naming *where*.
+    """
+    if not exprs:
+        return lambda *a: np.zeros(0)
+    func = sympy.lambdify(args, list(exprs), modules="math", cse=True, dummify=True)
+
+    def evaluate(*values):
+        try:
+            return np.array(func(*values), dtype=float)
+        except (ValueError, ZeroDivisionError, OverflowError, TypeError) as exc:
+            raise EquationError(f"{where} cannot be evaluated: {exc}") from None
+
+    return evaluate
+
+
+def to_control(model, *, parameters=None, outputs=None):
+    """The forward model as a ``control.NonlinearIOSystem`` with named signals.
+
+    Parameters
+    ----------
+    model : BondGraph or StateEquations
+    parameters : mapping name -> number, optional
+        Overrides of the model's parameter values (defaults from
+        ``bg.parameters``).  The values become the system's ``params``, so
+        ``control.input_output_response(sys, ..., params={"b": 2.0})``
+        overrides them again at simulation time.
+    outputs : list of str or mapping label -> expression, optional
+        Default: every detector signal (the states when the model has no
+        detector).  A list picks detectors or states by name; a mapping gives
+        new outputs as expressions (text or sympy) of the states, inputs,
+        parameters and detector signals.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Named after the model; states, inputs and outputs labelled with the
+        state, input-signal and output names.
+
+    Raises
+    ------
+    EquationError
+        The equations are implicit, or need input derivatives.
+    ModelError
+        Unknown or missing parameters, unknown output names.
+    OptionalDependencyError
+        python-control is not installed.
+
+    Examples
+    --------
+    >>> import control, numpy as np
+    >>> from bondgraph import BondGraph, Se, R, C, OneJunction
+    >>> bg = BondGraph("rc", parameters={"R1": 1.0, "C1": 1.0})
+    >>> bg.add(Se("u"), OneJunction("J"), R("R1"), C("C1"))
+    >>> for a, b in [("u", "J"), ("J", "R1"), ("J", "C1")]: _ = bg.connect(a, b)
+    >>> sys = to_control(bg, outputs={"V": "q_C1/C1"})
+    >>> T = np.linspace(0.0, 5.0, 51)
+    >>> res = control.input_output_response(sys, T, np.ones_like(T), [0.0])
+    >>> round(float(res.outputs[-1]), 2)
+    0.99
+    """
+    control = import_control()
+    where = "to_control"
+    eqs = explicit_equations(model, where)
+    chosen = _selected_outputs(eqs, outputs, where)
+    used = set()
+    for expr in list(eqs.rhs) + list(chosen.values()):
+        used |= expr.free_symbols
+    defaults = bound_parameters(eqs.graph, used, parameters, where)
+    psyms = [sympy.Symbol(n) for n in defaults]
+    args = [t] + list(eqs.states) + list(eqs.inputs) + psyms
+    name = eqs.graph.name
+    rhs = vector_function(eqs.rhs, args, f"the state equations of {name!r}")
+    out = vector_function(list(chosen.values()), args, f"the outputs of {name!r}")
+    pitems = list(defaults.items())
+    pdefaults = list(defaults.values())
+    n_inputs, n_states = len(eqs.inputs), len(eqs.states)
+
+    def arguments(time, x, u, params):
+        # plain floats: math on numpy scalars is several times slower
+        xs = np.asarray(x, dtype=float).ravel().tolist()
+        us = [0.0] * n_inputs if u is None else np.asarray(u, dtype=float).ravel().tolist()
+        if len(xs) != n_states or len(us) != n_inputs:
+            raise ModelError(f"{name!r}: expected {n_states} state(s) and {n_inputs} input(s) "
+                             f"(got {len(xs)} and {len(us)})")
+        ps = [params.get(k, v) for k, v in pitems] if params else pdefaults
+        return (time, *xs, *us, *ps)
+
+    def updfcn(time, x, u, params=None):
+        return rhs(*arguments(time, x, u, params))
+
+    def outfcn(time, x, u, params=None):
+        return out(*arguments(time, x, u, params))
+
+    return control.nlsys(
+        updfcn, outfcn,
+        states=[s.name for s in eqs.states],
+        inputs=[u.name for u in eqs.inputs],
+        outputs=list(chosen),
+        params=dict(defaults),
+        name=name,
+        dt=0,
+    )
+
+
+def _operating_point(symbols, values, what, where):
+    """Numbers for *symbols* from a sequence or a mapping name -> value (missing: 0)."""
+    names = [s.name for s in symbols]
+    if values is None:
+        return [0.0] * len(names)
+    if hasattr(values, "items"):
+        unknown = sorted(set(values) - set(names))
+        if unknown:
+            raise ModelError(f"{where}: {what} names unknown signal(s) {', '.join(unknown)} "
+                             f"(known: {', '.join(names) or 'none'})")
+        raw = [values.get(n, 0.0) for n in names]
+    else:
+        raw = list(np.ravel(np.asarray(values, dtype=object)))
+        if len(raw) != len(names):
+            raise ModelError(f"{where}: {what} must have {len(names)} value(s) "
+                             f"({', '.join(names) or 'none'}), got {len(raw)}")
+    out = []
+    for n, v in zip(names, raw):
+        try:
+            number = float(v)
+        except (TypeError, ValueError):
+            raise ModelError(f"{where}: {what} value of '{n}' must be a number (got {v!r})") from None
+        if not math.isfinite(number):
+            raise ModelError(f"{where}: {what} value of '{n}' must be finite (got {v!r})")
+        out.append(number)
+    return out
+
+
+def _numeric_jacobian(exprs, variables, point, rows, what, where):
+    """``d exprs_i / d variables_j`` at *point*, as floats (a project error if not finite)."""
+    values = np.zeros((len(exprs), len(variables)))
+    for i, expr in enumerate(exprs):
+        for j, var in enumerate(variables):
+            entry = sympy.diff(expr, var).xreplace(point)
+            try:
+                number = complex(entry.evalf())
+            except (TypeError, ValueError):
+                number = complex("nan")
+            if not (math.isfinite(number.real) and abs(number.imag) <= 1e-12 * (1 + abs(number.real))):
+                raise EquationError(
+                    f"{where}: d{rows[i]}/d{var} in {what} is not a finite real number at the "
+                    f"operating point ({entry})"
+                )
+            values[i, j] = number.real
+    return values
+
+
+def linearize(model, x0=None, u0=None, *, parameters=None, outputs=None, time=0.0):
+    """Linearisation of the forward model at an operating point, as ``control.ss``.
+
+    ``A = df/dx``, ``B = df/du``, ``C = dh/dx``, ``D = dh/du``, the
+    jacobians taken symbolically and evaluated at ``(x0, u0)``.  The point
+    need not be an equilibrium (the jacobians are then those of the
+    trajectory through it).
+
+    Parameters
+    ----------
+    model : BondGraph or StateEquations
+    x0, u0 : sequence or mapping name -> number, optional
+        States and inputs at the operating point (default zero; a mapping
+        may leave names out, they are zero).
+    parameters, outputs
+        As for :func:`to_control`.
+    time : float
+        The time, for models whose laws depend on ``t`` explicitly.
+
+    Returns
+    -------
+    control.StateSpace
+        Labelled like :func:`to_control`.
+
+    Raises
+    ------
+    EquationError
+        Implicit equations, input derivatives, or a jacobian entry that is
+        not finite at the point (named).
+
+    Examples
+    --------
+    >>> from bondgraph import BondGraph, Sf, C, R, ZeroJunction, De
+    >>> bg = BondGraph("tank", parameters={"A": 2.0, "a": 0.5})
+    >>> bg.add(Sf("Q"), ZeroJunction("J"), C("tank", parameter="A"),
+    ...        R("out", law="f = a*sqrt(e)"), De("h"))
+    >>> for x, y in [("Q", "J"), ("J", "tank"), ("J", "out"), ("J", "h")]: _ = bg.connect(x, y)
+    >>> lin = linearize(bg, x0={"q_tank": 2.0}, u0={"Q": 0.5})
+    >>> float(lin.A[0, 0]), float(lin.B[0, 0]), float(lin.C[0, 0])
+    (-0.125, 1.0, 0.5)
+    """
+    control = import_control()
+    where = "linearize"
+    eqs = explicit_equations(model, where)
+    chosen = _selected_outputs(eqs, outputs, where)
+    used = set()
+    for expr in list(eqs.rhs) + list(chosen.values()):
+        used |= expr.free_symbols
+    values = bound_parameters(eqs.graph, used, parameters, where)
+    try:
+        moment = float(time)
+    except (TypeError, ValueError):
+        raise ModelError(f"{where}: time must be a number (got {time!r})") from None
+    point = {sympy.Symbol(k): sympy.Float(v) for k, v in values.items()}
+    point.update(zip(eqs.states, map(sympy.Float, _operating_point(eqs.states, x0, "x0", where))))
+    point.update(zip(eqs.inputs, map(sympy.Float, _operating_point(eqs.inputs, u0, "u0", where))))
+    point[t] = sympy.Float(moment)
+    snames = [s.name for s in eqs.states]
+    onames = list(chosen)
+    houts = list(chosen.values())
+    A = _numeric_jacobian(eqs.rhs, eqs.states, point, snames, "A", where)
+    B = _numeric_jacobian(eqs.rhs, eqs.inputs, point, snames, "B", where)
+    C = _numeric_jacobian(houts, eqs.states, point, onames, "C", where)
+    D = _numeric_jacobian(houts, eqs.inputs, point, onames, "D", where)
+    return control.ss(A, B, C, D, states=snames, inputs=[u.name for u in eqs.inputs], outputs=onames,
+                      name=f"{eqs.graph.name}_linearized", dt=0)
