@@ -347,3 +347,21 @@ def test_real_graphviz_accepts_the_arrow_names(rc, bicausal, tmp_path):
         render(bg, out, assign_causality(bg))
         assert "<svg" in out.read_text()
     assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
+
+
+@pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz is not installed")
+def test_real_graphviz_draws_png_and_pdf(rc, bicausal, tmp_path):
+    signatures = {"png": b"\x89PNG\r\n\x1a\n", "pdf": b"%PDF-"}
+    for bg in (rc, bicausal):
+        for fmt, magic in signatures.items():
+            out = tmp_path / f"{bg.name}.{fmt}"
+            assert render(bg, out, assign_causality(bg)) == fmt
+            assert out.read_bytes().startswith(magic)
+    assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
+
+
+@pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz is not installed")
+def test_real_graphviz_svg_names_every_element(rc2):
+    text = render_svg(rc2, assign_causality(rc2))
+    for element in rc2:
+        assert f">{element.name}<" in text
