@@ -42,7 +42,13 @@ class OptionalDependencyError(BondGraphError, ImportError):
 
 
 def import_control():
-    """The ``control`` module, or a clear error saying how to install it."""
+    """The ``control`` module, or a clear error saying how to install it.
+
+    Examples
+    --------
+    >>> import_control().__name__
+    'control'
+    """
     try:
         import control
     except ImportError:
@@ -57,7 +63,16 @@ def explicit_equations(model, where):
     """State equations of *model* that python-control can run, else a project error.
 
     *model* is a BondGraph or its StateEquations; the equations must be an
-    explicit ODE (no implicit loop) without input derivatives.
+    explicit ODE (no implicit loop) without input derivatives.  *where*
+    starts the error messages.
+
+    Examples
+    --------
+    >>> from bondgraph import BondGraph, Se, C, ZeroJunction
+    >>> bg = BondGraph("stiff"); bg.add(Se("u"), ZeroJunction("J"), C("C1"))
+    >>> _ = bg.connect("u", "J"); _ = bg.connect("J", "C1")
+    >>> explicit_equations(bg, "export").states   # C1 is in derivative causality: no state
+    []
     """
     if isinstance(model, StateEquations):
         eqs = model
@@ -84,7 +99,14 @@ def explicit_equations(model, where):
 def bound_parameters(graph, used, parameters, where):
     """Numeric values of the parameters among *used* (symbols), defaults overridden.
 
-    Returns a dict parameter name -> float, sorted by name.
+    Returns a dict parameter name -> float, sorted by name; unknown,
+    missing and non-numeric values are :class:`ModelError` naming them.
+
+    Examples
+    --------
+    >>> bg = BondGraph("g", parameters={"m": 1.0, "b": 2.0, "unused": 3.0})
+    >>> bound_parameters(bg, sympy.symbols("m b x"), {"b": 5}, "export")
+    {'b': 5.0, 'm': 1.0}
     """
     given = dict(parameters or {})
     unknown = sorted(set(given) - set(graph.parameters))
@@ -138,6 +160,8 @@ def _selected_outputs(eqs, outputs, where):
         return chosen
     chosen = {}
     for name in outputs:
+        if name in chosen:
+            raise ModelError(f"{where}: output '{name}' is asked for twice")
         if name in eqs.outputs:
             chosen[name] = eqs.outputs[name]
         elif name in states:
@@ -156,6 +180,12 @@ def vector_function(exprs, args, where):
     Arguments are dummified, so no model name reaches the generated source.
     Math errors (a square root of a negative number, a division by zero)
     become :class:`EquationError` naming *where*.
+
+    Examples
+    --------
+    >>> x, y = sympy.symbols("x y")
+    >>> vector_function([x + y, sympy.sqrt(x)], [x, y], "demo")(4.0, 1.0).tolist()
+    [5.0, 2.0]
     """
     if not exprs:
         return lambda *a: np.zeros(0)

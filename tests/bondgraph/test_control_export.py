@@ -273,3 +273,25 @@ def test_importing_the_packages_does_not_import_python_control():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                           cwd=Path(__file__).resolve().parents[2])
     assert done.stdout.strip() == "False"
+
+
+def driven_rc():
+    """An RC cell whose source follows a sin(w t): a law depending on time explicitly."""
+    bg = BondGraph("driven_rc", parameters={"R1": 1.0, "C1": 1.0, "w": 2.0})
+    bg.add(Se("u", value="a*sin(w*t)", inputs=["a"]), OneJunction("J"), R("R1"), C("C1"))
+    for x, y in [("u", "J"), ("J", "R1"), ("J", "C1")]:
+        bg.connect(x, y)
+    return bg
+
+
+def test_time_varying_laws_are_evaluated_at_the_given_time():
+    # dq/dt = (a sin(w t) - q/C1)/R1
+    sys_ = to_control(driven_rc())
+    assert np.allclose(sys_.dynamics(0.3, [0.5], [2.0]), [2.0 * np.sin(0.6) - 0.5], rtol=1e-14)
+    lin = linearize(driven_rc(), [0.5], [2.0], time=0.3)
+    assert np.allclose(lin.B, [[np.sin(0.6)]], rtol=1e-14) and np.allclose(lin.A, [[-1.0]])
+
+
+def test_output_asked_for_twice_is_refused(msd_file):
+    with pytest.raises(ModelError, match="output 'v' is asked for twice"):
+        to_control(msd_file, outputs=["v", "v"])
