@@ -25,6 +25,7 @@ Examples
 """
 
 import functools
+import math
 
 import sympy
 
@@ -149,7 +150,7 @@ class FlatnessController:
     """
 
     def __init__(self, scenario, params=None, *, law="paper", gains=None, valve_model=None, derivative_cutoff=60.0,
-                 feedback=True):
+                 feedback=True, friction_compensation=None):
         if law not in LAWS:
             raise ModelError(f"FlatnessController law must be one of {', '.join(LAWS)} (got {law!r})")
         self.scenario = scenario
@@ -164,6 +165,9 @@ class FlatnessController:
         self.gains = g
         self.valve = valve_model if valve_model is not None else fit_polynomial_model(p)
         self.feedback = feedback
+        if friction_compensation is None:
+            friction_compensation = law == "improved"
+        self.friction_compensation = bool(friction_compensation)
         eqs, analysis = control_analysis()
         law_exprs = flatness_law()
         pvals = {sympy.Symbol(k): v for k, v in eqs.graph.parameters.items() if v is not None}
@@ -218,7 +222,18 @@ class FlatnessController:
         g = self.gains
         e_y, e_K = y - d["y"], K - d["K"]
         w_K = d["dK"] - g["lambda_K"] * e_K
-        w_y = d["j"] - g["lambda_y"] * e_y - g["lambda_v"] * (v - d["v"]) - g["lambda_a"] * (a - d["a"])
+        if self.friction_compensation:
+            # Coulomb level of the nominal friction along the desired velocity, smoothed over the
+            # Stribeck velocity: the acceleration the pressures must give is a_d + F_hat / M
+            v0 = p.v_stribeck if p.v_stribeck > 0 else 0.01
+            th = math.tanh(d["v"] / v0)
+            F_hat = p.F_coulomb * th
+            dF_hat = p.F_coulomb * (1.0 - th * th) / v0 * d["a"]
+            a = a - F_hat / p.M
+            w_y_ff = d["j"] + dF_hat / p.M
+        else:
+            w_y_ff = d["j"]
+        w_y = w_y_ff - g["lambda_y"] * e_y - g["lambda_v"] * (v - d["v"]) - g["lambda_a"] * (a - d["a"])
         if self.law == "improved":
             if not self._saturated:
                 self._integral_y += p.Ts * e_y

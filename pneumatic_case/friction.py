@@ -18,7 +18,14 @@ Two forms are provided:
   the control model and the inverse model (which needs ``dF_f/dt``);
 * :func:`friction_with_stiction` is a Karnopp stick-slip model for the
   plant: within ``|v| < v_eps`` the friction balances the applied force up to
-  ``F_s`` (the load sticks), outside it is the Stribeck curve.
+  ``F_s`` (the load sticks), outside it is the Stribeck curve. The plant
+  (:class:`pneumatic_case.plant.Plant`, ``friction_model="karnopp"``)
+  integrates this law with the stick/slip switching done between steps: a
+  load that sticks gets exactly zero velocity (no residual creep inside the
+  band) and stays at rest while the applied force is within ``F_s``;
+* :func:`lugre_friction` is the LuGre bristle model (the plant's
+  ``friction_model="lugre"``), and :func:`stribeck_curve_scalar` the curve
+  for one float, the plant's hot path.
 
 Examples
 --------
@@ -28,6 +35,8 @@ Examples
 >>> [round(float(f), 3) for f in stribeck_friction([-1.0, 0.0, 1.0], p)]
 [-10.0, 0.0, 10.0]
 """
+
+import math
 
 import numpy as np
 
@@ -39,6 +48,8 @@ __all__ = [
     "stribeck_friction",
     "stribeck_friction_derivative",
     "friction_with_stiction",
+    "stribeck_curve_scalar",
+    "lugre_friction",
 ]
 
 #: Default regularisation / stick velocity (m/s): 1 % of the default Stribeck velocity.
@@ -196,3 +207,62 @@ def friction_with_stiction(v, applied_force, params, v_eps=DEFAULT_V_EPS):
     sticking = np.clip(applied_force, -params.F_static, params.F_static)
     sliding = stribeck_curve(v, params) * np.sign(v)
     return np.where(stuck, sticking, sliding)
+
+
+def stribeck_curve_scalar(v, params):
+    """:func:`stribeck_curve` for one float, without numpy (the plant's hot path).
+
+    Examples
+    --------
+    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> from pneumatic_case.friction import stribeck_curve_scalar
+    >>> stribeck_curve_scalar(0.0, CylinderParameters()), round(stribeck_curve_scalar(1.0, CylinderParameters()), 9)
+    (15.0, 10.0)
+    """
+    F_c, F_s, v_s = params.F_coulomb, params.F_static, params.v_stribeck
+    if v_s == 0:
+        return F_s if v == 0 else F_c
+    return F_c + (F_s - F_c) * math.exp(-((v / v_s) ** 2))
+
+
+def lugre_friction(v, z, params, stiffness, damping):
+    """LuGre friction force and bristle rate (N, m/s), for one float.
+
+    ``dz/dt = v - stiffness |v| z / g(v)`` and ``F_f = stiffness z +
+    damping dz/dt``, with ``g`` the Stribeck curve (:func:`stribeck_curve`):
+    in steady sliding ``F_f = g(v) sgn(v)``, at rest the bristles deflect
+    like a spring of *stiffness* (presliding) until the force reaches
+    about ``F_s``. Viscous friction ``b v`` is not included.
+
+    Parameters
+    ----------
+    v : float
+        Velocity (m/s).
+    z : float
+        Bristle deflection (m).
+    params : CylinderParameters
+    stiffness, damping : float
+        ``sigma_0`` (N/m) and ``sigma_1`` (N s/m).
+
+    Returns
+    -------
+    (float, float)
+        ``(F_f, dz/dt)``.
+
+    References
+    ----------
+    C. Canudas de Wit, H. Olsson, K. J. Astrom, P. Lischinsky, "A new model
+    for control of systems with friction", IEEE TAC 40(3), 1995.
+
+    Examples
+    --------
+    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> from pneumatic_case.friction import lugre_friction
+    >>> p = CylinderParameters()
+    >>> F, dz = lugre_friction(0.5, 10.0 / 1e5, p, 1e5, 1300.0)  # steady sliding: z = g(v) / sigma_0
+    >>> round(F, 6), abs(dz) < 1e-12
+    (10.0, True)
+    """
+    g = stribeck_curve_scalar(v, params)
+    dz = v - stiffness * abs(v) * z / g if g > 0 else v
+    return stiffness * z + damping * dz, dz

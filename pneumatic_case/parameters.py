@@ -112,14 +112,38 @@ class CylinderParameters:
     pressure_sensor_min, pressure_sensor_max : float
         Range of the pressure sensors (Pa, absolute).
     lambda_K, lambda_a, lambda_v, lambda_y : float
-        Feedback gains of (23): stiffness (1/s) and position (a triple pole
-        at -40 rad/s gives 120, 4800, 64000).  ``lambda_K`` is tuned to 150
-        (the note assumes 30): against the thermal plant the chamber gas
-        relaxes towards the wall temperature after every move, a slow
-        disturbance of dK/dt that 30 1/s leaves as a 4-8 N/m steady error
-        (measured: fig7 3.7, fig8 7.8 N/m); 150 1/s brings it to 1.4 and
-        1.9 N/m, close to the floor set by the 12-bit pressure sensors
-        (one step, 244 Pa, is about 2 N/m of stiffness).
+        Feedback gains of the paper's law (23): stiffness (1/s) and position
+        (a triple pole at -40 rad/s gives 120, 4800, 64000, the reference
+        note's assumption). ``lambda_K`` was raised from the note's 30 to 150
+        **after seeing results** (the paper gives no numbers). Measured on the
+        plant of the first release (tanh friction, no noise, no valve delay,
+        start on the desired state), fig7 / fig8:
+
+        * lambda_K = 30: steady stiffness error 3.7 / 7.8 N/m, max 27 / 46
+          N/m. Without pressure quantisation the steady error is 3.4 / 7.1
+          (so it is not a sensor floor); without heat exchange (K_th = 0) it
+          is 1.8 / 1.5, with a 30 times faster exchange 1.1 / 1.5: it is the
+          gas relaxing towards the wall temperature after each move, a slow
+          disturbance a proportional loop leaves as e = d / lambda_K. The max
+          error (46 N/m in fig8, over the paper's 45) is not thermal: 50 / 50
+          N/m with K_th = 0 or x30; it comes where dK_d/dt jumps (fig8's K_d
+          is only C^0) and is set by lambda_K and the valve lag.
+        * lambda_K = 150: steady 1.4 / 1.9 N/m, max 5.8 / 13 N/m. The
+          residue is part quantisation (0.7 / 1.4 N/m without it) and part
+          thermal (1.0 / 1.1 with K_th x30).
+
+        ``pneumatic_case.cli`` reprints these measurements; the improved law
+        rejects the slow thermal disturbance by integral action instead.
+    position_pole, integral_pole : float
+        Improved law, position (rad/s): characteristic polynomial ``(s +
+        position_pole)^3 (s + integral_pole)``; rule: the note's triple pole
+        at 40 (so the two laws differ only by the integral) and the integral
+        pole a quarter of it, 10.
+    stiffness_pole, stiffness_integral_pole : float
+        Improved law, stiffness (rad/s): ``(s + stiffness_pole)(s +
+        stiffness_integral_pole)``; rule: a fifth of the valve's natural
+        frequency (2 pi 80 Hz / 5 = 100 rad/s, so the valve lag stays
+        negligible in the loop) and the integral pole a quarter of it, 25.
 
     Raises
     ------
@@ -176,15 +200,15 @@ class CylinderParameters:
     pressure_sensor_min: float = 0.0
     pressure_sensor_max: float = 10e5
     # Controller gains: the paper's law (23).
-    lambda_K: float = 150.0  # tuned: the note's assumed 30 leaves 4-8 N/m steady error
+    lambda_K: float = 150.0  # raised from the note's 30 after seeing results (see the docstring)
     lambda_a: float = 120.0
     lambda_v: float = 4800.0
     lambda_y: float = 64000.0
     # Controller poles of the improved law (pole placement, see controller.improved_gains).
     position_pole: float = 40.0
     integral_pole: float = 10.0
-    stiffness_pole: float = 30.0
-    stiffness_integral_pole: float = 10.0
+    stiffness_pole: float = 100.0
+    stiffness_integral_pole: float = 25.0
 
     #: Field names whose values are assumptions (not from the paper).
     assumed: ClassVar[frozenset] = frozenset()

@@ -51,6 +51,7 @@ from bondgraph import state_equations
 from bondgraph.exceptions import ModelError, ValidationError
 from inversion.codegen import compile_scalar_function
 
+from .friction import lugre_friction, stribeck_curve_scalar
 from .models import thermal_model
 from .parameters import ISO_RHO_REF, ISO_T_REF, CylinderParameters, _iso_factor
 
@@ -366,17 +367,12 @@ class Plant:
 
     # -- friction laws ------------------------------------------------------------------
     def _curve(self, v):
-        c = self.cylinder
-        if c.v_stribeck == 0:
-            return c.F_coulomb
-        return c.F_coulomb + (c.F_static - c.F_coulomb) * math.exp(-((v / c.v_stribeck) ** 2))
+        return stribeck_curve_scalar(v, self.cylinder)
 
     def _lugre_force(self, v, z):
         """LuGre force and bristle rate for velocity *v* and deflection *z*."""
         pp = self.params
-        g = self._curve(v)
-        dz = v - pp.lugre_stiffness * abs(v) * z / g if g > 0 else v
-        return pp.lugre_stiffness * z + pp.lugre_damping * dz, dz
+        return lugre_friction(v, z, self.cylinder, pp.lugre_stiffness, pp.lugre_damping)
 
     def friction_force(self, x, applied_force=None):
         """Dry friction force ``F_f`` (N) at state *x* (sign convention of (1)).
