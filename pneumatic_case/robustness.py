@@ -1,0 +1,372 @@
+"""Robustness of the closed loop to a plant that is not the controller's model.
+
+The controller always keeps the nominal parameters; only the plant is
+perturbed, by multiplicative factors on the load mass ``M``, the viscous
+friction ``b``, the dry friction (Coulomb and static levels together), the
+dead volumes, the valve capacity (its sonic conductance), the valve
+bandwidth, and the supply pressure and temperature (the valves' orifices
+stay the same: changing ``P_S`` or ``T_S`` does not rescale them), through
+:meth:`pneumatic_case.plant.PlantParameters.perturbed`.  The plant keeps its
+own nominal departures from the control model (stick-slip friction, sensor
+noise and quantisation, valve delay, a start off the desired state; see
+:func:`pneumatic_case.simulation.simulate`).  Two studies, both sweeps of independent closed-loop runs
+(:func:`pneumatic_case.sweeps.run_sweep`):
+
+* **one at a time** (:func:`one_at_a_time`): each factor over a few values,
+  the others nominal, both scenarios (figures 7 and 8);
+* **Monte Carlo** (:func:`monte_carlo`): every factor drawn at once,
+  log-uniformly within :data:`FACTOR_RANGES`' ranges, seeded, on figure 8
+  (the harder scenario: the stiffness changes during the moves).
+
+Each run is judged against the paper's published bounds
+(:data:`pneumatic_case.cli.PAPER_OUTCOME`: max position error < 2.5 mm,
+steady < 1.2 mm, max stiffness error <= 45 N/m, steady < 2 N/m, pressures
+in [1, 7] bar, inputs within +-10 V); the voltages are saturated by the
+valves, so the input bound is judged on the commanded (clipped) value and
+the time spent saturated is reported beside it.
+
+Examples
+--------
+>>> run = robustness_run("fig7", "paper", (("M", 1.0),), 0, 0.5)
+>>> run["law"], sorted(run["met"])[:2]
+('paper', ['input_range_V', 'max_position_error_m'])
+"""
+
+import math
+
+import numpy as np
+
+from bondgraph.exceptions import ModelError
+
+from .parameters import CylinderParameters
+from .sweeps import run_sweep
+
+__all__ = [
+    "FACTOR_RANGES",
+    "LAWS",
+    "robustness_run",
+    "one_at_a_time",
+    "monte_carlo",
+    "RobustnessStudy",
+    "robustness_study",
+]
+
+#: Perturbation name -> (description, one-at-a-time factors, Monte Carlo range of the factor).
+FACTOR_RANGES = {
+    "M": ("load mass", (0.5, 0.75, 1.5, 2.0), (0.8, 1.25)),
+    "b": ("viscous friction", (0.5, 1.5, 2.0, 3.0), (0.5, 2.0)),
+    "dry_friction": ("dry friction (Coulomb and static)", (0.5, 2.0, 3.0), (0.5, 2.0)),
+    "dead_volume": ("dead volumes", (0.5, 2.0, 4.0), (0.5, 2.0)),
+    "valve_capacity": ("valve capacity", (0.6, 0.8, 1.25), (0.8, 1.2)),
+    "valve_bandwidth": ("valve bandwidth", (0.375, 0.625, 1.5), (0.5, 1.25)),
+    "P_S": ("supply pressure", (0.9, 0.95, 1.05), (0.95, 1.05)),
+    "T_S": ("supply temperature", (0.95, 1.05), (0.966, 1.034)),
+}
+
+#: Control laws compared: the paper's (23) and the improved one (integral action, anti-windup).
+LAWS = ("paper", "improved")
+
+#: The scenarios' metrics judged against the paper's bounds.
+METRICS = ("max_position_error_m", "steady_position_error_m", "max_stiffness_error_N_per_m",
+           "steady_stiffness_error_N_per_m", "pressure_range_bar", "input_range_V")
+
+
+def _check_factors(factors):
+    factors = dict(factors)
+    for name in factors:
+        if name not in FACTOR_RANGES:
+            raise ModelError(f"unknown perturbation {name!r} (known: {', '.join(FACTOR_RANGES)})")
+    return factors
+
+
+def _simulate(scenario, law, factors, seed, duration):
+    from .plant import PlantParameters
+    from .simulation import simulate
+
+    nominal = CylinderParameters()
+    plant_params = PlantParameters(cylinder=nominal).perturbed(**factors)
+    return simulate(scenario, params=nominal, plant_params=plant_params, controller=law, seed=seed,
+                    duration=duration)
+
+
+def robustness_run(scenario_name, law, factors, seed, duration=None):
+    """One closed-loop run against a perturbed plant, judged against the paper's bounds (a sweep task).
+
+    Parameters
+    ----------
+    scenario_name : {"fig7", "fig8"}
+    law : {"paper", "improved"}
+    factors : tuple of (str, float)
+        Multiplicative factors on the plant (keys of :data:`FACTOR_RANGES`).
+    seed : int
+        Seed of the plant's random parts (sensor noise), when it has any.
+    duration : float, optional
+        Shorter horizon than the scenario's (tests, quick runs).
+
+    Returns
+    -------
+    dict
+        ``scenario, law, factors, seed``, the :func:`~pneumatic_case.simulation.metrics`
+        under ``metrics``, ``met`` (criterion -> True/False/None),
+        ``all_met``, ``saturated_fraction`` (samples with an input at the
+        limit), the errors of the initial convergence left out of the
+        maxima (``initial_max_*``, see :func:`~pneumatic_case.simulation.metrics`)
+        and ``worst_ratio`` (largest error / bound over the four
+        error bounds).
+    """
+    from .cli import PAPER_OUTCOME, results_table
+    from .scenarios import scenarios
+    from .simulation import metrics
+
+    known = scenarios()
+    if scenario_name not in known:
+        raise ModelError(f"unknown scenario {scenario_name!r} (known: {', '.join(known)})")
+    factor_map = _check_factors(factors)
+    run = _simulate(known[scenario_name], law, factor_map, int(seed), duration)
+    m = metrics(run)
+    _, verdicts = results_table({scenario_name: m})
+    met = verdicts[scenario_name]
+    ratios = [m[key] / bound for key, _, kind, bound, _, _ in PAPER_OUTCOME
+              if kind in ("<", "<=") and m.get(key) is not None]
+    return {"scenario": scenario_name, "law": law, "factors": dict(factor_map), "seed": int(seed),
+            "metrics": {k: m[k] for k in METRICS}, "met": met,
+            "all_met": all(v is not False for v in met.values()),
+            "saturated_fraction": m["input_saturation_fraction"],
+            "initial_max_position_error_m": m.get("initial_max_position_error_m"),
+            "initial_max_stiffness_error_N_per_m": m.get("initial_max_stiffness_error_N_per_m"),
+            "worst_ratio": float(max(ratios)) if ratios else None}
+
+
+def one_at_a_time(*, perturbations=None, laws=None, scenario_names=("fig7", "fig8"), duration=None, seed=0,
+                  executor=None, workers=None):
+    """Each factor changed alone on the plant: one row per (factor, value, law, scenario).
+
+    Parameters
+    ----------
+    perturbations : mapping of str to sequence of float, optional
+        Factors to try per perturbation (default: those of :data:`FACTOR_RANGES`);
+        the nominal plant (all factors 1) is always run once.
+    laws : sequence of str, optional
+        Default :data:`LAWS`, both.
+    scenario_names : sequence of str, optional
+    duration : float, optional
+    seed : int, optional
+    executor, workers
+        As for :func:`pneumatic_case.sweeps.run_sweep`.
+
+    Returns
+    -------
+    list of dict
+        :func:`robustness_run` results, with ``parameter`` (None for the
+        nominal plant) and ``factor`` added.
+    """
+    if perturbations is None:
+        perturbations = {name: spec[1] for name, spec in FACTOR_RANGES.items()}
+    laws = tuple(laws) if laws is not None else LAWS
+    points = [(None, 1.0)] + [(name, float(f)) for name, values in perturbations.items() for f in values]
+    for name, _ in points[1:]:
+        _check_factors({name: 1.0})
+    tasks, labels = [], []
+    for name, factor in points:
+        factors = () if name is None else ((name, factor),)
+        for law in laws:
+            for scenario_name in scenario_names:
+                tasks.append((scenario_name, law, factors, int(seed), duration))
+                labels.append((name, factor))
+    rows = run_sweep(robustness_run, tasks, executor=executor, workers=workers)
+    return [dict(row, parameter=name, factor=factor) for row, (name, factor) in zip(rows, labels)]
+
+
+def _draws(runs, seed):
+    rng = np.random.default_rng(seed)
+    draws = []
+    for _ in range(runs):
+        draws.append(tuple((name, float(np.exp(rng.uniform(math.log(lo), math.log(hi)))))
+                           for name, (_, _, (lo, hi)) in FACTOR_RANGES.items()))
+    return draws
+
+
+def monte_carlo(runs=100, *, laws=None, scenario_name="fig8", duration=None, seed=0, executor=None, workers=None):
+    """Every factor drawn at once (log-uniform in :data:`FACTOR_RANGES`' ranges), seeded.
+
+    The same draws are used for every law, so the laws are compared on the
+    same plants.
+
+    Parameters
+    ----------
+    runs : int, optional
+        Random plants (each simulated once per law).
+    laws, scenario_name, duration, executor, workers
+        As for :func:`one_at_a_time`.
+    seed : int, optional
+        Seed of the draws; run ``i`` gets plant seed ``seed + i``.
+
+    Returns
+    -------
+    list of dict
+        :func:`robustness_run` results with ``draw`` (the plant's index).
+    """
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+        raise ModelError(f"runs must be a positive integer (got {runs!r})")
+    laws = tuple(laws) if laws is not None else LAWS
+    draws = _draws(runs, seed)
+    tasks, index = [], []
+    for i, factors in enumerate(draws):
+        for law in laws:
+            tasks.append((scenario_name, law, factors, int(seed) + i, duration))
+            index.append(i)
+    rows = run_sweep(robustness_run, tasks, executor=executor, workers=workers)
+    return [dict(row, draw=i) for row, i in zip(rows, index)]
+
+
+_LABELS = {"max_position_error_m": ("max position error", 1e3, "mm"),
+           "steady_position_error_m": ("steady position error", 1e3, "mm"),
+           "max_stiffness_error_N_per_m": ("max stiffness error", 1.0, "N/m"),
+           "steady_stiffness_error_N_per_m": ("steady stiffness error", 1.0, "N/m"),
+           "pressure_range_bar": ("pressures", 1.0, "bar"),
+           "input_range_V": ("inputs", 1.0, "V")}
+
+
+def _failures(row):
+    """The bounds a run misses, as short phrases with the value."""
+    out = []
+    for key, verdict in row["met"].items():
+        if verdict is False:
+            label, scale, unit = _LABELS[key]
+            value = row["metrics"][key]
+            text = (f"[{value[0]:.2f}, {value[1]:.2f}] {unit}" if isinstance(value, list)
+                    else f"{value * scale:.2f} {unit}")
+            out.append(f"{label} {text}")
+    return out
+
+
+class RobustnessStudy:
+    """Both robustness studies and their summaries.
+
+    Built by :func:`robustness_study`.
+
+    Attributes
+    ----------
+    one_at_a_time : list of dict
+    monte_carlo : list of dict
+    laws : tuple of str
+    """
+
+    def __init__(self, one_at_a_time_rows, monte_carlo_rows, laws):
+        self.one_at_a_time = list(one_at_a_time_rows)
+        self.monte_carlo = list(monte_carlo_rows)
+        self.laws = tuple(laws)
+
+    def bounds_table(self):
+        """Per (parameter, factor, law, scenario): which bounds are met.
+
+        Returns
+        -------
+        list of dict
+            ``parameter, factor, law, scenario, met, all_met, failures``.
+        """
+        return [{"parameter": r["parameter"] or "nominal", "factor": r["factor"], "law": r["law"],
+                 "scenario": r["scenario"], "met": r["met"], "all_met": r["all_met"], "failures": _failures(r)}
+                for r in self.one_at_a_time]
+
+    def worst_case(self):
+        """The run with the largest error relative to its bound, per law and study.
+
+        Returns
+        -------
+        dict
+            ``{"one_at_a_time": {law: row}, "monte_carlo": {law: row}}``.
+        """
+        out = {}
+        for study, rows in (("one_at_a_time", self.one_at_a_time), ("monte_carlo", self.monte_carlo)):
+            out[study] = {}
+            for law in self.laws:
+                mine = [r for r in rows if r["law"] == law and r["worst_ratio"] is not None]
+                if mine:
+                    out[study][law] = max(mine, key=lambda r: r["worst_ratio"])
+        return out
+
+    def monte_carlo_summary(self):
+        """Per law: runs, fraction meeting each bound and all of them.
+
+        Returns
+        -------
+        dict law -> dict
+        """
+        out = {}
+        for law in self.laws:
+            mine = [r for r in self.monte_carlo if r["law"] == law]
+            if not mine:
+                continue
+            met = {key: float(np.mean([r["met"][key] is not False for r in mine])) for key in mine[0]["met"]}
+            out[law] = {"runs": len(mine), "fraction_met": met,
+                        "fraction_all_met": float(np.mean([r["all_met"] for r in mine]))}
+        return out
+
+    def statements(self):
+        """Plain sentences: where the paper's bounds hold and where they do not, per law."""
+        lines = []
+        for law in self.laws:
+            rows = [r for r in self.one_at_a_time if r["law"] == law]
+            nominal = [r for r in rows if r["parameter"] is None]
+            nominal_ok = all(r["all_met"] for r in nominal)
+            lines.append(f"{law} law, nominal plant: "
+                         + ("every bound met" if nominal_ok else
+                            "bounds NOT met: " + "; ".join(f"{r['scenario']}: {', '.join(_failures(r))}"
+                                                          for r in nominal if not r["all_met"])))
+            held, broke = [], []
+            for name in FACTOR_RANGES:
+                mine = [r for r in rows if r["parameter"] == name]
+                if not mine:
+                    continue
+                factors = sorted({r["factor"] for r in mine})
+                ok = [f for f in factors if all(r["all_met"] for r in mine if r["factor"] == f)]
+                bad = [r for r in mine if not r["all_met"]]
+                if not bad:
+                    held.append(f"{name} x{factors[0]:g}..x{factors[-1]:g}")
+                else:
+                    worst = max(bad, key=lambda r: r["worst_ratio"] or 0.0)
+                    broke.append(f"{name} (met at x{', x'.join(f'{f:g}' for f in ok) if ok else ' none'}; "
+                                 f"fails at x{', x'.join(f'{f:g}' for f in factors if f not in ok)}, worst x"
+                                 f"{worst['factor']:g} {worst['scenario']}: {', '.join(_failures(worst))})")
+            if held:
+                lines.append(f"{law} law, bounds hold one at a time for: " + ", ".join(held))
+            if broke:
+                lines.append(f"{law} law, bounds do NOT hold for: " + "; ".join(broke))
+        for law, summary in self.monte_carlo_summary().items():
+            lines.append(f"{law} law, Monte Carlo ({summary['runs']} random plants): all bounds met in "
+                         f"{100 * summary['fraction_all_met']:.0f} % of the runs; " + ", ".join(
+                             f"{_LABELS[k][0]} {100 * v:.0f} %" for k, v in summary["fraction_met"].items()))
+        return lines
+
+    def as_dict(self):
+        """Everything, JSON-ready."""
+        return {"laws": list(self.laws), "bounds_table": self.bounds_table(),
+                "one_at_a_time": self.one_at_a_time, "monte_carlo": self.monte_carlo,
+                "monte_carlo_summary": self.monte_carlo_summary(), "worst_case": self.worst_case(),
+                "statements": self.statements()}
+
+    def __str__(self):
+        lines = ["Robustness (plant perturbed, controller nominal):"]
+        header = f"  {'perturbation':<16}{'factor':>7}  {'law':<9}{'scenario':<9}bounds"
+        lines.append(header)
+        for r in self.bounds_table():
+            verdict = "all met" if r["all_met"] else "NOT MET: " + ", ".join(r["failures"])
+            lines.append(f"  {r['parameter']:<16}{r['factor']:>7g}  {r['law']:<9}{r['scenario']:<9}{verdict}")
+        lines += ["  " + s for s in self.statements()]
+        return "\n".join(lines)
+
+
+def robustness_study(*, runs=100, perturbations=None, laws=None, duration=None, seed=0, executor=None,
+                     workers=None, one_at_a_time_scenarios=("fig7", "fig8")):
+    """Both studies, through one executor.
+
+    Returns
+    -------
+    RobustnessStudy
+    """
+    laws = tuple(laws) if laws is not None else LAWS
+    oat = one_at_a_time(perturbations=perturbations, laws=laws, scenario_names=one_at_a_time_scenarios,
+                        duration=duration, seed=seed, executor=executor, workers=workers)
+    mc = monte_carlo(runs, laws=laws, duration=duration, seed=seed, executor=executor, workers=workers) if runs else []
+    return RobustnessStudy(oat, mc, laws)

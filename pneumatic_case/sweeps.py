@@ -1,0 +1,160 @@
+"""Sweeps as lists of independent tasks, run through any ``concurrent.futures.Executor``.
+
+A sweep is a picklable top-level function and a list of argument tuples;
+:func:`run_sweep` submits one task per tuple and returns the results **in
+task order**, whatever order the workers finish in.  The executor is the
+caller's choice:
+
+* none given: a :class:`concurrent.futures.ProcessPoolExecutor` with
+  ``workers`` processes (one per core by default), created and shut down
+  by the call; ``workers=1`` runs the tasks in the calling process;
+* a :class:`~concurrent.futures.ThreadPoolExecutor` (tests, or tasks that
+  release the GIL);
+* a cluster: a Dask distributed client's executor works unchanged, since it
+  implements the same ``submit`` / ``Future.result`` interface::
+
+      from dask.distributed import Client
+      client = Client("scheduler-address:8786")
+      rows = run_sweep(task, arguments, executor=client.get_executor())
+
+  (the workers need this package installed; nothing here imports dask).
+
+Everything a task needs travels in its argument tuple (plain numbers,
+strings, tuples), so the same tasks give the same results on any executor:
+random draws are made by the caller, seeded, before the tasks are built.
+
+Examples
+--------
+>>> from concurrent.futures import ThreadPoolExecutor
+>>> with ThreadPoolExecutor(2) as pool:
+...     run_sweep(divmod, [(7, 2), (9, 4), (1, 1)], executor=pool)
+[(3, 1), (2, 1), (1, 0)]
+>>> run_sweep(pow, [(2, 10), (3, 2)], workers=1)
+[1024, 9]
+"""
+
+import contextlib
+import os
+from concurrent.futures import Executor, ProcessPoolExecutor
+
+from bondgraph.exceptions import BondGraphError
+
+__all__ = ["SweepError", "run_sweep", "default_workers", "sweep_executor"]
+
+
+class SweepError(BondGraphError, ValueError):
+    """A sweep that cannot be run: bad task function, arguments, executor or worker count."""
+
+
+def default_workers():
+    """The number of worker processes used when none is given: the usable cores.
+
+    Examples
+    --------
+    >>> default_workers() >= 1
+    True
+    """
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _check_task_function(function):
+    if not callable(function):
+        raise SweepError(f"sweep task must be callable (got {type(function).__name__})")
+    qualname = getattr(function, "__qualname__", "")
+    if "<locals>" in qualname or "<lambda>" in qualname:
+        raise SweepError(
+            f"sweep task {qualname!r} must be a top-level function (local functions and lambdas "
+            "cannot be sent to worker processes)"
+        )
+
+
+def run_sweep(function, arguments, *, executor=None, workers=None):
+    """Run ``function(*args)`` for every tuple of *arguments*; results in task order.
+
+    Parameters
+    ----------
+    function : callable
+        A top-level (picklable) function.
+    arguments : iterable of tuple
+        One argument tuple per task.
+    executor : concurrent.futures.Executor, optional
+        Where to run the tasks (kept open: the caller owns it).  Default: a
+        process pool of *workers* processes made for this call.
+    workers : int, optional
+        Size of the default process pool (default :func:`default_workers`);
+        1 runs the tasks one after the other in this process.  Ignored when
+        *executor* is given.
+
+    Returns
+    -------
+    list
+        ``[function(*args) for args in arguments]``, in that order.
+
+    Raises
+    ------
+    SweepError
+        If *function* is not a top-level callable, an argument is not a
+        tuple, *executor* is not an Executor or *workers* is not a positive
+        integer.  An exception raised by a task propagates unchanged.
+
+    Examples
+    --------
+    >>> run_sweep(max, [(1, 5), (4, 2)], workers=1)
+    [5, 4]
+    >>> run_sweep(max, [5], workers=1)
+    Traceback (most recent call last):
+    ...
+    pneumatic_case.sweeps.SweepError: sweep task 0: arguments must be a tuple (got int)
+    """
+    _check_task_function(function)
+    tasks = list(arguments)
+    for index, args in enumerate(tasks):
+        if not isinstance(args, tuple):
+            raise SweepError(f"sweep task {index}: arguments must be a tuple (got {type(args).__name__})")
+    if executor is not None:
+        if not isinstance(executor, Executor) and not callable(getattr(executor, "submit", None)):
+            raise SweepError(f"executor must be a concurrent.futures.Executor (got {type(executor).__name__})")
+        futures = [executor.submit(function, *args) for args in tasks]
+        return [future.result() for future in futures]
+    if workers is None:
+        workers = default_workers()
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise SweepError(f"workers must be a positive integer (got {workers!r})")
+    if workers == 1 or len(tasks) <= 1:
+        return [function(*args) for args in tasks]
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
+        futures = [pool.submit(function, *args) for args in tasks]
+        return [future.result() for future in futures]
+
+
+@contextlib.contextmanager
+def sweep_executor(executor=None, workers=None):
+    """One executor for several sweeps: *executor* itself, or a process pool shared by them.
+
+    Yields *executor* when given; otherwise a process pool of *workers*
+    processes (default :func:`default_workers`), shut down on exit, or None
+    (serial, in this process) for ``workers=1``.  Pass what it yields to
+    :func:`run_sweep` as ``executor=`` (None falls back to serial with
+    ``workers=1``).
+
+    Examples
+    --------
+    >>> with sweep_executor(workers=1) as pool:
+    ...     run_sweep(abs, [(-2,), (3,)], executor=pool, workers=1)
+    [2, 3]
+    """
+    if executor is not None:
+        yield executor
+        return
+    if workers is None:
+        workers = default_workers()
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise SweepError(f"workers must be a positive integer (got {workers!r})")
+    if workers == 1:
+        yield None
+        return
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        yield pool
