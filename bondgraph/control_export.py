@@ -134,8 +134,21 @@ def bound_parameters(graph, used, parameters, where):
     return values
 
 
-def _selected_outputs(eqs, outputs, where):
-    """Output labels and expressions: detectors, states, or expressions of them."""
+def selected_outputs(eqs, outputs, where):
+    """Output labels and expressions: detectors, states, or expressions of them.
+
+    *outputs* is None (every detector, else every state), a list of detector
+    or state names, or a mapping label -> expression (text or sympy) of the
+    states, inputs, parameters and detector signals (see :func:`to_control`).
+
+    Examples
+    --------
+    >>> from bondgraph import BondGraph, Se, R, C, OneJunction, Df
+    >>> bg = BondGraph("rc"); bg.add(Se("u"), OneJunction("J"), R("R1"), C("C1"), Df("i"))
+    >>> for a, b in [("u", "J"), ("J", "R1"), ("J", "C1"), ("J", "i")]: _ = bg.connect(a, b)
+    >>> selected_outputs(state_equations(bg), {"P": "u*i"}, "demo")
+    {'P': u*(u - q_C1/C1)/R1}
+    """
     if outputs is None:
         if eqs.outputs:
             return dict(eqs.outputs)
@@ -248,7 +261,7 @@ def to_control(model, *, parameters=None, outputs=None):
     control = import_control()
     where = "to_control"
     eqs = explicit_equations(model, where)
-    chosen = _selected_outputs(eqs, outputs, where)
+    chosen = selected_outputs(eqs, outputs, where)
     used = set()
     for expr in list(eqs.rhs) + list(chosen.values()):
         used |= expr.free_symbols
@@ -380,7 +393,7 @@ def linearize(model, x0=None, u0=None, *, parameters=None, outputs=None, time=0.
     control = import_control()
     where = "linearize"
     eqs = explicit_equations(model, where)
-    chosen = _selected_outputs(eqs, outputs, where)
+    chosen = selected_outputs(eqs, outputs, where)
     used = set()
     for expr in list(eqs.rhs) + list(chosen.values()):
         used |= expr.free_symbols

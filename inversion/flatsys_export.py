@@ -33,6 +33,7 @@ from bondgraph.control_export import (
     bound_parameters,
     explicit_equations,
     import_control,
+    selected_outputs,
     to_control,
     vector_function,
 )
@@ -86,11 +87,11 @@ def _state_values(inverse, eqs):
     return values
 
 
-def _forward_flag(eqs, inverse, lengths, where):
+def _forward_flag(eqs, inverse, outputs, lengths, where):
     """``[h, L_f h, ..., L_f^r h]`` per output; only the last may depend on the inputs."""
     flag = {}
     for name in inverse.outputs:
-        current = eqs.outputs[name]
+        current = outputs[name]
         seq = [current]
         for _ in range(1, lengths[name]):
             for u in eqs.inputs:
@@ -106,7 +107,7 @@ def _forward_flag(eqs, inverse, lengths, where):
     return flag
 
 
-def to_flatsys(inverse, *, parameters=None):
+def to_flatsys(inverse, *, parameters=None, output_expressions=None):
     """A flat inverse model as a ``control.flatsys.FlatSystem``.
 
     Parameters
@@ -117,6 +118,10 @@ def to_flatsys(inverse, *, parameters=None):
     parameters : mapping name -> number, optional
         Overrides of the model's parameter values; the values become the
         system's ``params`` (python-control may override them per call).
+    output_expressions : mapping output name -> expression, optional
+        The forward-model expression (text or sympy, of the states, inputs,
+        parameters and detector signals) of each inverse output that is not
+        a detector, such as one set by :meth:`InverseModel.with_output`.
 
     Returns
     -------
@@ -167,17 +172,26 @@ def to_flatsys(inverse, *, parameters=None):
         raise InversionError(
             f"{where}: the inverse of {name!r} does not determine the input(s) {', '.join(undetermined)}"
         )
-    missing = [o for o in inverse.outputs if o not in eqs.outputs]
+    given = dict(output_expressions or {})
+    unknown = sorted(set(given) - set(inverse.outputs))
+    if unknown:
+        raise InversionError(f"{where}: output_expressions names {', '.join(unknown)}, not outputs of "
+                             f"the inverse ({', '.join(inverse.outputs)})")
+    missing = [o for o in inverse.outputs if o not in eqs.outputs and o not in given]
     if missing:
-        raise InversionError(f"{where}: output(s) {', '.join(missing)} are not detectors of {name!r}")
-    base = to_control(eqs, parameters=parameters, outputs=inverse.outputs)
+        raise InversionError(
+            f"{where}: output(s) {', '.join(missing)} are not detectors of {name!r}: give their "
+            "expressions of the forward states in output_expressions"
+        )
+    outputs = selected_outputs(eqs, {o: given.get(o, sympy.Symbol(o)) for o in inverse.outputs}, where)
+    base = to_control(eqs, parameters=parameters, outputs=outputs)
 
     state_exprs = _state_values(inverse, eqs)
     input_exprs = [inverse.inputs[u.name] for u in eqs.inputs]
     flags, substitution = _flag_symbols(inverse, state_exprs + input_exprs)
     reverse_exprs = [_in_flag(e, inverse, flags, substitution) for e in state_exprs + input_exprs]
     lengths = {n: len(z) for n, z in flags.items()}
-    forward_seq = _forward_flag(eqs, inverse, lengths, where)
+    forward_seq = _forward_flag(eqs, inverse, outputs, lengths, where)
     forward_exprs = [e for n in inverse.outputs for e in forward_seq[n]]
 
     flag_symbols = [z for n in inverse.outputs for z in flags[n]]

@@ -218,7 +218,62 @@ def test_point_to_point_and_rest_to_rest_share_their_endpoints(exported, runs, k
     assert np.allclose(r["run_ours"].outputs[..., -1], [end[o] for o in inverse.outputs], rtol=1e-4)
 
 
+# ------------------------------------------------------------------ case study
+
+
+@pytest.fixture(scope="module")
+def cylinder():
+    from pneumatic_case.inversion_study import inverse_model
+    from pneumatic_case.models import stiffness_expression
+
+    inverse = inverse_model()  # outputs y and the stiffness K, set by with_output
+    fs = to_flatsys(inverse, output_expressions={"K": stiffness_expression()})
+    return inverse, fs
+
+
+def test_cylinder_flat_maps_undo_each_other(cylinder):
+    _, fs = cylinder
+    assert fs.output_labels == ["y", "K"] and fs.state_labels == ["p_M", "y", "P_P", "P_N"]
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        x = np.array([rng.uniform(-0.5, 0.5), rng.uniform(-0.1, 0.1), *rng.uniform(2e5, 5e5, 2)])
+        u = rng.uniform(-2e-3, 2e-3, size=2)
+        flag = fs.forward(x, u)
+        assert [len(z) for z in flag] == [4, 2]  # orders 3 and 1: total 4 = n, flat
+        x_back, u_back = fs.reverse(flag)
+        assert np.allclose(x_back, x, rtol=1e-9, atol=1e-12)
+        assert np.allclose(u_back, u, rtol=1e-9, atol=1e-15)
+
+
+def test_cylinder_point_to_point_reaches_the_target(cylinder):
+    inverse, fs = cylinder
+    duration = 0.5
+    T = np.linspace(0.0, duration, 801)
+    moves = {"y": rest_to_rest(0.0, duration, 0.0, 0.05, smoothness=3),
+             "K": rest_to_rest(0.0, duration, 1800.0, 2200.0, smoothness=1)}
+    ours = inverse.evaluate(moves, T)
+    column = {s: (ours[s] if s in ours.keys() else moves[s](T)) for s in fs.state_labels}
+    x0, xf = (np.array([column[s][k] for s in fs.state_labels]) for k in (0, -1))
+    u0, uf = (np.array([ours[u][k] for u in fs.input_labels]) for k in (0, -1))
+    plan = flatsys.point_to_point(fs, T, x0, u0, xf, uf, basis=flatsys.PolyFamily(8, duration))
+    x_plan, u_plan = plan.eval(T)
+    assert np.allclose(x_plan[:, -1], xf, rtol=1e-9)
+    run = control.input_output_response(
+        to_control(inverse.graph), T, u_plan, x0, solve_ivp_method="LSODA",
+        solve_ivp_kwargs={"rtol": 1e-9, "atol": 1e-12})
+    ok, error = reached_within(run, xf, np.abs(x_plan).max(axis=1), 1e-4)
+    assert ok, f"relative errors {error}"
+
+
 # ----------------------------------------------------------------------- errors
+
+
+def test_output_that_is_not_a_detector_needs_its_expression(cylinder):
+    inverse, _ = cylinder
+    with pytest.raises(InversionError, match="output.*K are not detectors.*output_expressions"):
+        to_flatsys(inverse)
+    with pytest.raises(InversionError, match="output_expressions names K2"):
+        to_flatsys(inverse, output_expressions={"K2": "P_N"})
 
 
 def test_non_flat_inverse_names_its_zero_dynamics():
