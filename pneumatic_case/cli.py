@@ -46,7 +46,9 @@ from bondgraph.commands import CommandParser, run_command
 from bondgraph.files import write_atomic
 
 __all__ = ["main", "build_parser", "hand_derivation_check", "thermal_comparison", "results_table",
-           "METRIC_KEYS", "PAPER_OUTCOME", "QUICK_DURATION"]
+           "assumption_lines", "explanation_runs", "explanation_lines", "first_release_plant",
+           "METRIC_KEYS", "PAPER_OUTCOME", "SATURATION_CRITERION", "JOB_CRITERIA", "QUICK_DURATION", "CONTROLLERS",
+           "EXPLANATION_VARIANTS"]
 
 _STATUS_OK = 0
 _STATUS_ERROR = 2
@@ -64,6 +66,14 @@ PAPER_OUTCOME = (
     ("pressure_range_bar", "pressures", "within", (1.0, 7.0), 1.0, "bar"),
     ("input_range_V", "inputs", "within", (-10.0, 10.0), 1.0, "V"),
 )
+
+#: The job's extra criterion: the controller clips its commands at +-10 V, so "inputs within +-10 V"
+#: is met by construction; the paper's bound means no saturation, judged after the initial convergence.
+SATURATION_CRITERION = ("tracking_input_range_V", "inputs not saturated (after the start)", "inside", (-10.0, 10.0),
+                        1.0, "V")
+
+#: The criteria of the job's results table.
+JOB_CRITERIA = PAPER_OUTCOME + (SATURATION_CRITERION,)
 
 #: The paper's path lengths in the thermal model (u_P -> y, u_N -> K) and its system dimension.
 PAPER_THERMAL = {"orders": {"y": 5, "K": 3}, "dimension": 8}
@@ -261,13 +271,15 @@ def _criterion_met(kind, bound, value):
     if kind == "<=":
         return value <= bound
     low, high = bound
+    if kind == "inside":  # strictly: an input clipped at the limit is saturated
+        return low < value[0] and value[1] < high
     return low <= value[0] and value[1] <= high
 
 
 def _format_value(kind, value, scale, unit):
     if value is None:
         return "n/a"
-    if kind == "within":
+    if kind in ("within", "inside"):
         return f"[{value[0] * scale:.2f}, {value[1] * scale:.2f}] {unit}"
     return f"{value * scale:.2f} {unit}"
 
@@ -275,17 +287,23 @@ def _format_value(kind, value, scale, unit):
 def _format_bound(kind, bound, scale, unit):
     if kind == "within":
         return f"in [{bound[0] * scale:g}, {bound[1] * scale:g}] {unit}"
+    if kind == "inside":
+        return f"in ({bound[0] * scale:g}, {bound[1] * scale:g}) {unit}"
     word = "below" if kind == "<" else "at most"
     return f"{word} {bound * scale:g} {unit}"
 
 
-def results_table(metrics_by_scenario):
+def results_table(metrics_by_scenario, *, criteria=PAPER_OUTCOME):
     """The closed-loop results side by side with the paper's published outcome.
 
     Parameters
     ----------
     metrics_by_scenario : mapping of str to dict
-        Scenario name to :func:`pneumatic_case.simulation.metrics`.
+        Column name (scenario, law) to :func:`pneumatic_case.simulation.metrics`.
+    criteria : sequence, optional
+        Rows ``(metric key, label, kind, bound, scale, unit)``, kind one of
+        ``"<"``, ``"<="``, ``"within"`` (inclusive range) and ``"inside"``
+        (strict range); default :data:`PAPER_OUTCOME`.
 
     Returns
     -------
@@ -308,7 +326,7 @@ def results_table(metrics_by_scenario):
         header += [name, "met"]
     rows = []
     verdicts = {name: {} for name in names}
-    for key, label, kind, bound, scale, unit in PAPER_OUTCOME:
+    for key, label, kind, bound, scale, unit in criteria:
         row = [label, _format_bound(kind, bound, scale, unit)]
         for name in names:
             value = metrics_by_scenario[name].get(key)
@@ -322,6 +340,195 @@ def results_table(metrics_by_scenario):
     for r in rows:
         lines.append("  " + "  ".join(str(c).ljust(w) for c, w in zip(r, widths)).rstrip())
     return "\n".join(lines), verdicts
+
+
+# -- assumptions and measured explanations ------------------------------------------------
+
+#: The two closed-loop laws compared by the job, the deployable one first.
+CONTROLLERS = ("improved", "paper")
+
+#: Variants of the first-release plant in which the stiffness-error explanations are measured:
+#: label, changes to PlantParameters, factors on its cylinder's fields, and the lambda_K values run.
+EXPLANATION_VARIANTS = (
+    ("as released", {}, {}, (30.0, 150.0)),
+    ("no pressure quantisation", {"quantise": False}, {}, (30.0, 150.0)),
+    ("no heat exchange (K_th = 0)", {}, {"K_th": 0.0}, (30.0,)),
+    ("heat exchange x30", {}, {"K_th": 30.0}, (30.0, 150.0)),
+)
+
+
+def first_release_plant(params):
+    """The plant of the first release: tanh friction, no noise, no valve delay (quantisation kept).
+
+    Examples
+    --------
+    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> first_release_plant(CylinderParameters()).friction_model
+    'tanh'
+    """
+    from .plant import PlantParameters
+
+    return PlantParameters(cylinder=params, friction_model="tanh", position_noise_std=0.0, pressure_noise_std=0.0,
+                           valve_delay=0.0)
+
+
+def assumption_lines(params, plant_params):
+    """Lines listing every value the closed loop uses, where it comes from and why.
+
+    Parameters
+    ----------
+    params : CylinderParameters
+        The controller's (nominal) parameters.
+    plant_params : PlantParameters
+        The plant's.
+
+    Returns
+    -------
+    list of str
+
+    Examples
+    --------
+    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> from pneumatic_case.plant import PlantParameters
+    >>> lines = assumption_lines(CylinderParameters(), PlantParameters())
+    >>> any("lambda_K = 150" in line for line in lines)
+    True
+    """
+    from .controller import improved_gains, paper_gains
+    from .simulation import INITIAL_OFFSET
+
+    p = params
+    paper = paper_gains(p)
+    improved = improved_gains(p)
+    rows = [
+        ("bench (paper)", f"l = {p.l:g} m, M = {p.M:g} kg, P_S = {p.P_S / 1e5:g} bar, P_E = {p.P_E / 1e5:g} bar, "
+                          f"u in +-{p.u_max:g} V", "from the paper"),
+        ("cylinder", f"bore {p.bore * 1e3:g} mm, rod {p.rod_diameter * 1e3:g} mm, dead volumes "
+                     f"{p.V_Pd * 1e6:g} / {p.V_Nd * 1e6:g} cm^3", "assumed: a 32 mm ISO bench"),
+        ("gas", f"k = {p.k:g} (control model), gamma = {p.gamma:g}, T_S = T_cyl = {p.T_S:g} K", "assumed"),
+        ("servovalves", f"q_max = {p.q_max * 1e3:g} g/s, b_cr = {p.b_cr:g}, null leak {100 * p.valve_leak:g} %",
+         "assumed (ISO 6358 orifices); the controller uses the polynomial fit (16)"),
+        ("sampling", f"Ts = {p.Ts * 1e3:g} ms, zero-order hold; velocity by a 60 Hz 2nd-order filtered derivative",
+         "assumed"),
+        ("paper's law (23)", f"lambda_K = {paper['lambda_K']:g} 1/s, lambda_a = {paper['lambda_a']:g}, "
+                             f"lambda_v = {paper['lambda_v']:g}, lambda_y = {paper['lambda_y']:g}",
+         "position: the note's triple pole at -40 rad/s; lambda_K raised from the note's 30 to 150 after seeing "
+         "results (section 7 measures why)"),
+        ("improved law", f"lambda_a = {improved['lambda_a']:g}, lambda_v = {improved['lambda_v']:g}, "
+                         f"lambda_y = {improved['lambda_y']:g}, lambda_i = {improved['lambda_i']:g}; "
+                         f"lambda_K = {improved['lambda_K']:g}, lambda_Ki = {improved['lambda_Ki']:g}",
+         f"pole placement: position (s + {p.position_pole:g})^3 (s + {p.integral_pole:g}), stiffness "
+         f"(s + {p.stiffness_pole:g})(s + {p.stiffness_integral_pole:g}); rule: the note's position pole, "
+         "stiffness pole a fifth of the valve's 2 pi 80 Hz, integral poles a quarter of their loop's"),
+        ("improved law, extras", f"anti-windup (integrators frozen while a valve saturates), Coulomb friction "
+                                 f"feedforward {p.F_coulomb:g} N along the desired velocity",
+         "set before the results; the friction feedforward is kept because it measurably helps (see the "
+         "controller's docstring)"),
+    ]
+    for name, value, why in plant_params.describe():
+        rows.append((f"plant: {name}", value, why))
+    rows.append(("initial state", f"at rest {INITIAL_OFFSET['y'] * 1e3:g} mm off y_d(0), stiffness "
+                                  f"{100 * INITIAL_OFFSET['K']:+g} % off K_d(0), gas at T_cyl",
+                 "not on the desired state (simulate(start_on_desired=True) for that)"))
+    rows.append(("metrics", "steady = 0.3 s after the last change of y_d or K_d; max errors from t = 0.3 s",
+                 "the first 0.3 s is the convergence from the initial offset, listed apart"))
+    lines = []
+    for name, value, why in rows:
+        lines.append(f"  {name}: {value}")
+        lines.append(_wrap(f"({why})", indent="      "))
+    return lines
+
+
+def explanation_runs(scenarios, params, *, scenario="fig8"):
+    """Rerun the paper's law on the first-release plant with quantisation or heat exchange changed.
+
+    Parameters
+    ----------
+    scenarios : mapping of str to Scenario
+    params : CylinderParameters
+    scenario : str, optional
+
+    Returns
+    -------
+    list of (str, float, dict)
+        ``(variant label, lambda_K, metrics)`` for :data:`EXPLANATION_VARIANTS`.
+    """
+    from .simulation import metrics, simulate
+
+    sc = scenarios[scenario]
+    base = first_release_plant(params)
+    out = []
+    for label, plant_changes, cylinder_factors, gains in EXPLANATION_VARIANTS:
+        cyl = params.replace(**{k: getattr(params, k) * f for k, f in cylinder_factors.items()})
+        pp = base.replace(cylinder=cyl, **plant_changes)
+        for lk in gains:
+            run = simulate(sc, params=params, plant_params=pp, controller="paper", start_on_desired=True,
+                           gains={"lambda_K": lk})
+            out.append((label, lk, metrics(run)))
+    return out
+
+
+def _relative_change(new, old):
+    return (new - old) / old if old else 0.0
+
+
+def explanation_lines(explanations):
+    """The measured explanations as a table and conclusions drawn from the numbers.
+
+    The wording depends on the measurements (a change under 25 % counts as
+    "does not set it"), so the text cannot contradict the table.
+
+    Examples
+    --------
+    >>> m = lambda mx, st: {"max_stiffness_error_N_per_m": mx, "steady_stiffness_error_N_per_m": st}
+    >>> runs = [("as released", 30.0, m(46.0, 7.8)), ("no pressure quantisation", 30.0, m(46.0, 7.1)),
+    ...         ("no heat exchange (K_th = 0)", 30.0, m(50.0, 1.5)), ("heat exchange x30", 30.0, m(50.0, 1.5))]
+    >>> print(explanation_lines(runs)[-1])  # doctest: +NORMALIZE_WHITESPACE
+      lambda_K = 30: without pressure quantisation the steady error goes from 7.80 to 7.10 N/m (-9 %):
+      the 12-bit sensors do not set it. Changing the heat exchange (K_th = 0: 1.50, x30: 1.50 N/m) moves
+      it by -81 %: it is thermal. The max error (46.0 N/m) moves by at most +9 % with the heat exchange
+      changed: it is not thermal.
+    """
+    lines = ["  Paper's law on the first-release plant (tanh friction, no noise, no valve delay, start on the desired",
+             "  state), as in the first release's measurements:",
+             f"  {'lambda_K':>8}  {'variant':30}  {'max |e_K|':>10}  {'steady |e_K|':>12}"]
+    table = {}
+    for label, lk, m in explanations:
+        table[(label, lk)] = m
+        steady = m["steady_stiffness_error_N_per_m"]
+        lines.append(f"  {lk:8g}  {label:30}  {m['max_stiffness_error_N_per_m']:8.1f} N/m  "
+                     + (f"{steady:8.2f} N/m" if steady is not None else "n/a"))
+    for lk in sorted({lk for _, lk, _ in explanations}):
+        base = table.get(("as released", lk))
+        if base is None or base["steady_stiffness_error_N_per_m"] is None:
+            continue
+        s0, m0 = base["steady_stiffness_error_N_per_m"], base["max_stiffness_error_N_per_m"]
+        sentences = []
+        quant = table.get(("no pressure quantisation", lk))
+        if quant is not None:
+            change = _relative_change(quant["steady_stiffness_error_N_per_m"], s0)
+            verdict = ("the 12-bit sensors do not set it" if abs(change) < 0.25
+                       else f"quantisation accounts for about {100 * -change:.0f} % of it")
+            sentences.append(f"without pressure quantisation the steady error goes from {s0:.2f} to "
+                             f"{quant['steady_stiffness_error_N_per_m']:.2f} N/m ({100 * change:+.0f} %): {verdict}.")
+        thermal = [(label, table[(label, lk)]) for label in ("no heat exchange (K_th = 0)", "heat exchange x30")
+                   if (label, lk) in table]
+        if thermal:
+            changes = [_relative_change(m["steady_stiffness_error_N_per_m"], s0) for _, m in thermal]
+            strongest = min(changes)
+            verdict = ("it is thermal" if strongest <= -0.5 else
+                       ("it is partly thermal" if strongest <= -0.25 else "it is not thermal"))
+            values = ", ".join(f"{'K_th = 0' if 'K_th = 0' in label else 'x30'}: "
+                               f"{m['steady_stiffness_error_N_per_m']:.2f}" for label, m in thermal)
+            sentences.append(f"Changing the heat exchange ({values} N/m) moves it by {100 * strongest:+.0f} %: "
+                             f"{verdict}.")
+            max_changes = [_relative_change(m["max_stiffness_error_N_per_m"], m0) for _, m in thermal]
+            worst = min(max_changes)
+            sentences.append(f"The max error ({m0:.1f} N/m) moves by at most {100 * max(max_changes, key=abs):+.0f} % "
+                             f"with the heat exchange changed: "
+                             + ("it is not thermal." if worst > -0.25 else "it is partly thermal."))
+        lines.append(_wrap(f"lambda_K = {lk:g}: " + " ".join(sentences)))
+    return lines
 
 
 # -- files ------------------------------------------------------------------------------
@@ -382,13 +589,13 @@ def _run(args, out, err):
     from .figures import write_figures
     from .inversion_study import inverse_model, structural_reports
     from .parameters import CylinderParameters
-    from .plant import Plant
+    from .plant import PlantParameters
     from .servovalve import fit_polynomial_model
-    from .simulation import metrics, simulate
+    from .simulation import metrics, plant_for, simulate
 
     started = time.perf_counter()
     os.makedirs(args.out, exist_ok=True)  # fail early if the figures cannot be written
-    progress = _Progress(err, 7)
+    progress = _Progress(err, 8)
 
     def emit(text=""):
         out.write(text + "\n")
@@ -442,31 +649,60 @@ def _run(args, out, err):
     for res in feasible.values():
         emit(str(res))
 
-    progress.stage("building the plant")
+    progress.stage("the plant and the controllers: every assumed value")
     t0 = time.perf_counter()
-    plant = Plant(params)
+    plant_params = PlantParameters(cylinder=params)
+    plant = plant_for(plant_params)
     plant_time = time.perf_counter() - t0
+    heading("5. Assumptions: plant, controllers, initial state, metrics")
+    for line in assumption_lines(params, plant_params):
+        emit(line)
 
-    progress.stage("simulations")
-    closed, opened = {}, {}
-    for feedback, store, label in ((True, closed, "closed loop"), (False, opened, "open loop")):
-        for name, sc in scenarios.items():
-            callback = progress.percent(f"{name} {label}")
-            store[name] = simulate(sc, params=params, plant=plant, feedback=feedback, progress=callback)
+    progress.stage("simulations (fair plant: improved law, the paper's law, open loop)")
+    runs = {law: {} for law in CONTROLLERS}
+    opened = {}
+    for name, sc in scenarios.items():
+        for law in CONTROLLERS:
+            callback = progress.percent(f"{name} {law}")
+            runs[law][name] = simulate(sc, params=params, plant=plant, controller=law, progress=callback)
             callback.done()
-    closed_metrics = {name: metrics(run) for name, run in closed.items()}
+        callback = progress.percent(f"{name} open loop")
+        opened[name] = simulate(sc, params=params, plant=plant, feedback=False, progress=callback)
+        callback.done()
+    closed = runs["improved"]
+    run_metrics = {law: {name: metrics(run) for name, run in by.items()} for law, by in runs.items()}
+    closed_metrics = run_metrics["improved"]
     open_metrics = {name: metrics(run) for name, run in opened.items()}
 
-    heading(f"5. Closed loop vs the paper's published outcome ({horizon:g} s scenarios)")
+    heading(f"6. Closed loop vs the paper's published outcome ({horizon:g} s scenarios, fair plant)")
     if args.quick:
         emit(f"  (--quick: only the first {horizon:g} s of each scenario; steady state is the rest before the move)")
-    table, verdicts = results_table(closed_metrics)
+    emit(_wrap("Plant: Karnopp stick-slip friction, sensor noise and quantisation, valve dynamics and delay, start "
+               "off the desired state (see 5). Max errors from t = {:g} s (the convergence from the initial offset "
+               "before it is listed below). The controller clips its commands at +-10 V, so the paper's 'inputs "
+               "within +-10 V' holds by construction; the last row asks for no saturation after the start."
+               .format(next(iter(closed_metrics.values()))["tracking_from_s"])))
+    table, verdicts = results_table({f"{name} {law}": run_metrics[law][name] for name in scenarios for law in CONTROLLERS},
+                                    criteria=JOB_CRITERIA)
     emit(table)
-    for name, v in verdicts.items():
-        missed = [label for key, label, *_ in PAPER_OUTCOME if v[key] is False]
-        emit(f"  {name}: " + ("every published figure met" if not missed else "not met: " + ", ".join(missed)))
+    for column, v in verdicts.items():
+        missed = [label for key, label, *_ in JOB_CRITERIA if v[key] is False]
+        emit(f"  {column}: " + ("every published bound met" if not missed else "NOT MET: " + ", ".join(missed)))
+    for name in scenarios:
+        for law in CONTROLLERS:
+            m = run_metrics[law][name]
+            emit(f"  {name} {law}: inputs saturated {100 * m['input_saturation_fraction']:.1f} % of the time; "
+                 f"initial convergence (t < {m['tracking_from_s']:g} s) max |e_y| "
+                 f"{1e3 * (m['initial_max_position_error_m'] or 0.0):.2f} mm, max |e_K| "
+                 f"{m['initial_max_stiffness_error_N_per_m'] or 0.0:.0f} N/m")
 
-    heading("6. Open-loop inverse (feedforward only) vs closed loop")
+    progress.stage("measured explanations (first-release plant, fig8)")
+    explanations = explanation_runs(scenarios, params)
+    heading("7. What sets the stiffness error of the paper's law (measured, not guessed)")
+    for line in explanation_lines(explanations):
+        emit(line)
+
+    heading("8. Open-loop inverse (feedforward only) vs closed loop (improved law)")
     for name in scenarios:
         o, c = opened[name].signals, closed[name].signals
         emit(f"  {name}: open loop max |e_y| {1e3 * open_metrics[name]['max_position_error_m']:.2f} mm "
@@ -476,33 +712,42 @@ def _run(args, out, err):
              f"max |e_K| {closed_metrics[name]['max_stiffness_error_N_per_m']:.1f} N/m "
              f"(final {c['e_K'][-1]:+.1f} N/m)")
     emit("  Without feedback the inverse alone drifts: the control model omits dry friction and the heat "
-         "exchange,\n  and model (16) differs from the valve's characteristic; the feedback (23) rejects these.")
+         "exchange,\n  and model (16) differs from the valve's characteristic; the feedback rejects these.")
 
-    heading("7. Timings")
+    heading("9. Timings")
     emit(f"  plant built in {plant_time:.2f} s (once, shared by every run)")
-    for label, store in (("closed loop", closed), ("open loop", opened)):
-        for name, run in store.items():
-            emit(f"  {name} {label}: {run.t[-1] - run.t[0]:.2f} s simulated in {run.wall_time:.2f} s, "
+    for law in CONTROLLERS:
+        for name, run in runs[law].items():
+            emit(f"  {name} {law}: {run.t[-1] - run.t[0]:.2f} s simulated in {run.wall_time:.2f} s, "
                  f"real-time factor {run.real_time_factor:.2f}")
+    for name, run in opened.items():
+        emit(f"  {name} open loop: {run.t[-1] - run.t[0]:.2f} s simulated in {run.wall_time:.2f} s, "
+             f"real-time factor {run.real_time_factor:.2f}")
 
     progress.stage(f"figures to {args.out}" + (f" and metrics to {args.json}" if args.json else ""))
     written = write_figures(args.out, params=params, valve_model=valve, feasibility_results=list(feasible.values()),
-                            closed_runs=closed, open_runs=opened)
+                            closed_runs=closed, open_runs=opened, reference_runs=runs["paper"])
     emit()
     emit("Figures: " + ", ".join(written.values()))
     if args.json:
         data = {name: {key: closed_metrics[name][key] for key in METRIC_KEYS} for name in scenarios}
         data["extra"] = {
             name: {
+                "controller": "improved",
                 "real_time_factor": closed[name].real_time_factor,
                 "wall_time_s": closed[name].wall_time,
                 "open_loop_real_time_factor": opened[name].real_time_factor,
                 "open_loop": {key: open_metrics[name][key] for key in METRIC_KEYS},
-                "paper_outcome_met": verdicts[name],
+                "paper_law": dict(run_metrics["paper"][name]),
+                "improved_law": dict(closed_metrics[name]),
+                "paper_outcome_met": verdicts[f"{name} improved"],
+                "paper_law_outcome_met": verdicts[f"{name} paper"],
                 "feasible": feasible[name].feasible,
             }
             for name in scenarios
         }
+        data["extra"]["gains"] = {law: runs[law][next(iter(scenarios))].gains for law in CONTROLLERS}
+        data["extra"]["explanations"] = [{"label": label, "lambda_K": lk, **m} for label, lk, m in explanations]
         data["extra"]["plant_build_s"] = plant_time
         data["extra"]["duration_s"] = horizon
         data["extra"]["quick"] = bool(args.quick)

@@ -137,6 +137,16 @@ class FlatnessController:
         inverse model along the desired trajectory, voltages from (16) at the
         desired pressures.
 
+    friction_compensation : bool, optional
+        Add the nominal Coulomb friction ``F_coulomb tanh(v_d / v_stribeck)``
+        along the desired velocity to the acceleration the pressures must
+        produce (and its rate to the jerk); default: on for the improved law
+        only. Measured on the default fair plant (fig7 / fig8): the improved
+        law without it has max position errors 1.30 / 1.29 mm and steady
+        0.09 / 0.08 mm in the holds after the moves, with it 0.79 / 0.78 mm
+        and 0.01 / 0.01 mm; so it is kept. (The paper's law with it: 0.54 /
+        0.53 mm max, 0.33 mm steady, against 1.56 / 1.53 and 1.35 mm.)
+
     Notes
     -----
     The controller receives **measured** values (the plant's sensors,

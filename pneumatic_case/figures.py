@@ -154,7 +154,7 @@ def feasibility_figure(results):
     return fig
 
 
-def closed_loop_figure(run, *, params=None, bounds=None):
+def closed_loop_figure(run, *, params=None, bounds=None, reference=None):
     """The paper's panels for one run: tracking, errors, pressures and inputs.
 
     Parameters
@@ -164,6 +164,9 @@ def closed_loop_figure(run, *, params=None, bounds=None):
         For the bounds drawn (``P_E``, ``P_S``, ``u_max``).
     bounds : mapping, optional
         Error bounds drawn on the error panels (default :data:`PAPER_BOUNDS`).
+    reference : SimulationRun, optional
+        A second run (e.g. the paper's law) whose errors are drawn in grey on
+        the error panels.
 
     Returns
     -------
@@ -175,7 +178,8 @@ def closed_loop_figure(run, *, params=None, bounds=None):
     b = dict(PAPER_BOUNDS, **(bounds or {}))
     t, s = run.t, run.signals
     p = params if params is not None else CylinderParameters()
-    mode = "closed loop" if run.feedback else "open loop (feedforward only)"
+    mode = (f"closed loop, {run.controller} law" if getattr(run, "controller", None) else "closed loop") \
+        if run.feedback else "open loop (feedforward only)"
     fig = _figure(13.0, 10.0)
     axes = fig.subplots(3, 2, sharex=True)
     (ax_y, ax_ey), (ax_k, ax_ek), (ax_p, ax_u) = axes
@@ -183,16 +187,21 @@ def closed_loop_figure(run, *, params=None, bounds=None):
     ax_y.plot(t, s["y"] * 1e3, color="tab:blue", lw=1.4, label="plant $y$")
     ax_y.set_ylabel("position (mm)")
     ax_y.set_title("Position tracking")
-    ax_ey.plot(t, s["e_y"] * 1e3, color="tab:blue", lw=1.2, label="$y - y_d$")
+    law = f" ({run.controller} law)" if getattr(run, "controller", None) and run.feedback else ""
+    ax_ey.plot(t, s["e_y"] * 1e3, color="tab:blue", lw=1.2, zorder=2, label=f"$y - y_d${law}")
     ax_ey.set_ylabel("position error (mm)")
     ax_ey.set_title("Position error")
     ax_k.plot(t, s["K_d"], "k--", lw=1.2, label="desired $K_d$")
     ax_k.plot(t, s["K"], color="tab:green", lw=1.4, label="plant $K$ (true pressures)")
     ax_k.set_ylabel("stiffness (N/m)")
     ax_k.set_title("Stiffness tracking")
-    ax_ek.plot(t, s["e_K"], color="tab:green", lw=1.2, label="$K - K_d$")
+    ax_ek.plot(t, s["e_K"], color="tab:green", lw=1.2, zorder=2, label=f"$K - K_d${law}")
     ax_ek.set_ylabel("stiffness error (N/m)")
     ax_ek.set_title("Stiffness error")
+    if reference is not None:
+        label = f"{reference.controller or 'reference'} law"
+        ax_ey.plot(reference.t, reference.signals["e_y"] * 1e3, color="0.55", lw=1.0, zorder=1, label=label)
+        ax_ek.plot(reference.t, reference.signals["e_K"], color="0.55", lw=1.0, zorder=1, label=label)
     for ax, bound, unit_scale in ((ax_ey, b["position_m"], 1e3), (ax_ek, b["stiffness_N_per_m"], 1.0)):
         error = np.abs(s["e_y"] * 1e3 if ax is ax_ey else s["e_K"])
         if error.max() < 4 * bound * unit_scale:
@@ -261,7 +270,7 @@ def open_loop_drift_figure(pairs):
 
 
 def write_figures(out_dir, *, params=None, valve_model=None, feasibility_results=(), closed_runs=None,
-                  open_runs=None, dpi=110):
+                  open_runs=None, reference_runs=None, dpi=110):
     """Draw and save every figure that the given results allow.
 
     Parameters
@@ -273,6 +282,8 @@ def write_figures(out_dir, *, params=None, valve_model=None, feasibility_results
     feasibility_results : sequence of FeasibilityResult, optional
     closed_runs, open_runs : mapping of str to SimulationRun, optional
         By scenario name (``'fig7'``, ``'fig8'``).
+    reference_runs : mapping of str to SimulationRun, optional
+        Runs of another law, drawn in grey on the closed-loop error panels.
     dpi : int, optional
 
     Returns
@@ -292,7 +303,8 @@ def write_figures(out_dir, *, params=None, valve_model=None, feasibility_results
     if feasibility_results:
         emit("feasibility", feasibility_figure(feasibility_results))
     for name, run in closed_runs.items():
-        emit(f"{name}_closed_loop", closed_loop_figure(run, params=params))
+        emit(f"{name}_closed_loop", closed_loop_figure(run, params=params,
+                                                       reference=(reference_runs or {}).get(name)))
     pairs = {name: (closed_runs[name], open_runs[name]) for name in closed_runs if name in open_runs}
     if pairs:
         emit("open_loop_drift", open_loop_drift_figure(pairs))

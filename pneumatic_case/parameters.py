@@ -125,9 +125,14 @@ class CylinderParameters:
           is 1.8 / 1.5, with a 30 times faster exchange 1.1 / 1.5: it is the
           gas relaxing towards the wall temperature after each move, a slow
           disturbance a proportional loop leaves as e = d / lambda_K. The max
-          error (46 N/m in fig8, over the paper's 45) is not thermal: 50 / 50
-          N/m with K_th = 0 or x30; it comes where dK_d/dt jumps (fig8's K_d
-          is only C^0) and is set by lambda_K and the valve lag.
+          error (46 N/m in fig8, over the paper's 45) is not the heat
+          exchange (50 N/m with K_th = 0 or x30), nor the valve lag (46 N/m
+          with a 400 Hz valve), nor the valve model (49 N/m with a degree-6
+          fit of (16)); it comes late in the first move (t = 1.2 s, v = 0.39
+          m/s). Matching the control model's polytropic index to an
+          adiabatic plant (k = 1.4 in both, K_th = 0) brings it to 28 N/m:
+          most of it is the compression being nearly adiabatic while the
+          control model assumes k = 1.2.
         * lambda_K = 150: steady 1.4 / 1.9 N/m, max 5.8 / 13 N/m. The
           residue is part quantisation (0.7 / 1.4 N/m without it) and part
           thermal (1.0 / 1.1 with K_th x30).

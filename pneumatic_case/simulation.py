@@ -300,9 +300,11 @@ def metrics(run, *, settle=0.3, transient=None, u_max=10.0):
         ``max_stiffness_error_N_per_m``, ``steady_stiffness_error_N_per_m``,
         ``pressure_range_bar`` ([min, max] over both chambers, whole run),
         ``input_range_V`` ([min, max] over both inputs, whole run; the
-        controller clips at +-u_max, so see also
+        controller clips at +-u_max, so a value at the limit is a saturation),
         ``input_saturation_fraction`` (fraction of samples with an input at
-        the limit), ``tracking_from_s`` (start of the max-error window),
+        the limit), ``tracking_input_range_V`` and
+        ``tracking_saturation_fraction`` (the same from ``tracking_from_s``
+        on), ``tracking_from_s`` (start of the max-error window),
         ``initial_max_position_error_m``, ``initial_max_stiffness_error_N_per_m``
         (over the first ``tracking_from_s``; None when it is 0).
     """
@@ -332,6 +334,9 @@ def metrics(run, *, settle=0.3, transient=None, u_max=10.0):
         "pressure_range_bar": [float(P.min()), float(P.max())],
         "input_range_V": [float(u.min()), float(u.max())],
         "input_saturation_fraction": float(np.mean(saturated)),
+        "tracking_input_range_V": [float(min(s["u_P"][tracking].min(), s["u_N"][tracking].min())),
+                                   float(max(s["u_P"][tracking].max(), s["u_N"][tracking].max()))],
+        "tracking_saturation_fraction": float(np.mean(saturated[tracking])),
         "tracking_from_s": float(transient),
         "initial_max_position_error_m": float(np.max(np.abs(s["e_y"][early]))) if early.any() else None,
         "initial_max_stiffness_error_N_per_m": float(np.max(np.abs(s["e_K"][early]))) if early.any() else None,

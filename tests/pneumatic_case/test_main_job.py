@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from inversion.trajectories import constant
-from pneumatic_case.cli import METRIC_KEYS, main, results_table
+from pneumatic_case.cli import JOB_CRITERIA, METRIC_KEYS, explanation_lines, main, results_table
 from pneumatic_case.feasibility import FeasibilityResult, Violation, feasibility
 from pneumatic_case.parameters import CylinderParameters
 from pneumatic_case.scenarios import figure7
@@ -46,6 +46,14 @@ def test_main_job_json_keys_and_types(job):
             low, high = metrics[key]
             assert isinstance(low, float) and isinstance(high, float) and low <= high
     assert data["extra"]["fig7"]["real_time_factor"] > 0
+    for name in ("fig7", "fig8"):
+        extra = data["extra"][name]
+        assert extra["controller"] == "improved"
+        assert set(METRIC_KEYS) <= set(extra["paper_law"]) and set(METRIC_KEYS) <= set(extra["improved_law"])
+        assert extra["improved_law"]["max_position_error_m"] == data[name]["max_position_error_m"]
+    gains = data["extra"]["gains"]
+    assert gains["paper"]["lambda_K"] == 150.0 and "lambda_i" in gains["improved"]
+    assert {e["label"] for e in data["extra"]["explanations"]} >= {"as released", "no pressure quantisation"}
 
 
 @pytest.mark.parametrize("name", FIGURES)
@@ -67,10 +75,16 @@ def test_main_job_reports(job):
     assert "equal the hand-derived forms" in text
     assert "max position error" in text and "steady-state stiffness error" in text
     assert "real-time factor" in text
+    # the gains and every assumption are printed, and both laws are judged
+    assert "lambda_K = 150 1/s" in text and "lambda_i = 640000" in text
+    assert "plant: friction model: karnopp" in text and "valve transport delay" in text
+    assert "fig7 improved" in text and "fig8 paper" in text
+    assert "inputs not saturated" in text
+    assert "What sets the stiffness error of the paper's law (measured, not guessed)" in text
 
 
 def test_main_job_shows_progress(job):
-    assert "[1/7]" in job["stderr"] and "100%" in job["stderr"]
+    assert "[1/8]" in job["stderr"] and "[8/8]" in job["stderr"] and "100%" in job["stderr"]
 
 
 def test_main_usage_error_exits_two(capsys):
@@ -93,6 +107,28 @@ def test_results_table_marks_unmet_bounds():
                            "max_stiffness_error_N_per_m": True, "steady_stiffness_error_N_per_m": False,
                            "pressure_range_bar": False, "input_range_V": True}
     assert "NOT MET" in text
+
+
+def test_saturated_inputs_fail_the_job_criterion_but_not_the_inclusive_range():
+    m = {"input_range_V": [-10.0, 3.0], "tracking_input_range_V": [-10.0, 3.0]}
+    _, met = results_table({"run": m}, criteria=JOB_CRITERIA)
+    assert met["run"]["input_range_V"] is True and met["run"]["tracking_input_range_V"] is False
+    assert met["run"]["max_position_error_m"] is None
+
+
+def test_explanation_text_follows_the_numbers():
+    def m(mx, st):
+        return {"max_stiffness_error_N_per_m": mx, "steady_stiffness_error_N_per_m": st}
+
+    thermal = [("as released", 30.0, m(46.0, 7.8)), ("no pressure quantisation", 30.0, m(46.0, 7.1)),
+               ("no heat exchange (K_th = 0)", 30.0, m(50.0, 1.5)), ("heat exchange x30", 30.0, m(50.0, 1.5))]
+    text = " ".join(explanation_lines(thermal))
+    assert "do not set it" in text and "it is thermal" in text and "it is not thermal." in text
+    sensor = [("as released", 150.0, m(13.0, 2.0)), ("no pressure quantisation", 150.0, m(13.0, 0.5)),
+              ("heat exchange x30", 150.0, m(6.0, 1.9))]
+    text = " ".join(explanation_lines(sensor))
+    assert "quantisation accounts for about 75 %" in text and "it is not thermal." in text
+    assert "partly thermal." in text  # the max error moved by -54 %
 
 
 def test_feasibility_of_figure7_within_bounds():

@@ -107,3 +107,35 @@ def test_derivative_filter_reset_and_validation():
         DerivativeFilter(1e-3, 600.0)
     with pytest.raises(ModelError, match="order must be 1 or 2"):
         DerivativeFilter(1e-3, 50.0, order=3)
+
+
+def test_measurement_chain_quantises_like_the_sensors():
+    from pneumatic_case.sensors import MeasurementChain
+
+    position, pressure = PositionSensor(5e-6), PressureSensor(12, 0.0, 10e5)
+    chain = MeasurementChain(position, pressure)
+    for y, P_P, P_N in [(1.2e-5, 2.1e5, 3.3e5), (-0.1500026, 6.9e5, 1.01e5), (0.2, 11e5, -1e5)]:
+        got = chain.read(y, P_P, P_N)
+        assert got == (float(position.measure(y)), float(pressure.measure(P_P)), float(pressure.measure(P_N)))
+
+
+def test_measurement_chain_noise_has_the_given_spread_and_is_seeded():
+    from pneumatic_case.sensors import MeasurementChain
+
+    def readings(seed):
+        chain = MeasurementChain(None, None, position_noise_std=2e-6, pressure_noise_std=300.0, seed=seed)
+        return np.array([chain.read(0.0, 3e5, 4e5) for _ in range(5000)])
+
+    a = readings(4)
+    assert np.std(a[:, 0]) == pytest.approx(2e-6, rel=0.05)
+    assert np.std(a[:, 1] - 3e5) == pytest.approx(300.0, rel=0.05)
+    assert abs(np.mean(a[:, 2] - 4e5)) < 4 * 300.0 / np.sqrt(5000)
+    assert np.corrcoef(a[:, 1], a[:, 2])[0, 1] == pytest.approx(0.0, abs=0.05)
+    assert np.array_equal(a, readings(4)) and not np.array_equal(a, readings(5))
+
+
+def test_measurement_chain_rejects_negative_noise():
+    from pneumatic_case.sensors import MeasurementChain
+
+    with pytest.raises(ModelError, match="pressure_noise_std must be finite and >= 0"):
+        MeasurementChain(None, None, pressure_noise_std=-1.0)
