@@ -15,6 +15,7 @@ b*v(t) + m*Derivative(v(t), t)
 
 from .analysis import StructuralReport, analyze
 from .bicausal import BicausalModel, bicausal_assignment, output_function
+from .ccodegen import CModule, inverse_to_c
 from .flatness import LieAnalysis, lie_analysis, lie_derivative, linearising_law
 from .flatsys_export import to_flatsys  # python-control imported only when called
 from .inverse import InverseEvaluation, InverseModel, invert
@@ -24,5 +25,5 @@ __all__ = [
     "analyze", "invert", "StructuralReport", "InverseModel", "InverseEvaluation",
     "CausalGraph", "CausalPath", "PathSet", "BicausalModel", "bicausal_assignment",
     "output_function", "LieAnalysis", "lie_analysis", "lie_derivative", "linearising_law",
-    "to_flatsys",
+    "to_flatsys", "inverse_to_c", "CModule",
 ]

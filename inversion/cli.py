@@ -7,6 +7,8 @@
     python -m inversion codegen MODEL --inputs A,B --outputs C,D -o FILE.py
                                 [--with-output OLD:NEW=EXPR ...] [--parameter NAME=VALUE ...]
                                 [--free-parameters] [--no-check-finite]
+    python -m inversion codegen MODEL --inputs A,B --outputs C,D --lang c -o DIR
+                                [--c-arguments scalars|struct] [--forward] [--free-parameters]
 
 ``report`` prints the :class:`~inversion.analysis.StructuralReport` of the
 request (or its JSON).  A request that is not invertible is an ordinary
@@ -170,6 +172,8 @@ def _codegen(args, out):
     inverse = invert(bg, inputs, outputs)
     for old, new, expr in changes:
         inverse = inverse.with_output(old, expr, new)
+    if args.lang == "c":
+        return _codegen_c(args, bg, inverse, parameters, out)
     target = None if args.output == "-" else args.output
     try:
         text = inverse_to_source(inverse, target, parameters=parameters or None,
@@ -182,6 +186,29 @@ def _codegen(args, out):
     else:
         out.write(f"wrote {target}: inverse of {bg.name!r}, {', '.join(inverse.inputs)} from "
                   f"{', '.join(f'{o} (order {k})' for o, k in inverse.orders.items())}\n")
+    return _STATUS_OK
+
+
+def _codegen_c(args, bg, inverse, parameters, out):
+    """``codegen --lang c``: ``<stem>.h`` and ``<stem>.c`` into the directory ``-o``."""
+    import os
+
+    from .ccodegen import inverse_to_c
+
+    if args.output == "-":
+        raise _UsageError("--lang c: -o must name a directory (it receives a .h and a .c file)")
+    if args.no_check_finite:
+        raise _UsageError("--lang c: the C functions always report non-finite results in their status; "
+                          "--no-check-finite applies to --lang python")
+    module = inverse_to_c(inverse, parameters="struct" if args.free_parameters else "compiled",
+                          arguments=args.c_arguments, include_forward=args.forward,
+                          parameter_values=parameters or None)
+    if os.path.exists(args.output) and not os.path.isdir(args.output):
+        raise _UsageError(f"--lang c: -o {args.output!r} is a file, not a directory")
+    os.makedirs(args.output, exist_ok=True)
+    header, source = module.write(args.output)
+    out.write(f"wrote {header} and {source}: inverse of {bg.name!r}, {', '.join(inverse.inputs)} from "
+              f"{', '.join(f'{o} (order {k})' for o, k in inverse.orders.items())}\n")
     return _STATUS_OK
 
 
@@ -252,6 +279,16 @@ def build_parser():
     codegen.add_argument("--no-check-finite", action="store_true",
                          help="do not check the results for NaN and infinity (by default the "
                               "generated function raises FloatingPointError on them)")
+    codegen.add_argument("--lang", choices=("python", "c"), default="python",
+                         help="python (default): a numpy module; c: a C99 header and source, "
+                              "-o naming the directory that receives MODEL.h and MODEL.c "
+                              "(--free-parameters: parameters passed in a struct)")
+    codegen.add_argument("--c-arguments", choices=("scalars", "struct"), default="scalars",
+                         help="--lang c: the C functions take double arguments (default) or one "
+                              "const struct with named fields")
+    codegen.add_argument("--forward", action="store_true",
+                         help="--lang c: also write the forward state equations (state rates, "
+                              "detector outputs)")
     codegen.set_defaults(run=_codegen)
     return parser
 

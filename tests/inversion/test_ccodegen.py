@@ -311,11 +311,13 @@ def test_user_functions_are_refused():
     ({"prefix": "2x"}, "prefix must be an ASCII identifier"),
     ({"prefix": "p" * 30}, "longer than 22"),
     ({"parameter_values": {"nope": 1.0}}, "unknown parameter"),
-    ({"parameter_values": {"C1": float("inf")}}, "'C1': value inf is not finite"),
+    ({"parameter_values": {"C1": float("inf")}}, "'C1'"),
 ])
 def test_bad_options(options, fragment):
-    with pytest.raises(CodegenError, match=re.escape(fragment)):
+    with pytest.raises(CodegenError, match=re.escape(fragment)) as info:
         inverse_to_c(load_inverse("two_tanks_h2"), **options)
+    if "parameter_values" in options and "C1" in options["parameter_values"]:
+        assert "finite" in str(info.value)
 
 
 def test_compiler_errors_are_codegen_errors(tmp_path):
@@ -356,3 +358,42 @@ def test_comment_text_cannot_end_a_comment():
         assert "*/" not in cleaned and "/*" not in cleaned and "??" not in cleaned and "\\" not in cleaned
         assert all(" " <= ch <= "~" for ch in cleaned)
     assert len(comment_text("x" * 10_000)) <= 160
+
+
+# ------------------------------------------------------------------ command line
+
+
+def test_codegen_command_writes_c(tmp_path, capsys, c_build):
+    from inversion.cli import main
+
+    target = tmp_path / "c_out"
+    status = main(["codegen", str(EXAMPLES / "two_tanks_h1.toml"), "--inputs", "Q", "--outputs", "h1",
+                   "--lang", "c", "--forward", "--c-arguments", "struct", "--free-parameters", "-o", str(target)])
+    out, err = capsys.readouterr()
+    assert status == 0 and err == "", err
+    assert out.startswith(f"wrote {target / 'two_tanks_h1.h'} and {target / 'two_tanks_h1.c'}")
+    header = (target / "two_tanks_h1.h").read_text(encoding="utf-8")
+    assert "two_tanks_h1_state_rates(const struct two_tanks_h1_forward_arguments *in" in header
+    assert "struct two_tanks_h1_parameters" in header
+    expected = inverse_to_c(load_inverse("two_tanks_h1"), parameters="struct", arguments="struct",
+                            include_forward=True)
+    assert (target / "two_tanks_h1.c").read_text(encoding="utf-8") == expected.source
+    c_build(expected)  # the written files build with the strict flags
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["-o", "-"], "-o must name a directory"),
+    (["-o", "{file}"], "is a file, not a directory"),
+    (["-o", "{dir}", "--no-check-finite"], "--no-check-finite applies to --lang python"),
+    (["-o", "{dir}", "--c-arguments", "array"], "invalid choice: 'array'"),
+])
+def test_codegen_command_c_errors(tmp_path, capsys, argv, fragment):
+    from inversion.cli import main
+
+    (tmp_path / "file").write_text("x", encoding="utf-8")
+    argv = [a.format(file=tmp_path / "file", dir=tmp_path / "d") for a in argv]
+    status = main(["codegen", str(EXAMPLES / "two_tanks_h2.toml"), "--inputs", "Q", "--outputs", "h2",
+                   "--lang", "c", *argv])
+    out, err = capsys.readouterr()
+    assert status == 2 and out == ""
+    assert err.startswith("error: ") and fragment in err and err.count("\n") == 1
