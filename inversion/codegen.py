@@ -2,9 +2,30 @@
 
 The expressions are reduced to common subexpressions (``sympy.cse``) and
 printed as plain numpy statements: small integer powers become products,
-identifiers are sanitised, and the result is either compiled in memory
-(:func:`compile_function`) or written as a standalone module that needs only
-numpy (:func:`write_module`, atomic).
+long sums and products are split into partial results, and the result is
+either compiled in memory (:func:`compile_function`) or written as a
+standalone module that needs only numpy (:func:`write_module`, atomic).
+
+Generated code is safe whatever the names and texts of the model:
+
+* every identifier comes from one :class:`~inversion.naming.NameTable`
+  per generated unit, keyed on the symbol itself, so two symbols that
+  print alike (a derivative ``h2_d1`` and a parameter ``h2_d1``) never
+  share a name, and no name is a keyword or builtin;
+* the code refers to numpy, ``math`` and the builtins it needs only
+  through private names bound at the top of the module (``_np``,
+  ``_zip``, ...), which no user-derived name can take, so a model or an
+  output called ``float``, ``zip`` or ``np`` changes nothing;
+* user text (model name, description, notes, units, result names) enters
+  the source only as escaped literals: ``repr`` of a string, or docstring
+  lines whose quotes, backslashes and non-printable characters (line
+  separators included) are escaped;
+* every generated module is checked before it is returned: it must parse,
+  and its functions may refer only to names it defines.
+
+Limits: an expression of more than :data:`MAX_EXPRESSION_NODES` nodes
+(counted cheaply, up to the limit) is refused with :class:`CodegenError`
+before any costly work.
 
 Generated functions check their results: by default a non-finite value
 (a chamber volume reaching zero, a pressure ratio outside the model's
@@ -20,19 +41,26 @@ Examples
 {'s': [1.0, 5.0], 'p': [1.0, 10.0]}
 """
 
-import keyword
-import re
+import ast
+import builtins
+import itertools
 
 import sympy
+from sympy.core.function import AppliedUndef
+from sympy.printing.codeprinter import PrintMethodNotImplementedError
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.pycode import PythonCodePrinter
 
+from bondgraph.elements import t as _TIME
 from bondgraph.elements import to_expression
 from bondgraph.exceptions import CodegenError
 from bondgraph.files import write_atomic
 
+from .naming import NameTable, NameTablePrinter
+
 __all__ = [
     "NonFiniteResult",
+    "MAX_EXPRESSION_NODES",
     "sanitize_identifier",
     "generate_source",
     "compile_function",
@@ -47,39 +75,99 @@ class NonFiniteResult(CodegenError, FloatingPointError):
     """A generated function produced NaN or infinity."""
 
 
-_IDENT = re.compile(r"[^0-9A-Za-z_]")
+#: Largest expression code is generated for: nodes of the expression trees
+#: of all results together (sympy ``preorder_traversal`` count, shared
+#: subtrees counted each time they appear).
+MAX_EXPRESSION_NODES = 200_000
 
 #: Samples per block in generated vectorised code.
 _BLOCK = 16384
+#: Terms of one sum (factors of one product) printed on one line; longer
+#: ones are split into partial results.
+_TERMS_PER_LINE = 64
+#: Deepest nesting printed in one expression; deeper subexpressions become
+#: temporaries (Python's parser and compiler have nesting limits).
+_MAX_NESTING = 40
+#: User text (names, descriptions, units) quoted in docstrings at most.
+_MAX_TEXT = 300
+
+#: Local names of the generated wrapper functions (private by construction).
+_WRAPPER_LOCALS = ("args", "shape", "flat", "n", "suspect", "res", "s", "part", "r", "p", "k", "v",
+                   "i", "out", "a")
+#: Names of module-level constants of generated inverse modules.
+_MODULE_CONSTANTS = ("ARGUMENTS", "ZERO_DYNAMICS_STATES")
 
 
 def sanitize_identifier(name, taken=()):
-    """A valid, non-keyword Python identifier derived from *name*.
+    """A valid Python identifier derived from *name*, avoiding *taken*.
+
+    One-off use of :class:`~inversion.naming.NameTable` (the generators
+    use one table per generated unit).
 
     Examples
     --------
     >>> sanitize_identifier("q_P.flow"), sanitize_identifier("lambda"), sanitize_identifier("2x")
-    ('q_P_flow', 'lambda_', '_2x')
+    ('q_P_flow', 'lambda_', 'v2x')
     """
-    ident = _IDENT.sub("_", str(name)) or "_"
-    if ident[0].isdigit():
-        ident = "_" + ident
-    if keyword.iskeyword(ident) or ident in ("np", "numpy", "_np") or ident.startswith("__"):
-        ident = ident.strip("_") + "_" if not ident.startswith("__") else "v" + ident
-    base, k = ident, 1
-    while ident in taken:
-        k += 1
-        ident = f"{base}_{k}"
-    return ident
+    return NameTable(reserved=set(taken)).name(str(name))
+
+
+# ---------------------------------------------------------------- text safety
+
+
+def _clip(text, limit=_MAX_TEXT):
+    text = str(text)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _escape_docstring_line(line):
+    out = []
+    for ch in line:
+        if ch in '\\"':
+            out.append("\\" + ch)
+        elif ch.isprintable() and ch.isascii() or ch.isalnum():
+            out.append(ch)
+        elif ord(ch) < 0x100:
+            out.append(f"\\x{ord(ch):02x}")
+        elif ord(ch) < 0x10000:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(f"\\U{ord(ch):08x}")
+    return "".join(out)
+
+
+def _docstring(lines, indent=""):
+    """A triple-quoted literal of *lines*: quotes, backslashes and non-printables escaped."""
+    escaped = [_escape_docstring_line(line) for line in lines] or [""]
+    text = "\n".join([escaped[0]] + [indent + line if line else "" for line in escaped[1:]])
+    return f'{indent}"""{text}\n{indent}"""'
+
+
+def _text_lines(text):
+    """User text as docstring lines (every kind of line break splits)."""
+    return [_clip(line) for line in str(text).splitlines()] or [""]
+
+
+# ---------------------------------------------------------------- printers
 
 
 class _ProductPowers:
-    """Printer mixin: small integer powers become products, names are mapped."""
+    """Printer mixin: small integer powers become products, modules and builtins go private."""
 
-    _sqrt = "numpy.sqrt"
+    _math_module = "numpy"
 
-    def _print_Symbol(self, expr):
-        return self._names.get(expr, super()._print_Symbol(expr))
+    def _capture(self, kind, name):
+        ident = self._name_table.private("np" if name == "numpy" else name)
+        self._captures[ident] = (kind, name)
+        return ident
+
+    def _module_format(self, fqn, register=True):
+        head, dot, rest = fqn.partition(".")
+        if dot and head in ("numpy", "math"):
+            return f"{self._capture('module', head)}.{rest}"
+        if not dot and isinstance(getattr(builtins, fqn, None), type(abs)):
+            return self._capture("builtin", fqn)
+        raise CodegenError(f"generated code: {fqn!r} is not supported")
 
     def _print_Pow(self, expr, rational=False):
         base, exp = expr.as_base_exp()
@@ -91,7 +179,7 @@ class _ProductPowers:
         if exp == -1:
             return f"1.0/{self.parenthesize(base, mul)}"
         if exp == sympy.S.Half:
-            return f"{self._sqrt}({self._print(base)})"
+            return f"{self._module_format(self._math_module + '.sqrt')}({self._print(base)})"
         return super()._print_Pow(expr, rational=rational)
 
     def _print_Rational(self, expr):
@@ -100,63 +188,71 @@ class _ProductPowers:
     def _print_Integer(self, expr):
         return f"{int(expr)}.0" if abs(int(expr)) < 10**15 else repr(float(expr))
 
+    def _print_ComplexInfinity(self, expr):
+        raise CodegenError("generated code: a result is infinite (complex infinity: a division by zero, "
+                           "e.g. a parameter equal to 0 in a law that divides by it)")
 
-class _Printer(_ProductPowers, NumPyPrinter):
+    def _print_AppliedUndef(self, expr):
+        ident = self._name_table.get(expr.func)
+        if ident is None:
+            raise CodegenError(f"generated code: no callable for the function {str(expr.func)[:80]!r}")
+        return f"{ident}({', '.join(self._print(a) for a in expr.args)})"
+
+
+class _VectorPrinter(NameTablePrinter, _ProductPowers, NumPyPrinter):
     """numpy printer for vectorised code."""
 
-    def __init__(self, names):
+    def __init__(self, table, captures):
         super().__init__({"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False})
-        self._names = names
+        self._name_table = table
+        self._captures = captures
+
+    def _fold(self, ufunc, args):
+        func = self._module_format(f"numpy.{ufunc}")
+        text = self._print(args[0])
+        for arg in args[1:]:
+            text = f"{func}({text}, {self._print(arg)})"
+        return text
+
+    def _print_Min(self, expr):
+        return self._fold("minimum", expr.args)
+
+    def _print_Max(self, expr):
+        return self._fold("maximum", expr.args)
 
 
-class _ScalarPrinter(_ProductPowers, PythonCodePrinter):
+class _ScalarPrinter(NameTablePrinter, _ProductPowers, PythonCodePrinter):
     """``math`` printer for fast scalar code (inner loops of simulations)."""
 
-    _sqrt = "math.sqrt"
+    _math_module = "math"
 
-    def __init__(self, names):
+    def __init__(self, table, captures):
         super().__init__({"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False})
-        self._names = names
+        self._name_table = table
+        self._captures = captures
+
+    def _print_Min(self, expr):
+        return f"{self._capture('builtin', 'min')}({', '.join(self._print(a) for a in expr.args)})"
+
+    def _print_Max(self, expr):
+        return f"{self._capture('builtin', 'max')}({', '.join(self._print(a) for a in expr.args)})"
 
 
-def compile_scalar_function(exprs, args, *, function_name="evaluate"):
-    """Fast scalar function (``math`` module) returning a tuple of floats.
+# ---------------------------------------------------------------- expression preparation
 
-    For the inner loop of a simulation, where numpy's per-call overhead
-    dominates.  *exprs* is a sequence; no finiteness check is made.
 
-    Examples
-    --------
-    >>> x = sympy.Symbol("x")
-    >>> compile_scalar_function([x**2, sympy.sqrt(x)], [x])(4.0)
-    (16.0, 2.0)
-    """
-    exprs = [to_expression(e, f"scalar function {function_name!r}") for e in exprs]
-    taken, names = set(), {}
-    for a in args:
-        names[a] = sanitize_identifier(a.name, taken)
-        taken.add(names[a])
-    extra = set().union(*[e.free_symbols for e in exprs]) - set(args) if exprs else set()
-    if extra:
-        raise CodegenError(f"scalar function {function_name!r}: no argument for {', '.join(sorted(map(str, extra)))}")
-    subs, reduced = sympy.cse(exprs, symbols=sympy.numbered_symbols("_cse"), order="none")
-    for sym, _ in subs:
-        names[sym] = sanitize_identifier(sym.name, taken)
-        taken.add(names[sym])
-    printer = _ScalarPrinter(names)
-    fname = sanitize_identifier(function_name)
-    lines = [f"def {fname}({', '.join(names[a] for a in args)}):"]
-    for sym, e in subs:
-        lines.append(f"    {names[sym]} = {printer.doprint(e)}")
-    lines.append("    return (" + "".join(f"{printer.doprint(e)}, " for e in reduced) + ")")
-    source = "\n".join(lines) + "\n"
-    import math
-
-    namespace = {"math": math, "__builtins__": {"min": min, "max": max, "abs": abs}}
-    exec(compile(source, "<bondgraph-inversion generated>", "exec"), namespace)  # noqa: S102
-    func = namespace[fname]
-    func.source = source
-    return func
+def _check_size(exprs, where):
+    count = 0
+    try:
+        for expr in exprs:
+            for _ in sympy.preorder_traversal(expr):
+                count += 1
+                if count > MAX_EXPRESSION_NODES:
+                    raise CodegenError(
+                        f"{where}: the expressions are too large for code generation (more than "
+                        f"{MAX_EXPRESSION_NODES} nodes, inversion.codegen.MAX_EXPRESSION_NODES)")
+    except RecursionError:
+        raise CodegenError(f"{where}: an expression is nested too deeply for code generation") from None
 
 
 def _integral_floats(expr):
@@ -165,8 +261,369 @@ def _integral_floats(expr):
     return expr.xreplace(rep) if rep else expr
 
 
+def _user_calls(exprs, where):
+    """Calls of undefined functions and of their derivatives, as calls of callables.
+
+    Returns the rewritten expressions and a list of ``(function class,
+    hint, description)``: each becomes a keyword argument of the generated
+    function.  ``Derivative(phi(x), (x, k))`` and the ``Subs`` form sympy
+    uses for ``phi'(g(x))`` become calls of a derivative callable
+    ``phi_dk``; derivatives of functions of several arguments are refused.
+    """
+    derived = {}  # (name, order) -> function class
+
+    def derivative_call(func, order, point):
+        key = (func.__name__, order)
+        if key not in derived:
+            derived[key] = sympy.Function(f"_bgi_{func.__name__}_d{order}_{len(derived)}")
+        return derived[key](point)
+
+    def rewrite(expr):
+        rep = {}
+        for sub in expr.atoms(sympy.Subs):
+            inner = sub.expr
+            if (isinstance(inner, sympy.Derivative) and isinstance(inner.expr, AppliedUndef)
+                    and len(inner.expr.args) == 1 and len(sub.variables) == 1
+                    and inner.expr.args[0] == sub.variables[0] and len(inner.variables) >= 1
+                    and set(inner.variables) == {sub.variables[0]}):
+                rep[sub] = derivative_call(inner.expr.func, len(inner.variables), sub.point[0])
+        for der in expr.atoms(sympy.Derivative):
+            if der in rep or any(der.has(s) for s in rep):
+                continue
+            f = der.expr
+            if (isinstance(f, AppliedUndef) and len(f.args) == 1 and isinstance(f.args[0], sympy.Symbol)
+                    and set(der.variables) == {f.args[0]}):
+                rep[der] = derivative_call(f.func, len(der.variables), f.args[0])
+            elif f.atoms(AppliedUndef):
+                name = sorted(str(g.func) for g in f.atoms(AppliedUndef))[0]
+                raise CodegenError(f"{where}: needs a derivative of the function {_clip(name, 80)!r} that "
+                                   "code generation cannot express (only derivatives of functions of one "
+                                   "argument are supported)")
+            else:
+                raise CodegenError(f"{where}: an unevaluated derivative is left ({_clip(der, 80)})")
+        return expr.xreplace(rep) if rep else expr
+
+    out = []
+    for expr in exprs:
+        for _ in range(8):
+            new = rewrite(expr)
+            if new == expr:
+                break
+            expr = new
+        out.append(expr)
+    calls = []
+    for func in sorted({g.func for e in out for g in e.atoms(AppliedUndef)}, key=str):
+        for (name, order), cls in derived.items():
+            if cls == func:
+                calls.append((func, f"{name}_d{order}", f"the derivative of order {order} of {name}"))
+                break
+        else:
+            calls.append((func, func.__name__, f"the model function {func.__name__}"))
+    return out, calls
+
+
+class _ShapeLimiter:
+    """Split long sums and products and deep nestings into temporaries."""
+
+    _RESTRUCTURE = (sympy.Add, sympy.Mul)
+    _HOISTABLE_PARENTS = (sympy.Add, sympy.Mul, sympy.Pow, sympy.Function)
+
+    def __init__(self, table):
+        self.table = table
+        self.statements = []
+        self._memo = {}
+
+    def hoist(self, expr):
+        if expr in self._memo:
+            return self._memo[expr]
+        tmp = sympy.Dummy("t")
+        self.table.fresh("t", obj=tmp)
+        self.statements.append((tmp, expr))
+        self._memo[expr] = tmp
+        return tmp
+
+    def visit(self, expr):
+        """(expression with bounded shape, its printed nesting depth)."""
+        if not expr.args or not isinstance(expr, sympy.Expr):
+            return expr, 0
+        kids = [self.visit(a) for a in expr.args]
+        flat = isinstance(expr, self._RESTRUCTURE)
+        while flat and len(kids) > _TERMS_PER_LINE:
+            kids = [(self.hoist(expr.func(*[k for k, _ in kids[i:i + _TERMS_PER_LINE]], evaluate=False)), 0)
+                    for i in range(0, len(kids), _TERMS_PER_LINE)]
+        cost = len(kids) if flat else 1
+        if cost + max(d for _, d in kids) > _MAX_NESTING and isinstance(expr, self._HOISTABLE_PARENTS):
+            kids = [(self.hoist(k), 0) if d and isinstance(k, sympy.Expr) else (k, d) for k, d in kids]
+        depth = cost + max(d for _, d in kids)
+        if all(k is a for (k, _), a in zip(kids, expr.args)):
+            return expr, depth
+        args = [k for k, _ in kids]
+        if isinstance(expr, (sympy.Add, sympy.Mul, sympy.Pow)):
+            return expr.func(*args, evaluate=False), depth
+        return expr.func(*args), depth
+
+    def bound(self, expr):
+        return self.visit(expr)[0]
+
+
+# ---------------------------------------------------------------- module writer
+
+
+class _ModuleWriter:
+    """One generated module: one name table, private captures, functions."""
+
+    def __init__(self, *, reserved=()):
+        self.table = NameTable(reserved=set(reserved) | set(_MODULE_CONSTANTS))
+        for hint in _WRAPPER_LOCALS:
+            assert self.table.private(hint) == "_" + hint
+        self.captures = {}
+        self.blocks = []
+        self.constants = []
+        self.np = self.capture("module", "numpy")
+
+    def capture(self, kind, name):
+        ident = self.table.private("np" if name == "numpy" else name)
+        self.captures[ident] = (kind, name)
+        return ident
+
+    def _prepare(self, exprs, args, where):
+        """Names of the arguments, the callables and the CSE'd, shape-bounded statements."""
+        args = list(args)
+        for a in args:
+            if not isinstance(a, sympy.Symbol):
+                raise CodegenError(f"{where}: arguments must be sympy symbols (got {_clip(a, 80)!r})")
+        if len(set(args)) != len(args):
+            raise CodegenError(f"{where}: an argument is given twice")
+        _check_size(exprs, where)
+        exprs = [_integral_floats(e) for e in exprs]
+        extra = set().union(*[e.free_symbols for e in exprs]) - set(args) if exprs else set()
+        if extra:
+            raise CodegenError(f"{where}: no argument for {', '.join(sorted(_clip(s, 80) for s in extra))}")
+        arg_names = [self.table.name(a) for a in args]
+        exprs, calls = _user_calls(exprs, where)
+        call_names = [self.table.name(func, hint) for func, hint, _ in calls]
+        dummies = (sympy.Dummy(f"_cse{i}") for i in itertools.count())  # cse skips names in use
+        try:
+            subs, reduced = sympy.cse(exprs, symbols=dummies, order="none")
+        except RecursionError:
+            raise CodegenError(f"{where}: an expression is nested too deeply for code generation") from None
+        limiter = _ShapeLimiter(self.table)
+        statements = []
+        for sym, rhs in subs:
+            rhs = limiter.bound(rhs)
+            statements += limiter.statements
+            limiter.statements = []
+            self.table.fresh("x", obj=sym)
+            statements.append((sym, rhs))
+        reduced = [limiter.bound(e) for e in reduced]
+        statements += limiter.statements
+        return arg_names, calls, call_names, statements, reduced
+
+    def _print(self, printer, expr, where):
+        try:
+            return printer.doprint(expr)
+        except PrintMethodNotImplementedError as exc:
+            raise CodegenError(f"{where}: cannot generate code for {_clip(str(exc).splitlines()[0], 120)}") from None
+        except RecursionError:
+            raise CodegenError(f"{where}: an expression is nested too deeply for code generation") from None
+
+    def vector_function(self, exprs, args, *, function_name="evaluate", doc="", units=None, check_finite=True):
+        """Add a blocked, vectorised numpy function; return its identifier."""
+        where = f"generated function {_clip(function_name, 80)!r}"
+        keys = [str(k) for k in exprs]
+        if len(set(keys)) != len(keys):
+            raise CodegenError(f"{where}: two results have the same name")
+        values = [to_expression(v, f"result {_clip(k, 80)!r}") for k, v in exprs.items()]
+        units = {str(k): v for k, v in (units or {}).items()}
+        func = self.table.name(("function", function_name), str(function_name))
+        arg_names, calls, call_names, statements, reduced = self._prepare(values, args, where)
+        kernel = self.table.private(f"{func}_block")
+        printer = _VectorPrinter(self.table, self.captures)
+        texts = [self._print(printer, e, where) for e in reduced]
+        first_of, alias = {}, {}
+        for k, text in zip(keys, texts):
+            if text in first_of:
+                alias[k] = first_of[text]
+            else:
+                first_of[text] = k
+        distinct = [k for k in keys if k not in alias]
+        np_ = self.np
+        zip_, range_, dict_, all_, int_ = (self.capture("builtin", b) for b in ("zip", "range", "dict", "all", "int"))
+        fpe = self.capture("builtin", "FloatingPointError")
+        kernel_args = ", ".join(arg_names + call_names)
+        lines = [f"def {kernel}({kernel_args}):"]
+        for sym, rhs in statements:
+            lines.append(f"    {self.table[sym]} = {self._print(printer, rhs, where)}")
+        lines.append("    return (")
+        for k, text in zip(keys, texts):
+            if k not in alias:
+                lines.append(f"        {text},")
+        lines += ["    )", "", ""]
+        arglist = ", ".join(arg_names)
+        kw = (", *, " if arg_names else "*, ") + ", ".join(call_names) if call_names else ""
+        calls_tail = "".join(f", {c}" for c in call_names)
+        lines.append(f"def {func}({arglist}{kw}):")
+        doc_lines = [f"Evaluate {_clip(', '.join(keys))} (generated code, numpy only).", ""]
+        if doc:
+            doc_lines += [line for part in doc.strip().splitlines() for line in _text_lines(part)] + [""]
+        doc_lines += ["Parameters", "----------"]
+        for a, name in zip(args, arg_names):
+            hint = getattr(a, "name", "")
+            unit = f" [{_clip(units[hint])}]" if hint in units else ""
+            doc_lines.append(f"{name} : float or numpy array{unit}")
+        for (_, _, what), name in zip(calls, call_names):
+            doc_lines.append(f"{name} : callable, {what}, called with numpy arrays")
+        doc_lines += ["", "Returns", "-------", "dict of numpy arrays (broadcast shape of the arguments):"]
+        for k in keys:
+            unit = f" [{_clip(units[k])}]" if k in units else ""
+            doc_lines.append(f"    {_clip(repr(k))}{unit}")
+        doc_lines += ["", f"Large arrays are evaluated in blocks of {_BLOCK} samples so that the",
+                      "temporaries stay in cache."]
+        lines.append(_docstring(doc_lines, "    "))
+        lines.append(f"    _args = {np_}.broadcast_arrays({arglist}{',' if len(arg_names) == 1 else ''})")
+        lines.append("    _shape = _args[0].shape if _args else ()")
+        lines.append(f"    _flat = [{np_}.ascontiguousarray(_a, dtype={np_}.float64).reshape(-1) for _a in _args]")
+        lines.append("    _n = _flat[0].size if _flat else 1")
+        lines.append("    _suspect = False")
+        lines.append(f"    if _n <= {_BLOCK}:")
+        lines.append(f"        _res = [{np_}.broadcast_to({np_}.asarray(_r, dtype={np_}.float64), (_n,)) "
+                     f"for _r in {kernel}(*_flat{calls_tail})]")
+        if check_finite:
+            lines.append(f"        _suspect = not {all_}({np_}.isfinite({np_}.add.reduce(_r)) for _r in _res)")
+        lines.append("    else:")
+        lines.append(f"        _res = [{np_}.empty(_n) for _ in {range_}({len(distinct)})]")
+        lines.append(f"        for _s in {range_}(0, _n, {_BLOCK}):")
+        lines.append(f"            _part = {kernel}(*[_a[_s:_s + {_BLOCK}] for _a in _flat]{calls_tail})")
+        lines.append(f"            for _r, _p in {zip_}(_res, _part):")
+        lines.append(f"                _r[_s:_s + {_BLOCK}] = _p")
+        if check_finite:
+            # the sum of a block is finite when every value is (an overflowing
+            # sum only sends us to the exact check below)
+            lines.append(f"                if not {np_}.isfinite({np_}.add.reduce(_p, axis=None)):")
+            lines.append("                    _suspect = True")
+            lines.append("    if _suspect:")
+            lines.append(f"        for _k, _v in {zip_}({distinct!r}, _res):")
+            lines.append(f"            if not {np_}.isfinite(_v).all():")
+            lines.append(f"                _i = {int_}({np_}.flatnonzero(~{np_}.isfinite(_v))[0])")
+            lines.append(f"                raise {fpe}(")
+            lines.append(f"                    f\"{func}: result {{_k!r}} is not finite at sample {{_i}} \"")
+            lines.append("                    \"(outside the model's domain, e.g. a zero volume)\")")
+        lines.append(f"    _out = {dict_}({zip_}({distinct!r}, (_r.reshape(_shape) for _r in _res)))")
+        for k, target in alias.items():
+            lines.append(f"    _out[{k!r}] = _out[{target!r}]")
+        lines.append(f"    return {{_k: _out[_k] for _k in {keys!r}}}")
+        self.blocks.append("\n".join(lines) + "\n")
+        return func
+
+    def scalar_function(self, exprs, args, *, function_name):
+        """Add a scalar ``math`` function returning a tuple of floats; return its identifier."""
+        where = f"scalar function {_clip(function_name, 80)!r}"
+        values = [to_expression(e, where) for e in exprs]
+        func = self.table.name(("function", function_name), str(function_name))
+        arg_names, _, call_names, statements, reduced = self._prepare(values, args, where)
+        printer = _ScalarPrinter(self.table, self.captures)
+        kw = (", *, " if arg_names else "*, ") + ", ".join(call_names) if call_names else ""
+        lines = [f"def {func}({', '.join(arg_names)}{kw}):"]
+        for sym, rhs in statements:
+            lines.append(f"    {self.table[sym]} = {self._print(printer, rhs, where)}")
+        lines.append("    return (" + "".join(f"{self._print(printer, e, where)}, " for e in reduced) + ")")
+        self.blocks.append("\n".join(lines) + "\n")
+        return func
+
+    def constant(self, name, value):
+        """A module-level constant (*name* from :data:`_MODULE_CONSTANTS`, *value* a literal)."""
+        assert name in _MODULE_CONSTANTS
+        self.constants.append(f"{name} = {value!r}")
+
+    def source(self, title_lines=()):
+        head = []
+        if title_lines:
+            head += [_docstring(list(title_lines)), ""]
+        for ident, (kind, name) in self.captures.items():
+            if kind == "module":
+                head.append(f"import {name} as {ident}")
+        bound = [(ident, name) for ident, (kind, name) in self.captures.items() if kind == "builtin"]
+        if bound:
+            head.append(", ".join(i for i, _ in bound) + " = " + ", ".join(n for _, n in bound)
+                        + ("," if len(bound) == 1 else ""))
+        head += self.constants
+        text = "\n".join(head) + "\n\n\n" + "\n\n".join(self.blocks)
+        _check_generated(text)
+        return text
+
+    def compile(self, title_lines=()):
+        text = self.source(title_lines)
+        namespace = {"__name__": "bondgraph_inversion_generated"}
+        try:
+            code = compile(text, "<bondgraph-inversion generated>", "exec")
+        except (SyntaxError, RecursionError, MemoryError, ValueError) as exc:
+            raise CodegenError(f"generated code does not compile ({type(exc).__name__}: {_clip(exc, 120)})") from None
+        exec(code, namespace)  # noqa: S102 - checked generated text: escaped literals, table identifiers
+        return text, namespace
+
+
+def _check_generated(text):
+    """The generated module parses and its functions refer only to names it defines."""
+    try:
+        tree = ast.parse(text)
+    except (SyntaxError, RecursionError, MemoryError, ValueError) as exc:
+        raise CodegenError(f"generated code does not parse ({type(exc).__name__}: {_clip(exc, 120)})") from None
+    defined = set()
+    for node in tree.body:
+        if isinstance(node, ast.Import):
+            defined |= {alias.asname or alias.name for alias in node.names}
+        elif isinstance(node, ast.FunctionDef):
+            defined.add(node.name)
+        elif isinstance(node, ast.Assign):
+            for target in node.targets:
+                defined |= {n.id for n in ast.walk(target) if isinstance(n, ast.Name)}
+            for n in ast.walk(node.value):
+                if isinstance(n, ast.Name) and not hasattr(builtins, n.id):
+                    raise CodegenError(f"generated code: module level refers to {n.id!r}")
+        elif not (isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant)):
+            raise CodegenError(f"generated code: unexpected module-level statement ({type(node).__name__})")
+    for node in tree.body:
+        if not isinstance(node, ast.FunctionDef):
+            continue
+        local = {a.arg for a in node.args.args + node.args.kwonlyargs}
+        local |= {n.id for n in ast.walk(node) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
+        for n in ast.walk(node):
+            if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load) and n.id not in local | defined:
+                raise CodegenError(f"generated code: function {node.name!r} refers to {n.id!r}, "
+                                   "which the module does not define")
+
+
+# ---------------------------------------------------------------- public functions
+
+
+def compile_scalar_function(exprs, args, *, function_name="evaluate"):
+    """Fast scalar function (``math`` module) returning a tuple of floats.
+
+    For the inner loop of a simulation, where numpy's per-call overhead
+    dominates.  *exprs* is a sequence; no finiteness check is made.  Model
+    functions (``phi(x)``) become keyword-only callable arguments.
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> compile_scalar_function([x**2, sympy.sqrt(x)], [x])(4.0)
+    (16.0, 2.0)
+    """
+    writer = _ModuleWriter()
+    func = writer.scalar_function(list(exprs), args, function_name=function_name)
+    source, namespace = writer.compile()
+    function = namespace[func]
+    function.source = source
+    return function
+
+
 def generate_source(exprs, args, *, function_name="evaluate", doc="", units=None, check_finite=True):
     """Python source of a numpy function computing *exprs* from *args*.
+
+    The source is complete (it imports numpy under a private name); model
+    functions (undefined sympy functions such as ``phi(x)``) and their
+    derivatives become keyword-only arguments of the function, callables
+    applied to numpy arrays (``phi``, ``phi_d1`` for its first derivative).
 
     Parameters
     ----------
@@ -185,120 +642,48 @@ def generate_source(exprs, args, *, function_name="evaluate", doc="", units=None
     Returns
     -------
     str
+
+    Raises
+    ------
+    CodegenError
+        An expression larger than :data:`MAX_EXPRESSION_NODES`, a symbol
+        that is not an argument, an expression code cannot be generated for.
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> "def evaluate(x):" in generate_source({"y": 2*x}, [x])
+    True
     """
-    exprs = {str(k): _integral_floats(to_expression(v, f"result {k!r}")) for k, v in exprs.items()}
-    units = dict(units or {})
-    taken = set()
-    names = {}
-    for a in args:
-        ident = sanitize_identifier(a.name, taken)
-        taken.add(ident)
-        names[a] = ident
-    extra = set().union(*[e.free_symbols for e in exprs.values()]) - set(args) if exprs else set()
-    if extra:
-        raise CodegenError(
-            f"generated function {function_name!r}: no argument for {', '.join(sorted(map(str, extra)))}"
-        )
-    func_name = sanitize_identifier(function_name)
-    subs, reduced = sympy.cse(list(exprs.values()), symbols=sympy.numbered_symbols("_cse"), order="none")
-    for s, _ in subs:
-        names[s] = sanitize_identifier(s.name, taken)
-        taken.add(names[s])
-    printer = _Printer(names)
-    arglist = ", ".join(names[a] for a in args)
-    # identical results are computed once and shared
-    keys = list(exprs)
-    first_of = {}
-    alias = {}
-    for k, e in zip(keys, reduced):
-        text = printer.doprint(e)
-        if text in first_of:
-            alias[k] = first_of[text]
-        else:
-            first_of[text] = k
-    distinct = [k for k in keys if k not in alias]
-    kernel = f"_{func_name}_block"
-    lines = [f"def {kernel}({arglist}):"]
-    for sym, e in subs:
-        lines.append(f"    {names[sym]} = {printer.doprint(e)}")
-    lines.append("    return (")
-    for k, e in zip(keys, reduced):
-        if k not in alias:
-            lines.append(f"        {printer.doprint(e)},")
-    lines.append("    )")
-    lines.append("")
-    lines.append("")
-    lines.append(f"def {func_name}({arglist}):")
-    doc_lines = [f"Evaluate {', '.join(exprs)} (generated code, numpy only).", ""]
-    if doc:
-        doc_lines += doc.strip().splitlines() + [""]
-    doc_lines += ["Parameters", "----------"]
-    for a in args:
-        unit = f" [{units[a.name]}]" if a.name in units else ""
-        doc_lines.append(f"{names[a]} : float or numpy array{unit}")
-    doc_lines += ["", "Returns", "-------", "dict of numpy arrays (broadcast shape of the arguments):"]
-    for k in exprs:
-        unit = f" [{units[k]}]" if k in units else ""
-        doc_lines.append(f"    {k!r}{unit}")
-    doc_lines += ["", f"Large arrays are evaluated in blocks of {_BLOCK} samples so that the",
-                  "temporaries stay in cache."]
-    lines.append('    """' + "\n    ".join(doc_lines).replace('"""', "'\''") + '\n    """')
-    lines.append(f"    _args = numpy.broadcast_arrays({arglist}{',' if len(args) == 1 else ''})")
-    lines.append("    _shape = _args[0].shape if _args else ()")
-    lines.append("    _flat = [numpy.ascontiguousarray(_a, dtype=float).reshape(-1) for _a in _args]")
-    lines.append("    _n = _flat[0].size if _flat else 1")
-    lines.append("    _suspect = False")
-    lines.append(f"    if _n <= {_BLOCK}:")
-    lines.append(f"        _res = [numpy.broadcast_to(numpy.asarray(_r, dtype=float), (_n,)) for _r in {kernel}(*_flat)]")
-    if check_finite:
-        lines.append("        _suspect = not all(numpy.isfinite(numpy.add.reduce(_r)) for _r in _res)")
-    lines.append("    else:")
-    lines.append(f"        _res = [numpy.empty(_n) for _ in range({len(distinct)})]")
-    lines.append(f"        for _s in range(0, _n, {_BLOCK}):")
-    lines.append(f"            _part = {kernel}(*[_a[_s:_s + {_BLOCK}] for _a in _flat])")
-    lines.append("            for _r, _p in zip(_res, _part):")
-    lines.append(f"                _r[_s:_s + {_BLOCK}] = _p")
-    if check_finite:
-        # the sum of a block is finite when every value is (an overflowing
-        # sum only sends us to the exact check below)
-        lines.append("                if not numpy.isfinite(numpy.add.reduce(_p, axis=None)):")
-        lines.append("                    _suspect = True")
-        lines.append("    if _suspect:")
-        lines.append(f"        for _k, _v in zip({distinct!r}, _res):")
-        lines.append("            if not numpy.isfinite(_v).all():")
-        lines.append("                _i = int(numpy.flatnonzero(~numpy.isfinite(_v))[0])")
-        lines.append("                raise FloatingPointError(")
-        lines.append(f"                    f\"{func_name}: result {{_k!r}} is not finite at sample {{_i}} \"")
-        lines.append("                    \"(outside the model's domain, e.g. a zero volume)\")")
-    lines.append(f"    _out = dict(zip({distinct!r}, (_r.reshape(_shape) for _r in _res)))")
-    for k, target in alias.items():
-        lines.append(f"    _out[{k!r}] = _out[{target!r}]")
-    lines.append(f"    return {{_k: _out[_k] for _k in {keys!r}}}")
-    return "\n".join(lines) + "\n"
-
-
-def _module_text(body, *, title):
-    return (f'"""{title}\n\nGenerated by bondgraph-inversion; needs only numpy.\n"""\n\n'
-            "import numpy\n\n\n" + body)
+    writer = _ModuleWriter()
+    writer.vector_function(exprs, args, function_name=function_name, doc=doc, units=units,
+                           check_finite=check_finite)
+    return writer.source()
 
 
 def compile_function(exprs, args, **options):
     """Compile the generated source in memory and return the function.
 
-    Raises :class:`NonFiniteResult` on non-finite results (unless
+    Takes the arguments of :func:`generate_source`.  Raises
+    :class:`NonFiniteResult` on non-finite results (unless
     ``check_finite=False``).
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> float(compile_function({"y": x**2}, [x])(3.0)["y"])
+    9.0
     """
-    source = generate_source(exprs, args, **options)
-    import numpy
+    writer = _ModuleWriter()
+    func = writer.vector_function(exprs, args, **options)
+    source, namespace = writer.compile()
+    return _guarded(namespace[func], source)
 
-    namespace = {"numpy": numpy}
-    code = compile(source, "<bondgraph-inversion generated>", "exec")
-    exec(code, namespace)  # noqa: S102 - our own generated text from sanitised identifiers
-    func = namespace[sanitize_identifier(options.get("function_name", "evaluate"))]
 
-    def wrapped(*a):
+def _guarded(func, source):
+    def wrapped(*a, **kw):
         try:
-            return func(*a)
+            return func(*a, **kw)
         except FloatingPointError as exc:
             raise NonFiniteResult(str(exc)) from None
 
@@ -313,18 +698,66 @@ def write_module(path, text):
     write_atomic(path, text)
 
 
-def _inverse_expressions(inverse, parameters, bind_parameters):
-    dsyms = inverse.derivative_symbols()
+# ---------------------------------------------------------------- inverse models
+
+
+def _inverse_parts(inverse, parameters, bind_parameters):
+    """Plain expressions of the inverse and of its zero dynamics, and their arguments.
+
+    The output derivatives are new ``Dummy`` symbols (keyed by
+    ``(output, order)``), so no parameter or state can be mistaken for one.
+    """
+    keys = sorted(inverse.derivative_symbols(), key=lambda kv: (inverse.outputs.index(kv[0]), kv[1]))
+    dsyms = {(name, k): sympy.Dummy(name if k == 0 else f"{name}_d{k}") for name, k in keys}
     exprs = {k: inverse._to_plain(v, dsyms) for k, v in inverse.expressions().items()}
-    args = [dsyms[k] for k in sorted(dsyms, key=lambda kv: (inverse.outputs.index(kv[0]), kv[1]))]
-    args += list(inverse.zero_dynamics)
+    rates = {str(z): inverse._to_plain(r, dsyms) for z, r in inverse.zero_dynamics.items()}
+    args = [dsyms[k] for k in keys] + list(inverse.zero_dynamics)
+    everything = list(exprs.values()) + list(rates.values())
     if bind_parameters:
         pvals = inverse.parameter_values(parameters)
         exprs = {k: v.xreplace(pvals) for k, v in exprs.items()}
+        rates = {k: v.xreplace(pvals) for k, v in rates.items()}
     else:
-        psyms = sorted({s for e in exprs.values() for s in e.free_symbols} - set(args), key=str)
-        args += psyms
-    return exprs, args
+        taken = set(args) | {_TIME}
+        args += sorted({s for e in everything for s in e.free_symbols} - taken, key=str)
+    if any(_TIME in e.free_symbols for e in list(exprs.values()) + list(rates.values())):
+        args = [_TIME] + args
+    return exprs, rates, args
+
+
+def _inverse_doc(inverse):
+    lines = [f"Inverse model of {_clip(repr(inverse.graph.name))}: outputs {_clip(', '.join(inverse.outputs))}."]
+    for name, order in inverse.orders.items():
+        lines.append(f"Output {_clip(name)} enters with derivatives up to order {order} ({_clip(name)}_d1, ...).")
+    if inverse.zero_dynamics:
+        lines.append(f"Zero dynamics: {_clip(', '.join(map(str, inverse.zero_dynamics)))} (their values are "
+                     "arguments; their rates come from the zero-dynamics function).")
+    for note in inverse.notes:
+        lines += _text_lines(f"Note: {note}")
+    return "\n".join(lines)
+
+
+def _inverse_module(inverse, parameters, bind_parameters, units, check_finite):
+    exprs, rates, args = _inverse_parts(inverse, parameters, bind_parameters)
+    writer = _ModuleWriter()
+    name = str(inverse.graph.name)
+    func = writer.vector_function(exprs, args, function_name="inverse_" + name, doc=_inverse_doc(inverse),
+                                  units=units, check_finite=check_finite)
+    zd = None
+    if rates:
+        zd = writer.vector_function(
+            rates, args, function_name="zero_dynamics_" + name, units=units, check_finite=check_finite,
+            doc=f"Rates dz/dt of the zero dynamics of {_clip(repr(name))} (same arguments as {func}).")
+    writer.constant("ARGUMENTS", tuple(writer.table[a] for a in args))
+    writer.constant("ZERO_DYNAMICS_STATES", tuple(rates))
+    title = [f"Inverse model of {_clip(repr(name))}.", "", "Generated by bondgraph-inversion; needs only numpy."]
+    description = getattr(inverse.graph, "description", "")
+    if description:
+        title += [""] + _text_lines(description)
+    title += ["", f"{func}: inputs from the outputs and their derivatives."]
+    if zd:
+        title.append(f"{zd}: rates of the zero-dynamics states {_clip(', '.join(rates))}.")
+    return writer, func, zd, [writer.table[a] for a in args], title
 
 
 def inverse_to_numpy(inverse, *, parameters=None, bind_parameters=True, check_finite=True):
@@ -332,30 +765,56 @@ def inverse_to_numpy(inverse, *, parameters=None, bind_parameters=True, check_fi
 
     Its arguments are each output and its derivatives (``y, y_d1, y_d2, ...``
     in output order), the zero-dynamics states, and the parameters when not
-    bound; it returns a dictionary with every input, port variable and
-    state of :meth:`InverseModel.expressions`.
+    bound (led by ``t`` when the model depends on time explicitly); it
+    returns a dictionary with every input, port variable and state of
+    :meth:`InverseModel.expressions`.  ``f.arguments`` lists the argument
+    names; ``f.zero_dynamics`` is the function (same arguments) of the rates
+    of the zero-dynamics states, keyed by state name, or None when the
+    inverse is flat.
+
+    Examples
+    --------
+    >>> from bondgraph import BondGraph, Se, I, R, OneJunction, Df
+    >>> import inversion
+    >>> bg = BondGraph("m", parameters={"m": 2.0, "b": 0.5})
+    >>> bg.add(Se("F"), OneJunction("J"), I("m", parameter="m"), R("b", parameter="b"), Df("v"))
+    >>> for a, b in [("F", "J"), ("J", "m"), ("J", "b"), ("J", "v")]: _ = bg.connect(a, b)
+    >>> f = inverse_to_numpy(inversion.invert(bg, ["F"], ["v"]))
+    >>> f.arguments, float(f(1.0, 3.0)["F"]), f.zero_dynamics
+    (['v', 'v_d1'], 6.5, None)
     """
-    exprs, args = _inverse_expressions(inverse, parameters, bind_parameters)
-    f = compile_function(exprs, args, function_name="inverse_" + inverse.graph.name,
-                         doc=_inverse_doc(inverse), check_finite=check_finite)
-    f.arguments = [sanitize_identifier(a.name) for a in args]
+    writer, func, zd, arguments, title = _inverse_module(inverse, parameters, bind_parameters, None, check_finite)
+    source, namespace = writer.compile(title)
+    f = _guarded(namespace[func], source)
+    f.arguments = list(arguments)
+    f.zero_dynamics = None
+    if zd:
+        f.zero_dynamics = _guarded(namespace[zd], source)
+        f.zero_dynamics.arguments = list(arguments)
+        f.zero_dynamics.states = [str(z) for z in inverse.zero_dynamics]
     return f
-
-
-def _inverse_doc(inverse):
-    lines = [f"Inverse model of {inverse.graph.name!r}: outputs {', '.join(inverse.outputs)}."]
-    for name, order in inverse.orders.items():
-        lines.append(f"Output {name} enters with derivatives up to order {order} ({name}_d1, ...).")
-    return "\n".join(lines)
 
 
 def inverse_to_source(inverse, path=None, *, parameters=None, bind_parameters=True, units=None,
                       check_finite=True):
-    """A standalone module computing the inverse model (written atomically to *path*)."""
-    exprs, args = _inverse_expressions(inverse, parameters, bind_parameters)
-    body = generate_source(exprs, args, function_name="inverse_" + inverse.graph.name,
-                           doc=_inverse_doc(inverse), units=units, check_finite=check_finite)
-    text = _module_text(body, title=f"Inverse model of {inverse.graph.name!r}.")
+    """A standalone module computing the inverse model (written atomically to *path*).
+
+    The module defines ``inverse_<model>`` (see :func:`inverse_to_numpy`),
+    ``zero_dynamics_<model>`` for a model with zero dynamics, and the
+    tuples ``ARGUMENTS`` and ``ZERO_DYNAMICS_STATES``.
+
+    Examples
+    --------
+    >>> from bondgraph import BondGraph, Se, I, R, OneJunction, Df
+    >>> import inversion
+    >>> bg = BondGraph('x\"\"\"', parameters={"m": 2.0, "b": 0.5})
+    >>> bg.add(Se("F"), OneJunction("J"), I("m", parameter="m"), R("b", parameter="b"), Df("v"))
+    >>> for a, b in [("F", "J"), ("J", "m"), ("J", "b"), ("J", "v")]: _ = bg.connect(a, b)
+    >>> print(inverse_to_source(inversion.invert(bg, ["F"], ["v"])).splitlines()[0])
+    \"\"\"Inverse model of 'x\\"\\"\\"'.
+    """
+    writer, _, _, _, title = _inverse_module(inverse, parameters, bind_parameters, units, check_finite)
+    text = writer.source(title)
     if path is not None:
         write_module(path, text)
     return text

@@ -182,14 +182,23 @@ class NameTable:
             self._names[key] = self._unique(self._prefix + self._core(str(hint)), private=True)
         return self._names[key]
 
-    def fresh(self, hint="tmp"):
+    def fresh(self, hint="tmp", obj=None):
         """A new internal identifier on every call (temporaries).
+
+        Parameters
+        ----------
+        hint : str
+        obj : hashable, optional
+            An object (a sympy ``Dummy`` standing for a temporary) the new
+            identifier is given to: ``table[obj]`` and printing find it.
 
         Examples
         --------
         >>> t = NameTable(); t.fresh("s"), t.fresh("s")
         ('_s0', '_s1')
         """
+        if obj is not None and _key(obj) in self._names:
+            raise CodegenError(f"NameTable: {str(obj)[:80]!r} is already named {self._names[_key(obj)]!r}")
         core = self._prefix + self._core(str(hint))
         while True:
             k = self._fresh_count.get(core, 0)
@@ -197,6 +206,8 @@ class NameTable:
             ident = f"{core}{k}"
             if ident not in self._taken:
                 self._taken.add(ident)
+                if obj is not None:
+                    self._names[_key(obj)] = ident
                 return ident
 
     # -- helpers --------------------------------------------------------------

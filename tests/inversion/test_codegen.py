@@ -134,12 +134,14 @@ def test_sanitised_identifier_is_a_valid_name(name):
 def test_sanitised_identifiers_of_the_brief():
     assert sanitize_identifier("lambda") == "lambda_"
     assert sanitize_identifier("q_P.flow") == "q_P_flow"
-    assert sanitize_identifier("2x") == "_2x"
+    # user-derived names never start with "_": that namespace is the generated code's
+    assert sanitize_identifier("2x") == "v2x"
+    assert sanitize_identifier("_d_x") == "d_x"
 
 
 def test_sanitised_identifiers_avoid_names_taken():
-    assert sanitize_identifier("a.b", taken={"a_b"}) == "a_b_2"
-    assert sanitize_identifier("a.b", taken={"a_b", "a_b_2"}) == "a_b_3"
+    assert sanitize_identifier("a.b", taken={"a_b"}) == "a_b_"
+    assert sanitize_identifier("a.b", taken={"a_b", "a_b_"}) == "v_a_b_"
 
 
 def test_awkward_argument_and_result_names_work():
@@ -219,10 +221,15 @@ def test_inverse_to_numpy_matches_evaluate(tank_inverse):
 
 def test_inverse_to_numpy_with_free_parameters(tank_inverse):
     f = inverse_to_numpy(tank_inverse, bind_parameters=False)
-    assert f.arguments == ["h1", "h1_d1", "q_C2", "C1", "C2", "R12"]
-    bound = inverse_to_numpy(tank_inverse, parameters={"R12": 4.0})
+    # one argument list for the inverse and its zero dynamics (which need R2)
+    assert f.arguments == ["h1", "h1_d1", "q_C2", "C1", "C2", "R12", "R2"]
+    assert f.zero_dynamics.arguments == f.arguments
+    bound = inverse_to_numpy(tank_inverse, parameters={"R12": 4.0, "R2": 3.0})
     a = (np.array([0.7]), np.array([0.2]), np.array([0.1]))
-    assert np.allclose(f(*a, 1.0, 0.5, 4.0)["Q"], bound(*a)["Q"], rtol=1e-14)
+    assert np.allclose(f(*a, 1.0, 0.5, 4.0, 3.0)["Q"], bound(*a)["Q"], rtol=1e-14)
+    assert np.allclose(f.zero_dynamics(*a, 1.0, 0.5, 4.0, 3.0)["q_C2"], bound.zero_dynamics(*a)["q_C2"],
+                       rtol=1e-14)
+    assert not np.allclose(f.zero_dynamics(*a, 1.0, 0.5, 4.0, 1.0)["q_C2"], bound.zero_dynamics(*a)["q_C2"])
 
 
 def test_inverse_source_module_needs_only_numpy(tmp_path, tank_inverse):
