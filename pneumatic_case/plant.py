@@ -267,13 +267,21 @@ class PlantParameters:
         --------
         >>> [name for name, _, _ in PlantParameters().describe()][:2]
         ['friction model', 'Karnopp stick band']
+        >>> PlantParameters(friction_model="lugre").describe()[1][0]
+        'LuGre bristles'
         """
         c = self.cylinder
+        model = {
+            "karnopp": ("Karnopp stick band", f"{self.stick_velocity * 1e3:g} mm/s",
+                        "stick-slip: the load sticks until the applied force exceeds F_static (band assumed)"),
+            "lugre": ("LuGre bristles", f"sigma_0 = {self.lugre_stiffness:g} N/m, sigma_1 = {self.lugre_damping:g} N s/m",
+                      "assumed"),
+            "tanh": ("tanh regularisation", f"{self.tanh_velocity * 1e3:g} mm/s",
+                     "smooth form of the first release: no true stiction, the load creeps"),
+        }[self.friction_model]
         return [
-            ("friction model", self.friction_model,
-             "stick-slip: the load sticks until the applied force exceeds F_static" if self.friction_model == "karnopp"
-             else ("LuGre bristles" if self.friction_model == "lugre" else "smooth tanh form, no true stiction")),
-            ("Karnopp stick band", f"{self.stick_velocity * 1e3:g} mm/s", "assumed; below it the load sticks"),
+            ("friction model", self.friction_model, "the plant's dry friction law"),
+            model,
             ("dry friction", f"Coulomb {c.F_coulomb:g} N, static {c.F_static:g} N, v_s {c.v_stribeck:g} m/s",
              "assumed (reference note)"),
             ("viscous friction b", f"{c.b:g} N s/m", "assumed (reference note)"),
@@ -452,9 +460,10 @@ class Plant:
             x = self._substep(x, u_P, u_N, h)
         return x
 
-    def _rk4(self, x, u_P, u_N, h, rate):
+    def _rk4(self, x, u_P, u_N, h, rate, k1=None):
         n = len(x)
-        k1 = rate(x, u_P, u_N)
+        if k1 is None:
+            k1 = rate(x, u_P, u_N)
         x2 = [x[i] + 0.5 * h * k1[i] for i in range(n)]
         k2 = rate(x2, u_P, u_N)
         x3 = [x[i] + 0.5 * h * k2[i] for i in range(n)]
@@ -501,14 +510,16 @@ class Plant:
         F_s = self.cylinder.F_static
         xs = x[:n]
         if xs[ip] == 0.0:  # stuck (the integrator zeroes the momentum when the load sticks)
-            applied = f(*xs, u_P, u_N)[ip]
+            k1 = list(f(*xs, u_P, u_N))
+            applied = k1[ip]
             if abs(applied) <= F_s:
                 def held(s, a, b):
                     d = list(f(*s, a, b))
                     d[ip] = 0.0
                     return d
 
-                out = self._rk4(xs, u_P, u_N, h, held)
+                k1[ip] = 0.0
+                out = self._rk4(xs, u_P, u_N, h, held, k1)
                 out[ip] = 0.0
                 return out + [1.0]
             direction = math.copysign(1.0, applied)
