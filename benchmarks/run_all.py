@@ -10,6 +10,7 @@ ladder.py              ladders up to N = 1000 cells               up to N = 32
 causality_scale.py     1e3 to 1e5 bonds, loops up to 1e4          1e3 bonds
 codegen_speed.py       1e6 samples, 5 rounds                      2e4 samples, 2 rounds
 closed_loop_speed.py   figures 7 and 8, 3 runs each               1 run each
+c_latency.py           2e5 C calls, 5 rounds; ARM cross-compile   2e4 calls, 2 rounds
 bondgraphtools_...py   N = 4 to 32, then doubling within budget  N = 2, 4
 =====================  =========================================  ==============================
 
@@ -67,10 +68,12 @@ BENCHMARKS = {
     "codegen_speed": ("codegen_speed.py", ["--samples", "1000000", "--runs", "5"],
                       ["--samples", "20000", "--runs", "2"]),
     "closed_loop_speed": ("closed_loop_speed.py", ["--repeat", "3"], ["--repeat", "1"]),
+    "c_latency": ("c_latency.py", ["--calls", "200000", "--rounds", "5"],
+                  ["--calls", "20000", "--rounds", "2", "--python-calls", "300", "--batch", "20000"]),
     "bondgraphtools_ladder": ("bondgraphtools_ladder.py", ["--sizes", "4,8,16,32"],
                               ["--sizes", "2,4", "--budget", "1"]),
 }
-ORDER = ("case_study", "ladder", "causality_scale", "codegen_speed", "closed_loop_speed",
+ORDER = ("case_study", "ladder", "causality_scale", "codegen_speed", "closed_loop_speed", "c_latency",
          "bondgraphtools_ladder")
 #: The scripts run first, the inline part last: Linux counts the parent's resident set at the
 #: time of the fork in a child's ``ru_maxrss``, so the parent stays small while it starts them.
@@ -318,6 +321,27 @@ def _section_closed_loop(data):
     return lines
 
 
+def _section_c_latency(data):
+    lines = [f"Per call, median of {data['rounds']} rounds; `C, loop in C`: a generated C driver times "
+             f"{data['calls']:,} calls with `clock_gettime` (no ctypes overhead); the vectorised numpy figure "
+             f"is a batch of {data['batch']:,} samples divided by its size. Built with "
+             f"`{' '.join(data['flags'])}` ({data['compiler']}).", ""]
+    lines += _table(["what", "median (us)", "min (us)"],
+                    [[r["what"], _f(r["median_us"], 3), _f(r["min_us"], 3)] for r in data["rows"]])
+    lines += ["", "Goal: a controller step under 1 us: "
+              + ", ".join(f"{law} law {us:.3f} us" for law, us in data["step_us"].items())
+              + (" (met)." if data["goal_met"] else " (missed).")]
+    cross = data.get("cross")
+    if cross:
+        if not cross.get("available"):
+            lines += ["", f"Cross compiler `{cross['compiler']}`: not installed."]
+        else:
+            lines += ["", f"Cross-compiled with `{cross['version']}` and the same flags: "
+                      + "; ".join(f"`{r['source']}` " + (f"ok ({r['bytes']} bytes of object code)" if r["status"] == 0
+                                                         else "failed") for r in cross["rows"]) + "."]
+    return lines
+
+
 def _section_bgt(data):
     if not data.get("available"):
         return [f"Not run: {data.get('reason', 'BondGraphTools is not available')}. Install "
@@ -343,6 +367,7 @@ _SECTIONS = {
     "causality_scale": ("Causality assignment at scale (`causality_scale.py`)", _section_causality),
     "codegen_speed": ("Generated inverse code (`codegen_speed.py`)", _section_codegen),
     "closed_loop_speed": ("Closed-loop simulation (`closed_loop_speed.py`)", _section_closed_loop),
+    "c_latency": ("Generated C: inverse and controller step latency (`c_latency.py`)", _section_c_latency),
     "bondgraphtools_ladder": ("BondGraphTools 0.4.6 comparison (`bondgraphtools_ladder.py`)", _section_bgt),
 }
 
