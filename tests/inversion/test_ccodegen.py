@@ -192,6 +192,30 @@ def test_forward_state_equations(name, c_build):
                  {k: expected_outputs[:, i] for i, k in enumerate(eqs.outputs)})
 
 
+@pytest.mark.parametrize("name", ["two_tanks_h2", "dc_motor_speed"])
+def test_round_trip_through_the_compiled_forward_model(name, c_build):
+    """The C inverse's input, fed to the C forward equations from the C inverse's states, gives the output back."""
+    from scipy.integrate import solve_ivp
+
+    inverse = load_inverse(name)
+    compiled = c_build(inverse_to_c(inverse, include_forward=True))
+    inv, rates, detect = (compiled.function(r) for r in ("inverse", "state_rates", "detector_outputs"))
+    eqs = state_equations(inverse.graph)
+    (output,), (source,) = inverse.outputs, inverse.inputs
+    order = max(k for (_, k) in inverse.derivative_symbols())
+    traj = polynomial([0.3, 0.4, -0.2, 0.05])
+
+    def inverse_at(tt):
+        return inv(*[float(traj(tt, derivative=k)) for k in range(order + 1)])
+
+    x0 = [inverse_at(0.0)[str(x)] for x in eqs.states]
+    sol = solve_ivp(lambda tt, x: list(rates(*x, inverse_at(tt)[source]).values()), (0.0, 2.0), x0,
+                    t_eval=np.linspace(0.0, 2.0, 11), rtol=1e-10, atol=1e-12)
+    assert sol.success
+    got = [detect(*sol.y[:, j], inverse_at(tt)[source])[output] for j, tt in enumerate(sol.t)]
+    np.testing.assert_allclose(got, traj(sol.t), rtol=1e-7, atol=1e-9)
+
+
 def test_case_study_inverse(c_build):
     from pneumatic_case.inversion_study import inverse_model
 
