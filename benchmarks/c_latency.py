@@ -34,6 +34,7 @@ import ctypes
 import json
 import os
 import platform
+import re
 import shutil
 import statistics
 import subprocess
@@ -44,6 +45,7 @@ import time
 import numpy as np
 
 from inversion.ccodegen import STRICT_FLAGS, build_shared_library, find_compiler, inverse_to_c
+from inversion.naming import C_RESERVED
 
 #: Sample ranges of the inverse's arguments: y (m), v, a, j, K (N/m), dK.
 RANGES = ((-0.1, 0.1), (-0.5, 0.5), (-5.0, 5.0), (-50.0, 50.0), (1500.0, 5000.0), (-500.0, 500.0))
@@ -157,6 +159,16 @@ def _controller_samples(rng, n):
                             rest["P_P"] * (1 + rng.normal(0, 0.01, n)), rest["P_N"] * (1 + rng.normal(0, 0.01, n))])
 
 
+def _library_calls(sources):
+    """Standard-library names the generated sources call or use (math.h functions and macros)."""
+    names = set()
+    for source in sources:
+        with open(source, encoding="utf-8") as handle:
+            text = re.sub(r"/\*.*?\*/", "", handle.read(), flags=re.S)
+        names |= set(re.findall(r"\b([A-Za-z_]\w*)\s*\(", text)) & C_RESERVED
+    return sorted(names - {"if", "for", "while", "switch", "return", "sizeof"})
+
+
 def cross_compile(compiler, sources, directory):
     """Compile each generated source for another target (object files); None when there is no compiler."""
     path = shutil.which(compiler)
@@ -261,6 +273,7 @@ def main(argv=None):
     sources = [os.path.join(folder, f"{compiled.module.stem}.c"),
                os.path.join(folder, f"{laws['paper']['compiled'].exported.module.stem}.c")]
     cross = cross_compile(args.cross, sources, folder) if args.cross else None
+    library_calls = _library_calls(sources)
 
     print(f"C compiler: {cc} ({subprocess.run([cc, '--version'], capture_output=True, text=True).stdout.splitlines()[0]}),"
           f" flags {' '.join(STRICT_FLAGS)} -O2; build: inverse {build_inverse_s:.2f} s, "
@@ -272,6 +285,8 @@ def main(argv=None):
         print(f"| {r['what']} | {r['median_us']:.3f} | {r['min_us']:.3f} |")
     for law, us in goal.items():
         print(f"\ngoal (controller step under 1 us), {law} law: {us:.3f} us, {'met' if us < 1.0 else 'missed'}")
+    print(f"\nwhat a target needs: a C99 compiler, double-precision floating point, and from the C library "
+          f"only {', '.join(library_calls)} (math.h); no allocation, no global state, no I/O")
     if cross is not None:
         if not cross["available"]:
             print(f"\ncross compiler {cross['compiler']}: not installed")
@@ -284,7 +299,7 @@ def main(argv=None):
                "batch": args.batch, "table": TABLE, "build_inverse_s": build_inverse_s,
                "build_controllers_s": build_controllers_s, "rows": rows,
                "goal_us": 1.0, "step_us": goal, "goal_met": all(us < 1.0 for us in goal.values()),
-               "cross": cross}
+               "cross": cross, "library_calls": library_calls}
     if args.json:
         with open(args.json, "w", encoding="utf-8") as handle:
             json.dump(payload, handle, indent=2)

@@ -331,6 +331,10 @@ def _section_c_latency(data):
     lines += ["", "Goal: a controller step under 1 us: "
               + ", ".join(f"{law} law {us:.3f} us" for law, us in data["step_us"].items())
               + (" (met)." if data["goal_met"] else " (missed).")]
+    if data.get("library_calls"):
+        lines += ["", "What a target needs: a C99 compiler, double-precision floating point, and from the C "
+                  f"library only {', '.join(f'`{n}`' for n in data['library_calls'])} (math.h); no allocation, "
+                  "no global state, no I/O."]
     cross = data.get("cross")
     if cross:
         if not cross.get("available"):
