@@ -275,7 +275,8 @@ def main(argv=None):
     cross = cross_compile(args.cross, sources, folder) if args.cross else None
     library_calls = _library_calls(sources)
 
-    print(f"C compiler: {cc} ({subprocess.run([cc, '--version'], capture_output=True, text=True).stdout.splitlines()[0]}),"
+    version = subprocess.run([cc, "--version"], capture_output=True, text=True, check=False).stdout.splitlines()
+    print(f"C compiler: {cc} ({version[0] if version else 'unknown version'}),"
           f" flags {' '.join(STRICT_FLAGS)} -O2; build: inverse {build_inverse_s:.2f} s, "
           f"both controllers {build_controllers_s:.2f} s")
     print(f"{args.rounds} rounds; C loops of {args.calls} calls over {TABLE} samples\n")

@@ -40,7 +40,7 @@ Examples
 >>> import inversion
 >>> bg = BondGraph("msd", parameters={"m": 2.0, "b": 0.5})
 >>> bg.add(Se("F"), OneJunction("J"), I("mass", parameter="m"), R("damper", parameter="b"), Df("v"))
->>> for x in ["J", "mass", "damper", "v"]: _ = bg.connect("F" if x == "J" else "J", x)
+>>> for a, b in [("F", "J"), ("J", "mass"), ("J", "damper"), ("J", "v")]: _ = bg.connect(a, b)
 >>> module = inverse_to_c(inversion.invert(bg, inputs=["F"], outputs=["v"]))
 >>> print(module.prototypes["inverse"])
 int msd_inverse(double v, double v_d1, struct msd_inverse_results *out);
@@ -234,6 +234,7 @@ class CStruct:
 
     @property
     def labels(self):
+        """The labels of the fields, in order."""
         return [label for label, _ in self.fields]
 
     def declaration(self):
@@ -370,6 +371,7 @@ class _Generator:
         )}
         self.guard = self.table.private(f"{stem}_h")
         self.structs = {}
+        self.parameter_fields = NameTable(style="c")
         self.functions = {}
         self.bodies = []
         self.used_parameters = []
@@ -441,9 +443,8 @@ class _Generator:
         self.functions[role] = CFunction(role, name, tuple(arg_fields), args, results, prototype + ";")
 
     def parameter_field(self, sym):
-        if not hasattr(self, "_parameter_fields"):
-            self._parameter_fields = NameTable(style="c")
-        return self._parameter_fields.name(sym)
+        """The field of parameter *sym* in the parameter struct."""
+        return self.parameter_fields.name(sym)
 
     def module(self, description):
         params = []
@@ -571,10 +572,11 @@ def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scal
     >>> import inversion
     >>> bg = BondGraph("tank", parameters={"A": 2.0, "Rout": 0.5})
     >>> bg.add(Sf("Q"), ZeroJunction("J"), C("tank", parameter="A"), R("out", parameter="Rout"), De("h"))
-    >>> for x in ["J", "tank", "out", "h"]: _ = bg.connect("Q" if x == "J" else "J", x)
+    >>> for a, b in [("Q", "J"), ("J", "tank"), ("J", "out"), ("J", "h")]: _ = bg.connect(a, b)
     >>> module = inverse_to_c(inversion.invert(bg, ["Q"], ["h"]), parameters="struct", arguments="struct")
-    >>> print(module.prototypes["inverse"])
-    int tank_inverse(const struct tank_inverse_arguments *in, const struct tank_parameters *parameters, struct tank_inverse_results *out);
+    >>> print(module.prototypes["inverse"])  # doctest: +NORMALIZE_WHITESPACE
+    int tank_inverse(const struct tank_inverse_arguments *in,
+        const struct tank_parameters *parameters, struct tank_inverse_results *out);
     >>> [label for label, _ in module.functions["inverse"].results.fields]
     ['Q', 'Q.effort', 'Q.flow', 'q_tank']
     """
