@@ -421,3 +421,17 @@ def test_codegen_command_c_errors(tmp_path, capsys, argv, fragment):
     out, err = capsys.readouterr()
     assert status == 2 and out == ""
     assert err.startswith("error: ") and fragment in err and err.count("\n") == 1
+
+
+@pytest.mark.skipif(shutil.which("c++") is None, reason="no C++ compiler 'c++' on the PATH")
+def test_header_of_hostile_names_is_usable_from_cpp(tmp_path):
+    """extern "C" and no identifier that is a C++ keyword (class, new, ...): the header compiles as C++."""
+    import subprocess
+
+    names = dict(HOSTILE, C1="class", eC1="new", eR12="template")
+    module = inverse_to_c(two_tanks("cpp", names), parameters="struct", arguments="struct", include_forward=True)
+    module.write(tmp_path)
+    (tmp_path / "use.cpp").write_text(f'#include "{module.stem}.h"\nint main() {{ return 0; }}\n', encoding="utf-8")
+    done = subprocess.run(["c++", "-std=c++11", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fsyntax-only",
+                           str(tmp_path / "use.cpp")], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
