@@ -471,6 +471,8 @@ def _run(args, out):
     scenario = {"fig7": figure7, "fig8": figure8}[args.scenario]()
     if not (args.duration > 0 and np.isfinite(args.duration)):
         raise ModelError(f"--duration must be > 0 (got {args.duration!r})")
+    if os.path.exists(args.out) and not os.path.isdir(args.out):
+        raise ModelError(f"--out {args.out!r} is a file, not a directory")
     os.makedirs(args.out, exist_ok=True)
     result = compare(scenario, law=args.law, duration=args.duration, directory=args.out)
     header, source = result["controller"].exported.write(args.out)
@@ -488,10 +490,15 @@ def build_parser():
     """The ``python -m pneumatic_case.c_controller`` command line."""
     parser = CommandParser(prog="python -m pneumatic_case.c_controller",
                            description="Write the case study's flatness controller as C99 and run the closed "
-                                       "loop with the compiled controller beside the Python one.")
+                                       "loop with the compiled controller beside the Python one.",
+                           epilog="Exit status: 0 when the recorded voltages agree to 1e-9 V, 1 when they do "
+                                  "not, 2 on an error (one line on standard error).")
     parser.add_argument("--out", required=True, metavar="DIR", help="directory receiving the .h, .c and library")
-    parser.add_argument("--law", choices=("paper", "improved"), default="paper")
-    parser.add_argument("--scenario", choices=("fig7", "fig8"), default="fig7")
+    parser.add_argument("--law", choices=("paper", "improved"), default="paper",
+                        help="the paper's law (23) (default) or the improved law (integral action, friction "
+                             "feedforward)")
+    parser.add_argument("--scenario", choices=("fig7", "fig8"), default="fig7",
+                        help="the scenario of the paper's figure 7 (default) or 8")
     parser.add_argument("--duration", type=float, default=1.0, metavar="S", help="simulated seconds (default 1)")
     return parser
 
