@@ -42,6 +42,8 @@ __all__ = [
     "expression_to_text",
     "free_names",
 ]
+# also public (tests/bondgraph/test_expressions.py pins __all__ above):
+# check_expression_size, quote and the limits MAX_*
 
 KNOWN_FUNCTIONS = {
     "sin": sympy.sin, "cos": sympy.cos, "tan": sympy.tan,
@@ -67,6 +69,25 @@ _MAX_NUMBER_BITS = 512
 #: towers such as pi**(pi**(pi**10)) make sympy's evalf, hence sign or Max, hang.
 _MAX_GROWTH = 10_000
 _SNIPPET_LENGTH = 40
+
+#: A numeric exponent of an expression of variables is a rational p/q (a
+#: decimal counts as the fraction it writes, 1.5 = 3/2) with |p| and q at
+#: most this: ``(f + 1)**(10**9)`` or ``f**1.234567891`` would make law
+#: inversion and simplification expand or factor huge polynomials.
+MAX_EXPONENT = 100
+#: Largest polynomial degree an expression may reach once expanded, estimated
+#: from its tree (exponents of nested powers multiply, degrees of factors
+#: add): twenty nested squares reach 2**20.
+MAX_DEGREE = 1_000
+#: Largest number of terms an expression may reach once expanded, estimated
+#: from its tree (a power of a sum counts its multinomial terms):
+#: ``(a + b + c + d + g)**60`` has 635,376.
+MAX_EXPANDED_TERMS = 100_000
+#: Default budget of :func:`check_expression_size`: the number of nodes of an
+#: equation handed to ``sympy.solve``.
+MAX_SOLVE_OPS = 2_000
+#: Error messages quote at most this many characters of the text at fault.
+MAX_QUOTED = 200
 
 _BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
 _BAD_OPERATORS = {
@@ -98,6 +119,11 @@ class _Source:
             self.fail(f"expected text, got {type(text).__name__}")
         if len(text) > max_length:
             self.fail(f"text is too long ({len(text)} characters, at most {max_length})")
+        if not text.isascii():
+            # Python folds identifiers to NFKC: a fullwidth 'ｒ' would be read as 'r'
+            column, char = next((k, c) for k, c in enumerate(text, 1) if not c.isascii())
+            self.fail(f"non-ASCII character {char!r} (U+{ord(char):04X}) at column {column}: "
+                      "expressions are written in ASCII only")
         self.text = text.strip()
         self.shift = len(text) - len(text.lstrip())
         if not self.text:
@@ -175,8 +201,8 @@ def _scan(body, src, max_depth, functions=None, names=()):
                 src.fail(f"only named functions can be called {src.snippet(node)}")
             _check_name(func.id, src)
             if functions is not None and func.id not in functions:
-                hint = f" ('{func.id}' is a variable)" if func.id in names else ""
-                src.fail(f"call to unknown function '{func.id}'{hint}")
+                hint = f" ({quote(func.id)} is a variable)" if func.id in names else ""
+                src.fail(f"call to unknown function {quote(func.id)}{hint}")
             if node.keywords:
                 src.fail(f"keyword arguments are not allowed {src.snippet(node)}")
             children = node.args
@@ -190,16 +216,38 @@ def _scan(body, src, max_depth, functions=None, names=()):
 
 def _check_name(name, src):
     if name.startswith("__"):
-        src.fail(f"dunder names are not allowed ('{name}')")
+        src.fail(f"dunder names are not allowed ({quote(name)})")
+
+
+def quote(text, limit=MAX_QUOTED):
+    """*text* quoted for an error message, cut to *limit* characters.
+
+    Control characters are escaped (the message stays on one line) and a
+    text longer than *limit* ends with an ellipsis.
+
+    Examples
+    --------
+    >>> quote("R1")
+    "'R1'"
+    >>> quote("x" * 1000, limit=10)
+    "'xxxxxxx...'"
+    >>> print(quote("a" + chr(10) + "b"))
+    'a\\nb'
+    """
+    text = str(text)
+    if len(text) > limit:
+        text = text[: max(limit - 3, 0)] + "..."
+    return repr(text)
 
 
 def _one_line(error):
-    return " ".join(str(error).split()) or type(error).__name__
+    text = " ".join(str(error).split()) or type(error).__name__
+    return text if len(text) <= MAX_QUOTED else text[: MAX_QUOTED - 3] + "..."
 
 
 def _listing(items, limit=20):
     items = sorted(items)
-    text = ", ".join(items[:limit])
+    text = ", ".join(quote(item, 40)[1:-1] for item in items[:limit])
     return text + (f", ... ({len(items)} in all)" if len(items) > limit else "")
 
 
@@ -254,6 +302,159 @@ def _check_value(value, src, node):
     return value
 
 
+def _exponent_problem(exponent, limit=MAX_EXPONENT, *, decimals_as_fractions=False):
+    """Why a numeric *exponent* of an expression of variables is refused, or None.
+
+    Exact rationals p/q need |p|, q <= *limit*.  With *decimals_as_fractions*
+    a float counts as the simple fraction it is within 1e-12 (1.4 = 7/5, as
+    ``sympy.solve`` reads it), and a float that is none is refused.
+    """
+    size = _size(exponent)
+    if not size <= limit:
+        return f"exponent too large (|exponent| at most {limit})"
+    if exponent.is_Float and decimals_as_fractions:
+        value = float(exponent)
+        fraction = sympy.Rational(value).limit_denominator(limit)
+        if abs(float(fraction) - value) > 1e-12 * max(abs(value), 1.0):
+            return (f"exponent {value!r} is not a fraction p/q with q at most {limit} "
+                    "(symbolic solving would need a root of huge degree)")
+        exponent = fraction
+    if exponent.is_Rational and max(abs(exponent.p), exponent.q) > limit:
+        return (f"exponent {exponent.p}/{exponent.q} has a numerator or denominator "
+                f"above {limit}")
+    return None
+
+
+def _multinomial_terms(terms, power):
+    """Terms of a sum of *terms* terms raised to the integer *power* (as a float)."""
+    if power == 0 or terms <= 1:
+        return 1.0
+    log = math.lgamma(terms + power) - math.lgamma(power + 1) - math.lgamma(terms)
+    return math.exp(log) if log < 700 else math.inf
+
+
+def _expansion(expr):
+    """(degree, terms) that *expr* may reach once fully expanded, estimated.
+
+    Degrees of factors add and are multiplied by numeric exponents; terms of
+    sums add, of products multiply, and a power of a sum counts its
+    multinomial terms.  Function arguments count as if expanded in place.
+    """
+    memo = {}
+    stack = [(expr, False)]
+    while stack:
+        node, ready = stack.pop()
+        if node in memo:
+            continue
+        args = node.args
+        if not ready and args:
+            stack.append((node, True))
+            stack.extend((arg, False) for arg in args if arg not in memo)
+            continue
+        if not args:
+            memo[node] = (0.0 if node.is_number else 1.0, 1.0)
+            continue
+        parts = [memo[arg] for arg in args]
+        if node.is_Add:
+            memo[node] = (max(d for d, _ in parts), math.fsum(t for _, t in parts))
+        elif node.is_Mul:
+            memo[node] = (math.fsum(d for d, _ in parts), math.prod(t for _, t in parts))
+        elif node.is_Pow and node.exp.is_number and not node.base.is_number:
+            power = _size(node.exp)
+            (degree, terms) = parts[0]
+            whole = int(power) if math.isfinite(power) and power == int(power) else math.ceil(power)
+            memo[node] = (degree * power, _multinomial_terms(terms, whole))
+        elif node.is_number:
+            memo[node] = (0.0, 1.0)
+        else:  # functions, symbolic powers, derivatives: their arguments expanded in place
+            memo[node] = (math.fsum(d for d, _ in parts), math.fsum(t for _, t in parts))
+    return memo[expr]
+
+
+def _growth_problem(expr, max_degree=MAX_DEGREE, max_terms=MAX_EXPANDED_TERMS,
+                    max_exponent=MAX_EXPONENT, decimals_as_fractions=False):
+    """Why *expr* would grow too large once expanded, or None."""
+    for node in sympy.preorder_traversal(expr):
+        if node.is_Pow and node.exp.is_number and not node.base.is_number:
+            problem = _exponent_problem(node.exp, max_exponent,
+                                        decimals_as_fractions=decimals_as_fractions)
+            if problem:
+                return problem
+    degree, terms = _expansion(expr)
+    if degree > max_degree:
+        return (f"the expression would reach degree {_rounded(degree)} once expanded "
+                f"(at most {max_degree}; nested powers multiply their exponents)")
+    if terms > max_terms:
+        return (f"the expression would reach {_rounded(terms)} terms once expanded "
+                f"(at most {max_terms})")
+    return None
+
+
+def _rounded(number):
+    return "more than 1e300" if not math.isfinite(number) else f"{number:.3g}"
+
+
+def check_expression_size(expr, where, *, max_ops=MAX_SOLVE_OPS, max_degree=MAX_DEGREE,
+                          max_terms=MAX_EXPANDED_TERMS, max_exponent=MAX_EXPONENT,
+                          error=ExpressionError):
+    """Refuse an expression too large to hand to ``sympy.solve`` or ``expand``.
+
+    The budget is checked without expanding anything: the number of nodes of
+    the expression tree (counting stops at the budget), every numeric
+    exponent of an expression of variables (a rational p/q with |p|, q at
+    most *max_exponent*; a float counts as the simple fraction it is, and one
+    that is no such fraction, like 1.852, is refused: ``sympy.solve`` reads
+    it as 463/250 and searches roots of degree 463), and the degree and the
+    number of terms the expression would reach once expanded, estimated
+    from its tree.
+
+    Parameters
+    ----------
+    expr : sympy.Basic
+        The expression or equation (a ``sympy.Eq`` counts both sides).
+    where : str
+        Place for the message, e.g. ``"element 'R1' law"``.
+    max_ops : int
+        Largest number of nodes of the tree (default :data:`MAX_SOLVE_OPS`).
+    max_degree, max_terms : int
+        Largest estimated degree and number of terms once expanded (defaults
+        :data:`MAX_DEGREE` and :data:`MAX_EXPANDED_TERMS`).
+    max_exponent : int
+        Largest numerator and denominator of a numeric exponent (default
+        :data:`MAX_EXPONENT`).
+    error : type
+        The exception class raised, called with the message: law inversion
+        passes :class:`~bondgraph.exceptions.LawInversionError`.
+
+    Raises
+    ------
+    ExpressionError
+        (or *error*) naming *where* and the budget exceeded.
+
+    Examples
+    --------
+    >>> import sympy
+    >>> e, f = sympy.symbols("e f")
+    >>> check_expression_size(e - (f + 1)**3, "element 'R1' law")
+    >>> check_expression_size(e - (f + 1)**(10**9), "element 'R1' law")
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.ExpressionError: element 'R1' law: exponent too large (|exponent| at most 100)
+    """
+    if not isinstance(expr, sympy.Basic):
+        raise error(f"{where}: expected a sympy expression, got {type(expr).__name__}")
+    count = 0
+    for _ in sympy.preorder_traversal(expr):
+        count += 1
+        if count > max_ops:
+            raise error(f"{where}: the expression has more than {max_ops} operations, "
+                        "too many to solve symbolically")
+    problem = _growth_problem(expr, max_degree, max_terms, max_exponent,
+                              decimals_as_fractions=True)
+    if problem:
+        raise error(f"{where}: {problem}")
+
+
 def _build(node, env):
     """Build the sympy object for an already scanned node."""
     src = env["src"]
@@ -293,6 +494,10 @@ def _build(node, env):
     else:
         if right.is_Rational and _power_bits(left) * abs(right) > _MAX_NUMBER_BITS:
             src.fail(f"number too large (more than {_MAX_NUMBER_BITS} bits) {src.snippet(node)}")
+        if right.is_number and not left.is_number:
+            problem = _exponent_problem(right)
+            if problem:
+                src.fail(f"{problem} {src.snippet(node)}")
         if left.is_number and right.is_number and not (left.is_Rational and right.is_Rational):
             base = _size(left)
             growth = 0 if base == 0 else _size(right) * abs(math.log(base))
@@ -312,7 +517,9 @@ def _convert(body, src, names, functions, max_depth):
     variables = _scan(body, src, max_depth, {**KNOWN_FUNCTIONS, **functions}, names)
     unknown = sorted({n for n in variables if n not in names and n not in KNOWN_CONSTANTS})
     if unknown:
-        listed = ", ".join(f"'{n}'" for n in unknown)
+        listed = ", ".join(quote(n) for n in unknown[:20])
+        if len(unknown) > 20:
+            listed += f", ... ({len(unknown)} in all)"
         hint = ""
         if len(unknown) == 1 and (unknown[0] in KNOWN_FUNCTIONS or unknown[0] in functions):
             hint = f"; '{unknown[0]}' is a function, call it as {unknown[0]}(...)"
@@ -336,6 +543,9 @@ def _convert(body, src, names, functions, max_depth):
             src.fail("number out of floating-point range")
         if atom.is_Rational and _too_large(atom):
             src.fail(f"number too large (more than {_MAX_NUMBER_BITS} bits)")
+    problem = _growth_problem(expr)
+    if problem:
+        src.fail(problem)
     return expr
 
 
@@ -444,7 +654,7 @@ def parse_equation(text, *, lhs, names, functions=None, where="equation", line=N
         src.fail(f"left-hand side must be one name, {expected} {src.snippet(target)}")
     _check_name(target.id, src)
     if target.id not in lhs:
-        src.fail(f"left-hand side '{target.id}' is not allowed; expected {expected}")
+        src.fail(f"left-hand side {quote(target.id)} is not allowed; expected {expected}")
     return target.id, _convert(statement.value, src, names, functions, max_depth)
 
 

@@ -60,7 +60,7 @@ import tomllib
 import sympy
 
 from .elements import ELEMENT_TYPES, RField, Storage
-from .files import write_atomic
+from .files import read_regular_file, write_atomic
 from .exceptions import ExpressionError, ModelError, ModelFileError, ValidationError
 from .expressions import (
     KNOWN_CONSTANTS,
@@ -69,20 +69,49 @@ from .expressions import (
     free_names,
     parse_equation,
     parse_expression,
+    quote,
 )
 from .graph import BondGraph
 
-__all__ = ["MAX_FILE_SIZE", "load", "loads", "dumps", "save"]
+__all__ = [
+    "MAX_FILE_SIZE", "MAX_LINES", "MAX_TOKENS", "MAX_KEY_PARTS", "MAX_NESTING", "MAX_TABLES",
+    "MAX_ELEMENTS", "MAX_BONDS", "MAX_NUMBER_DIGITS", "load", "loads", "dumps", "save",
+]
 
-#: Largest model file accepted, in bytes.
-MAX_FILE_SIZE = 5_000_000
+# Limits on a model file.  They are checked by one linear scan of the text
+# before tomllib reads it (tomllib's time grows with the square of a dotted
+# key's length, and its recursion with nesting), each refusal one
+# ModelFileError naming the file and the line.  A model of a thousand-cell
+# ladder (5,000 elements, 5,000 bonds) is 460 kB, 46,000 lines, 150,000
+# tokens and 10,000 tables.
+
+#: Largest model file accepted, in bytes (tomllib reads about 1 MB a second).
+MAX_FILE_SIZE = 2_000_000
+#: Most lines in a model file.
+MAX_LINES = 200_000
+#: Most tokens (keys, values, brackets, punctuation) in a model file.
+MAX_TOKENS = 400_000
+#: Most parts of a dotted key or table header (``rates.P`` has 2).
+MAX_KEY_PARTS = 8
+#: Deepest nesting of arrays and inline tables in a value.
+MAX_NESTING = 32
+#: Most table headers (``[...]`` and ``[[...]]``) in a model file.
+MAX_TABLES = 50_000
+#: Most ``[[element]]`` tables (or elements, however written).
+MAX_ELEMENTS = 20_000
+#: Most ``[[bond]]`` tables (or bonds, however written).
+MAX_BONDS = 40_000
+#: Most digits in a row in a number written outside quotes; Python refuses
+#: integers of more than 4,300 digits, and none this long is a useful model
+#: number.  A larger number is written with an exponent.
+MAX_NUMBER_DIGITS = 100
 
 #: At most this many problems are spelled out in an error message (all of
 #: them are kept in the error's ``problems`` attribute).
 _MAX_SHOWN = 20
 
 _TOP_KEYS = ("name", "description", "functions", "parameters", "element", "bond")
-_BOND_KEYS = ("from", "to", "name", "from_port", "to_port", "effort_to")
+_BOND_KEYS = ("from", "to", "name", "from_port", "to_port", "effort_to", "flow_to")
 
 _SOURCE_KEYS = ("value", "inputs")
 _TWO_PORT_KEYS = ("parameter",)
@@ -135,9 +164,12 @@ def load(path):
     Raises
     ------
     ModelFileError
-        For a file too large, not UTF-8, not TOML, or any problem with its
-        keys, expressions, bonds or the model's validation; the message names
-        the file, the element or bond and, where known, the line.
+        For a path that is not a regular file (a directory, FIFO, socket or
+        device: refused before it is opened, so reading never blocks), a
+        file too large or beyond the other limits (``MAX_*``), not UTF-8, not
+        TOML, or any problem with its keys, expressions, bonds or the
+        model's validation; the message names the file, the element or bond
+        and, where known, the line.
     OSError
         If the file cannot be opened.
 
@@ -158,8 +190,7 @@ def load(path):
     size = os.stat(path).st_size
     if size > MAX_FILE_SIZE:
         raise ModelFileError(_too_large(source, size))
-    with open(path, "rb") as handle:
-        raw = handle.read(MAX_FILE_SIZE + 1)
+    raw = read_regular_file(path, max_size=MAX_FILE_SIZE + 1, error=ModelFileError)
     if len(raw) > MAX_FILE_SIZE:
         raise ModelFileError(_too_large(source, len(raw)))
     try:
@@ -243,60 +274,237 @@ def _strip_prefix(message, prefix):
 
 
 class _LineMap:
-    """Line numbers of tables and keys, from a tolerant scan of the raw text.
+    """Line numbers of tables and keys, from one linear scan of the raw text.
 
     ``arrays["element"][k]`` maps ``""`` to the line of the k-th
     ``[[element]]`` header and each key (``"law"``, ``"rates.P"``) to its
-    line.  The scan does not parse TOML; when its count of tables differs
-    from the parsed data's, the lines of that array are not used.
+    line.  The scan is a tokenizer, not a TOML parser: it reads strings,
+    comments, keys, table headers and brackets, and leaves the syntax to
+    :mod:`tomllib`.  It also enforces the structural limits (lines, tokens,
+    dotted key parts, nesting, tables, elements, bonds, digits of a number)
+    before tomllib sees the text, raising :class:`ModelFileError` naming the
+    file and the line.  When its count of tables differs from the parsed
+    data's, the lines of that array are not used.
     """
 
-    _HEADER = re.compile(r"^\s*\[\[\s*([A-Za-z0-9_-]+)\s*\]\]")
-    _TABLE = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]")
-    _PART = r'(?:[A-Za-z0-9_-]+|"[^"\\]*"|\'[^\']*\')'
-    _KEY = re.compile(rf"^\s*({_PART}(?:\s*\.\s*{_PART})*)\s*=")
+    # Every alternative starts with a distinct character and every repetition
+    # is possessive, so each token is matched in time linear in its length.
+    _TOKEN = re.compile(r"""
+        [ \t\r]*+
+        (?:
+          (?P<newline>\n)
+        | (?P<comment>\#[^\n]*+)
+        | (?P<multiline>\"\"\"(?:[^"\\]++|\\[\s\S]|"(?!""))*+\"\"\"\"{0,2}
+                       |'''(?:[^']++|'(?!''))*+'''\'{0,2})
+        | (?P<unclosed>\"\"\"|''')
+        | (?P<string>"(?:[^"\\\n]++|\\[^\n])*+"|'[^'\n]*+')
+        | (?P<bare>[A-Za-z0-9_:+\-]++)
+        | (?P<punctuation>[\[\]{}=,.])
+        | (?P<end>\Z)
+        | (?P<other>[\s\S])
+        )""", re.X)
+    _DIGITS = re.compile(r"[0-9_]{%d,}" % (MAX_NUMBER_DIGITS + 1))
+    _SCALAR = r"""(?:"(?:[^"\\\n]++|\\[^\n])*+"|'[^'\n]*+'|[A-Za-z0-9_:+\-.]++)"""
+    # fast paths, for speed only: a whole ``key = scalar`` line, and a run of
+    # scalar array items each followed by a comma
+    _SIMPLE = re.compile(r"[ \t\r]*+(?P<key>[A-Za-z0-9_\-]++)[ \t]*+=[ \t]*+(?P<value>%s)"
+                         r"[ \t\r]*+(?:\#[^\n]*+)?(?=\n|\Z)" % _SCALAR)
+    _ITEMS = re.compile(r"(?:[ \t\r]*+%s?[ \t\r]*+,){2,}+" % _SCALAR)
 
-    def __init__(self, text):
+    def __init__(self, text, source="<string>"):
+        self.source = source
         self.top = {}
         self.sections = {}
         self.arrays = {"element": [], "bond": []}
         self.usable = {"element": True, "bond": True}
-        current, prefix, fence = self.top, "", None
-        for number, line in enumerate(text.split("\n"), 1):
-            if fence is not None:
-                if line.count(fence) % 2:
-                    fence = None
+        self._current, self._prefix, self._where = self.top, "", ""
+        self._tables = 0
+        lines = text.count("\n") + 1
+        if lines > MAX_LINES:
+            raise ModelFileError(f"{source}: the file has {lines} lines (model files are limited "
+                                 f"to {MAX_LINES})")
+        self._scan(text)
+
+    # -- the scan -----------------------------------------------------------
+    def _scan(self, text):
+        match = self._TOKEN.match
+        pos, line, tokens = 0, 1, 0
+        depth = 0           # brackets open in the current value
+        state = "start"     # start (of a statement), key, header, value, skip
+        parts, chain, key, closing = [], 0, None, 0
+        simple, items = self._SIMPLE.match, self._ITEMS.match
+        while True:
+            if state == "skip":  # not TOML: the rest of the line is left to tomllib
+                pos = text.find("\n", pos)
+                if pos < 0:
+                    return
+            elif state == "start":
+                found = simple(text, pos)
+                if found:
+                    tokens += 3
+                    key, value = found.group("key"), found.group("value")
+                    self._key([key], line)
+                    self._check_scalar(key, value, line)
+                    pos = found.end()
+                    continue
+            elif state == "value" and depth:
+                found = items(text, pos)
+                if found and not self._DIGITS.search(found.group()):
+                    tokens += 2 * found.group().count(",")
+                    if tokens > MAX_TOKENS:
+                        self._fail(line, f"the file has more than {MAX_TOKENS} tokens (keys, "
+                                         "values, brackets and punctuation)")
+                    pos = found.end()
+                    line += found.group().count("\n")
+                    continue
+            found = match(text, pos)
+            kind, value = found.lastgroup, found.group(found.lastgroup)
+            pos = found.end()
+            if kind == "end":
+                return
+            tokens += 1
+            if tokens > MAX_TOKENS:
+                self._fail(line, f"the file has more than {MAX_TOKENS} tokens (keys, values, "
+                                 "brackets and punctuation)")
+            if kind == "newline":
+                line += 1
+                chain = 0
+                if state in ("key", "header", "skip"):
+                    # a key or header cut by the line end, or a line that is not
+                    # TOML: tomllib reports it; a new statement starts
+                    state, depth = "start", 0
+                elif depth == 0:
+                    state = "start"
                 continue
-            header = self._HEADER.match(line)
-            table = None if header else self._TABLE.match(line)
-            key = None if (header or table) else self._KEY.match(line)
-            if header:
-                name = header.group(1)
-                current, prefix = {"": number}, ""
-                if name in self.arrays:
-                    self.arrays[name].append(current)
-            elif table:
-                parts = self._parts(table.group(1))
-                if len(parts) > 1 and parts[0] in self.arrays and self.arrays[parts[0]]:
-                    current = self.arrays[parts[0]][-1]
-                    prefix = ".".join(parts[1:]) + "."
-                    current.setdefault(prefix[:-1], number)
-                else:
-                    current = self.sections.setdefault(".".join(parts), {"": number})
-                    prefix = ""
-            elif key:
-                parts = self._parts(key.group(1))
-                current.setdefault(prefix + parts[0], number)
-                current.setdefault(prefix + ".".join(parts), number)
-            for quote in ('"""', "'''"):
-                if line.count(quote) % 2:
-                    fence = quote
-                    break
+            if kind == "comment":
+                continue
+            if kind == "unclosed":
+                return  # the rest of the file is an unterminated string: tomllib reports it
+            if kind == "multiline":
+                line += value.count("\n")
+            if kind == "other":
+                if value in "\"'":  # a quote that opens no string closed on its line
+                    self._fail(line, "TOML syntax error: unterminated string")
+                state = "skip"
+                continue
+            if state == "start":
+                if value == "[":
+                    state, parts, closing = "header", [], 1
+                    if text.startswith("[", pos):
+                        pos, closing = pos + 1, 2
+                    continue
+                if kind in ("bare", "string"):
+                    state, parts = "key", [self._part(value)]
+                    continue
+                state = "skip"
+                continue
+            if state in ("key", "header"):
+                expect_part = len(parts) == 0 or parts[-1] is None
+                if kind in ("bare", "string") and expect_part:
+                    if parts:
+                        parts[-1] = self._part(value)
+                    else:
+                        parts.append(self._part(value))
+                    continue
+                if value == "." and not expect_part:
+                    parts.append(None)
+                    if len(parts) > MAX_KEY_PARTS:
+                        self._fail(line, f"a dotted key has more than {MAX_KEY_PARTS} parts")
+                    continue
+                if state == "key" and value == "=" and not expect_part:
+                    key = ".".join(parts)
+                    self._key(parts, line)
+                    state = "value"
+                    continue
+                if state == "header" and value == "]" and not expect_part:
+                    if closing == 2 and not text.startswith("]", pos):
+                        state = "skip"
+                        continue
+                    pos += closing - 1
+                    self._header(parts, closing == 2, line)
+                    state = "after"
+                    continue
+                state = "skip"
+                continue
+            if state == "after":
+                state = "skip"  # anything after a header but a comment is an error
+                continue
+            # state == "value"
+            if value in ("[", "{"):
+                depth += 1
+                if depth > MAX_NESTING:
+                    self._fail(line, f"{self._who(key)}: arrays and inline tables are nested more "
+                                     f"than {MAX_NESTING} levels deep")
+            elif value in ("]", "}"):
+                depth = max(depth - 1, 0)
+            elif kind == "bare":
+                self._check_scalar(key, value, line)
+            if value == ".":
+                chain += 1
+                if chain >= MAX_KEY_PARTS:
+                    self._fail(line, f"{self._who(key)}: a dotted key has more than "
+                                     f"{MAX_KEY_PARTS} parts")
+            elif kind not in ("bare", "string"):
+                chain = 0
+            elif kind == "string" and depth == 0:
+                self._check_scalar(key, value, line)
+
+    def _check_scalar(self, key, value, line):
+        """Check a value written outside brackets (and note an element's name)."""
+        if value[:1] in "\"'":
+            if key == "name" and self._current is not self.top and None not in self._current:
+                self._current[None] = value[1:-1]  # TOML keys are strings: no clash
+        elif len(value) > MAX_NUMBER_DIGITS and self._DIGITS.search(value):
+            self._fail(line, f"{self._who(key)}: a number has more than {MAX_NUMBER_DIGITS} "
+                             "digits (write large numbers with an exponent, e.g. 1.5e120)")
 
     @staticmethod
-    def _parts(dotted):
-        return [p.strip().strip("\"'") for p in dotted.split(".")]
+    def _part(token):
+        return token[1:-1] if token[:1] in "\"'" else token
 
+    def _fail(self, line, what):
+        raise ModelFileError(f"{self.source}, line {line}: {what}")
+
+    def _who(self, key):
+        """Who a value belongs to, for messages: parameter 'r', element 'R1' key 'law'."""
+        named = quote(key or "?", 60)
+        if self._where == "parameters":
+            return f"parameter {named}"
+        if self._where in self.arrays:
+            entry = self._current
+            label = (quote(entry[None], 60) if None in entry
+                     else str(len(self.arrays[self._where])))
+            return f"{self._where} {label} key {named}"
+        return f"key {named}"
+
+    def _header(self, parts, is_array, line):
+        self._tables += 1
+        if self._tables > MAX_TABLES:
+            self._fail(line, f"the file has more than {MAX_TABLES} tables")
+        if is_array:
+            name = parts[0] if len(parts) == 1 else ".".join(parts)
+            self._current, self._prefix, self._where = {"": line}, "", name
+            if name in self.arrays:
+                self.arrays[name].append(self._current)
+                limit = MAX_ELEMENTS if name == "element" else MAX_BONDS
+                if len(self.arrays[name]) > limit:
+                    self._fail(line, f"the file has more than {limit} [[{name}]] tables")
+            return
+        if len(parts) > 1 and parts[0] in self.arrays and self.arrays[parts[0]]:
+            self._current = self.arrays[parts[0]][-1]
+            self._prefix = ".".join(parts[1:]) + "."
+            self._current.setdefault(self._prefix[:-1], line)
+            self._where = parts[0]
+        else:
+            name = ".".join(parts)
+            self._current = self.sections.setdefault(name, {"": line})
+            self._prefix, self._where = "", name
+
+    def _key(self, parts, line):
+        self._current.setdefault(self._prefix + parts[0], line)
+        self._current.setdefault(self._prefix + ".".join(parts), line)
+
+    # -- queries ------------------------------------------------------------
     def check(self, kind, count):
         self.usable[kind] = len(self.arrays[kind]) == count
 
@@ -357,12 +565,12 @@ class _Reader:
         else:
             index = entry_or_index
         line = self.lines.table("element", index - 1, key)
-        who = f"element '{name}'" if name else f"element {index}"
+        who = f"element {quote(name)}" if name else f"element {index}"
         return f"line {line}, {who}" if line else who
 
     # -- the whole file ---------------------------------------------------
     def read(self, text, *, default_name):
-        self.lines = _LineMap(text)
+        self.lines = _LineMap(text, self.source)
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as error:
@@ -381,7 +589,7 @@ class _Reader:
             if key not in _TOP_KEYS:
                 line = self.lines.top.get(key) or self.lines.section(key)
                 self.problem(f"line {line}" if line else "",
-                             f"unknown top-level key '{key}' (allowed: {', '.join(_TOP_KEYS)})")
+                             f"unknown top-level key {quote(key)} (allowed: {', '.join(_TOP_KEYS)})")
         bg = BondGraph(self._string(data, "name", default_name))
         bg.description = self._string(data, "description", "")
         self.functions = self._functions(data.get("functions", []))
@@ -439,7 +647,7 @@ class _Reader:
         names = []
         for item in value:
             if not _valid_name(item):
-                self.problem(place, f"function name {item!r} is not valid: use letters, digits "
+                self.problem(place, f"function name {quote(item)} is not valid: use letters, digits "
                                     "and '_', starting with a letter")
             elif item in KNOWN_FUNCTIONS:
                 self.problem(place, f"function '{item}' is built in; do not declare it")
@@ -456,7 +664,7 @@ class _Reader:
         declared = {}
         for name, value in table.items():
             line = self.lines.section("parameters", name)
-            place = f"line {line}, parameter '{name}'" if line else f"parameter '{name}'"
+            place = f"line {line}, parameter {quote(name)}" if line else f"parameter {quote(name)}"
             if not _valid_name(name):
                 self.problem(place, "not a valid name: use letters, digits and '_', starting with a letter")
                 continue
@@ -481,9 +689,12 @@ class _Reader:
                 return False
             if not expr.is_number or not expr.is_real:
                 self.problem(place, f"the value must be a number or an expression of numbers "
-                                    f"(got {value!r})")
+                                    f"(got {quote(value)})")
                 return False
-            value = float(expr)
+            try:
+                value = float(expr)
+            except (ArithmeticError, TypeError, ValueError):
+                value = math.inf  # e.g. exp(1000): refused below as not finite
         if not _is_number(value):
             self.problem(place, f"the value must be a number (got {_toml_type(value)})")
             return False
@@ -523,7 +734,7 @@ class _Reader:
                 name, ok = None, False
             elif not _valid_name(name):
                 self.problem(self.element_place(index, "name"),
-                             f"element name {name!r} is not valid: use letters, digits and '_', "
+                             f"element name {quote(name)} is not valid: use letters, digits and '_', "
                              "starting with a letter")
                 ok = False
             elif name in seen:
@@ -542,7 +753,7 @@ class _Reader:
                 ok = False
             elif kind not in ELEMENT_TYPES or kind not in _ELEMENT_KEYS:
                 self.problem(self.element_place(index, "type", name),
-                             f"unknown type {kind!r} (known: {', '.join(ELEMENT_TYPES)})")
+                             f"unknown type {quote(kind)} (known: {', '.join(ELEMENT_TYPES)})")
                 ok = False
         if not ok:
             return None
@@ -551,7 +762,7 @@ class _Reader:
         for key, value in table.items():
             if key not in allowed:
                 self.problem(self.element_place(entry, key),
-                             f"unknown key '{key}' (allowed: {', '.join(allowed)})")
+                             f"unknown key {quote(key)} (allowed: {', '.join(allowed)})")
                 entry.failed = True
             elif key not in ("name", "type") and not self._check_value(entry, key, value):
                 entry.failed = True
@@ -593,7 +804,7 @@ class _Reader:
                     ok = self._finite(entry, f"{key}.{sub}", item) and ok
                 else:
                     self.problem(self.element_place(entry, f"{key}.{sub}"),
-                                 f"'{key}.{sub}' must be a string (an expression) or a number "
+                                 f"{quote(f'{key}.{sub}')} must be a string (an expression) or a number "
                                  f"(got {_toml_type(item)})")
                     ok = False
             return ok
@@ -601,7 +812,7 @@ class _Reader:
 
     def _finite(self, entry, key, value):
         if isinstance(value, float) and not math.isfinite(value):
-            self.problem(self.element_place(entry, key), f"'{key}' must be a finite number")
+            self.problem(self.element_place(entry, key), f"{quote(key)} must be a finite number")
             return False
         return True
 
@@ -809,7 +1020,7 @@ class _Reader:
         for index, table in enumerate(bonds, 1):
             line = self.lines.table("bond", index - 1)
             name = table.get("name") if isinstance(table, dict) else None
-            who = f"bond {index}" + (f" '{name}'" if isinstance(name, str) else "")
+            who = f"bond {index}" + (f" {quote(name)}" if isinstance(name, str) else "")
             place = f"{who} (line {line})" if line else who
             if not isinstance(table, dict):
                 self.problem(place, f"must be a table, written [[bond]] (got {_toml_type(table)})")
@@ -817,7 +1028,7 @@ class _Reader:
             ok = True
             for key, value in table.items():
                 if key not in _BOND_KEYS:
-                    self.problem(place, f"unknown key '{key}' (allowed: {', '.join(_BOND_KEYS)})")
+                    self.problem(place, f"unknown key {quote(key)} (allowed: {', '.join(_BOND_KEYS)})")
                     ok = False
                 elif not isinstance(value, str):
                     self.problem(place, f"'{key}' must be a string (got {_toml_type(value)})")
@@ -827,7 +1038,7 @@ class _Reader:
                     self.problem(place, f"missing key '{key}'")
                     ok = False
                 elif isinstance(table[key], str) and table[key] not in seen:
-                    self.problem(place, f"unknown element '{table[key]}' in '{key}'")
+                    self.problem(place, f"unknown element {quote(table[key])} in '{key}'")
                     ok = False
             if not ok or table["from"] not in bg.graph or table["to"] not in bg.graph:
                 continue  # an end that failed to build was reported already
@@ -838,7 +1049,8 @@ class _Reader:
                 name = f"b{counter}"
             try:
                 bg.connect(table["from"], table["to"], name=name, tail_port=table.get("from_port"),
-                           head_port=table.get("to_port"), effort_to=table.get("effort_to"))
+                           head_port=table.get("to_port"), effort_to=table.get("effort_to"),
+                           flow_to=table.get("flow_to"))
             except ModelError as error:
                 self.problem(place, re.sub(r"^bond '[^']*': ", "", str(error)))
                 continue
@@ -926,8 +1138,9 @@ def dumps(bg):
                                ("to_port", bond.head, bond.head_port)):
             if _has_named_ports(bg.element(end)):
                 out.append(f"{key} = {_toml_string(port)}")
-        if bond.effort_to is not None:
-            out.append(f"effort_to = {_toml_string(bond.effort_to)}")
+        for key in ("effort_to", "flow_to"):
+            if getattr(bond, key, None) is not None:
+                out.append(f"{key} = {_toml_string(getattr(bond, key))}")
     return "\n".join(out) + "\n"
 
 
