@@ -13,12 +13,22 @@ simulations); the results go to standard output:
    against the hand-derived (14)-(15) (with the erratum of the paper's (15));
 3. the fit of the servovalve model (16);
 4. the feasibility of both scenarios (required pressures, flows, voltages);
-5. the plant, built once;
-6. the closed-loop runs of figures 7 and 8, then the open-loop inverse
-   (feedforward only), with the results table against the paper's published
-   outcome, the open-loop drift and the real-time factors;
-7. the figures (PNG, in ``--out``, default ``out/``) and, with ``--json``,
-   the metrics ``{"fig7": {...}, "fig8": {...}, "extra": {...}}``.
+5. the plant (:class:`~pneumatic_case.plant.PlantParameters`: Karnopp
+   stick-slip friction, sensor noise and quantisation, valve dynamics and
+   delay), built once, and every assumed value the closed loop uses: the
+   gains of both laws and the rule that chose them, the plant's
+   assumptions, the initial offset and the metrics' windows;
+6. the closed-loop runs of figures 7 and 8 on that plant with the improved
+   law and the paper's law (23), then the open-loop inverse (feedforward
+   only), with the results table against the paper's published bounds
+   (which are met, which are NOT MET, for each law);
+7. the measured explanations of the paper's law's stiffness error: reruns
+   on the first release's plant with the pressure quantisation removed and
+   the heat exchange changed, and conclusions worded from the numbers;
+8. the figures (PNG, in ``--out``, default ``out/``) and, with ``--json``,
+   the metrics ``{"fig7": {...}, "fig8": {...}, "extra": {...}}`` (the
+   top-level metrics are the improved law's; ``extra`` holds both laws',
+   the gains and the explanation runs).
 
 ``--quick`` runs the first second of each scenario (for tests). Files are
 written atomically (temporary file, then ``os.replace``).

@@ -296,6 +296,59 @@ class PlantParameters:
         ]
 
 
+class _CompiledCore:
+    """The generated functions of the bond-graph part, which depend on the cylinder only."""
+
+    def __init__(self, p):
+        bg = thermal_model(p, enthalpy="inputs")
+        self.equations = eqs = state_equations(bg)
+        pvals = eqs.parameter_values()
+        states = list(eqs.states)
+        sP, wP, sN, wN, uP, uN = sympy.symbols("s_P w_P s_N w_N u_P u_N")
+        outputs = {k: v.xreplace(pvals) for k, v in eqs.outputs.items()}
+        C = p.valve_conductance
+        leak = p.valve_leak
+        subs = {}
+        flows = {}
+        for side, spool in (("P", sP), ("N", sN)):
+            P = outputs[f"pressure_{side}"]
+            T = outputs[f"temperature_{side}"]
+            opening = _clip(spool, -p.u_max, p.u_max) / p.u_max
+            a_in = leak + (1 - leak) * sympy.Max(opening, 0)
+            a_out = leak + (1 - leak) * sympy.Max(-opening, 0)
+            q_in = orifice_flow_expression(p.P_S, P, p.T_S, C * a_in, p.b_cr)
+            q_out = orifice_flow_expression(P, p.P_E, T, C * a_out, p.b_cr)
+            subs[sympy.Symbol(f"q_{side}")] = q_in - q_out
+            subs[sympy.Symbol(f"H_{side}")] = p.c_p * (p.T_S * q_in - T * q_out)
+            flows[side] = (q_in, q_out)
+        F_f = sympy.Symbol("F_f")
+        names = [s.name for s in states]
+        self.ip = names.index("p_M")
+        raw = [e.xreplace(pvals).xreplace(subs) for e in eqs.rhs]
+        slopes = [sympy.diff(e, F_f) for e in raw]
+        if slopes[self.ip] != -1 or any(s != 0 for i, s in enumerate(slopes) if i != self.ip):
+            raise ModelError("the thermal model's friction input F_f must enter only dp_M/dt, with slope -1")
+        rhs = [e.xreplace({F_f: 0}) for e in raw]
+        w = 2 * sympy.pi * p.valve_frequency
+        z = p.valve_damping
+        rhs += [wP, w**2 * (uP - sP) - 2 * z * w * wP, wN, w**2 * (uN - sN) - 2 * z * w * wN]
+        self.state_names = tuple(names + ["s_P", "w_P", "s_N", "w_N", "friction_state"])
+        self.n = len(names) + 4
+        args = states + [sP, wP, sN, wN, uP, uN]
+        self.rhs = compile_scalar_function(rhs, args, function_name="plant_rhs")
+        v = sympy.Symbol("p_M") / p.M
+        measured = [outputs["y"], v, outputs["pressure_P"], outputs["pressure_N"],
+                    outputs["temperature_P"], outputs["temperature_N"],
+                    flows["P"][0] - flows["P"][1], flows["N"][0] - flows["N"][1], rhs[self.ip]]
+        self.measurement_names = ("y", "v", "P_P", "P_N", "T_P", "T_N", "q_P", "q_N", "F_f")
+        self.measure = compile_scalar_function(measured, states + [sP, wP, sN, wN], function_name="plant_outputs")
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled_core(cylinder):
+    return _CompiledCore(cylinder)
+
+
 class Plant:
     """The thermal plant with servovalves and friction, ready to integrate.
 
@@ -327,49 +380,12 @@ class Plant:
         elif not isinstance(params, PlantParameters):
             raise ModelError(f"Plant takes PlantParameters or CylinderParameters (got {type(params).__name__})")
         self.params = params
-        self.cylinder = p = params.cylinder
-        bg = thermal_model(p, enthalpy="inputs")
-        self.equations = eqs = state_equations(bg)
-        pvals = eqs.parameter_values()
-        states = list(eqs.states)
-        sP, wP, sN, wN, uP, uN = sympy.symbols("s_P w_P s_N w_N u_P u_N")
-        outputs = {k: v.xreplace(pvals) for k, v in eqs.outputs.items()}
-        C = p.valve_conductance
-        leak = p.valve_leak
-        subs = {}
-        flows = {}
-        for side, spool in (("P", sP), ("N", sN)):
-            P = outputs[f"pressure_{side}"]
-            T = outputs[f"temperature_{side}"]
-            opening = _clip(spool, -p.u_max, p.u_max) / p.u_max
-            a_in = leak + (1 - leak) * sympy.Max(opening, 0)
-            a_out = leak + (1 - leak) * sympy.Max(-opening, 0)
-            q_in = orifice_flow_expression(p.P_S, P, p.T_S, C * a_in, p.b_cr)
-            q_out = orifice_flow_expression(P, p.P_E, T, C * a_out, p.b_cr)
-            subs[sympy.Symbol(f"q_{side}")] = q_in - q_out
-            subs[sympy.Symbol(f"H_{side}")] = p.c_p * (p.T_S * q_in - T * q_out)
-            flows[side] = (q_in, q_out)
-        F_f = sympy.Symbol("F_f")
-        names = [s.name for s in states]
-        self._ip = names.index("p_M")
-        raw = [e.xreplace(pvals).xreplace(subs) for e in eqs.rhs]
-        slopes = [sympy.diff(e, F_f) for e in raw]
-        if slopes[self._ip] != -1 or any(s != 0 for i, s in enumerate(slopes) if i != self._ip):
-            raise ModelError("the thermal model's friction input F_f must enter only dp_M/dt, with slope -1")
-        rhs = [e.xreplace({F_f: 0}) for e in raw]
-        w = 2 * sympy.pi * p.valve_frequency
-        z = p.valve_damping
-        rhs += [wP, w**2 * (uP - sP) - 2 * z * w * wP, wN, w**2 * (uN - sN) - 2 * z * w * wN]
-        self.state_names = names + ["s_P", "w_P", "s_N", "w_N", "friction_state"]
-        self._n = len(names) + 4
-        args = states + [sP, wP, sN, wN, uP, uN]
-        self._rhs = compile_scalar_function(rhs, args, function_name="plant_rhs")
-        v = sympy.Symbol("p_M") / p.M
-        measured = [outputs["y"], v, outputs["pressure_P"], outputs["pressure_N"],
-                    outputs["temperature_P"], outputs["temperature_N"],
-                    flows["P"][0] - flows["P"][1], flows["N"][0] - flows["N"][1], rhs[self._ip]]
-        self.measurement_names = ["y", "v", "P_P", "P_N", "T_P", "T_N", "q_P", "q_N", "F_f"]
-        self._measure = compile_scalar_function(measured, states + [sP, wP, sN, wN], function_name="plant_outputs")
+        self.cylinder = params.cylinder
+        core = _compiled_core(params.cylinder)
+        self.equations = core.equations
+        self.state_names = list(core.state_names)
+        self.measurement_names = list(core.measurement_names)
+        self._ip, self._n, self._rhs, self._measure = core.ip, core.n, core.rhs, core.measure
         self._substep = {"karnopp": self._substep_karnopp, "lugre": self._substep_lugre,
                          "tanh": self._substep_tanh}[params.friction_model]
 
