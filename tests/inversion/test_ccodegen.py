@@ -286,6 +286,17 @@ def test_hostile_names_compile_and_give_the_plain_numbers(parameters, arguments,
                  call_on_points(reference.function("state_rates"), forward), rtol=0)
 
 
+@pytest.mark.parametrize("parameters", ["compiled", "struct"])
+def test_parameter_named_like_a_derivative_symbol(parameters, c_build):
+    """A parameter 'h2_d1' and the derivative symbol of h2 (whose name may read h2_d1) stay apart."""
+    inverse = two_tanks("tanks", dict(PLAIN, R12="h2_d1"))
+    module = inverse_to_c(inverse, parameters=parameters)
+    points = random_arguments(inverse, np.random.default_rng(14), 8)
+    reference = c_build(inverse_to_c(two_tanks("tanks", PLAIN), parameters=parameters)).function("inverse")
+    assert_close(call_on_points(c_build(module).function("inverse"), points), call_on_points(reference, points),
+                 rtol=0)
+
+
 def test_identifiers_never_collide_with_the_generated_ones(c_build):
     """Parameters named like the generated API and temporaries get other identifiers."""
     names = dict(PLAIN, C1="out", C2="bgi_x0", R12="in_", R2="tanks_inverse")
