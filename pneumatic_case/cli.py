@@ -53,7 +53,7 @@ import time
 import numpy as np
 
 from bondgraph.commands import CommandParser, run_command
-from bondgraph.files import write_atomic
+from bondgraph.files import check_output_path, write_atomic
 
 __all__ = ["main", "build_parser", "hand_derivation_check", "thermal_comparison", "results_table",
            "assumption_lines", "explanation_runs", "explanation_lines", "first_release_plant",
@@ -449,7 +449,7 @@ def assumption_lines(params, plant_params):
     return lines
 
 
-def explanation_runs(scenarios, params, *, scenario="fig8"):
+def explanation_runs(scenarios, params, *, scenario="fig8", duration=None):
     """Rerun the paper's law on the first-release plant with quantisation or heat exchange changed.
 
     Parameters
@@ -457,6 +457,8 @@ def explanation_runs(scenarios, params, *, scenario="fig8"):
     scenarios : mapping of str to Scenario
     params : CylinderParameters
     scenario : str, optional
+    duration : float, optional
+        Shorter runs (the ``--quick`` job's smoke test).
 
     Returns
     -------
@@ -473,7 +475,7 @@ def explanation_runs(scenarios, params, *, scenario="fig8"):
         pp = base.replace(cylinder=cyl, **plant_changes)
         for lk in gains:
             run = simulate(sc, params=params, plant_params=pp, controller="paper", start_on_desired=True,
-                           gains={"lambda_K": lk})
+                           gains={"lambda_K": lk}, duration=duration)
             out.append((label, lk, metrics(run)))
     return out
 
@@ -604,6 +606,10 @@ def _run(args, out, err):
     from .simulation import metrics, plant_for, simulate
 
     started = time.perf_counter()
+    # every output checked before the run (not after it, naming a temporary file)
+    check_output_path(args.out, directory=True, what="--out")
+    if args.json:
+        check_output_path(args.json, what="--json")
     os.makedirs(args.out, exist_ok=True)  # fail early if the figures cannot be written
     progress = _Progress(err, 8)
 
@@ -707,8 +713,10 @@ def _run(args, out, err):
                  f"{m['initial_max_stiffness_error_N_per_m'] or 0.0:.0f} N/m")
 
     progress.stage("measured explanations (first-release plant, fig8)")
-    explanations = explanation_runs(scenarios, params)
+    explanations = explanation_runs(scenarios, params, duration=0.4 if args.quick else None)
     heading("7. What sets the stiffness error of the paper's law (measured, not guessed)")
+    if args.quick:
+        emit("  (--quick: 0.4 s runs, the rest before the first move; run the full job for the measurements)")
     for line in explanation_lines(explanations):
         emit(line)
 
