@@ -25,6 +25,7 @@ from . import __version__
 from .causality import assign_causality
 from .equations import state_equations
 from .commands import CommandParser, run_command
+from .files import check_output_path
 
 __all__ = ["main", "build_parser", "format_check"]
 
@@ -118,6 +119,7 @@ def _equations(args, out):
 def _draw(args, out):
     from .draw import render
 
+    check_output_path(args.output, inputs=[args.model], what="-o")
     bg = _load_model(args.model)
     causality = None if args.no_causality else assign_causality(bg, on_conflict="report")
     render(bg, args.output, causality, args.format, rankdir=args.rankdir,

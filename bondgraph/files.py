@@ -113,7 +113,8 @@ def check_output_path(path, *, inputs=(), directory=False, what="output"):
             while parent and not os.path.exists(parent) and os.path.dirname(parent) != parent:
                 parent = os.path.dirname(parent)
     if not os.path.isdir(parent):
-        raise OutputPathError(f"{what} {text!r}: the directory {parent!r} does not exist")
+        missing = "is not a directory" if os.path.exists(parent) else "does not exist"
+        raise OutputPathError(f"{what} {text!r}: {parent!r} {missing}")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise OutputPathError(f"{what} {text!r}: the directory {parent!r} is not writable")
 

@@ -33,6 +33,7 @@ import sys
 
 from bondgraph import __version__
 from bondgraph.commands import CommandParser, UsageError, one_line, run_command
+from bondgraph.files import check_output_path
 
 __all__ = ["main", "build_parser", "parse_names", "parse_assignment"]
 
@@ -168,6 +169,8 @@ def _codegen(args, out):
             message = str(exc) if str(exc).startswith("--parameter") else \
                 f"--parameter: the value of '{name}' must be a number (got {value!r})"
             raise _UsageError(message) from None
+    if args.output != "-":  # before any work; never onto the model file
+        check_output_path(args.output, inputs=[args.model], directory=args.lang == "c", what="-o")
     bg = _load_model(args.model)
     inverse = invert(bg, inputs, outputs)
     for old, new, expr in changes:
