@@ -17,7 +17,7 @@ import bondgraph
 import inversion
 from bondgraph import BondGraph, C, De, OneJunction, R, Sf, ZeroJunction, state_equations
 from bondgraph.exceptions import CodegenError
-from inversion.ccodegen import build_shared_library, comment_text, inverse_to_c
+from inversion.ccodegen import CompiledModule, build_shared_library, comment_text, inverse_to_c
 from inversion.codegen import NonFiniteResult
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None,
@@ -54,6 +54,18 @@ def c_build(tmp_path_factory):
     return build
 
 
+@pytest.fixture(scope="module")
+def example_builds(c_build):
+    """The default C module of every invertible example, all compiled into one library."""
+    modules = {name: inverse_to_c(load_inverse(name)) for name in sorted(INVERTIBLE)}
+    first, *rest = modules.values()
+    for module in rest:
+        module.write(c_build.directory)
+    built = build_shared_library(first, c_build.directory,
+                                 extra_sources=[(f"{m.stem}.c", m.source) for m in rest])
+    return {name: CompiledModule(module, built.path) for name, module in modules.items()}
+
+
 def load_inverse(name):
     inputs, outputs = INVERTIBLE[name]
     return inversion.invert(bondgraph.load(str(EXAMPLES / f"{name}.toml")), inputs, outputs)
@@ -85,10 +97,9 @@ def test_every_example_is_covered():
 
 
 @pytest.mark.parametrize("name", sorted(INVERTIBLE))
-def test_compiled_inverse_equals_numpy(name, c_build):
+def test_compiled_inverse_equals_numpy(name, example_builds):
     inverse = load_inverse(name)
-    module = inverse_to_c(inverse)
-    compiled = c_build(module).function("inverse")
+    compiled = example_builds[name].function("inverse")
     points = random_arguments(inverse, np.random.default_rng(12), 40)
     expected = inverse.to_numpy()(*points.T)
     got = call_on_points(compiled, points)
@@ -147,12 +158,12 @@ def polynomial(coefficients):
 
 
 @pytest.mark.parametrize("name", ["two_tanks_h1", "msd_collocated"])
-def test_compiled_zero_dynamics_integrate_like_evaluate(name, c_build):
+def test_compiled_zero_dynamics_integrate_like_evaluate(name, example_builds):
     """Integrating the C rates along a trajectory gives InverseModel.evaluate's zero-dynamics states."""
     from scipy.integrate import solve_ivp
 
     inverse = load_inverse(name)
-    compiled = c_build(inverse_to_c(inverse))
+    compiled = example_builds[name]
     rates, inverse_c = compiled.function("zero_dynamics"), compiled.function("inverse")
     (output,) = inverse.outputs
     traj = polynomial([0.2, 0.5, -0.3, 0.1])
