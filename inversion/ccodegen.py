@@ -649,7 +649,10 @@ def build_shared_library(module, directory, *, compiler=None, flags=STRICT_FLAGS
     """Compile *module* into a shared library in *directory* and load it.
 
     The library's file name carries a hash of the sources and flags: a
-    module already built there is loaded again without compiling.
+    module already built there is loaded again without compiling.  A
+    shared library is code this process runs, so *directory* must be one
+    only its owner can write to (not ``/tmp`` itself: a private
+    subdirectory), and a library found there must be the owner's too.
 
     Parameters
     ----------
@@ -670,19 +673,26 @@ def build_shared_library(module, directory, *, compiler=None, flags=STRICT_FLAGS
     Raises
     ------
     CodegenError
-        No compiler, or the compiler failed (its first lines of output in the message).
+        No compiler, the compiler failed (its first lines of output in the
+        message), a directory or library that others can write to, an extra
+        source name that is not a plain ``.c`` file name.
     """
     cc = find_compiler(compiler)
+    _check_private(directory, "build directory")
     _, source = module.write(directory)
     sources = [source]
     for name, text in extra_sources:
+        if os.path.basename(name) != name or not name.endswith(".c") or name.startswith("."):
+            raise CodegenError(f"extra source name {name!r} must be a plain file name ending in .c")
         path = os.path.join(os.fspath(directory), name)
         write_atomic(path, text)
         sources.append(path)
     digest = hashlib.sha256("\0".join([module.header, module.source, *flags,
                                        *(t for _, t in extra_sources)]).encode()).hexdigest()[:16]
     library = os.path.join(os.fspath(directory), f"{module.stem}-{digest}.so")
-    if not os.path.exists(library):
+    if os.path.exists(library):
+        _check_private(library, "shared library")
+    else:
         temporary = library + f".{os.getpid()}.tmp"
         command = [cc, *flags, "-shared", "-fPIC", "-o", temporary, *sources, "-lm"]
         done = subprocess.run(command, capture_output=True, text=True, check=False)
@@ -692,6 +702,19 @@ def build_shared_library(module, directory, *, compiler=None, flags=STRICT_FLAGS
                                + " | ".join(text[:6]))
         os.replace(temporary, library)
     return CompiledModule(module, library)
+
+
+def _check_private(path, what):
+    """Refuse *path* when another user owns it or may write to it (POSIX; nothing to check elsewhere)."""
+    if not hasattr(os, "getuid"):
+        return
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise CodegenError(f"{what} {os.fspath(path)!r}: {exc.strerror}") from None
+    if info.st_uid != os.getuid() or info.st_mode & 0o022:
+        raise CodegenError(f"{what} {os.fspath(path)!r} is writable by other users or not owned by this user: "
+                           "a library built or found there could be replaced; use a private directory")
 
 
 def _ctypes_struct(struct):

@@ -357,8 +357,9 @@ class CompiledController:
         (which is built first: its gains, filter and valve model are the
         ones compiled in; it is kept as ``python_controller``).
     directory : path, optional
-        Where the C files and the library go (default: a private temporary
-        directory, removed with the object).
+        Where the C files and the library go: a directory only its owner
+        can write to (default: a private temporary directory, removed with
+        the object).
     compiler : str, optional
         Default ``cc``.
 
@@ -474,7 +475,7 @@ def _run(args, out):
     if os.path.exists(args.out) and not os.path.isdir(args.out):
         raise ModelError(f"--out {args.out!r} is a file, not a directory")
     os.makedirs(args.out, exist_ok=True)
-    result = compare(scenario, law=args.law, duration=args.duration, directory=args.out)
+    result = compare(scenario, law=args.law, duration=args.duration)  # built in a private temporary directory
     header, source = result["controller"].exported.write(args.out)
     out.write(f"wrote {header} and {source} ({args.law} law)\n")
     out.write(f"closed loop, {args.scenario}, {args.duration:g} s: compiled vs Python controller\n")
@@ -493,7 +494,7 @@ def build_parser():
                                        "loop with the compiled controller beside the Python one.",
                            epilog="Exit status: 0 when the recorded voltages agree to 1e-9 V, 1 when they do "
                                   "not, 2 on an error (one line on standard error).")
-    parser.add_argument("--out", required=True, metavar="DIR", help="directory receiving the .h, .c and library")
+    parser.add_argument("--out", required=True, metavar="DIR", help="directory receiving the .h and .c files")
     parser.add_argument("--law", choices=("paper", "improved"), default="paper",
                         help="the paper's law (23) (default) or the improved law (integral action, friction "
                              "feedforward)")

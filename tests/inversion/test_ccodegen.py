@@ -457,3 +457,20 @@ def test_header_of_hostile_names_is_usable_from_cpp(tmp_path):
     done = subprocess.run(["c++", "-std=c++11", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fsyntax-only",
                            str(tmp_path / "use.cpp")], capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr
+
+
+def test_libraries_are_built_and_loaded_only_from_private_directories(tmp_path):
+    module = inverse_to_c(load_inverse("two_tanks_h2"))
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    shared.chmod(0o777)
+    with pytest.raises(CodegenError, match="writable by other users"):
+        build_shared_library(module, shared)
+    private = tmp_path / "private"
+    private.mkdir(mode=0o700)
+    built = build_shared_library(module, private)
+    pathlib.Path(built.path).chmod(0o666)  # a library someone else could have replaced
+    with pytest.raises(CodegenError, match="shared library .* writable by other users"):
+        build_shared_library(module, private)
+    with pytest.raises(CodegenError, match="plain file name"):
+        build_shared_library(module, private, extra_sources=[("../escape.c", "int x;\n")])
