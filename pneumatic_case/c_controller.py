@@ -60,6 +60,7 @@ import sympy
 
 from bondgraph.commands import CommandParser, run_command
 from bondgraph.exceptions import CodegenError, ModelError
+from bondgraph.files import check_output_path
 from inversion.ccodegen import CModule, CPrinter, build_shared_library, comment_text
 from inversion.codegen import NonFiniteResult
 from inversion.naming import NameTable
@@ -472,8 +473,7 @@ def _run(args, out):
     scenario = {"fig7": figure7, "fig8": figure8}[args.scenario]()
     if not (args.duration > 0 and np.isfinite(args.duration)):
         raise ModelError(f"--duration must be > 0 (got {args.duration!r})")
-    if os.path.exists(args.out) and not os.path.isdir(args.out):
-        raise ModelError(f"--out {args.out!r} is a file, not a directory")
+    check_output_path(args.out, directory=True, what="--out")  # before the runs
     os.makedirs(args.out, exist_ok=True)
     result = compare(scenario, law=args.law, duration=args.duration)  # built in a private temporary directory
     header, source = result["controller"].exported.write(args.out)
