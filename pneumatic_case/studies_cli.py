@@ -91,7 +91,8 @@ def build_parser():
                            help="desired stiffness, constant (N/m, default 2500)")
         else:
             p.add_argument("--runs", type=_positive_int, default=None,
-                           help="Monte Carlo plants (default 100, 10 with --quick)")
+                           help="Monte Carlo plants, each run with both laws (default 50: 100 closed-loop "
+                                "runs; 5 with --quick)")
             p.add_argument("--seed", type=int, default=0, help="seed of the Monte Carlo draws (default 0)")
     return parser
 
@@ -170,9 +171,9 @@ def _robustness(args, out, err):
     from .sweeps import sweep_executor
 
     start = time.perf_counter()
-    runs = args.runs if args.runs is not None else (10 if args.quick else 100)
+    runs = args.runs if args.runs is not None else (5 if args.quick else 50)
     if args.quick:
-        perturbations = {name: (spec[1][0], spec[1][-1]) for name, spec in FACTOR_RANGES.items()}
+        perturbations = {name: (spec[1][-1],) for name, spec in FACTOR_RANGES.items()}
         scenarios, duration = ("fig8",), 2.0
     else:
         perturbations, scenarios, duration = None, ("fig7", "fig8"), None
@@ -181,8 +182,17 @@ def _robustness(args, out, err):
     with sweep_executor(workers=args.workers) as pool:
         _stage(err, f"robustness: laws {', '.join(laws)}; one at a time on {', '.join(scenarios)}, "
                     f"then {runs} random plants on fig8", start)
+        shown = {}
+
+        def progress(label, done, total):
+            step = max(1, total // 10)
+            if done == total or done // step > shown.get(label, 0):
+                shown[label] = done // step
+                _stage(err, f"{label}: {done}/{total} closed-loop runs", start)
+
         study = robustness_study(runs=runs, perturbations=perturbations, laws=laws, duration=duration,
-                                 seed=args.seed, executor=pool, workers=1, one_at_a_time_scenarios=scenarios)
+                                 seed=args.seed, executor=pool, workers=1, one_at_a_time_scenarios=scenarios,
+                                 progress=progress)
     print(study, file=out)
     paths = [save_figure(robustness_figure(study), os.path.join(args.out, "robustness_one_at_a_time.png")),
              save_figure(monte_carlo_figure(study), os.path.join(args.out, "robustness_monte_carlo.png"))]

@@ -141,9 +141,11 @@ def robustness_figure(study):
         Rows: the four errors; columns: the perturbations; one line per law
         (colour) and scenario (marker); red dashed: the bound.
     """
+    from matplotlib.ticker import NullLocator
+
     names = [n for n in FACTOR_RANGES if any(r["parameter"] == n for r in study.one_at_a_time)]
     fig = _new_figure(2.4 * max(len(names), 1) + 1.0, 10.0)
-    axes = fig.subplots(len(_ERRORS), max(len(names), 1), squeeze=False, sharey="row")
+    axes = fig.subplots(len(_ERRORS), max(len(names), 1), squeeze=False)
     nominal = [r for r in study.one_at_a_time if r["parameter"] is None]
     for col, name in enumerate(names):
         for row_index, (key, label, scale, bound) in enumerate(_ERRORS):
@@ -163,7 +165,11 @@ def robustness_figure(study):
             ax.axhline(bound, color="red", ls="--", lw=1.0)
             ax.axvline(1.0, color="grey", ls=":", lw=0.8)
             ax.set_xscale("log")
-            ax.grid(True, which="both", alpha=0.3)
+            ticks = sorted({1.0} | {r["factor"] for r in study.one_at_a_time if r["parameter"] == name})
+            ax.xaxis.set_minor_locator(NullLocator())
+            ax.set_xticks(ticks, [f"x{f:g}" for f in ticks])
+            ax.set_ylim(bottom=0.0)
+            ax.grid(True, alpha=0.3)
             if row_index == 0:
                 ax.set_title(FACTOR_RANGES[name][0], fontsize=9)
             if row_index == len(_ERRORS) - 1:
@@ -173,7 +179,7 @@ def robustness_figure(study):
             ax.tick_params(labelsize=7)
     handles, labels = axes[0, 0].get_legend_handles_labels()
     if handles:
-        fig.legend(handles, labels, loc="outside upper center", ncol=4, fontsize=8)
+        fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=8)
     fig.suptitle("Plant perturbed one parameter at a time, controller nominal; red dashed: the paper's bounds",
                  fontsize=10)
     return fig

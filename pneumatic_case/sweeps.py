@@ -35,7 +35,7 @@ Examples
 
 import contextlib
 import os
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 
 from bondgraph.exceptions import BondGraphError
 
@@ -71,7 +71,7 @@ def _check_task_function(function):
         )
 
 
-def run_sweep(function, arguments, *, executor=None, workers=None):
+def run_sweep(function, arguments, *, executor=None, workers=None, progress=None):
     """Run ``function(*args)`` for every tuple of *arguments*; results in task order.
 
     Parameters
@@ -87,6 +87,9 @@ def run_sweep(function, arguments, *, executor=None, workers=None):
         Size of the default process pool (default :func:`default_workers`);
         1 runs the tasks one after the other in this process.  Ignored when
         *executor* is given.
+    progress : callable(done, total), optional
+        Called after each task finishes (in the calling process, in the
+        order the tasks finish).
 
     Returns
     -------
@@ -117,17 +120,27 @@ def run_sweep(function, arguments, *, executor=None, workers=None):
     if executor is not None:
         if not isinstance(executor, Executor) and not callable(getattr(executor, "submit", None)):
             raise SweepError(f"executor must be a concurrent.futures.Executor (got {type(executor).__name__})")
-        futures = [executor.submit(function, *args) for args in tasks]
-        return [future.result() for future in futures]
+        return _collect([executor.submit(function, *args) for args in tasks], progress)
     if workers is None:
         workers = default_workers()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SweepError(f"workers must be a positive integer (got {workers!r})")
     if workers == 1 or len(tasks) <= 1:
-        return [function(*args) for args in tasks]
+        results = []
+        for args in tasks:
+            results.append(function(*args))
+            if progress is not None:
+                progress(len(results), len(tasks))
+        return results
     with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
-        futures = [pool.submit(function, *args) for args in tasks]
-        return [future.result() for future in futures]
+        return _collect([pool.submit(function, *args) for args in tasks], progress)
+
+
+def _collect(futures, progress):
+    if progress is not None:
+        for done, _ in enumerate(as_completed(futures), start=1):
+            progress(done, len(futures))
+    return [future.result() for future in futures]
 
 
 @contextlib.contextmanager

@@ -58,7 +58,7 @@ def test_study_tables_and_statements():
     assert [(r["parameter"], r["factor"]) for r in table] == [("nominal", 1.0), ("b", 2.0)]
     assert table[1]["failures"] and table[1]["failures"][0].startswith("max position error")
     text = "\n".join(study.statements())
-    assert "bounds do NOT hold for: b" in text
+    assert "bounds lost (beyond the nominal's) for: b (met at no factor tried; max position error" in text
     assert "Monte Carlo (2 random plants)" in text
     assert {r["draw"] for r in study.monte_carlo} == {0, 1}
     worst = study.worst_case()["one_at_a_time"]["paper"]

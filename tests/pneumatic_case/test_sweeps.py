@@ -81,3 +81,12 @@ def test_task_errors_propagate_unchanged():
     with ThreadPoolExecutor(2) as pool:
         with pytest.raises(ValueError, match="bad point 3"):
             run_sweep(_fails, [(3,)], executor=pool)
+
+
+@pytest.mark.parametrize("options", [{"workers": 1}, {"workers": 2}])
+def test_progress_counts_every_task(options):
+    seen = []
+    tasks = [(100, "a"), (200, "b"), (300, "c")]
+    rows = run_sweep(_countdown, tasks, progress=lambda done, total: seen.append((done, total)), **options)
+    assert rows == [_countdown(*task) for task in tasks]
+    assert seen == [(1, 3), (2, 3), (3, 3)]
