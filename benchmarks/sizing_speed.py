@@ -42,7 +42,8 @@ def benchmark(*, durations=1000, repeat=5):
     dict
         ``generated_code``: ``samples``, ``seconds`` (median), ``samples_per_s``,
         ``runs_s``; ``sweep``: ``samples``, ``seconds``, ``samples_per_s``,
-        ``design_points`` (cylinders x valves x durations).
+        ``design_points`` (cylinders x valves x durations),
+        ``sample_valve_checks_per_s``.
     """
     import numpy as np
 
@@ -77,7 +78,8 @@ def benchmark(*, durations=1000, repeat=5):
             "generated_code": {"samples": samples, "seconds": seconds, "samples_per_s": samples / seconds,
                                "runs_s": runs},
             "sweep": {"samples": study.samples, "seconds": sweep_s, "samples_per_s": study.samples / sweep_s,
-                      "design_points": len(rows) * rows[0].capacities.size * rows[0].durations.size}}
+                      "design_points": len(rows) * rows[0].capacities.size * rows[0].durations.size,
+                      "sample_valve_checks_per_s": study.samples * rows[0].capacities.size / sweep_s}}
 
 
 def main(argv=None):
@@ -96,7 +98,8 @@ def main(argv=None):
           f"{len(g['runs_s'])}): {g['samples_per_s']:.3g} samples/s "
           f"({'meets' if g['samples_per_s'] >= 1e6 else 'BELOW'} the 1e6 samples/s target)")
     print(f"whole sizing sweep, one process: {s['samples']} samples ({s['design_points']} design points) in "
-          f"{s['seconds']:.2f} s: {s['samples_per_s']:.3g} samples/s")
+          f"{s['seconds']:.2f} s: {s['samples_per_s']:.3g} samples/s, each checked against every valve of the grid "
+          f"({s['sample_valve_checks_per_s']:.3g} sample-valve checks/s)")
     if args.json:
         from bondgraph.files import write_atomic
 

@@ -35,6 +35,16 @@ required pressures by about ``F_f / S``, 0.2 bar at 15 N on a 32 mm bore),
 gas at ``T_S``, dead volumes and load (17 kg, 70 N s/m) the same for every
 bore, rod diameters of the ISO cylinder series.
 
+What the closed loop says about the frontier (measured with ``python -m
+pneumatic_case sizing``, improved law, plant with stick-slip friction):
+15 % inside the inverse's frontier every bound of the paper is met, 20 %
+outside the valves saturate for 0.4-0.6 s and the position error grows to
+2-8 mm; but the loop touches +-10 V for a few tens of ms even inside, at
+the breakaway from stiction at the start of a move, which the inverse (no
+dry friction) does not see: the shortest move without any saturation is
+0.75 s for 32 mm / 12 g/s (frontier 0.63 s), 1.74 s for 32 mm / 5 g/s
+(0.93 s) and 1.48 s for 40 mm / 12 g/s (0.80 s).
+
 Examples
 --------
 >>> row = size_cylinder(0.032, 0.012, (0.5, 1.0, 4.0), (6e-3, 12e-3))

@@ -82,8 +82,10 @@ def sizing_figure(study, *, nominal_bore=0.032):
         q = check["q_max"] * 1e3
         ins, out = check["inside"], check["outside"]
         ax.plot([out["duration"], ins["duration"]], [q, q], color="k", lw=0.8)
-        ax.plot(check["fastest_move_s"], q, "|", ms=14, color="k", mew=2,
-                label="frontier point checked, $T^*$" if first else None)
+        ax.plot(check["fastest_move_s"], q, "|", ms=14, color=colours.get(check["bore"], "k"), mew=2.5,
+                label="frontier point checked, $T^*$ (colour of its bore)" if first else None)
+        ax.annotate(f"{check['bore'] * 1e3:g} mm", (check["fastest_move_s"], q), xytext=(0, 9),
+                    textcoords="offset points", ha="center", fontsize=7, color=colours.get(check["bore"], "k"))
         ax.plot(ins["duration"], q, "o", ms=9, mfc="limegreen" if ins["bounds_met"] else "none", mec="k",
                 label="closed loop just inside: bounds met" if first else None)
         ax.plot(out["duration"], q, "X", ms=10, color="red" if out["saturated"] else "grey", mec="k",
@@ -106,7 +108,7 @@ def sizing_figure(study, *, nominal_bore=0.032):
                  "pressures in [1, 7] bar, flows within the valve, |u| <= 10 V through (16); "
                  "dotted: pressure limit", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7.5, loc="upper right")
+    ax.legend(fontsize=7.5, loc="lower left")
 
     k = int(np.argmin(np.abs(study.rows[0].durations - 1.0)))
     T_show = float(study.rows[0].durations[k])
