@@ -109,3 +109,18 @@ def test_sizing_command_usage_errors_are_one_line():
     assert err.getvalue().startswith("error: ") and err.getvalue().count("\n") == 1
     with contextlib.redirect_stderr(io.StringIO()):
         assert main(["sizing", "--stiffness", "nan"]) == 2
+
+
+def test_module_dispatches_design_studies_and_the_main_job():
+    from pneumatic_case.__main__ import _dispatch
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert _dispatch(["sizing", "--help"]) == 0
+        assert _dispatch(["robustness", "--help"]) == 0
+    assert "usage: python -m pneumatic_case sizing" in out.getvalue()
+    assert "--runs" in out.getvalue()
+    main_job = io.StringIO()
+    with contextlib.redirect_stdout(main_job):
+        assert _dispatch(["--help"]) == 0
+    assert "--quick" in main_job.getvalue() and "robustness [options]" not in main_job.getvalue()
