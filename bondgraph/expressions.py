@@ -145,6 +145,8 @@ class _Source:
                 warnings.simplefilter("ignore")
                 return ast.parse(self.text, mode=mode)
         except SyntaxError as error:
+            if "integer string conversion" in str(error.msg):  # Python's 4,300-digit limit
+                error.msg = "integer literal too long (more than 4300 digits)"
             where = ""
             if error.offset and error.offset > 0:
                 column = error.offset + (self.shift if (error.lineno or 1) == 1 else 0)
@@ -329,6 +331,9 @@ def _multinomial_terms(terms, power):
     """Terms of a sum of *terms* terms raised to the integer *power* (as a float)."""
     if power == 0 or terms <= 1:
         return 1.0
+    if terms < 1e9 and power <= 10 * MAX_EXPONENT:  # exact: C(terms + power - 1, power)
+        count = math.comb(round(terms) + power - 1, power)
+        return float(count) if count.bit_length() < 1000 else math.inf
     log = math.lgamma(terms + power) - math.lgamma(power + 1) - math.lgamma(terms)
     return math.exp(log) if log < 700 else math.inf
 

@@ -266,7 +266,7 @@ def _is_number(value):
 
 
 def _valid_name(name):
-    return isinstance(name, str) and bool(_NAME_RE.match(name)) and not keyword.iskeyword(name)
+    return isinstance(name, str) and bool(_NAME_RE.fullmatch(name)) and not keyword.iskeyword(name)
 
 
 def _strip_prefix(message, prefix):
