@@ -1,0 +1,624 @@
+"""An independent linear formulation of bond graphs, and random models to test the toolkit with.
+
+Nothing here uses the toolkit's causality, equations or inversion: a linear
+:class:`~bondgraph.BondGraph` is read element by element (its types, numeric
+parameters, bonds, directions and ports) and written as one acausal linear
+system in which every bond's effort and flow is an unknown.  Causality,
+derivative causality and algebraic loops need no special care in it: the
+system is solved as a whole.
+
+Sign conventions (bonds point in the power direction, tail to head):
+
+* a one-port's laws use its *power-in* variables: the effort of its bond and
+  the flow into it, ``+f`` when the bond points into the element, ``-f``
+  when it points away (C ``e = q/c``, ``dq/dt = f_in``; I ``f_in = p/i``,
+  ``dp/dt = e``; R ``e = r f_in``);
+* a source uses its *power-out* variables: an Sf delivers ``f_out = u``
+  (``-f`` when its bond points into it); an Se imposes ``e = u``;
+* a De measures the effort of its bond, a Df the flow into it;
+* a TF or GY has a power-in port ``"1"`` and a power-out port ``"2"`` (the
+  ports stored on the bonds): ``e1 = m e2``, ``f2_out = m f1_in`` (TF),
+  ``e1 = r f2_out``, ``e2 = r f1_in`` (GY);
+* a 0-junction has one effort and its inflows sum to zero, a 1-junction one
+  flow and its power-in efforts sum to zero.
+
+Besides the formulation, this module holds hypothesis strategies drawing
+random linear and nonlinear bond graphs (see :func:`linear_models` and
+:func:`nonlinear_models`), aimed at what is hard for an inversion: long
+paths, relative degree two or more, zero dynamics, derivative causality and
+bonds pointing every way.
+"""
+
+import dataclasses
+import warnings
+
+import numpy as np
+import scipy.linalg
+import sympy
+from hypothesis import strategies as st
+
+from bondgraph import BondGraph, make_element
+from bondgraph.exceptions import BondGraphError, ModelError
+
+__all__ = [
+    "OracleError",
+    "LinearFormulation",
+    "linear_formulation",
+    "two_port_ports_are_free",
+    "DrawnModel",
+    "linear_models",
+    "nonlinear_models",
+]
+
+LINEAR_KINDS = ("Se", "Sf", "R", "C", "I", "TF", "GY", "0", "1", "De", "Df")
+
+
+class OracleError(BondGraphError, ValueError):
+    """The independent formulation cannot take this model (names the element at fault)."""
+
+
+# ---------------------------------------------------------------- formulation
+
+
+@dataclasses.dataclass(frozen=True)
+class LinearFormulation:
+    """The acausal linear system of a bond graph.
+
+    With ``z`` every bond's effort and flow (``e_b`` at ``2k``, ``f_b`` at
+    ``2k + 1`` for the k-th bond of :attr:`bonds`), ``x`` the energy
+    variables of the C and I elements and ``u`` the source values::
+
+        E z + F x + G u = 0        (junctions, element laws)
+        dx/dt = R z                (rates of the storage elements)
+        y = H z                    (detector signals)
+
+    Attributes
+    ----------
+    bonds, states, inputs, outputs : tuple of str
+        Names in the order of the columns and rows (states are ``q_<C>`` and
+        ``p_<I>``, inputs and outputs are element names).
+    E, F, G, R, H : numpy.ndarray
+    """
+
+    bonds: tuple
+    states: tuple
+    inputs: tuple
+    outputs: tuple
+    E: np.ndarray
+    F: np.ndarray
+    G: np.ndarray
+    R: np.ndarray
+    H: np.ndarray
+
+    def _columns(self, names, known, what):
+        if names is None:
+            return list(range(len(known)))
+        missing = [n for n in names if n not in known]
+        if missing:
+            raise OracleError(f"unknown {what}(s) {', '.join(missing)} (known: {', '.join(known)})")
+        return [known.index(n) for n in names]
+
+    def pencil(self, s):
+        """The square matrix ``M(s)`` of the Laplace-domain system in ``(z, x)``."""
+        n_z, n_x = self.E.shape[1], len(self.states)
+        return np.block([
+            [self.E.astype(complex), self.F.astype(complex)],
+            [self.R.astype(complex), -s * np.eye(n_x)],
+        ]) if n_x else self.E.astype(complex)
+
+    def transfer(self, s, inputs=None, outputs=None):
+        """The transfer matrix ``G(s)`` from *inputs* to *outputs* (other sources at zero).
+
+        Parameters
+        ----------
+        s : complex
+        inputs, outputs : sequence of str, optional
+            Source and detector names (default: all, in model order).
+
+        Returns
+        -------
+        numpy.ndarray of complex, shape (len(outputs), len(inputs))
+
+        Raises
+        ------
+        OracleError
+            The system has no unique solution at *s* (conflicting sources).
+        """
+        cols = self._columns(inputs, self.inputs, "input")
+        rows = self._columns(outputs, self.outputs, "output")
+        n_z, n_x = self.E.shape[1], len(self.states)
+        M = self.pencil(s)
+        rhs = np.zeros((n_z + n_x, len(cols)), dtype=complex)
+        rhs[: self.G.shape[0], :] = -self.G[:, cols]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+            lu, pivots = scipy.linalg.lu_factor(M, check_finite=False)
+        diagonal = np.abs(np.diag(lu))
+        if diagonal.min() <= 1e-12 * diagonal.max():
+            raise OracleError(f"the linear system of {self.bonds} has no unique solution at s = {s}")
+        solution = scipy.linalg.lu_solve((lu, pivots), rhs, check_finite=False)
+        return self.H[rows, :] @ solution[:n_z, :]
+
+    def natural_frequencies(self):
+        """Finite roots of ``det M(s) = 0``: the modes of the model, controllable or not."""
+        n_z, n_x = self.E.shape[1], len(self.states)
+        M0 = self.pencil(0.0)
+        M1 = np.zeros_like(M0)
+        M1[n_z:, n_z:] = -np.eye(n_x)
+        roots = scipy.linalg.eigvals(M0, -M1)
+        return roots[np.isfinite(roots)]
+
+    def rates(self, states, inputs):
+        """``dx/dt`` at the given states and source values, or None if ``z`` is not unique.
+
+        Parameters
+        ----------
+        states, inputs : mapping name -> float
+
+        Returns
+        -------
+        dict str -> float or None
+            None when some storage element is not free to take any state
+            (derivative causality) or the junction structure is singular.
+        """
+        x = np.array([states[n] for n in self.states], dtype=float)
+        u = np.array([inputs[n] for n in self.inputs], dtype=float)
+        if np.linalg.cond(self.E) > 1e10:
+            return None
+        z = np.linalg.solve(self.E, -(self.F @ x + self.G @ u))
+        return dict(zip(self.states, self.R @ z))
+
+
+def _value(expr, bg, where):
+    """Numeric value of a parameter expression from the model's parameter defaults."""
+    values = {sympy.Symbol(k): sympy.Float(v) for k, v in bg.parameters.items() if v is not None}
+    number = sympy.sympify(expr).xreplace(values)
+    if number.free_symbols:
+        raise OracleError(f"{where}: no numeric value for {', '.join(sorted(map(str, number.free_symbols)))}")
+    return float(number)
+
+
+def _linear_parameter(element, bg):
+    """The one numeric parameter of a linear R, C, I, TF or GY (else OracleError)."""
+    attrs = element.attributes()
+    if set(attrs) - {"parameter"} or getattr(element, "parameter", None) is None:
+        raise OracleError(f"element '{element.name}' of type {element.kind} is not linear ({attrs})")
+    return _value(element.parameter, bg, f"element '{element.name}' parameter")
+
+
+def linear_formulation(bg):
+    """Write a linear bond graph as the acausal linear system of :class:`LinearFormulation`.
+
+    Parameters
+    ----------
+    bg : BondGraph
+        Elements of the types Se, Sf (plain, one input each), R, C, I, TF, GY
+        with one numeric parameter each, 0, 1, De and Df.
+
+    Returns
+    -------
+    LinearFormulation
+
+    Raises
+    ------
+    OracleError
+        An element of another type or with a nonlinear law, or a parameter
+        without a numeric value.
+
+    Examples
+    --------
+    >>> from bondgraph import BondGraph, Se, R, C, OneJunction, ZeroJunction, De
+    >>> bg = BondGraph("rc", parameters={"R1": 2.0, "C1": 0.5})
+    >>> bg.add(Se("u"), OneJunction("J"), R("R1"), ZeroJunction("K"), C("C1"), De("v"))
+    >>> for a, b in [("u", "J"), ("J", "R1"), ("J", "K"), ("C1", "K"), ("K", "v")]:
+    ...     _ = bg.connect(a, b)
+    >>> complex(linear_formulation(bg).transfer(1j)[0, 0])  # 1/(1 + R C s)
+    (0.5-0.5j)
+    """
+    bonds = list(bg.bonds.values())
+    column = {b.name: k for k, b in enumerate(bonds)}
+    elements = list(bg.elements.values())
+    states = [f"{'q' if el.kind == 'C' else 'p'}_{el.name}" for el in elements if el.kind in ("C", "I")]
+    inputs = [el.name for el in elements if el.kind in ("Se", "Sf")]
+    outputs = [el.name for el in elements if el.kind in ("De", "Df")]
+    n_z = 2 * len(bonds)
+    E_rows, F_rows, G_rows = [], [], []
+    R = np.zeros((len(states), n_z))
+    H = np.zeros((len(outputs), n_z))
+
+    def e(bond):
+        return 2 * column[bond.name]
+
+    def f(bond):
+        return 2 * column[bond.name] + 1
+
+    def into(bond, name):
+        """+1 when *bond* points into element *name*, -1 when it leaves it."""
+        return 1.0 if bond.head == name else -1.0
+
+    def equation(terms, state=None, source=None):
+        row = np.zeros(n_z)
+        for col, c in terms:
+            row[col] += c
+        F_row, G_row = np.zeros(len(states)), np.zeros(len(inputs))
+        if state is not None:
+            F_row[states.index(state[0])] = state[1]
+        if source is not None:
+            G_row[inputs.index(source[0])] = source[1]
+        E_rows.append(row)
+        F_rows.append(F_row)
+        G_rows.append(G_row)
+
+    for el in elements:
+        name, kind = el.name, el.kind
+        attached = bg.bonds_of(name)
+        if kind not in LINEAR_KINDS:
+            raise OracleError(f"element '{name}': type {kind} is outside the linear formulation")
+        if kind in ("0", "1"):
+            common, summed = (e, f) if kind == "0" else (f, e)
+            first = attached[0]
+            for other in attached[1:]:
+                equation([(common(other), 1.0), (common(first), -1.0)])
+            equation([(summed(b), into(b, name)) for b in attached])
+            continue
+        if kind in ("TF", "GY"):
+            m = _linear_parameter(el, bg)
+            ports = {b.port_at(name): b for b in attached}
+            if sorted(ports) != ["1", "2"]:
+                raise OracleError(f"element '{name}': two-port bonds at ports {sorted(ports)}, not '1' and '2'")
+            b1, b2 = ports["1"], ports["2"]
+            s1, s2 = into(b1, name), -into(b2, name)  # f1 flows in, f2 flows out
+            if kind == "TF":
+                equation([(e(b1), 1.0), (e(b2), -m)])
+                equation([(f(b2), s2), (f(b1), -m * s1)])
+            else:
+                equation([(e(b1), 1.0), (f(b2), -m * s2)])
+                equation([(e(b2), 1.0), (f(b1), -m * s1)])
+            continue
+        if len(attached) != 1:
+            raise OracleError(f"element '{name}' of type {kind} takes 1 bond (got {len(attached)})")
+        (b,) = attached
+        sign = into(b, name)
+        if kind == "R":
+            equation([(e(b), 1.0), (f(b), -_linear_parameter(el, bg) * sign)])
+        elif kind == "C":
+            # e = q/c and dq/dt = f_in
+            equation([(e(b), 1.0)], state=(f"q_{name}", -1.0 / _linear_parameter(el, bg)))
+            R[states.index(f"q_{name}"), f(b)] = sign
+        elif kind == "I":
+            # f_in = p/i and dp/dt = e
+            equation([(f(b), sign)], state=(f"p_{name}", -1.0 / _linear_parameter(el, bg)))
+            R[states.index(f"p_{name}"), e(b)] = 1.0
+        elif kind in ("Se", "Sf"):
+            if el.attributes():
+                raise OracleError(f"element '{name}': only plain sources (value = the input {name}) are linear here")
+            if kind == "Se":
+                equation([(e(b), 1.0)], source=(name, -1.0))
+            else:
+                equation([(f(b), -sign)], source=(name, -1.0))  # f_out = -f_in = u
+        elif kind == "De":
+            equation([(f(b), 1.0)])
+            H[outputs.index(name), e(b)] = 1.0
+        else:  # Df
+            equation([(e(b), 1.0)])
+            H[outputs.index(name), f(b)] = sign
+    E = np.array(E_rows).reshape(len(E_rows), n_z)
+    if E.shape[0] != n_z:
+        raise OracleError(f"model {bg.name!r}: {E.shape[0]} equations for {n_z} bond variables")
+    return LinearFormulation(
+        tuple(b.name for b in bonds), tuple(states), tuple(inputs), tuple(outputs), E,
+        np.array(F_rows).reshape(n_z, len(states)), np.array(G_rows).reshape(n_z, len(inputs)), R, H,
+    )
+
+
+# ---------------------------------------------------------------- random models
+
+
+def two_port_ports_are_free():
+    """True when a TF may take both bonds pointing in (``head_port="2"`` accepted).
+
+    Examples
+    --------
+    >>> isinstance(two_port_ports_are_free(), bool)
+    True
+    """
+    bg = BondGraph("probe")
+    bg.add(make_element("1", "A"), make_element("1", "B"), make_element("TF", "T"))
+    try:
+        bg.connect("A", "T")
+        bond = bg.connect("B", "T", head_port="2")
+    except ModelError:
+        return False
+    return bond.port_at("T") == "2"
+
+
+@dataclasses.dataclass
+class DrawnModel:
+    """A random bond graph with the sources and detectors worth inverting.
+
+    Attributes
+    ----------
+    bg : BondGraph
+    sources, detectors : list of str
+        Element names (a plain source's name is its input signal).
+    distance : int
+        Junctions on the main path from the first source to the first
+        detector (each holds a storage element).
+    """
+
+    bg: BondGraph
+    sources: list
+    detectors: list
+    distance: int = 0
+
+
+class _Builder:
+    """Collects elements and bonds while a strategy draws a model."""
+
+    def __init__(self, draw, *, free_ports, random_directions=True):
+        self.draw = draw
+        self.free_ports = free_ports
+        self.random_directions = random_directions
+        self.elements = []          # (kind, name, attributes)
+        self.bonds = []             # (tail, head, tail_port, head_port)
+        self.parameters = {}
+        self.count = {}
+        self.storage = 0
+
+    def fresh(self, kind):
+        self.count[kind] = self.count.get(kind, 0) + 1
+        prefix = {"0": "Z", "1": "J"}.get(kind, kind)
+        return f"{prefix}{self.count[kind]}"
+
+    def add(self, kind, value=None, **attributes):
+        name = self.fresh(kind)
+        if value is not None:
+            self.parameters[name] = value
+        if kind in ("C", "I"):
+            self.storage += 1
+        self.elements.append((kind, name, attributes))
+        return name
+
+    def bond(self, a, b, *, tail_port=None, head_port=None):
+        """A bond ``a -> b``, or ``b -> a`` if a random direction is drawn."""
+        if not self.random_directions or self.draw(st.booleans()):
+            self.bonds.append((a, b, tail_port, head_port))
+        else:
+            self.bonds.append((b, a, head_port, tail_port))
+
+    def two_port(self, kind, a, b, value):
+        """``a -- kind -- b``: ports 1 at a, 2 at b, bonds drawn in random directions if allowed."""
+        name = self.add(kind, value)
+        if self.free_ports:
+            self.bond(a, name, head_port="1")
+            self.bond(name, b, tail_port="2")
+        elif not self.random_directions or self.draw(st.booleans()):
+            self.bonds.append((a, name, None, None))
+            self.bonds.append((name, b, None, None))
+        else:
+            self.bonds.append((b, name, None, None))
+            self.bonds.append((name, a, None, None))
+        return name
+
+    def leaf(self, kind, junction, value=None, **attributes):
+        """An element on *junction*; its bond points into it (out of it for a source) or randomly."""
+        name = self.add(kind, value, **attributes)
+        if kind in ("Se", "Sf"):
+            self.bond(name, junction)
+        else:
+            self.bond(junction, name)
+        return name
+
+    def build(self, title):
+        bg = BondGraph(title, parameters=self.parameters)
+        for kind, name, attributes in self.elements:
+            bg.add(make_element(kind, name, **attributes))
+        for tail, head, tail_port, head_port in self.bonds:
+            bg.connect(tail, head, tail_port=tail_port, head_port=head_port)
+        return bg
+
+
+_VALUE = st.floats(0.5, 2.0, allow_nan=False, allow_infinity=False).map(lambda v: round(v, 3))
+
+
+def _storage_for(kind):
+    """The storage element a junction leaves in integral causality on a path (I on 1, C on 0)."""
+    return "I" if kind == "1" else "C"
+
+
+@st.composite
+def linear_models(draw, *, max_storage=12, n_sources=(1, 2), n_detectors=(1, 3), random_directions=True):
+    """Random linear bond graphs built around a long path from a source to a detector.
+
+    The main path is a chain of junctions alternating 1 and 0, each with the
+    storage element it leaves integral (a ladder of masses and springs, of
+    inductors and capacitors); links are plain bonds, TF or GY, or a spring
+    and a damper in parallel (a 0-junction to a 1-junction holding a C and
+    an R).  Side branches add compliant and inertial elements off the path
+    (zero dynamics), dampers are sprinkled on, and some draws add two
+    inertias in series or a capacitor next to an effort source (derivative
+    causality).  Every bond direction is drawn at random, unless
+    *random_directions* is false: then bonds point along the path, into
+    passive elements and out of sources.
+
+    Returns
+    -------
+    DrawnModel
+        Sources at the start of the path (and maybe one more elsewhere),
+        detectors two or more storage elements along it (and maybe more).
+    """
+    b = _Builder(draw, free_ports=two_port_ports_are_free(), random_directions=random_directions)
+    length = draw(st.integers(3 if n_sources[0] > 1 else 2, 6))
+    first = draw(st.sampled_from(("1", "0")))
+    path = []
+    kind = first
+    for k in range(length):
+        j = b.add(kind)
+        path.append(j)
+        if k:
+            previous = path[k - 1]
+            link = draw(st.sampled_from(("bond", "bond", "bond", "TF", "GY", "parallel")))
+            if link == "TF":
+                b.two_port("TF", previous, j, draw(_VALUE))
+            elif link == "GY":
+                b.two_port("GY", previous, j, draw(_VALUE))
+            elif link == "parallel" and b.storage + 2 <= max_storage:
+                # spring || damper between two junctions: a 0-junction and a 1-junction
+                coupling = b.add("1")
+                b.leaf("C", coupling, draw(_VALUE))
+                b.leaf("R", coupling, draw(_VALUE))
+                node = b.add("0")
+                b.bond(previous, node)
+                b.bond(node, coupling)
+                b.bond(node, j)
+            else:
+                b.bond(previous, j)
+        if b.storage < max_storage:
+            b.leaf(_storage_for(kind), j, draw(_VALUE))
+        if draw(st.integers(0, 3)) == 0:
+            b.leaf("R", j, draw(_VALUE))
+        kind = "0" if kind == "1" else "1"
+    # side branches off the path: compliant or inertial elements, zero dynamics
+    for _ in range(draw(st.integers(0, 3))):
+        if b.storage >= max_storage:
+            break
+        at = draw(st.sampled_from(path))
+        at_kind = next(k for k, n, _ in b.elements if n == at)
+        other = "0" if at_kind == "1" else "1"
+        branch = b.add(other)
+        b.bond(at, branch)
+        b.leaf(_storage_for(other), branch, draw(_VALUE))
+        if draw(st.booleans()):
+            b.leaf("R", branch, draw(_VALUE))
+        if draw(st.booleans()) and b.storage < max_storage:
+            b.leaf(_storage_for(at_kind), branch, draw(_VALUE))
+    # derivative causality in some draws
+    if draw(st.integers(0, 3)) == 0 and b.storage < max_storage:
+        at = draw(st.sampled_from(path))
+        at_kind = next(k for k, n, _ in b.elements if n == at)
+        b.leaf(_storage_for(at_kind), at, draw(_VALUE))
+    # sources at the start, detectors along the path
+    kind_of = {n: k for k, n, _ in b.elements}
+
+    def source_at(j):
+        friendly = "Se" if kind_of[j] == "1" else "Sf"
+        if draw(st.integers(0, 5)) == 0:  # Se on a 0-junction with a C: derivative causality
+            friendly = "Sf" if friendly == "Se" else "Se"
+        return b.leaf(friendly, j)
+
+    def detector_at(j):
+        return b.leaf("Df" if kind_of[j] == "1" else "De", j)
+
+    n_src = draw(st.integers(n_sources[0], n_sources[1]))
+    n_det = draw(st.integers(n_detectors[0], n_detectors[1]))
+    if n_src > 1 and len(path) >= 3:
+        # two sources with their detectors on separate stretches of the path
+        # (0 < k1 < j <= k2), so that two disjoint causal paths often exist
+        k1 = draw(st.integers(1, len(path) - 2))
+        j = draw(st.integers(k1 + 1, len(path) - 1))
+        k2 = draw(st.integers(j, len(path) - 1))
+        start, target = path[0], path[k1]
+        sources = [source_at(start), source_at(path[j])]
+        detectors = [detector_at(target)]
+        if n_det > 1:
+            detectors.append(detector_at(path[k2]))
+    else:
+        start = path[0] if draw(st.integers(0, 4)) else draw(st.sampled_from(path))
+        sources = [source_at(start)]
+        if n_src > 1:
+            sources.append(source_at(draw(st.sampled_from([j for j in path if j != start]))))
+        far = [j for j in path[2:] if j != start] or [j for j in path if j != start]
+        target = draw(st.sampled_from(far))
+        detectors = [detector_at(target)]
+    while len(detectors) < n_det:
+        detectors.append(detector_at(draw(st.sampled_from(path))))
+    bg = b.build("random_linear")
+    distance = abs(path.index(target) - path.index(start))
+    return DrawnModel(bg, sources, detectors, distance=distance)
+
+
+# nonlinear laws: keyword arguments of the element, with {a}, {b} its parameters, {x} its state
+_NONLINEAR_LAWS = {
+    "C": [{"law": "e = q/{a}"}, {"law": "e = q**3/{a} + q/{a}"},
+          # rate form with the effort as state: a capacitance growing with the effort
+          {"state": "{x}", "rate": "f/({a}*(1 + {x}**2))", "output": "{x}"}],
+    "I": [{"law": "f = p/{a}"},
+          {"state": "{x}", "rate": "e/({a}*(1 + {b}*{x}**2))", "output": "{x}"}],
+    "R": [{"law": "e = {a}*f"}, {"law": "e = {a}*f + {b}*f**3"}, {"law": "f = e/{a} + {b}*e**3"}],
+}
+
+
+@st.composite
+def nonlinear_models(draw, *, random_directions=True):
+    """Small random nonlinear bond graphs: 2-4 storage elements on a chain, random directions.
+
+    Laws are drawn from linear and cubic springs (``e = q**3/c + q/c``),
+    capacitors and inertias in rate form with their output as state
+    (``dx/dt = f/(c (1 + x**2))``: nothing to invert when the inverse puts
+    them in derivative causality), linear inertias (``f = p/m``) and cubic
+    dampers (``e = r*f + r3*f**3`` or ``f = e/r + g*e**3``, the form the
+    junction's causality evaluates): smooth laws, so that every derivative
+    an inverse needs exists.  One source at the start of the chain, one
+    detector at its end or before.  *random_directions* as in
+    :func:`linear_models`.
+
+    Returns
+    -------
+    DrawnModel
+    """
+    b = _Builder(draw, free_ports=two_port_ports_are_free(), random_directions=random_directions)
+    n_storage = draw(st.integers(2, 4))
+    kind = draw(st.sampled_from(("1", "0")))
+    path = []
+
+    def law_leaf(element_kind, junction, forms=None):
+        form = draw(st.sampled_from(forms or _NONLINEAR_LAWS[element_kind]))
+        name = f"{element_kind}{b.count.get(element_kind, 0) + 1}"
+        names = {"a": f"a_{name}", "b": f"b_{name}", "x": f"x_{name}"}
+        text = "".join(form.values())
+        for key in "ab":
+            if "{" + key + "}" in text:
+                b.parameters[names[key]] = draw(_VALUE)
+        return b.leaf(element_kind, junction, **{k: v.format(**names) for k, v in form.items()})
+
+    # on the path, storage elements end in derivative causality in the
+    # inverse, where an energy-form cubic law would have to be solved for q:
+    # mostly the rate forms there, the cubic springs on a side branch
+    linear_c, cubic_c, rate_c = _NONLINEAR_LAWS["C"]
+    linear_r, cubic_r, dual_cubic_r = _NONLINEAR_LAWS["R"]
+
+    def cubic_r_for(junction):
+        """The cubic law in the form the junction's causality evaluates (f given on a 1-junction)."""
+        return cubic_r if next(k for k, n, _ in b.elements if n == junction) == "1" else dual_cubic_r
+    on_path = {"C": [linear_c, rate_c, rate_c, rate_c, cubic_c], "I": _NONLINEAR_LAWS["I"]}
+    while b.storage < n_storage - 1 or not path:
+        j = b.add(kind)
+        if path:
+            if draw(st.integers(0, 4)) == 0:
+                b.two_port("TF", path[-1], j, draw(_VALUE))
+            else:
+                b.bond(path[-1], j)
+        path.append(j)
+        law_leaf(_storage_for(kind), j, on_path[_storage_for(kind)])
+        if draw(st.booleans()):
+            # a cubic damper on the path must often be solved for f: mostly linear there
+            law_leaf("R", j, [linear_r, linear_r, cubic_r_for(j)])
+        kind = "0" if kind == "1" else "1"
+    if draw(st.booleans()):
+        # a side branch: a cubic spring (or a nonlinear inertia) off the path, zero dynamics
+        at = draw(st.sampled_from(path))
+        other = "1" if next(k for k, n, _ in b.elements if n == at) == "0" else "0"
+        branch = b.add(other)
+        b.bond(at, branch)
+        law_leaf(_storage_for(other), branch, [cubic_c] if other == "0" else None)
+        law_leaf("R", branch, [cubic_r_for(branch)])
+    else:
+        j = b.add(kind)
+        b.bond(path[-1], j)
+        path.append(j)
+        law_leaf(_storage_for(kind), j, on_path[_storage_for(kind)])
+    kind_of = {n: k for k, n, _ in b.elements}
+    source = b.leaf("Se" if kind_of[path[0]] == "1" else "Sf", path[0])
+    end = path[-1] if len(path) == 1 or draw(st.integers(0, 3)) else draw(st.sampled_from(path[1:]))
+    detector = b.leaf("Df" if kind_of[end] == "1" else "De", end)
+    return DrawnModel(b.build("random_nonlinear"), [source], [detector], distance=path.index(end))
