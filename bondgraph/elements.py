@@ -77,12 +77,29 @@ _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
 def _check_name(name, what="element"):
-    if not isinstance(name, str) or not _NAME_RE.match(name) or keyword.iskeyword(name):
+    if not isinstance(name, str) or not _NAME_RE.fullmatch(name) or keyword.iskeyword(name):
+        from .expressions import quote
+
+        if not isinstance(name, str):
+            raise ModelError(f"{what} name must be a string (got {type(name).__name__})")
+        shown = quote(name)
         raise ModelError(
-            f"{what} name {name!r} is not valid: use letters, digits and '_', "
+            f"{what} name {shown} is not valid: use ASCII letters, digits and '_', "
             "starting with a letter"
         )
     return name
+
+
+def _name_list(values, argument, element):
+    """The names of a list argument as a tuple; a bare string is refused, not split."""
+    if isinstance(values, (str, bytes)):
+        raise ModelError(f"element {element!r:.100}: {argument} must be a list of names, "
+                         f"e.g. [{values!r:.100}], not a string")
+    try:
+        return tuple(values)
+    except TypeError:
+        raise ModelError(f"element {element!r:.100}: {argument} must be a list of names "
+                         f"(got {type(values).__name__})") from None
 
 
 class _AnyName(dict):
@@ -292,9 +309,7 @@ class Source(Element):
         where = f"element '{name}' value"
         if inputs is None:
             inputs = (name,) if value is None else ()
-        elif isinstance(inputs, str):
-            inputs = tuple(s.strip() for s in inputs.split(",") if s.strip())
-        self._inputs = tuple(_check_name(s, "input") for s in inputs)
+        self._inputs = tuple(_check_name(s, "input") for s in _name_list(inputs, "inputs", name))
         self.value = _symbol_or_expr(value, name, where)
 
     @property
@@ -388,7 +403,7 @@ class SeSf(Element):
         super().__init__(name)
         self.effort = to_expression(effort, f"element '{name}' effort")
         self.flow = to_expression(flow, f"element '{name}' flow")
-        self._inputs = tuple(inputs)
+        self._inputs = tuple(_check_name(s, "input") for s in _name_list(inputs, "inputs", name))
         #: value of the signal named after the element (the imposed output,
         #: e.g. ``y(t)`` where laws use the position ``y``), or None
         self.signal = None if signal is None else to_expression(signal, f"element '{name}' signal")
@@ -707,7 +722,7 @@ class RField(Element):
 
     def __init__(self, name, *, ports, laws):
         super().__init__(name)
-        self._ports = tuple(_check_name(p, "port") for p in ports)
+        self._ports = tuple(_check_name(p, "port") for p in _name_list(ports, "ports", name))
         where = f"element '{name}' law"
         self.laws = {}
         allowed = set()
@@ -775,8 +790,8 @@ class Storage(Element):
 
     def __init__(self, name, *, ports, states, rates, outputs):
         super().__init__(name)
-        self._ports = tuple(ports)
-        self._states = tuple(states)
+        self._ports = _name_list(ports, "ports", name)
+        self._states = _name_list(states, "states", name)
         where = f"element '{name}'"
         self.rates = {str(s): to_expression(v, f"{where} rate of {s}") for s, v in dict(rates).items()}
         self.outputs = {str(p): to_expression(v, f"{where} law of port '{p}'") for p, v in dict(outputs).items()}

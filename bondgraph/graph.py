@@ -11,6 +11,7 @@ Examples
 """
 
 import copy as _copy
+import math
 
 import networkx as nx
 import sympy
@@ -29,6 +30,16 @@ from .elements import (
 from .exceptions import ModelError, ValidationError
 
 __all__ = ["Bond", "BondGraph"]
+
+
+def _check_name_argument(argument, value):
+    """Refuse a connect() argument that is not a name (ports may be integers, ends are required)."""
+    if isinstance(value, str) or (value is None and argument not in ("tail", "head")):
+        return
+    if argument.endswith("_port") and isinstance(value, int) and not isinstance(value, bool):
+        return
+    raise ModelError(f"connect(): {argument} must be a name (a str), "
+                     f"got {type(value).__name__} {value!r:.100}")
 
 
 class Bond:
@@ -130,13 +141,23 @@ class BondGraph:
         >>> bg = BondGraph(); bg.add_parameter("k", 1.2); bg.parameters
         {'k': 1.2}
         """
-        if not isinstance(name, str) or not name.isidentifier() or name.startswith("__"):
-            raise ModelError(f"parameter name {name!r} is not valid")
+        if (not isinstance(name, str) or not name.isascii() or not name.isidentifier()
+                or name.startswith("__")):
+            raise ModelError(f"parameter name {name!r:.100} is not valid (an ASCII identifier)")
         if value is not None:
+            if isinstance(value, (bool, str, bytes)):
+                raise ModelError(f"parameter '{name}': value must be a number or None "
+                                 f"(got {type(value).__name__} {value!r:.100})")
             try:
                 value = float(value)
-            except (TypeError, ValueError):
-                raise ModelError(f"parameter '{name}': value must be a number (got {value!r})") from None
+            except (TypeError, ValueError, OverflowError):
+                shown = (f"an integer of {value.bit_length()} bits" if isinstance(value, int)
+                         else f"{value!r:.100}")
+                raise ModelError(f"parameter '{name}': value must be a number "
+                                 f"(got {shown})") from None
+            if not math.isfinite(value):
+                raise ModelError(f"parameter '{name}': value must be finite (got {value!r}; "
+                                 "None means no default value)")
         self.parameters[name] = value
 
     def add_function(self, name):
@@ -159,9 +180,11 @@ class BondGraph:
         ModelError
             If a name is already used or an object is not an element.
         """
+        if not elements:
+            raise ModelError("add() needs at least one element, e.g. bg.add(R('R1'))")
         for element in elements:
             if not isinstance(element, Element):
-                raise ModelError(f"cannot add {element!r}: not a bond-graph element")
+                raise ModelError(f"cannot add {element!r:.100}: not a bond-graph element")
             if element.name in self.graph:
                 raise ModelError(f"duplicate element name '{element.name}'")
             self.graph.add_node(element.name, element=element)
@@ -192,9 +215,13 @@ class BondGraph:
         -------
         Bond
         """
+        for argument, value in (("tail", tail), ("head", head), ("name", name),
+                                ("effort_to", effort_to),
+                                ("tail_port", tail_port), ("head_port", head_port)):
+            _check_name_argument(argument, value)
         for end in (tail, head):
             if end not in self.graph:
-                raise ModelError(f"cannot connect '{tail}' -> '{head}': no element named '{end}'")
+                raise ModelError(f"cannot connect {tail!r:.100} -> {head!r:.100}: no element named {end!r:.100}")
         if tail == head:
             raise ModelError(f"cannot connect element '{tail}' to itself")
         if name is None:
@@ -205,8 +232,8 @@ class BondGraph:
                 name = f"b{self._counter}"
         elif name in self._bonds:
             raise ModelError(f"duplicate bond name '{name}'")
-        elif not isinstance(name, str) or not name.isidentifier():
-            raise ModelError(f"bond name {name!r} is not valid")
+        elif not name.isascii() or not name.isidentifier():
+            raise ModelError(f"bond name {name!r:.100} is not valid (an ASCII identifier)")
         if effort_to is not None and effort_to not in (tail, head):
             raise ModelError(f"bond '{name}': effort_to must be '{tail}' or '{head}' (got '{effort_to}')")
         tport = self._port_for(tail, tail_port, name, outgoing=True)
