@@ -1047,10 +1047,10 @@ class _Reader:
                 while f"b{counter}" in explicit or f"b{counter}" in used:
                     counter += 1
                 name = f"b{counter}"
+            strokes = {key: table[key] for key in ("effort_to", "flow_to") if key in table}
             try:
                 bg.connect(table["from"], table["to"], name=name, tail_port=table.get("from_port"),
-                           head_port=table.get("to_port"), effort_to=table.get("effort_to"),
-                           flow_to=table.get("flow_to"))
+                           head_port=table.get("to_port"), **strokes)
             except ModelError as error:
                 self.problem(place, re.sub(r"^bond '[^']*': ", "", str(error)))
                 continue

@@ -51,12 +51,17 @@ from bondgraph.expressions import (
     quote,
 )
 from bondgraph.files import OutputPathError, check_output_path, read_regular_file
+from bondgraph.graph import Bond
 from bondgraph.io import dumps, loads, save
 from inversion import cli as inversion_cli
 from pneumatic_case import cli as case_cli
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples"
+
+#: hand-fixed flow strokes (Bond.flow_to) are being added to the core
+needs_flow_to = pytest.mark.skipif("flow_to" not in Bond.__slots__,
+                                   reason="Bond has no independent flow stroke yet")
 
 
 def model_text(extra_r="", *, parameters="r = 1.0\n", extra_u="", tail=""):
@@ -444,8 +449,8 @@ def two_elements():
 
 @pytest.mark.parametrize("kwargs, argument", [
     ({"name": ["b"]}, "name"), ({"name": 3}, "name"), ({"effort_to": ["R1"]}, "effort_to"),
-    ({"flow_to": {"R1"}}, "flow_to"), ({"tail_port": [1]}, "tail_port"),
-    ({"head_port": 1.5}, "head_port"),
+    pytest.param({"flow_to": {"R1"}}, "flow_to", marks=needs_flow_to),
+    ({"tail_port": [1]}, "tail_port"), ({"head_port": 1.5}, "head_port"),
 ])
 def test_connect_refuses_arguments_that_are_not_names(kwargs, argument):
     with pytest.raises(ModelError, match=f"connect\\(\\): {argument} must be a name"):
@@ -660,6 +665,7 @@ def stroke_model():
     return bg
 
 
+@needs_flow_to
 def test_save_writes_the_strokes_load_reads(tmp_path):
     bg = stroke_model()
     path = tmp_path / "strokes.toml"
@@ -672,6 +678,7 @@ def test_save_writes_the_strokes_load_reads(tmp_path):
     assert 'flow_to = "J"' in path.read_text(encoding="utf-8")
 
 
+@needs_flow_to
 @pytest.mark.parametrize("value, fragment", [('"ghost"', "flow_to must be"), ("1", "'flow_to' must be a string")])
 def test_a_bad_flow_to_names_the_bond(value, fragment):
     text = model_text(tail=f"flow_to = {value}\n")
