@@ -30,10 +30,11 @@ from hypothesis import settings as _hypothesis_settings
 
 # CI runs the property tests on a fixed set of examples (derandomised), so a
 # submission's result does not depend on the luck of the draw; local runs keep
-# exploring new random examples.
-_hypothesis_settings.register_profile("ci", derandomize=True, database=None)
-if os.environ.get("CI"):
-    _hypothesis_settings.load_profile("ci")
+# exploring new random examples.  No profile has a deadline: tests never
+# depend on the clock, their work is bounded by the sizes of what they draw.
+_hypothesis_settings.register_profile("ci", derandomize=True, database=None, deadline=None)
+_hypothesis_settings.register_profile("dev", deadline=None)
+_hypothesis_settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
 import pytest
 

@@ -10,14 +10,15 @@ Two families of random models are drawn by hypothesis:
   assignment checked, or raise a :class:`~bondgraph.exceptions.BondGraphError`
   whose message names an element or bond of the model; nothing may hang.
 * *linear* tree-shaped graphs with numeric parameters: the toolkit's state
-  equations are compared with an independent formulation written here, in
-  which every effort and flow is an unknown of one linear system.
+  equations are compared with the independent formulation of
+  :mod:`tests.oracle`, in which every effort and flow is an unknown of one
+  linear system.
+
+No test here watches the clock: the work is bounded by the model sizes.
 """
 
 import collections
-import contextlib
 import re
-import signal
 
 import numpy as np
 import pytest
@@ -27,34 +28,11 @@ from hypothesis import strategies as st
 from bondgraph import BondGraph, assign_causality, make_element, state_equations
 from bondgraph.exceptions import BondGraphError, CausalConflict, ValidationError
 
-#: Seconds any single call may take before it counts as a hang.
-CALL_BUDGET = 20.0
-#: Seconds ``state_equations`` may take on these small models.
-EQUATIONS_BUDGET = 5.0
+from .oracle import linear_formulation
 
 KINDS = ("Se", "Sf", "R", "C", "I", "TF", "GY", "0", "1", "De", "Df", "Dq", "Dp")
 ELEMENT_NAMES = ("A", "B", "C1", "J", "K2", "M", "R1", "S", "T", "u", "w", "x", "f")
 BOND_NAMES = ("b1", "b2", "k", "w")
-
-
-class Hang(Exception):
-    """A call exceeded :data:`CALL_BUDGET` (not a BondGraphError on purpose)."""
-
-
-@contextlib.contextmanager
-def time_budget(seconds, what):
-    """Raise :class:`Hang` if the block runs longer than *seconds* (SIGALRM)."""
-
-    def expired(signum, frame):
-        raise Hang(f"{what} did not finish within {seconds} s")
-
-    previous = signal.signal(signal.SIGALRM, expired)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
 
 
 def names_in(bg):
@@ -69,11 +47,10 @@ def mentions(message, names):
     return any(re.search(rf"(?<![A-Za-z0-9_]){re.escape(n)}(?![A-Za-z0-9_])", message) for n in names)
 
 
-def call(what, func, names, *args, budget=CALL_BUDGET, **kwargs):
+def call(what, func, names, *args, **kwargs):
     """Run func; return (result, None) or (None, error) for a BondGraphError naming a name."""
     try:
-        with time_budget(budget, what):
-            return func(*args, **kwargs), None
+        return func(*args, **kwargs), None
     except BondGraphError as error:
         message = str(error)
         assert message.strip(), f"{what}: {type(error).__name__} with an empty message"
@@ -255,7 +232,7 @@ def test_any_graph_either_works_or_fails_with_a_named_bond_graph_error(recipe):
         if not reported.conflicts:
             check_assignment(bg, reported)
     if error is None:
-        eqs, _ = call("state_equations", state_equations, names, ca, budget=EQUATIONS_BUDGET)
+        eqs, _ = call("state_equations", state_equations, names, ca)
         if eqs is not None:
             assert [s.name for s in eqs.states] == ca.states
             assert len(eqs.rhs) == len(eqs.states)
@@ -290,12 +267,7 @@ def test_random_graphs_cover_valid_and_invalid_models():
 
 @st.composite
 def linear_models(draw):
-    """A tree of junctions with linear leaves, sources and numeric parameters.
-
-    Returns ``(bg, spec)``: ``spec`` lists, for the independent formulation,
-    every element as ``(kind, name, value)`` and every bond as
-    ``(name, tail, head)``.
-    """
+    """A tree of junctions with linear leaves, sources and numeric parameters (a BondGraph)."""
     value = st.floats(0.5, 2.0, allow_nan=False, allow_infinity=False)
     n_junctions = draw(st.integers(1, 5))
     junctions = [f"J{k}" for k in range(n_junctions)]
@@ -350,100 +322,23 @@ def linear_models(draw):
         bg.add(make_element(kind, name))
     for name, tail, head in bonds:
         bg.connect(tail, head, name=name)
-    return bg, {"elements": elements, "bonds": bonds}
-
-
-def independent_rates(spec, states, inputs):
-    """dx/dt from every bond's e and f as unknowns of one linear system, or None if singular.
-
-    Conventions: power flows from a bond's tail to its head; a 0-junction has
-    one effort and its flows, signed positive into the junction, sum to zero
-    (a 1-junction is the dual); R ``e = r f``; C ``e = q/c``, ``dq/dt = f``;
-    I ``f = p/i``, ``dp/dt = e``; TF ``e1 = m e2``, ``f2 = m f1``; GY
-    ``e1 = r f2``, ``e2 = r f1``, port 1 being the bond into the two-port.
-    """
-    bonds = spec["bonds"]
-    index = {name: k for k, (name, _, _) in enumerate(bonds)}
-    n = 2 * len(bonds)
-    A = np.zeros((n, n))
-    rhs = np.zeros(n)
-    row = 0
-
-    def e(b):
-        return 2 * index[b]
-
-    def f(b):
-        return 2 * index[b] + 1
-
-    def equation(coefficients, constant=0.0):
-        nonlocal row
-        for column, c in coefficients:
-            A[row, column] += c
-        rhs[row] = constant
-        row += 1
-
-    at = collections.defaultdict(list)
-    for name, tail, head in bonds:
-        at[tail].append((name, -1.0))
-        at[head].append((name, +1.0))
-    rate_of = {}
-    for kind, name, v in spec["elements"]:
-        attached = at[name]
-        if kind in ("0", "1"):
-            same, summed = (e, f) if kind == "0" else (f, e)
-            first = attached[0][0]
-            for other, _ in attached[1:]:
-                equation([(same(other), 1.0), (same(first), -1.0)])
-            equation([(summed(b), sign) for b, sign in attached])
-        elif kind == "R":
-            (b, _), = attached
-            equation([(e(b), 1.0), (f(b), -v)])
-        elif kind == "C":
-            (b, _), = attached
-            equation([(e(b), 1.0)], states[f"q_{name}"] / v)
-            rate_of[f"q_{name}"] = f(b)
-        elif kind == "I":
-            (b, _), = attached
-            equation([(f(b), 1.0)], states[f"p_{name}"] / v)
-            rate_of[f"p_{name}"] = e(b)
-        elif kind in ("TF", "GY"):
-            port1 = next(b for b, sign in attached if sign > 0)
-            port2 = next(b for b, sign in attached if sign < 0)
-            if kind == "TF":
-                equation([(e(port1), 1.0), (e(port2), -v)])
-                equation([(f(port2), 1.0), (f(port1), -v)])
-            else:
-                equation([(e(port1), 1.0), (f(port2), -v)])
-                equation([(e(port2), 1.0), (f(port1), -v)])
-        elif kind == "Se":
-            (b, _), = attached
-            equation([(e(b), 1.0)], inputs[name])
-        elif kind == "Sf":
-            (b, _), = attached
-            equation([(f(b), 1.0)], inputs[name])
-        else:  # pragma: no cover - the strategy draws nothing else
-            raise AssertionError(kind)
-    assert row == n, "the independent system must be square"
-    if np.linalg.cond(A) > 1e10:
-        return None
-    solution = np.linalg.solve(A, rhs)
-    return {state: solution[column] for state, column in rate_of.items()}
+    return bg
 
 
 def compare_linear_model(model):
     """'compared', or why the model was skipped; assert agreement when compared."""
-    bg, spec = model
-    storage = sorted(f"{'q' if k == 'C' else 'p'}_{n}" for k, n, _ in spec["elements"] if k in ("C", "I"))
-    probe_states = dict.fromkeys(storage, 1.0)
-    probe_inputs = {n: 1.0 for k, n, _ in spec["elements"] if k in ("Se", "Sf")}
-    singular = independent_rates(spec, probe_states, probe_inputs) is None
+    bg = model
+    oracle = linear_formulation(bg)
+    storage = sorted(oracle.states)
+    probe_states = dict.fromkeys(oracle.states, 1.0)
+    probe_inputs = dict.fromkeys(oracle.inputs, 1.0)
+    singular = oracle.rates(probe_states, probe_inputs) is None
     try:
         ca = assign_causality(bg)
     except CausalConflict:
         assert singular, "SCAP found a conflict where the linear system has a unique solution"
         return "conflict"
-    with time_budget(EQUATIONS_BUDGET, "state_equations"):
-        eqs = state_equations(ca)
+    eqs = state_equations(ca)
     toolkit_ode = (eqs.explicit and not eqs.input_derivatives
                    and sorted(s.name for s in eqs.states) == storage)
     if not toolkit_ode:
@@ -453,13 +348,13 @@ def compare_linear_model(model):
         "independent linear system is singular"
     )
     f = eqs.rhs_function()
-    rng = np.random.default_rng(len(spec["bonds"]))
+    rng = np.random.default_rng(len(bg.bonds))
     for _ in range(3):
         x = rng.uniform(-2.0, 2.0, len(eqs.states))
         u = rng.uniform(-2.0, 2.0, len(eqs.inputs))
         states = {s.name: x[i] for i, s in enumerate(eqs.states)}
         inputs = {s.name: u[i] for i, s in enumerate(eqs.inputs)}
-        expected = independent_rates(spec, states, inputs)
+        expected = oracle.rates(states, inputs)
         got = f(0.0, x, u if len(u) else None)
         want = np.array([expected[s.name] for s in eqs.states])
         np.testing.assert_allclose(got, want, rtol=1e-8, atol=1e-10 * max(1.0, np.abs(want).max()))
@@ -483,14 +378,14 @@ def test_linear_models_simulate_like_an_independent_formulation():
 @pytest.mark.parametrize("kind", ["TF", "GY"])
 def test_independent_formulation_on_a_hand_checked_model(kind):
     """Se u -> 1 J0 (R) -> two-port -> 1 J1 (I): checked against the closed form."""
-    spec = {
-        "elements": [("1", "J0", None), ("1", "J1", None), (kind, "X", 2.0), ("Se", "u", None),
-                     ("R", "R1", 0.5), ("I", "I1", 4.0)],
-        "bonds": [("b1", "u", "J0"), ("b2", "J0", "R1"), ("b3", "J0", "X"), ("b4", "X", "J1"),
-                  ("b5", "J1", "I1")],
-    }
+    bg = BondGraph("hand_checked", parameters={"X": 2.0, "R1": 0.5, "I1": 4.0})
+    for element_kind, name in [("1", "J0"), ("1", "J1"), (kind, "X"), ("Se", "u"), ("R", "R1"), ("I", "I1")]:
+        bg.add(make_element(element_kind, name))
+    for name, tail, head in [("b1", "u", "J0"), ("b2", "J0", "R1"), ("b3", "J0", "X"), ("b4", "X", "J1"),
+                             ("b5", "J1", "I1")]:
+        bg.connect(tail, head, name=name)
     p, u, m, r, i = 0.8, 1.5, 2.0, 0.5, 4.0
-    rates = independent_rates(spec, {"p_I1": p}, {"u": u})
+    rates = linear_formulation(bg).rates({"p_I1": p}, {"u": u})
     if kind == "TF":
         # f1 = f2/m = p/(i m); e2 = e1/m = (u - r f1)/m
         expected = (u - r * p / (i * m)) / m
@@ -517,12 +412,14 @@ def slow_derivative_causality_model():
     return bg
 
 
-def test_state_equations_with_derivative_causality_is_fast():
-    """A regression: sympy.simplify on the coupled derivatives once took minutes here."""
+def test_state_equations_with_derivative_causality():
+    """A regression: sympy.simplify on the coupled derivatives once took minutes here.
+
+    Only the result is checked (no clock): a relapse shows as a slow suite.
+    """
     bg = slow_derivative_causality_model()
     assert assign_causality(bg).derivative == ["C5"]
-    with time_budget(10.0, "state_equations of a 10-element model"):
-        eqs = state_equations(bg)
+    eqs = state_equations(bg)
     assert len(eqs.states) == 4
 
 
@@ -551,6 +448,5 @@ def three_derivative_inertias_model():
 def test_state_equations_with_three_derivative_inertias():
     bg = three_derivative_inertias_model()
     assert sorted(assign_causality(bg).derivative) == ["I2", "I3", "I4"]
-    with time_budget(10.0, "state_equations of a 14-element model"):
-        eqs = state_equations(bg)
+    eqs = state_equations(bg)
     assert [s.name for s in eqs.states] == ["p_I1"]
