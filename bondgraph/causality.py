@@ -243,10 +243,9 @@ class _Engine:
                 self.set(vb, bb, target)
 
     def _two_port_bonds(self, el):
-        bonds = self.incident[el]
-        b1 = next(b for b in bonds if self.ends[b][1] == el)
-        b2 = next(b for b in bonds if self.ends[b][0] == el)
-        return b1, b2
+        name = self.names[el]
+        by_port = {self.bg._bonds[self.bond_names[b]].port_at(name): b for b in self.incident[el]}
+        return by_port["1"], by_port["2"]
 
     def _resistor(self, el):
         b = self.incident[el][0]
@@ -309,6 +308,8 @@ class CausalAssignment:
 
     def __init__(self, graph, bond_causality, conflicts, free_choices):
         self.graph = graph
+        #: the graph's version the assignment was computed for
+        self.version = graph.version
         self.bond_causality = bond_causality
         self.conflicts = conflicts
         self.free_choices = free_choices
@@ -337,6 +338,26 @@ class CausalAssignment:
             elif isinstance(element, Detector) and element.integrated:
                 self.states.extend(element.states)
         self._loops = None
+
+    def check_fresh(self):
+        """Raise :class:`StaleResultError` if the graph changed after the assignment."""
+        if self.graph.version != self.version:
+            from .exceptions import StaleResultError
+
+            raise StaleResultError(
+                f"model {self.graph.name!r} changed after its causality was assigned: assign it again"
+            )
+        return self
+
+    @property
+    def integral_storage(self):
+        """Storage elements in integral causality (alias of :attr:`integral`)."""
+        return list(self.integral)
+
+    @property
+    def state_labels(self):
+        """Names of the independent states (the same list as :attr:`states`)."""
+        return list(self.states)
 
     @property
     def algebraic_loops(self):
@@ -462,6 +483,8 @@ def assign_causality(bg, *, fixed=None, bicausal=None, on_conflict="raise", vali
         for end in (bond.tail, bond.head):
             if isinstance(bg.element(end), (SeSf, DeDf)):
                 bic_names.add(bond.name)
+        if bond.is_bicausal:
+            bic_names.add(bond.name)
     for name in list(fixed) + list(bicausal):
         if name not in bg._bonds:
             raise ModelError(f"causality given for unknown bond '{name}'")
@@ -494,10 +517,17 @@ def assign_causality(bg, *, fixed=None, bicausal=None, on_conflict="raise", vali
                     raise ModelError(f"bond '{bond.name}': '{who}' is not one of its ends")
             run([("e", b, idx[eto]), ("f", b, idx[fto])], f"bicausal bond '{bond.name}'")
         effort_to = fixed.get(bond.name, bond.effort_to)
+        strokes = []
         if effort_to is not None:
             if effort_to not in (bond.tail, bond.head):
                 raise ModelError(f"bond '{bond.name}': '{effort_to}' is not one of its ends")
-            run([("e", b, idx[effort_to])], f"the stroke fixed on bond '{bond.name}'")
+            strokes.append(("e", b, idx[effort_to]))
+        if bond.flow_to is not None and bond.name not in fixed:
+            if bond.flow_to not in (bond.tail, bond.head):
+                raise ModelError(f"bond '{bond.name}': '{bond.flow_to}' is not one of its ends")
+            strokes.append(("f", b, idx[bond.flow_to]))
+        if strokes:
+            run(strokes, f"the stroke fixed on bond '{bond.name}'")
     for i, element in enumerate(eng.elements):
         bonds = eng.incident[i]
         if not bonds:

@@ -219,13 +219,52 @@ def local_symbols(port, *, two_port=False):
     return sympy.Symbol(f"e_{port}"), sympy.Symbol(f"f_{port}")
 
 
-class Element:
+class _FrozenAfterInit(type):
+    """Elements are immutable once built: change one with :meth:`Element.replace`."""
+
+    def __call__(cls, *args, **kwargs):
+        obj = super().__call__(*args, **kwargs)
+        object.__setattr__(obj, "_frozen", True)
+        return obj
+
+
+class Element(metaclass=_FrozenAfterInit):
     """Base class of every element.
 
     Subclasses set ``kind`` (the type name used in model files), ``n_bonds``
     (``None`` for any number) and implement :meth:`expressions` and
     :meth:`local_names`.
+
+    Elements are immutable: results derived from a model (inverted laws,
+    equations) can never silently disagree with an element that was changed
+    afterwards.  Build a changed copy with :meth:`replace` and put it in the
+    graph with :meth:`BondGraph.replace`.
+
+    Examples
+    --------
+    >>> r = R("R1", parameter="r")
+    >>> r.law = ("e", 0)
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.ModelError: element 'R1' is immutable: build a changed copy with .replace(...) and put it in the graph with BondGraph.replace
+    >>> r.replace(parameter="r2").law
+    ('e', f*r2)
     """
+
+    _frozen = False
+
+    def __setattr__(self, attr, value):
+        if self._frozen:
+            raise ModelError(
+                f"element '{self.name}' is immutable: build a changed copy with .replace(...) "
+                "and put it in the graph with BondGraph.replace"
+            )
+        object.__setattr__(self, attr, value)
+
+    def __delattr__(self, attr):
+        if self._frozen:
+            raise ModelError(f"element '{self.name}' is immutable")
+        object.__delattr__(self, attr)
 
     kind = None
     n_bonds = 1
@@ -277,9 +316,67 @@ class Element:
         """A new element with the same name and attributes."""
         return type(self)(self.name, **self.attributes())
 
+    def replace(self, **changes):
+        """A new element with some constructor arguments changed (``name`` too).
+
+        A law given replaces a ``parameter`` and the other way round.
+        """
+        attributes = self.attributes()
+        if "law" in changes or "laws" in changes:
+            attributes.pop("parameter", None)
+        if "parameter" in changes:
+            attributes.pop("law", None)
+        attributes.update(changes)
+        name = attributes.pop("name", self.name)
+        return type(self)(name, **attributes)
+
     def __repr__(self):
         args = "".join(f", {k}={v!r}" for k, v in self.attributes().items())
         return f"{type(self).__name__}({self.name!r}{args})"
+
+    # -- the causal protocol -----------------------------------------------
+    #: Sign convention of the element's laws: power into the element
+    #: (passive elements, detectors) or out of it (sources).
+    power_in = True
+
+    def port_sign(self, bond):
+        """``+1`` if *bond* points the way of this element's convention, else ``-1``.
+
+        Examples
+        --------
+        >>> from bondgraph.graph import Bond
+        >>> C("C1").port_sign(Bond("b1", "J", "C1")), C("C1").port_sign(Bond("b1", "C1", "J"))
+        (1, -1)
+        >>> Se("u").port_sign(Bond("b1", "u", "J"))
+        1
+        """
+        inward = bond.head == self.name
+        return 1 if inward == self.power_in else -1
+
+    def relations(self, ports):
+        """The relations computing what this element imposes, given its ports.
+
+        Parameters
+        ----------
+        ports : list of bondgraph.relations.Port
+            One view per bond, in the element's sign convention, telling what
+            the element receives.
+
+        Returns
+        -------
+        list of bondgraph.relations.Relation
+        """
+        return []
+
+    def _local_map(self, ports):
+        """Local symbols -> port variables (sign-corrected flows)."""
+        mapping = {}
+        two_port = isinstance(self, TwoPort)
+        for p in ports:
+            e, f = local_symbols(p.port, two_port=two_port)
+            mapping[e] = p.effort
+            mapping[f] = p.flow
+        return mapping
 
 
 # ---------------------------------------------------------------- sources
@@ -325,6 +422,12 @@ class Source(Element):
 
     def expressions(self):
         return {"value": self.value}
+
+    power_in = False
+
+    def relations(self, ports):
+        (p,) = ports
+        return [p.set(self.imposes, self.value.xreplace(self._local_map(ports)))]
 
     def attributes(self):
         attrs = {}
@@ -399,7 +502,7 @@ class SeSf(Element):
     kind = "SeSf"
     fixed_output = "both"
 
-    def __init__(self, name, effort=0, flow=0, *, inputs=(), signal=None):
+    def __init__(self, name, effort=0, flow=0, *, inputs=(), signal=None, power_in=False):
         super().__init__(name)
         self.effort = to_expression(effort, f"element '{name}' effort")
         self.flow = to_expression(flow, f"element '{name}' flow")
@@ -407,6 +510,18 @@ class SeSf(Element):
         #: value of the signal named after the element (the imposed output,
         #: e.g. ``y(t)`` where laws use the position ``y``), or None
         self.signal = None if signal is None else to_expression(signal, f"element '{name}' signal")
+        #: the sign convention of *flow*: out of the element (a source's,
+        #: the default) or into it (where it replaces a detector)
+        self.power_in = bool(power_in)
+
+    def relations(self, ports):
+        (p,) = ports
+        from .relations import Relation
+
+        out = [p.set_effort(self.effort), p.set_flow(self.flow)]
+        if self.signal is not None:
+            out.append(Relation(sympy.Symbol(self.name), self.signal, "alg", self.name))
+        return out
 
     @property
     def inputs(self):
@@ -428,6 +543,8 @@ class SeSf(Element):
             attrs["inputs"] = self._inputs
         if self.signal is not None:
             attrs["signal"] = self.signal
+        if self.power_in:
+            attrs["power_in"] = True
         return attrs
 
 
@@ -455,6 +572,15 @@ class Detector(Element):
 
     def local_names(self):
         return set()
+
+    def relations(self, ports):
+        from .relations import Relation
+
+        (p,) = ports
+        conjugate = "flow" if self.detects == "effort" else "effort"
+        measured = p.variable(self.detects)
+        return [p.set(conjugate, sympy.S.Zero),
+                Relation(sympy.Symbol(self.name), measured, "rate" if self.integrated else "alg", self.name)]
 
 
 class De(Detector):
@@ -529,6 +655,15 @@ class DeDf(Element):
     def __init__(self, name, *, original=None):
         super().__init__(name)
         self.original = original
+        # the convention of the element it stands for (a source's: power out)
+        self.power_in = original.power_in if original is not None else True
+
+    def relations(self, ports):
+        from .relations import Relation
+
+        (p,) = ports
+        return [Relation(sympy.Symbol(f"e_{self.name}"), p.effort, "alg", self.name),
+                Relation(sympy.Symbol(f"f_{self.name}"), p.flow, "alg", self.name)]
 
     @property
     def signals(self):
@@ -553,6 +688,35 @@ class Junction(Element):
     def ports(self):
         return ()
 
+    #: the variable common to every bond and the one that sums to zero
+    common = summed = None
+
+    def relations(self, ports):
+        # bond signs: +1 for a bond into the junction
+        strong = [p for p in ports if p.receives(self.common)]
+        weak = [p for p in ports if not p.receives(self.summed)]
+        if len(strong) != 1 or len(weak) != 1:
+            from .exceptions import CausalityError
+
+            raise CausalityError(f"junction '{self.name}' has no valid causality (assignment incomplete)")
+        s, w = strong[0], weak[0]
+
+        def common(p):
+            return p.bond.effort if self.common == "effort" else p.bond.flow
+
+        def summed(p):
+            return p.bond.flow if self.common == "effort" else p.bond.effort
+
+        def sign(p):
+            return 1 if p.bond.head == self.name else -1
+
+        from .relations import Relation
+
+        out = [Relation(common(p), common(s), "alg", self.name) for p in ports if p is not s]
+        total = sympy.Add(*[sign(p) * summed(p) for p in ports if p is not w])
+        out.append(Relation(summed(w), -total * sign(w), "alg", self.name))
+        return out
+
 
 class ZeroJunction(Junction):
     """0-junction: common effort, flows sum to zero.
@@ -564,6 +728,7 @@ class ZeroJunction(Junction):
     """
 
     kind = "0"
+    common, summed = "effort", "flow"
 
 
 class OneJunction(Junction):
@@ -576,6 +741,7 @@ class OneJunction(Junction):
     """
 
     kind = "1"
+    common, summed = "flow", "effort"
 
 
 # --------------------------------------------------------------- two-ports
@@ -598,6 +764,15 @@ class TwoPort(Element):
     def expressions(self):
         return {"parameter": self.parameter}
 
+    def port_sign(self, bond):
+        # port 1 takes power in, port 2 gives it out
+        inward = bond.head == self.name
+        return 1 if inward == (bond.port_at(self.name) == "1") else -1
+
+    def _by_port(self, ports):
+        by = {p.port: p for p in ports}
+        return by["1"], by["2"]
+
     def attributes(self):
         return {} if self.parameter == sympy.Symbol(self.name) else {"parameter": self.parameter}
 
@@ -612,6 +787,20 @@ class TF(TwoPort):
     """
 
     kind = "TF"
+
+    def relations(self, ports):
+        p1, p2 = self._by_port(ports)
+        m = self.parameter
+        out = []
+        if p2.receives("effort"):
+            out.append(p1.set_effort(m * p2.effort))
+        else:
+            out.append(p2.set_effort(p1.effort / m))
+        if p1.receives("flow"):
+            out.append(p2.set_flow(m * p1.flow))
+        else:
+            out.append(p1.set_flow(p2.flow / m))
+        return out
 
 
 class MTF(TF):
@@ -636,6 +825,20 @@ class GY(TwoPort):
     """
 
     kind = "GY"
+
+    def relations(self, ports):
+        p1, p2 = self._by_port(ports)
+        r = self.parameter
+        out = []
+        if p2.receives("flow"):
+            out.append(p1.set_effort(r * p2.flow))
+        else:
+            out.append(p2.set_flow(p1.effort / r))
+        if p1.receives("flow"):
+            out.append(p2.set_effort(r * p1.flow))
+        else:
+            out.append(p1.set_flow(p2.effort / r))
+        return out
 
 
 class MGY(GY):
@@ -699,6 +902,22 @@ class R(Element):
             return {} if self.parameter == sympy.Symbol(self.name) else {"parameter": self.parameter}
         return {"law": self.law}
 
+    def relations(self, ports):
+        from .relations import inverted_law, solve_one
+
+        (p,) = ports
+        lhs, rhs = self.law
+        m = self._local_map(ports)
+        result = "effort" if lhs == "e" else "flow"
+        argument = "flow" if lhs == "e" else "effort"
+        if p.receives(argument):
+            return [p.set(result, rhs.xreplace(m))]
+        lhs_sym = sympy.Symbol(lhs)
+        other = sympy.Symbol("f" if lhs == "e" else "e")
+        where = f"element '{self.name}' ({self.kind}) in {argument[0]}-out causality"
+        solved = inverted_law(("R", lhs, rhs), lambda: solve_one(lhs_sym - rhs, other, where))
+        return [p.set(argument, solved.xreplace(m))]
+
 
 class RField(Element):
     """Multiport resistor with a fixed causality given by its laws.
@@ -756,6 +975,22 @@ class RField(Element):
 
     def attributes(self):
         return {"ports": self._ports, "laws": dict(self.laws)}
+
+    def relations(self, ports):
+        from .exceptions import CausalityError
+
+        m = self._local_map(ports)
+        out = []
+        for p in ports:
+            imposed = self.output_of(p.port)
+            wanted = "flow" if imposed == "effort" else "effort"
+            lhs = f"{imposed[0]}_{p.port}"
+            if not p.receives(wanted):
+                raise CausalityError(
+                    f"element '{self.name}' (RField) port '{p.port}' must receive its {wanted}; its law gives {lhs}"
+                )
+            out.append(p.set(imposed, self.laws[lhs].xreplace(m)))
+        return out
 
 
 # ---------------------------------------------------------------- storage
@@ -843,6 +1078,84 @@ class Storage(Element):
         out = {f"rate of {s}": v for s, v in self.rates.items()}
         out.update({f"law of port '{p}'": v for p, v in self.outputs.items()})
         return out
+
+    def relations(self, ports):
+        from .relations import Dt, Relation, inverted_law
+
+        out_var = "effort" if self.input_variable == "f" else "flow"
+        in_var = "flow" if out_var == "effort" else "effort"
+        m = self._local_map(ports)
+        m.update({sympy.Symbol(s): self.state_symbol(s) for s in self._states})
+        by_port = {p.port: p for p in ports}
+
+        def glob(expr):
+            return expr.xreplace(m)
+
+        derivative = tuple(port for port in self._ports if by_port[port].receives(out_var))
+        out = []
+        if not derivative:
+            for s in self._states:
+                out.append(Relation(self.state_symbol(s), glob(self.rates[s]), "rate", self.name))
+            for port in self._ports:
+                out.append(by_port[port].set(out_var, glob(self.outputs[port])))
+            return out
+        receiving = tuple(port for port in self._ports if by_port[port].receives(in_var))
+        key = ("storage", self.input_variable, self._ports, self._states,
+               tuple(sorted(self.rates.items(), key=lambda kv: kv[0])),
+               tuple(sorted(self.outputs.items(), key=lambda kv: kv[0])), derivative, receiving)
+        fixed, inputs, integral, placeholders = inverted_law(
+            key, lambda: self._derivative_inversion(derivative, receiving))
+        for s, expr in fixed.items():
+            out.append(Relation(self.state_symbol(s), glob(expr), "alg", self.name))
+        dmap = {placeholders[s]: Dt(self.state_symbol(s)) for s in fixed}
+        for port, expr in inputs.items():
+            out.append(by_port[port].set(in_var, glob(expr).xreplace(dmap)))
+        for s in integral:
+            out.append(Relation(self.state_symbol(s), glob(self.rates[s]), "rate", self.name))
+        for port in self._ports:
+            if port not in derivative:
+                out.append(by_port[port].set(out_var, glob(self.outputs[port])))
+        return out
+
+    def _derivative_inversion(self, derivative, receiving):
+        """Local solution of the laws when *derivative* ports impose the output variable.
+
+        Returns the fixed states (local name -> expression of the imposed
+        outputs), the input variables of the other ports (port -> expression
+        with a placeholder for each fixed state's derivative), the states
+        left integral and the placeholders.
+        """
+        from .exceptions import CausalityError, LawInversionError
+        from .relations import solve_linear
+
+        where = f"element '{self.name}' ({self.kind}) in derivative causality"
+        states = [sympy.Symbol(s) for s in self._states]
+        chosen, equations = [], []
+        for port in derivative:
+            lin, lout = self.port_variables(port)
+            law = self.outputs[port]
+            candidates = [s for s in states if s in law.free_symbols and s not in chosen]
+            if not candidates:
+                raise LawInversionError(
+                    f"{where}: port '{port or 'the port'}' imposes its {self.output_variable} but its law "
+                    f"{lout} = {law} fixes no free state"
+                )
+            chosen.append(candidates[0])
+            equations.append(law - lout)
+        fixed = solve_linear(equations, chosen, where)
+        unknown_ports = [port for port in self._ports if port not in receiving]
+        if len(unknown_ports) != len(chosen):
+            raise CausalityError(
+                f"{where}: {len(chosen)} state(s) fixed by imposed {self.output_variable}s but "
+                f"{len(unknown_ports)} port {self.input_variable}(s) to compute"
+            )
+        placeholders = {s.name: sympy.Dummy(f"D_{s.name}") for s in chosen}
+        rate_equations = [placeholders[s.name] - self.rates[s.name] for s in chosen]
+        unknown_inputs = [self.port_variables(port)[0] for port in unknown_ports]
+        solved = solve_linear(rate_equations, unknown_inputs, where) if unknown_inputs else {}
+        inputs = {port: solved[u] for port, u in zip(unknown_ports, unknown_inputs)}
+        integral = [s.name for s in states if s not in chosen]
+        return {s.name: fixed[s] for s in chosen}, inputs, integral, placeholders
 
 
 class _OnePortStorage(Storage):

@@ -19,14 +19,15 @@ Examples
 
 import json
 
-import networkx as nx
 import numpy as np
 import sympy
 
-from .causal_graph import Dt, _solve_linear, relations
+from .causal_model import CausalModel
 from .causality import CausalAssignment, assign_causality
+from .derivation import expand_time_derivatives, substitute_in_order
 from .elements import Detector, t
-from .exceptions import EquationError, LawInversionError, ModelError
+from .exceptions import EquationError, ModelError
+from .relations import Dt
 
 __all__ = [
     "StateEquations",
@@ -35,188 +36,6 @@ __all__ = [
     "substitute_in_order",
     "expand_time_derivatives",
 ]
-
-
-def substitute_in_order(rels, *, where="model"):
-    """Resolve algebraic relations in causal order.
-
-    Parameters
-    ----------
-    rels : list of Relation
-    where : str
-        Used in error messages.
-
-    Returns
-    -------
-    values : dict symbol -> expression
-        Every algebraic target in terms of the remaining (base) symbols.
-    loops : list of list of symbol
-        The groups solved together (algebraic loops).
-    unresolved : list of sympy.Eq
-        Loop equations that could not be solved explicitly (left implicit).
-    differential : list of list of symbol
-        Loops that close through a time derivative (left implicit).
-    """
-    alg = {}
-    for rel in rels:
-        if rel.kind != "alg":
-            continue
-        if rel.target in alg:
-            raise EquationError(
-                f"{where}: {rel.target} is computed twice (by '{alg[rel.target].element}' and '{rel.element}')"
-            )
-        alg[rel.target] = rel
-    graph = nx.DiGraph()
-    graph.add_nodes_from(alg)
-    for target, rel in alg.items():
-        for sym in rel.expr.free_symbols:
-            if sym in alg:
-                graph.add_edge(sym, target)
-    values = {}
-    loops = []
-    differential = []
-    unresolved = []
-    cond = nx.condensation(graph)
-    for comp_id in nx.topological_sort(cond):
-        members = cond.nodes[comp_id]["members"]
-        if len(members) == 1:
-            (v,) = members
-            if not graph.has_edge(v, v):
-                values[v] = alg[v].expr.xreplace(values)
-                continue
-        members = sorted(members, key=str)
-        inside_dt = set()
-        for v in members:
-            for d in alg[v].expr.atoms(Dt):
-                inside_dt |= d.args[0].free_symbols
-        if inside_dt & set(members):
-            # a loop through a time derivative (derivative causality closing on
-            # itself): an implicit DAE, not an algebraic loop to solve
-            differential.append(members)
-            unresolved.extend(sympy.Eq(v, alg[v].expr.xreplace(values)) for v in members)
-            for v in members:
-                values[v] = v
-            continue
-        loops.append(members)
-        solved = _solve_loop({v: alg[v].expr.xreplace(values) for v in members},
-                             f"{where}: algebraic loop through {', '.join(map(str, members))}")
-        if solved is None:
-            unresolved.extend(sympy.Eq(v, alg[v].expr.xreplace(values)) for v in members)
-            for v in members:
-                values[v] = v
-            continue
-        for v in members:
-            expr = solved[v]
-            values[v] = sympy.together(expr) if expr.is_rational_function() else expr
-    return values, loops, unresolved, differential
-
-
-def _solve_loop(assignments, where):
-    """Solve the equations ``v = expr_v`` of one algebraic loop by tearing.
-
-    Variables whose expression does not contain themselves are substituted
-    into the others; what is left (the tear variables, usually one) is
-    solved as a small system, linear when possible; then the eliminated
-    variables are recovered in reverse order.  Returns None when the torn
-    system has no unique explicit solution (the loop stays implicit).
-    """
-    eqs = dict(assignments)
-    eliminated = []
-    changed = True
-    while changed:
-        changed = False
-        for v in list(eqs):
-            expr = eqs[v]
-            if v in expr.free_symbols:
-                continue
-            del eqs[v]
-            for w in eqs:
-                if v in eqs[w].free_symbols:
-                    eqs[w] = eqs[w].xreplace({v: expr})
-            eliminated.append((v, expr))
-            changed = True
-    solution = {}
-    if eqs:
-        tears = list(eqs)
-        try:
-            solution = _solve_linear([w - eqs[w] for w in tears], tears, where)
-        except LawInversionError:
-            return None
-    for v, expr in reversed(eliminated):
-        solution[v] = expr.xreplace(solution)
-    return solution
-
-
-def expand_time_derivatives(expr, rates):
-    """Replace every ``Dt(g)`` by the total time derivative of ``g``.
-
-    ``dg/dt = partial g/partial t + sum over s of partial g/partial s * rates[s]``,
-    where explicit functions of ``t`` (desired outputs ``y(t)``) are
-    differentiated by sympy and *rates* gives the derivative of every
-    time-varying symbol (states, inputs).
-
-    Examples
-    --------
-    >>> x, u = sympy.symbols("x u"); dx = sympy.Symbol("dx")
-    >>> expand_time_derivatives(Dt(x**2 + u), {x: dx})
-    2*dx*x
-    """
-    if not expr.has(Dt):
-        return expr
-    while True:
-        inner = [d for d in expr.atoms(Dt) if not d.args[0].has(Dt)]
-        if not inner:
-            return expr
-        repl = {}
-        for d in inner:
-            arg = d.args[0]
-            total = sympy.diff(arg, t)
-            for s in arg.free_symbols:
-                if s in rates:
-                    total += sympy.diff(arg, s) * rates[s]
-            repl[d] = total
-        expr = expr.xreplace(repl)
-
-
-def _eliminate_dependent_derivatives(rates, states, placeholders, time_varying, where):
-    """Explicit rates when derivative causality couples them.
-
-    Each ``Dt(g)`` of a dependent storage element becomes an unknown ``D_k``;
-    the rates are affine in the ``D_k``, and expanding each ``Dt(g)`` with
-    those rates gives one linear equation per dependent element: a system
-    the size of the number of derivative-causality elements, not of the
-    number of states.
-    """
-    dts = sorted({d for e in rates for d in e.atoms(Dt)}, key=str)
-    if any(d.args[0].has(Dt) for d in dts):
-        # nested derivatives: solve for all state derivatives at once
-        raw = [expand_time_derivatives(e, time_varying) for e in rates]
-        unknowns = [placeholders[x] for x in states]
-        sol = _solve_linear([placeholders[x] - e for x, e in zip(states, raw)], unknowns, where)
-        return [_tidy(sol[placeholders[x]]) for x in states]
-    unknowns = [sympy.Symbol(f"_D{k}") for k in range(len(dts))]
-    as_unknowns = dict(zip(dts, unknowns))
-    rates_d = [e.xreplace(as_unknowns) for e in rates]
-    by_state = {placeholders[x]: e for x, e in zip(states, rates_d)}
-    equations = []
-    for d, u in zip(dts, unknowns):
-        expanded = expand_time_derivatives(d, time_varying).xreplace(by_state)
-        equations.append(u - expanded)
-    sol = _solve_linear(equations, unknowns, where)
-    sol = {u: _tidy(v) for u, v in sol.items()}
-    return [_tidy(e.xreplace(sol)) for e in rates_d]
-
-
-def _tidy(expr):
-    """A cheap tidy-up: nested fractions over one denominator, no gcd.
-
-    ``sympy.simplify`` (and even ``cancel``, through multivariate gcds)
-    can take minutes on the solution of a coupled derivative system;
-    ``together`` only rewrites, in time linear in the expression.
-    """
-    if sympy.count_ops(expr) < 400:
-        return sympy.together(expr)
-    return expr
 
 
 def _dt_as_derivative(expr, bg):
@@ -259,8 +78,10 @@ class StateEquations:
     notes : list of str
     """
 
-    def __init__(self, graph, causality, states, inputs, rhs, outputs, dependent,
-                 is_dae, implicit, explicit, notes):
+    def __init__(self, *, graph, causality, states, inputs, rhs, outputs, dependent,
+                 is_dae, implicit, explicit, notes, causal_model=None):
+        self.causal_model = causal_model
+        self.version = graph.version
         self.graph = graph
         self.causality = causality
         self.states = states
@@ -281,6 +102,50 @@ class StateEquations:
         for e in list(rhs) + list(outputs.values()):
             derivs |= e.atoms(sympy.Derivative)
         self.input_derivatives = sorted(derivs, key=str)
+        self._frozen = True
+
+    def __setattr__(self, attr, value):
+        if getattr(self, "_frozen", False):
+            raise AttributeError(f"StateEquations are immutable (cannot set {attr!r})")
+        object.__setattr__(self, attr, value)
+
+    def check_fresh(self):
+        """Raise :class:`StaleResultError` if the model changed after the derivation."""
+        if self.graph.version != self.version:
+            from .exceptions import StaleResultError
+
+            raise StaleResultError(
+                f"model {self.graph.name!r} changed after its state equations were derived: derive them again"
+            )
+        return self
+
+    # ------------------------------------------------------------ labels
+    @property
+    def state_labels(self):
+        """Names of the states, in order."""
+        return [s.name for s in self.states]
+
+    @property
+    def input_labels(self):
+        """Names of the input signals, in order."""
+        return [u.name for u in self.inputs]
+
+    @property
+    def output_labels(self):
+        """Names of the outputs (detectors), in order."""
+        return list(self.outputs)
+
+    def find_input(self, name):
+        """Index of the input called *name*."""
+        if name in self.input_labels:
+            return self.input_labels.index(name)
+        raise ModelError(f"no input named '{name}' (inputs: {', '.join(self.input_labels) or 'none'})")
+
+    def find_output(self, name):
+        """Index of the output called *name*."""
+        if name in self.outputs:
+            return self.output_labels.index(name)
+        raise ModelError(f"no output named '{name}' (outputs: {', '.join(self.outputs) or 'none'})")
 
     # ------------------------------------------------------------ access
     @property
@@ -349,21 +214,7 @@ class StateEquations:
     # ------------------------------------------------------------ numeric
     def parameter_values(self, parameters=None):
         """Numeric values of the parameters used (defaults overridden by *parameters*)."""
-        values = {}
-        given = dict(parameters or {})
-        unknown = set(given) - set(self.graph.parameters)
-        if unknown:
-            raise ModelError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
-        missing = []
-        for p in self.parameters:
-            v = given.get(p.name, self.graph.parameters.get(p.name))
-            if v is None:
-                missing.append(p.name)
-            else:
-                values[p] = float(v)
-        if missing:
-            raise ModelError(f"no numeric value for parameter(s): {', '.join(missing)}")
-        return values
+        return self.graph.numeric_parameters(parameters, needed=self.parameters)
 
     def rhs_function(self, parameters=None):
         """A numpy function ``f(t, x, u) -> dx/dt`` with parameters bound.
@@ -378,6 +229,7 @@ class StateEquations:
         >>> float(f(0.0, np.array([1.0]), np.array([1.0]))[0])
         0.5
         """
+        self.check_fresh()
         if not self.explicit:
             raise EquationError(
                 f"model {self.graph.name!r}: the equations are implicit, no explicit right-hand side"
@@ -410,6 +262,7 @@ class StateEquations:
 
         Missing inputs (``u=None``) are taken as zero.
         """
+        self.check_fresh()
         values = self.parameter_values(parameters)
         names = list(self.outputs)
         exprs = [self.outputs[k].xreplace(values) for k in names]
@@ -520,8 +373,9 @@ def state_equations(model, *, parameters=None):
 
     Parameters
     ----------
-    model : BondGraph or CausalAssignment
-        A graph (causality is assigned by SCAP) or an existing assignment.
+    model : BondGraph, CausalAssignment or CausalModel
+        A graph (causality is assigned by SCAP), an existing assignment or
+        the causal model built from one.
 
     Returns
     -------
@@ -529,74 +383,68 @@ def state_equations(model, *, parameters=None):
 
     Raises
     ------
-    CausalConflict, ValidationError, LawInversionError
+    CausalConflict, ValidationError, LawInversionError, StaleResultError
 
     Notes
     -----
     Derivative causality makes the model a DAE: the dependent state's
     derivative is expressed through the derivatives of the states it depends
     on, and the coupled derivatives are solved as the small linear system
-    they form.  Algebraic loops are solved jointly (linear loops exactly).
-    If either cannot be solved, the implicit equations are returned with
-    ``explicit=False``.
+    they form (:func:`bondgraph.derivation.explicit_rates`, the same code
+    that derives inverse models).  Algebraic loops are solved jointly
+    (linear loops exactly).  If either cannot be solved, the implicit
+    equations are returned with ``explicit=False``.
     """
-    ca = model if isinstance(model, CausalAssignment) else assign_causality(model)
-    bg = ca.graph
-    rels = relations(ca)
+    if isinstance(model, CausalModel):
+        cm = model.check_fresh()
+    elif isinstance(model, CausalAssignment):
+        cm = CausalModel(model)
+    else:
+        cm = CausalModel(assign_causality(model))
+    ca = cm.causality
+    bg = cm.graph
+    derivation = cm.derivation
     if ca._loops is None and not ca.conflicts and ca.free_choices:
-        from .causal_graph import algebraic_loops
-
-        ca._loops = algebraic_loops(ca, rels)
-    values, loops, unresolved, differential = substitute_in_order(rels, where=f"model {bg.name!r}")
-    rate_rels = [r for r in rels if r.kind == "rate"]
-    states = [r.target for r in rate_rels]
-    inputs = [sympy.Symbol(n) for n in bg.input_names()]
-    notes = []
-    placeholders = {s: sympy.Symbol(f"_d_{s.name}") for s in states}
-    time_varying = dict(placeholders)
-    for u in inputs:
-        time_varying[u] = sympy.Derivative(sympy.Function(u.name)(t), t)
-    raw = [expand_time_derivatives(r.expr.xreplace(values), time_varying) for r in rate_rels]
-    placeholder_set = set(placeholders.values())
-    has_dx = any(not placeholder_set.isdisjoint(e.free_symbols) for e in raw)
+        _ = cm.algebraic_loops
+    states = list(cm.states)
+    inputs = list(cm.inputs)
+    loops, unresolved = derivation.loops, derivation.unresolved
     is_dae = bool(ca.derivative) or bool(loops) or bool(unresolved)
+    explicit = derivation.explicit
+    notes = list(derivation.notes)
+    raw = [derivation.raw_rates[s] for s in states]
+    # the implicit form: state derivatives as sympy Derivatives of x(t)
+    as_derivatives = {s: sympy.Derivative(sympy.Function(s.name)(t), t) for s in states}
+    as_derivatives.update(derivation.input_rates)
+
+    def implicit_form(expr):
+        return _dt_as_derivative(expand_time_derivatives(expr, as_derivatives), bg)
+
     implicit = []
-    explicit = not unresolved
     if is_dae:
-        inv = {v: sympy.Derivative(sympy.Function(k.name)(t), t) for k, v in placeholders.items()}
-        implicit = [sympy.Eq(sympy.Derivative(sympy.Function(s.name)(t), t), e.xreplace(inv))
-                    for s, e in zip(states, raw)]
-        implicit.extend(sympy.Eq(eq.lhs, _dt_as_derivative(eq.rhs, bg)) for eq in unresolved)
-    rhs = raw
-    if has_dx:
-        try:
-            rhs = _eliminate_dependent_derivatives(
-                [r.expr.xreplace(values) for r in rate_rels], states, placeholders, time_varying,
-                f"model {bg.name!r}: state derivatives")
-            notes.append(
-                "derivative causality (" + ", ".join(ca.derivative)
-                + ") solved: the derivatives of the dependent states form a small linear system"
-            )
-        except LawInversionError as exc:
-            explicit = False
-            notes.append(f"left implicit: {exc}")
-    if loops:
-        notes.append("algebraic loop(s) solved jointly: " + "; ".join(
-            ", ".join(map(str, lp)) for lp in loops))
-    for lp in differential:
-        notes.append("loop through a time derivative left implicit (a DAE; fix the causality "
-                     "differently to get an ODE): " + ", ".join(map(str, lp)))
-    dx_sol = {placeholders[s]: e for s, e in zip(states, rhs)}
+        implicit = [sympy.Eq(as_derivatives[s], implicit_form(e)) for s, e in zip(states, raw)]
+        implicit.extend(sympy.Eq(eq.lhs, implicit_form(eq.rhs)) for eq in unresolved)
+    if derivation.rates is not None:
+        rhs = [derivation.rates[s] for s in states]
+        expand = derivation.expand
+    else:
+        rhs = [implicit_form(e) for e in raw]
+        expand = implicit_form
+    if ca.derivative and derivation.rates is not None:
+        notes = [n if not n.startswith("derivative causality solved") else
+                 "derivative causality (" + ", ".join(ca.derivative)
+                 + ") solved: the derivatives of the dependent states form a small linear system"
+                 for n in notes]
     outputs = {}
     for element in bg:
         if isinstance(element, Detector):
             sym = sympy.Symbol(element.name)
-            expr = sym if element.integrated else values.get(sym, sym)
-            outputs[element.name] = expand_time_derivatives(expr, time_varying).xreplace(dx_sol)
+            expr = sym if element.integrated else derivation.values.get(sym, sym)
+            outputs[element.name] = expand(expr)
     dependent = {}
-    for name in ca.dependent_states:
-        sym = sympy.Symbol(name)
-        if sym in values and values[sym] != sym:
-            dependent[sym] = values[sym]
-    return StateEquations(bg, ca, states, inputs, rhs, outputs, dependent, is_dae,
-                          implicit, explicit, notes)
+    for sym in cm.dependent_states:
+        if sym in derivation.values and derivation.values[sym] != sym:
+            dependent[sym] = expand(derivation.values[sym])
+    return StateEquations(graph=bg, causality=ca, states=states, inputs=inputs, rhs=rhs, outputs=outputs,
+                          dependent=dependent, is_dae=is_dae, implicit=implicit, explicit=explicit,
+                          notes=notes, causal_model=cm)

@@ -26,6 +26,7 @@ __all__ = [
     "NotInvertibleError",
     "TrajectoryError",
     "CodegenError",
+    "StaleResultError",
 ]
 
 
@@ -107,3 +108,13 @@ class TrajectoryError(BondGraphError, ValueError):
 
 class CodegenError(BondGraphError, ValueError):
     """Code cannot be generated for an expression or name."""
+
+
+class StaleResultError(BondGraphError, RuntimeError):
+    """A result was used after the model it was computed from changed.
+
+    Results (causal assignments, causal models, state equations, inverse
+    models) remember the model's :attr:`~bondgraph.BondGraph.version`; using
+    one after the model was edited raises this error instead of silently
+    answering for the old model.
+    """

@@ -55,11 +55,16 @@ class Bond:
         TF and GY, set from the direction).
     effort_to : str or None
         Causality fixed by hand: the element the effort is imposed on.
+    flow_to : str or None
+        Causality fixed by hand: the element the flow is imposed on.  On an
+        ordinary bond it is the other end than ``effort_to``; both on the
+        same end make the bond bicausal (as drawn in the literature).
     """
 
-    __slots__ = ("name", "tail", "head", "tail_port", "head_port", "effort_to", "order")
+    __slots__ = ("name", "tail", "head", "tail_port", "head_port", "effort_to", "flow_to", "order")
 
-    def __init__(self, name, tail, head, tail_port="", head_port="", effort_to=None, order=0):
+    def __init__(self, name, tail, head, tail_port="", head_port="", effort_to=None, order=0,
+                 flow_to=None):
         self.name = name
         self.order = order
         self.tail = tail
@@ -67,6 +72,12 @@ class Bond:
         self.tail_port = tail_port
         self.head_port = head_port
         self.effort_to = effort_to
+        self.flow_to = flow_to
+
+    @property
+    def is_bicausal(self):
+        """True when both strokes were fixed by hand on the same end."""
+        return self.effort_to is not None and self.effort_to == self.flow_to
 
     @property
     def effort(self):
@@ -85,6 +96,10 @@ class Bond:
     def port_at(self, element):
         """The port name of this bond at *element*."""
         return self.head_port if element == self.head else self.tail_port
+
+    def points_into(self, element):
+        """True when the bond's half-arrow is at *element* (power flows into it)."""
+        return element == self.head
 
     def __repr__(self):
         return f"Bond({self.name!r}: {self.tail} -> {self.head})"
@@ -127,12 +142,32 @@ class BondGraph:
         self.parameters = {}
         self.functions = set()
         self.description = ""
+        self._version = 0
         for key, value in dict(parameters or {}).items():
             self.add_parameter(key, value)
         for fname in functions:
             self.add_function(fname)
 
     # ------------------------------------------------------------ building
+    @property
+    def version(self):
+        """A counter increased by every change of the model.
+
+        Results computed from the model (causal assignments, causal models,
+        equations, inverses) remember the version they were computed at and
+        refuse to be used once the model has changed.
+
+        Examples
+        --------
+        >>> bg = BondGraph(); v = bg.version; bg.add_parameter("k", 1.0)
+        >>> bg.version > v
+        True
+        """
+        return self._version
+
+    def _changed(self):
+        self._version += 1
+
     def add_parameter(self, name, value=None):
         """Declare a parameter with an optional numeric default.
 
@@ -159,6 +194,7 @@ class BondGraph:
                 raise ModelError(f"parameter '{name}': value must be finite (got {value!r}; "
                                  "None means no default value)")
         self.parameters[name] = value
+        self._changed()
 
     def add_function(self, name):
         """Declare an undefined function that laws may call.
@@ -171,6 +207,7 @@ class BondGraph:
         if not isinstance(name, str) or not name.isidentifier() or name.startswith("__"):
             raise ModelError(f"function name {name!r} is not valid")
         self.functions.add(name)
+        self._changed()
 
     def add(self, *elements):
         """Add elements; their single-parameter symbols are declared.
@@ -189,6 +226,7 @@ class BondGraph:
                 raise ModelError(f"duplicate element name '{element.name}'")
             self.graph.add_node(element.name, element=element)
             self._adjacent[element.name] = []
+            self._changed()
             param = getattr(element, "parameter", None)
             # a modulated element's parameter may use signals: declare nothing
             if isinstance(param, sympy.Basic) and element.kind not in ("MTF", "MGY"):
@@ -197,7 +235,8 @@ class BondGraph:
                         self.parameters[sym.name] = None
         return elements[0] if len(elements) == 1 else None
 
-    def connect(self, tail, head, *, name=None, tail_port=None, head_port=None, effort_to=None):
+    def connect(self, tail, head, *, name=None, tail_port=None, head_port=None, effort_to=None,
+                flow_to=None):
         """Join two elements with a bond pointing (power direction) tail -> head.
 
         Parameters
@@ -210,13 +249,23 @@ class BondGraph:
             Ports of field elements (default: the next free port).
         effort_to : str, optional
             Fix the causality by hand: the element the effort is imposed on.
+        flow_to : str, optional
+            Fix the flow stroke by hand: the element the flow is imposed on
+            (the same end as *effort_to* makes the bond bicausal).
 
         Returns
         -------
         Bond
+
+        Examples
+        --------
+        >>> from bondgraph import Se, R
+        >>> bg = BondGraph(); bg.add(Se("u"), R("R1"))
+        >>> bg.connect("u", "R1", effort_to="R1", flow_to="R1").is_bicausal
+        True
         """
         for argument, value in (("tail", tail), ("head", head), ("name", name),
-                                ("effort_to", effort_to),
+                                ("effort_to", effort_to), ("flow_to", flow_to),
                                 ("tail_port", tail_port), ("head_port", head_port)):
             _check_name_argument(argument, value)
         for end in (tail, head):
@@ -234,27 +283,41 @@ class BondGraph:
             raise ModelError(f"duplicate bond name '{name}'")
         elif not name.isascii() or not name.isidentifier():
             raise ModelError(f"bond name {name!r:.100} is not valid (an ASCII identifier)")
-        if effort_to is not None and effort_to not in (tail, head):
-            raise ModelError(f"bond '{name}': effort_to must be '{tail}' or '{head}' (got '{effort_to}')")
+        for key, value in (("effort_to", effort_to), ("flow_to", flow_to)):
+            if value is not None and value not in (tail, head):
+                raise ModelError(f"bond '{name}': {key} must be '{tail}' or '{head}' (got {value!r})")
         tport = self._port_for(tail, tail_port, name, outgoing=True)
         hport = self._port_for(head, head_port, name, outgoing=False)
         self._made += 1
-        bond = Bond(name, tail, head, tport, hport, effort_to, self._made)
+        bond = Bond(name, tail, head, tport, hport, effort_to, self._made, flow_to)
         self._bonds[name] = bond
         self._adjacent[tail].append(bond)
         self._adjacent[head].append(bond)
         self.graph.add_edge(tail, head, key=name, bond=bond)
+        self._changed()
         return bond
 
     def _port_for(self, element_name, port, bond_name, *, outgoing):
         element = self.graph.nodes[element_name]["element"]
         if isinstance(element, TwoPort):
+            # port 1 is the power-in port, port 2 the power-out port of the
+            # element's laws; by default a bond takes the port its direction
+            # suggests, and a bond pointing the other way is sign-corrected
+            used = {b.port_at(element_name) for b in self.bonds_of(element_name)}
+            if port is not None:
+                port = str(port)
+                if port not in ("1", "2"):
+                    raise ModelError(
+                        f"bond '{bond_name}': {element.kind} '{element_name}' has ports '1' and '2' (got {port!r})"
+                    )
+                if port in used:
+                    raise ModelError(f"bond '{bond_name}': port '{port}' of '{element_name}' is already used")
+                return port
             wanted = "2" if outgoing else "1"
-            if port not in (None, wanted):
-                raise ModelError(
-                    f"bond '{bond_name}': port {port!r} of {element.kind} '{element_name}' — the bond "
-                    f"{'leaving' if outgoing else 'entering'} it is port {wanted}"
-                )
+            if wanted in used:
+                wanted = "1" if wanted == "2" else "2"
+            if wanted in used:
+                raise ModelError(f"bond '{bond_name}': {element.kind} '{element_name}' has no free port")
             return wanted
         if isinstance(element, (Storage, RField)) and element.ports != ("",):
             used = {b.port_at(element_name) for b in self.bonds_of(element_name)}
@@ -282,11 +345,13 @@ class BondGraph:
             self._adjacent[bond.tail].remove(bond)
             self._adjacent[bond.head].remove(bond)
             self.graph.remove_edge(bond.tail, bond.head, key=name)
+            self._changed()
         elif name in self.graph:
             for bond in self.bonds_of(name):
                 self.remove(bond.name)
             self.graph.remove_node(name)
             del self._adjacent[name]
+            self._changed()
         else:
             raise ModelError(f"nothing named '{name}' to remove")
 
@@ -298,7 +363,10 @@ class BondGraph:
         old = self.element(name)
         if element.name != name and element.name in self.graph:
             raise ModelError(f"duplicate element name '{element.name}'")
+        if not isinstance(element, Element):
+            raise ModelError(f"cannot put {element!r} in place of '{name}': not a bond-graph element")
         bonds = self.bonds_of(name)
+        self._changed()
         if element.name == name:
             self.graph.nodes[name]["element"] = element
             return element
@@ -312,6 +380,8 @@ class BondGraph:
                 bond.head = element.name
             if bond.effort_to == old.name:
                 bond.effort_to = element.name
+            if bond.flow_to == old.name:
+                bond.flow_to = element.name
             self.graph.add_edge(bond.tail, bond.head, key=bond.name, bond=bond)
         self.graph.remove_node(name)
         return element
@@ -455,13 +525,6 @@ class BondGraph:
                         f"element '{element.name}' of type {element.kind} takes {element.n_bonds} "
                         f"bond{'s' if element.n_bonds != 1 else ''} (got {n}: {listing})"
                     )
-            if isinstance(element, TwoPort) and n == 2:
-                ins = [b for b in bonds if b.head == element.name]
-                if len(ins) != 1:
-                    out.append(
-                        f"{element.kind} '{element.name}' needs one bond in (port 1) and one out (port 2); "
-                        f"got {len(ins)} in: {listing}"
-                    )
             if isinstance(element, (CField, IField, RField)) and n == element.n_bonds:
                 used = [b.port_at(element.name) for b in bonds]
                 missing = [p for p in element.ports if p not in used]
@@ -511,6 +574,59 @@ class BondGraph:
     def parameter_symbols(self):
         """Mapping parameter name -> sympy symbol."""
         return {name: sympy.Symbol(name) for name in self.parameters}
+
+    def numeric_parameters(self, overrides=None, *, needed=None):
+        """Numeric parameter values: defaults overridden by *overrides*.
+
+        Parameters
+        ----------
+        overrides : mapping name -> number, optional
+        needed : iterable of str or sympy.Symbol, optional
+            Parameters that must have a value (an error names the missing
+            ones); by default every parameter with a value is returned and
+            the others are left out.
+
+        Returns
+        -------
+        dict sympy.Symbol -> float
+
+        Examples
+        --------
+        >>> bg = BondGraph(parameters={"m": 2.0, "k": None})
+        >>> bg.numeric_parameters({"k": 3})
+        {m: 2.0, k: 3.0}
+        >>> bg.numeric_parameters(needed=["k"])
+        Traceback (most recent call last):
+        ...
+        bondgraph.exceptions.ModelError: no numeric value for parameter(s): k
+        """
+        import math
+
+        given = dict(overrides or {})
+        unknown = sorted(set(given) - set(self.parameters))
+        if unknown:
+            raise ModelError(f"unknown parameter(s): {', '.join(unknown)}")
+        values = {}
+        for name, default in self.parameters.items():
+            v = given.get(name, default)
+            if v is None:
+                continue
+            if isinstance(v, bool):
+                raise ModelError(f"parameter '{name}': value must be a number (got {v!r})")
+            try:
+                v = float(v)
+            except (TypeError, ValueError):
+                raise ModelError(f"parameter '{name}': value must be a number (got {v!r})") from None
+            if not math.isfinite(v):
+                raise ModelError(f"parameter '{name}': value must be finite (got {v!r})")
+            values[sympy.Symbol(name)] = v
+        if needed is not None:
+            missing = [str(p) for p in needed if sympy.Symbol(str(p)) not in values]
+            if missing:
+                raise ModelError(f"no numeric value for parameter(s): {', '.join(missing)}")
+            keep = {sympy.Symbol(str(p)) for p in needed}
+            values = {k: v for k, v in values.items() if k in keep}
+        return values
 
     def expression(self, text, where="expression"):
         """Parse *text* in this model's names (for users and model files)."""

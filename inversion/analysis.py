@@ -23,6 +23,7 @@ import json
 import networkx as nx
 import sympy
 
+from bondgraph.causal_model import CausalModel
 from bondgraph.equations import state_equations
 from bondgraph.exceptions import BondGraphError, InversionError
 
@@ -177,7 +178,8 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
     StructuralReport
     """
     inputs, outputs = list(inputs), list(outputs)
-    cg = CausalGraph(bg, expression_outputs=expression_outputs)
+    model = CausalModel.of(bg)  # the one forward causality of this analysis
+    cg = CausalGraph(model, expression_outputs=expression_outputs)
     pair_paths = cg.all_pairs(inputs, outputs)
     ps = cg.disjoint_paths(inputs, outputs)
     n = cg.state_count()
@@ -220,7 +222,7 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
     orders = {p.output: p.order for p in ps.paths} if invertible else {}
     if lie:
         try:
-            eqs = state_equations(bg)
+            eqs = state_equations(model)
             if eqs.explicit and not eqs.input_derivatives:
                 hs = []
                 for o in outputs:
@@ -246,7 +248,7 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
             from .inverse import invert
 
             try:
-                inverse = invert(bg, inputs, outputs, path_set=ps)
+                inverse = invert(bg, inputs, outputs, path_set=ps, causal_graph=cg)
                 carriers = [name for name in inverse.bicausal.causality.integral]
                 carriers += [name for name in inverse.bicausal.causality.derivative
                              if name not in carriers and any(

@@ -61,12 +61,13 @@ class BicausalModel:
 
 
 def _sesf_for(detector):
+    # the double source keeps the detector's sign convention (power in), so
+    # a detector whose bond points away from it imposes -f on the bond
     y = output_function(detector.name)
-    if detector.detects == "effort":
-        value = sympy.diff(y, t) if detector.integrated else y
-        return SeSf(detector.name, effort=value, flow=0, signal=y)
     value = sympy.diff(y, t) if detector.integrated else y
-    return SeSf(detector.name, effort=0, flow=value, signal=y)
+    if detector.detects == "effort":
+        return SeSf(detector.name, effort=value, flow=0, signal=y, power_in=True)
+    return SeSf(detector.name, effort=0, flow=value, signal=y, power_in=True)
 
 
 def bicausal_assignment(causal_graph, path_set):

@@ -22,16 +22,17 @@ b*v(t) + m*Derivative(v(t), t)
 import numpy as np
 import sympy
 
-from bondgraph.causal_graph import _solve_linear, _solve_one, relations
+from bondgraph.causal_model import CausalModel
 from bondgraph.elements import DeDf, t, to_expression
-from bondgraph.equations import expand_time_derivatives, substitute_in_order
 from bondgraph.exceptions import (
     InversionError,
     LawInversionError,
     ModelError,
     NotInvertibleError,
+    StaleResultError,
     TrajectoryError,
 )
+from bondgraph.relations import solve_one
 
 from .bicausal import bicausal_assignment, output_function
 from .paths import CausalGraph
@@ -80,10 +81,12 @@ class InverseModel:
         Every variable of the bicausal graph (efforts, flows, signals).
     """
 
-    def __init__(self, graph, bicausal, outputs, output_functions, inputs, port_variables,
-                 states, zero_dynamics, variables, path_set=None, notes=()):
+    def __init__(self, *, graph, bicausal, outputs, output_functions, inputs, port_variables,
+                 states, zero_dynamics, variables, path_set=None, notes=(), causal_model=None):
         self.graph = graph
+        self.version = graph.version
         self.bicausal = bicausal
+        self.causal_model = causal_model
         self.outputs = list(outputs)
         self.output_functions = dict(output_functions)
         self.inputs = dict(inputs)
@@ -93,6 +96,57 @@ class InverseModel:
         self.variables = dict(variables)
         self.path_set = path_set
         self.notes = list(notes)
+        self._derivative_symbols = None
+
+    def _replace(self, **changes):
+        fields = dict(graph=self.graph, bicausal=self.bicausal, outputs=self.outputs,
+                      output_functions=self.output_functions, inputs=self.inputs,
+                      port_variables=self.port_variables, states=self.states,
+                      zero_dynamics=self.zero_dynamics, variables=self.variables,
+                      path_set=self.path_set, notes=self.notes, causal_model=self.causal_model)
+        fields.update(changes)
+        return InverseModel(**fields)
+
+    def check_fresh(self):
+        """Raise :class:`StaleResultError` if the forward model changed after the inversion."""
+        if self.graph.version != self.version:
+            raise StaleResultError(
+                f"model {self.graph.name!r} changed after it was inverted: invert it again"
+            )
+        return self
+
+    # ------------------------------------------------------------ labels
+    @property
+    def input_labels(self):
+        """Names of the inputs the inverse computes."""
+        return list(self.inputs)
+
+    @property
+    def output_labels(self):
+        """Names of the imposed outputs."""
+        return list(self.outputs)
+
+    @property
+    def fixed_states(self):
+        """Forward states fixed by the outputs (derivative causality): name -> expression."""
+        return dict(self.states)
+
+    @property
+    def zero_dynamics_labels(self):
+        """Names of the zero-dynamics states."""
+        return [z.name for z in self.zero_dynamics]
+
+    def find_input(self, name):
+        """Index of the input called *name*."""
+        if name in self.inputs:
+            return self.input_labels.index(name)
+        raise InversionError(f"no input named '{name}' (inputs: {', '.join(self.inputs)})")
+
+    def find_output(self, name):
+        """Index of the output called *name*."""
+        if name in self.outputs:
+            return self.outputs.index(name)
+        raise InversionError(f"no output named '{name}' (outputs: {', '.join(self.outputs)})")
 
     # ------------------------------------------------------------ derived facts
     @property
@@ -163,7 +217,7 @@ class InverseModel:
             raise InversionError(f"output '{new}' depends on derivatives of '{old}': not an algebraic change")
         eq = h.xreplace({old_f: dummy}) - new_f
         try:
-            g = _solve_one(eq, dummy, f"output '{new}' solved for '{old}'")
+            g = solve_one(eq, dummy, f"output '{new}' solved for '{old}'")
         except LawInversionError as exc:
             raise InversionError(str(exc)) from None
         g = sympy.simplify(g)
@@ -178,15 +232,14 @@ class InverseModel:
         funcs = {(new if k == old else k): (new_f if k == old else v) for k, v in self.output_functions.items()}
         states = {k: swap(v) for k, v in self.states.items()}
         states[old] = g
-        return InverseModel(
-            self.graph, self.bicausal, outputs, funcs,
-            {k: swap(v) for k, v in self.inputs.items()},
-            {s: {k: swap(v) for k, v in pv.items()} for s, pv in self.port_variables.items()},
-            states,
-            {k: swap(v) for k, v in self.zero_dynamics.items()},
-            {k: swap(v) for k, v in self.variables.items()},
-            self.path_set,
-            self.notes + [f"output '{old}' replaced by '{new}' = {expression}"],
+        return self._replace(
+            outputs=outputs, output_functions=funcs,
+            inputs={k: swap(v) for k, v in self.inputs.items()},
+            port_variables={s: {k: swap(v) for k, v in pv.items()} for s, pv in self.port_variables.items()},
+            states=states,
+            zero_dynamics={k: swap(v) for k, v in self.zero_dynamics.items()},
+            variables={k: swap(v) for k, v in self.variables.items()},
+            notes=self.notes + [f"output '{old}' replaced by '{new}' = {expression}"],
         )
 
     def simplified(self):
@@ -194,24 +247,30 @@ class InverseModel:
         def s(e):
             return sympy.simplify(e)
 
-        return InverseModel(
-            self.graph, self.bicausal, self.outputs, self.output_functions,
-            {k: s(v) for k, v in self.inputs.items()},
-            {n: {k: s(v) for k, v in pv.items()} for n, pv in self.port_variables.items()},
-            {k: s(v) for k, v in self.states.items()},
-            {k: s(v) for k, v in self.zero_dynamics.items()},
-            self.variables, self.path_set, self.notes,
+        return self._replace(
+            inputs={k: s(v) for k, v in self.inputs.items()},
+            port_variables={n: {k: s(v) for k, v in pv.items()} for n, pv in self.port_variables.items()},
+            states={k: s(v) for k, v in self.states.items()},
+            zero_dynamics={k: s(v) for k, v in self.zero_dynamics.items()},
         )
 
     # ------------------------------------------------------------ numeric
     def derivative_symbols(self):
-        """Symbols standing for each output and its derivatives: ``y, y_d1, y_d2 ...``."""
-        out = {}
-        for name, order in self.orders.items():
-            zd = max([derivative_order(e, self.output_functions[name]) for e in self.zero_dynamics.values()] + [0])
-            for k in range(max(order, zd) + 1):
-                out[(name, k)] = sympy.Symbol(name if k == 0 else f"{name}_d{k}")
-        return out
+        """Symbols standing for each output and its derivatives, keyed ``(output, k)``.
+
+        They are :class:`sympy.Dummy` symbols (printed ``y``, ``y_d1``, ...):
+        no name in the model, however chosen, can be mistaken for one.  The
+        same objects are returned on every call.
+        """
+        if self._derivative_symbols is None:
+            out = {}
+            for name, order in self.orders.items():
+                zd = max([derivative_order(e, self.output_functions[name])
+                          for e in self.zero_dynamics.values()] + [0])
+                for k in range(max(order, zd) + 1):
+                    out[(name, k)] = sympy.Dummy(name if k == 0 else f"{name}_d{k}")
+            self._derivative_symbols = out
+        return dict(self._derivative_symbols)
 
     def _to_plain(self, expr, dsyms):
         rep = {}
@@ -223,16 +282,8 @@ class InverseModel:
         return expr.xreplace(first).xreplace({f: rep[f] for f in rep if not isinstance(f, sympy.Derivative)})
 
     def parameter_values(self, parameters=None):
-        given = dict(parameters or {})
-        unknown = set(given) - set(self.graph.parameters)
-        if unknown:
-            raise ModelError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
-        values = {}
-        for name, default in self.graph.parameters.items():
-            v = given.get(name, default)
-            if v is not None:
-                values[sympy.Symbol(name)] = float(v)
-        return values
+        """Numeric parameter values: the model's defaults overridden by *parameters*."""
+        return self.graph.numeric_parameters(parameters)
 
     def evaluate(self, trajectories, time, *, parameters=None, z0=None, rtol=1e-9, atol=1e-12):
         """Evaluate the inverse model along desired trajectories.
@@ -253,6 +304,7 @@ class InverseModel:
         -------
         InverseEvaluation
         """
+        self.check_fresh()
         time = np.asarray(time, dtype=float)
         missing = [o for o in self.outputs if o not in trajectories]
         if missing:
@@ -340,16 +392,33 @@ class InverseModel:
         """A vectorised numpy function of the outputs' derivatives (see :mod:`inversion.codegen`)."""
         from .codegen import inverse_to_numpy
 
+        self.check_fresh()
         return inverse_to_numpy(self, **options)
 
     def to_source(self, path=None, **options):
         """A standalone Python module (text, written atomically to *path* if given)."""
         from .codegen import inverse_to_source
 
+        self.check_fresh()
         return inverse_to_source(self, path, **options)
 
     # ------------------------------------------------------------ display
     def as_dict(self):
+        """JSON-ready dictionary; expressions are sympy-parsable strings.
+
+        ``names`` lists the symbols and functions the strings use, so that a
+        program can parse them back with every name a plain symbol (``S``,
+        ``E``, ``I`` or ``N`` would otherwise be sympy objects):
+        ``sympy.parse_expr(text, {n: sympy.Symbol(n) for n in names["symbols"]}
+        | {f: sympy.Function(f) for f in names["functions"]})``.
+        """
+        exprs = (list(self.inputs.values()) + [v for pv in self.port_variables.values() for v in pv.values()]
+                 + list(self.states.values()) + list(self.zero_dynamics.values()))
+        symbols, functions = set(), set()
+        for e in exprs:
+            symbols |= {s.name for s in e.free_symbols}
+            functions |= {type(f).__name__ for f in e.atoms(sympy.core.function.AppliedUndef)}
+        symbols |= {z.name for z in self.zero_dynamics}
         return {
             "outputs": self.outputs,
             "orders": self.orders,
@@ -357,6 +426,8 @@ class InverseModel:
             "port_variables": {s: {k: sympy.sstr(v) for k, v in pv.items()} for s, pv in self.port_variables.items()},
             "states": {k: sympy.sstr(v) for k, v in self.states.items()},
             "zero_dynamics": {str(k): sympy.sstr(v) for k, v in self.zero_dynamics.items()},
+            "zero_dynamics_states": [z.name for z in self.zero_dynamics],
+            "names": {"symbols": sorted(symbols), "functions": sorted(functions)},
             "flat": self.is_flat,
             "notes": self.notes,
         }
@@ -447,18 +518,15 @@ class InverseEvaluation:
         return out
 
 
-def _resolve_rates(rate_exprs, placeholders, where):
-    """Eliminate placeholder derivatives of zero-dynamics states from their rates."""
-    if not any(e.free_symbols & set(placeholders.values()) for e in rate_exprs.values()):
-        return rate_exprs
-    states = list(rate_exprs)
-    eqs = [placeholders[s] - rate_exprs[s] for s in states]
-    sol = _solve_linear(eqs, [placeholders[s] for s in states], where)
-    return {s: sol[placeholders[s]] for s in states}
-
-
-def invert(bg, inputs, outputs, *, path_set=None):
+def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     """Derive the inverse model of *bg* for the given inputs and outputs.
+
+    The inverse is "assign bicausality, build the causal model, derive in
+    causal order, invert the source laws": the derivation is the one the
+    forward state equations use (:mod:`bondgraph.derivation`), with the
+    imposed outputs as functions of ``t`` and the states left in integral
+    causality as the zero dynamics; every time derivative of every state is
+    taken through its true rate.
 
     Parameters
     ----------
@@ -470,6 +538,8 @@ def invert(bg, inputs, outputs, *, path_set=None):
     path_set : PathSet, optional
         The disjoint paths to propagate bicausality along (default: a set of
         least total order).
+    causal_graph : CausalGraph, optional
+        The forward causal graph of *bg*, when the caller already has it.
 
     Returns
     -------
@@ -487,24 +557,21 @@ def invert(bg, inputs, outputs, *, path_set=None):
         raise NotInvertibleError(
             f"inversion needs as many inputs as outputs (got {len(inputs)} inputs, {len(outputs)} outputs)"
         )
-    cg = CausalGraph(bg)
+    cg = causal_graph if causal_graph is not None else CausalGraph(bg)
+    if cg.bg is not bg:
+        raise InversionError("causal_graph belongs to another model")
+    cg.model.check_fresh()
     ps = path_set if path_set is not None else cg.disjoint_paths(inputs, outputs)
     bi = bicausal_assignment(cg, ps)
-    rels = relations(bi.causality)
     where = f"inverse of {bg.name!r}"
-    values, loops, unresolved, differential = substitute_in_order(rels, where=where)
-    if unresolved:
-        raise InversionError(f"{where}: algebraic loop left implicit: {unresolved}")
-    rate_rels = [r for r in rels if r.kind == "rate"]
-    placeholders = {r.target: sympy.Symbol(f"_d_{r.target.name}") for r in rate_rels}
-    rates = {r.target: expand_time_derivatives(r.expr.xreplace(values), placeholders) for r in rate_rels}
-    rates = _resolve_rates(rates, placeholders, where)
-    dz = {placeholders[z]: e for z, e in rates.items()}
-
-    def final(expr):
-        return expand_time_derivatives(expr, placeholders).xreplace(dz)
-
-    variables = {k: final(v) for k, v in values.items()}
+    model = CausalModel(bi.causality)
+    derivation = model.derivation
+    if derivation.unresolved:
+        raise InversionError(f"{where}: algebraic loop left implicit: {derivation.unresolved}")
+    if derivation.rates is None:
+        raise InversionError(f"{where}: " + "; ".join(derivation.notes))
+    rates = dict(derivation.rates)
+    variables = {k: derivation.expand(v) for k, v in derivation.values.items()}
     funcs = {o: output_function(o) for o in outputs}
     inputs_out, ports = {}, {}
     for element in bi.graph:
@@ -528,13 +595,14 @@ def invert(bg, inputs, outputs, *, path_set=None):
         if law == u:
             inputs_out[u.name] = imposed
         else:
-            inputs_out[u.name] = _solve_one(law - imposed, u, f"element '{src.name}' law inverted for {u}")
+            inputs_out[u.name] = solve_one(law - imposed, u, f"element '{src.name}' law inverted for {u}")
     states = {}
-    for name in bi.causality.dependent_states:
-        sym = sympy.Symbol(name)
+    for sym in model.dependent_states:
         if sym in variables:
-            states[name] = variables[sym]
+            states[sym.name] = variables[sym]
     notes = []
-    if loops:
+    if derivation.loops:
         notes.append("algebraic loop(s) solved jointly in the inverse model")
-    return InverseModel(bg, bi, outputs, funcs, inputs_out, ports, states, rates, variables, ps, notes)
+    return InverseModel(graph=bg, bicausal=bi, outputs=outputs, output_functions=funcs, inputs=inputs_out,
+                        port_variables=ports, states=states, zero_dynamics=rates, variables=variables,
+                        path_set=ps, notes=notes, causal_model=model)

@@ -27,8 +27,7 @@ Examples
 import networkx as nx
 import sympy
 
-from bondgraph.causal_graph import relations
-from bondgraph.causality import assign_causality
+from bondgraph.causal_model import CausalModel
 from bondgraph.elements import Detector, Source, Storage, to_expression
 from bondgraph.exceptions import InversionError, ModelError
 
@@ -103,34 +102,29 @@ class CausalGraph:
 
     Parameters
     ----------
-    bg : BondGraph
+    model : BondGraph or CausalModel
+        A graph (its causal model is built by SCAP) or a causal model; the
+        graph's dependencies are read from the causal model, never rebuilt.
     expression_outputs : mapping name -> expression, optional
         Outputs that are functions of states and signals rather than
         detectors (the stiffness of the case study); they become nodes fed
         by the variables they use.
     """
 
-    def __init__(self, bg, *, expression_outputs=None):
-        self.bg = bg
-        self.causality = assign_causality(bg)
-        self.relations = relations(self.causality)
-        params = {sympy.Symbol(p) for p in bg.parameters} | {sympy.Symbol("t")}
-        graph = nx.DiGraph()
-        self.owner = {}
-        self.integrators = {}
-        for rel in self.relations:
-            graph.add_node(rel.target)
-            self.owner[rel.target] = rel.element
-            if rel.kind == "rate":
-                self.integrators[rel.target] = rel.element
-        for rel in self.relations:
-            for sym, order in rel.dependencies().items():
-                if sym in params:
-                    continue
-                old = graph.edges[sym, rel.target]["order"] if graph.has_edge(sym, rel.target) else None
-                if old is None or order < old:
-                    graph.add_edge(sym, rel.target, order=order, element=rel.element)
+    def __init__(self, model, *, expression_outputs=None):
+        model = model if isinstance(model, CausalModel) else CausalModel.of(model)
+        self.model = model.check_fresh()
+        self.bg = model.graph
+        self.causality = model.causality
+        self.relations = model.relations
+        self.owner = model.owner
+        self.integrators = model.integrators
+        self.bond_of = model.bond_of
+        graph = model.dependencies
+        params = {sympy.Symbol(p) for p in self.bg.parameters} | {sympy.Symbol("t")}
         self.expression_outputs = {}
+        if expression_outputs:
+            graph = graph.copy()  # the causal model's graph is shared: never edited
         for name, expr in dict(expression_outputs or {}).items():
             expr = to_expression(expr, f"output '{name}'")
             node = sympy.Symbol(name)
@@ -146,10 +140,6 @@ class CausalGraph:
                     graph.add_edge(sym, node, order=0, element=name)
             self.expression_outputs[name] = expr
         self.graph = graph
-        self.bond_of = {}
-        for bond in bg.bonds.values():
-            self.bond_of[bond.effort] = bond.name
-            self.bond_of[bond.flow] = bond.name
 
     # ----------------------------------------------------------- endpoints
     def input_node(self, name):

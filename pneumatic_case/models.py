@@ -16,10 +16,11 @@ Two models, built with :mod:`bondgraph` and with parameter defaults from
   port; the heat exchange with the wall is an R element between the chamber
   temperature and Se:T_cyl.
 
-Bond orientation fixes signs: chamber P's volume bond points out of the
-chamber (its flow is dV_P/dt = S_P v, and P_P drives the load), chamber N's
-volume bond points into the chamber (its flow is S_N v = -dV_N/dt, and P_N
-opposes the load); each chamber's rate law is written for its orientation.
+Bond orientation is the drawing's sign convention, and the laws do not
+depend on it: chamber P's volume bond points out of the chamber (P_P drives
+the load), chamber N's into it (P_N opposes the load), and both chambers'
+laws use the flow *into* the chamber, ``f_vol = -dV/dt``, as every port of a
+C field does (the toolkit corrects the sign of a bond that points away).
 
 Examples
 --------
@@ -138,9 +139,11 @@ def control_model(params=None, *, servo="flow", name="cylinder_control"):
     bg = BondGraph(name, parameters=values)
     bg.description = "electropneumatic cylinder, polytropic control model (12), (13), (17)"
     _mechanics(bg, friction_input=False)
-    for side, V, sign in (("P", _V_P, "-"), ("N", _V_N, "+")):
+    # every port of a C field takes power in: f_vol is the volume flow INTO
+    # the chamber (-dV/dt), whichever way the bond to the piston is drawn
+    for side, V in (("P", _V_P), ("N", _V_N)):
         chamber = f"chamber_{side}"
-        rate = f"k*r*T_S/{V}*(f_mass {sign} P_{side}/(r*T_S)*f_vol)"
+        rate = f"k*r*T_S/{V}*(f_mass + P_{side}/(r*T_S)*f_vol)"
         bg.add(CField(chamber, ports=["mass", "vol"], states=[f"P_{side}"],
                       rates={f"P_{side}": rate},
                       outputs={"mass": f"P_{side}", "vol": f"P_{side}"}))
@@ -203,11 +206,12 @@ def thermal_model(params=None, *, enthalpy="inputs", name="cylinder_thermal"):
         "P": "(pi*bore*(l/2 + y) + pi*bore**2/2)",
         "N": "(pi*(bore + rod_diameter)*(l/2 - y) + pi*(bore**2 - rod_diameter**2)/2)",
     }
-    for side, V, sign in (("P", _V_P, "-"), ("N", _V_N, "+")):
+    for side, V in (("P", _V_P), ("N", _V_N)):
         chamber = f"chamber_{side}"
         pressure = f"r*U_{side}/(c_v*{V})"
+        # f_vol is the volume flow into the chamber (power-in convention)
         bg.add(CField(chamber, ports=["mass", "energy", "vol"], states=[f"m_{side}", f"U_{side}"],
-                      rates={f"m_{side}": "f_mass", f"U_{side}": f"f_energy {sign} {pressure}*f_vol"},
+                      rates={f"m_{side}": "f_mass", f"U_{side}": f"f_energy + {pressure}*f_vol"},
                       outputs={"mass": pressure, "energy": f"U_{side}/(c_v*m_{side})", "vol": pressure}))
         if enthalpy == "inputs":
             mass_src = MSf(f"servo_{side}", value=sympy.Symbol(f"q_{side}"), inputs=[f"q_{side}"])

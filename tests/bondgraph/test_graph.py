@@ -169,8 +169,19 @@ def test_two_port_ports_follow_the_direction(two_port):
 def test_two_port_rejects_wrong_port_name():
     bg = BondGraph()
     bg.add(OneJunction("A"), TF("T"))
-    with pytest.raises(ModelError, match="the bond entering it is port 1"):
-        bg.connect("A", "T", head_port="2")
+    with pytest.raises(ModelError, match="TF 'T' has ports '1' and '2' \\(got '3'\\)"):
+        bg.connect("A", "T", head_port="3")
+
+
+def test_two_port_port_may_be_chosen_against_the_direction():
+    bg = BondGraph()
+    bg.add(OneJunction("A"), TF("T"), OneJunction("B"))
+    into = bg.connect("A", "T", head_port="2")
+    other = bg.connect("B", "T")          # the free port: 1
+    assert (into.head_port, other.head_port) == ("2", "1")
+    bg.add(OneJunction("C"))
+    with pytest.raises(ModelError, match="port '1' of 'T' is already used"):
+        bg.connect("C", "T", head_port="1")
 
 
 def test_plain_element_rejects_named_port():
@@ -400,13 +411,15 @@ def test_isolated_junction_is_reported():
     assert bg.problems() == ["junction 'Jx' of type 0 needs at least 2 bonds (got 0: none)"]
 
 
-def test_transformer_with_two_bonds_in_is_reported():
+def test_transformer_with_two_bonds_in_is_valid():
+    # both bonds point into the TF: the second takes port 2, and the
+    # relations correct its sign (power-out convention of port 2)
     bg = BondGraph()
     bg.add(OneJunction("A"), OneJunction("B"), TF("T"))
     bg.connect("A", "T", name="b1")
     bg.connect("B", "T", name="b2")
-    with pytest.raises(ValidationError, match=r"TF 'T' needs one bond in \(port 1\) and one out \(port 2\); got 2 in: b1, b2"):
-        bg.validate()
+    assert (bg.bond("b1").head_port, bg.bond("b2").head_port) == ("1", "2")
+    assert "TF 'T'" not in " ".join(bg.problems())
 
 
 def test_unknown_symbol_in_law_is_reported():
@@ -512,10 +525,9 @@ def test_validation_collects_every_problem_once():
         "element 'C1' of type C takes 1 bond (got 3: b2, b5, b7)",
         "junction 'Jd' of type 1 needs at least 2 bonds (got 0: none)",
         "element 'R1' law: unknown name(s) zz",
-        "TF 'T' needs one bond in (port 1) and one out (port 2); got 2 in: b8, b9",
         "element 's' of type Sf is not connected (dangling)",
     ])
-    assert str(info.value).startswith("5 problems: ")
+    assert str(info.value).startswith("4 problems: ")
 
 
 def test_validation_error_is_a_value_error():

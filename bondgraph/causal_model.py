@@ -1,0 +1,164 @@
+"""The causal model: everything one causal assignment implies, built once.
+
+A :class:`CausalModel` is made from a bond graph and a causal assignment,
+ordinary (SCAP) or bicausal (an inversion problem).  It holds the
+relations of every element, the dependency graph with edge orders (+1
+through an integration, -1 through a derivative, 0 otherwise), the
+algebraic loops, the independent and dependent states, and, computed on
+first use, the derivation in causal order (:mod:`bondgraph.derivation`).
+The state equations, the causal paths, the structural analysis and the
+inverse model are all read from it: there is one derivation in the toolkit.
+
+A causal model belongs to the version of the graph it was built from; once
+the graph is edited, using the model raises
+:class:`~bondgraph.exceptions.StaleResultError`.
+
+Examples
+--------
+>>> from bondgraph import BondGraph, Se, R, C, OneJunction
+>>> bg = BondGraph("rc"); bg.add(Se("u"), OneJunction("J"), R("R1"), C("C1"))
+>>> for a, b in [("u", "J"), ("J", "R1"), ("J", "C1")]: _ = bg.connect(a, b)
+>>> model = CausalModel.of(bg)
+>>> model.state_labels, model.input_labels
+(('q_C1',), ('u',))
+>>> model.derivation.rates
+{q_C1: (u - q_C1/C1)/R1}
+"""
+
+import sympy
+
+from .causal_graph import algebraic_loops, dependency_graph, relations
+from .causality import CausalAssignment, assign_causality
+from .derivation import derive
+from .elements import t
+from .exceptions import ModelError, StaleResultError
+
+__all__ = ["CausalModel"]
+
+
+class CausalModel:
+    """Relations, dependencies, loops and states of one causal assignment.
+
+    Parameters
+    ----------
+    causality : CausalAssignment
+
+    Attributes
+    ----------
+    graph : BondGraph
+    causality : CausalAssignment
+    relations : tuple of Relation
+    dependencies : networkx.DiGraph
+        Variable -> variable computed from it; edge attributes ``order`` and
+        ``element``; parameters and ``t`` have no node.
+    owner : dict symbol -> str
+        The element computing each variable.
+    integrators : dict symbol -> str
+        The element integrating each state.
+    bond_of : dict symbol -> str
+        The bond of each effort and flow symbol.
+    states, inputs : tuple of sympy.Symbol
+        Independent states (in relation order) and input signals.
+    dependent_states : tuple of sympy.Symbol
+        States fixed algebraically by derivative causality.
+    """
+
+    __slots__ = ("graph", "causality", "relations", "dependencies", "owner", "integrators", "bond_of",
+                 "states", "inputs", "dependent_states", "version", "_derivation", "_loops", "_frozen")
+
+    def __init__(self, causality):
+        if not isinstance(causality, CausalAssignment):
+            raise ModelError(f"a causal model is built from a CausalAssignment (got {type(causality).__name__})")
+        causality.check_fresh()
+        bg = causality.graph
+        rels = tuple(relations(causality))
+        set_ = object.__setattr__
+        set_(self, "graph", bg)
+        set_(self, "causality", causality)
+        set_(self, "version", causality.version)
+        set_(self, "relations", rels)
+        exclude = {sympy.Symbol(p) for p in bg.parameters} | {t}
+        set_(self, "dependencies", dependency_graph(rels, exclude=exclude))
+        set_(self, "owner", {r.target: r.element for r in rels})
+        set_(self, "integrators", {r.target: r.element for r in rels if r.kind == "rate"})
+        bond_of = {}
+        for bond in bg.bonds.values():
+            bond_of[bond.effort] = bond.name
+            bond_of[bond.flow] = bond.name
+        set_(self, "bond_of", bond_of)
+        set_(self, "states", tuple(r.target for r in rels if r.kind == "rate"))
+        set_(self, "inputs", tuple(sympy.Symbol(n) for n in bg.input_names()))
+        set_(self, "dependent_states", tuple(sympy.Symbol(n) for n in causality.dependent_states))
+        set_(self, "_derivation", None)
+        set_(self, "_loops", None)
+        set_(self, "_frozen", True)
+
+    def __setattr__(self, attr, value):
+        raise AttributeError(f"a CausalModel is immutable (cannot set {attr!r})")
+
+    @classmethod
+    def of(cls, bg, **options):
+        """The causal model of *bg* under SCAP (options go to :func:`assign_causality`)."""
+        return cls(assign_causality(bg, **options))
+
+    # ----------------------------------------------------------- freshness
+    def check_fresh(self):
+        """Raise :class:`StaleResultError` if the graph changed since the model was built."""
+        if self.graph.version != self.version:
+            raise StaleResultError(
+                f"model {self.graph.name!r} changed after its causal model was built: build it again"
+            )
+        return self
+
+    # ----------------------------------------------------------- labels
+    @property
+    def state_labels(self):
+        """Names of the independent states."""
+        return tuple(s.name for s in self.states)
+
+    @property
+    def input_labels(self):
+        """Names of the input signals."""
+        return tuple(u.name for u in self.inputs)
+
+    def find_state(self, name):
+        """Index of the state called *name*."""
+        try:
+            return self.state_labels.index(name)
+        except ValueError:
+            raise ModelError(f"no state named '{name}' (states: {', '.join(self.state_labels) or 'none'})") from None
+
+    def find_input(self, name):
+        """Index of the input signal called *name*."""
+        try:
+            return self.input_labels.index(name)
+        except ValueError:
+            raise ModelError(f"no input named '{name}' (inputs: {', '.join(self.input_labels) or 'none'})") from None
+
+    # ----------------------------------------------------------- results
+    @property
+    def algebraic_loops(self):
+        """Zero-order causal loops (sorted element names of each), from these relations."""
+        if self._loops is None:
+            ca = self.causality
+            if ca.conflicts or not ca.free_choices:
+                loops = []  # no arbitrary stroke: no zero-order loop can exist
+            else:
+                loops = algebraic_loops(ca, list(self.relations))
+            object.__setattr__(self, "_loops", loops)
+            if ca._loops is None:
+                ca._loops = loops
+        return self._loops
+
+    @property
+    def derivation(self):
+        """The derivation in causal order (:class:`bondgraph.derivation.Derivation`), computed once."""
+        self.check_fresh()
+        if self._derivation is None:
+            object.__setattr__(self, "_derivation", derive(
+                list(self.relations), inputs=self.inputs, where=f"model {self.graph.name!r}"))
+        return self._derivation
+
+    def __repr__(self):
+        return (f"<CausalModel {self.graph.name!r}: {len(self.relations)} relations, "
+                f"{len(self.states)} states, {len(self.dependent_states)} dependent>")

@@ -1,0 +1,338 @@
+"""One derivation in causal order, for forward and inverse models alike.
+
+The relations of a causal model (ordinary or bicausal) are resolved by
+substitution in topological order; algebraic loops are torn and solved as
+the small systems they are.  What remains are the rates of the states that
+integrate (the state equations of a forward model, the zero dynamics of an
+inverse model), and time derivatives ``Dt(g)`` left by storage elements in
+derivative causality.
+
+Every ``Dt(g)`` is expanded through the *true* rates: ``dg/dt = partial
+g/partial t + sum_s partial g/partial s * rate_s``, where explicit functions
+of ``t`` (imposed outputs ``y(t)``) are differentiated by sympy and inputs
+``u`` have the rate ``Derivative(u(t), t)``.  When the rates themselves
+contain ``Dt`` of expressions of states (derivative causality coupled with
+integral causality), the derivatives form a small system linear in the
+unknown derivatives (the size of the number of such terms, not of the
+model); it is solved before anything else is expanded, so that nested
+derivatives (``d2z/dt2`` and higher) are always taken of the true rates.
+
+Examples
+--------
+>>> import sympy
+>>> from bondgraph.relations import Dt, Relation
+>>> x, u = sympy.symbols("x u")
+>>> d = derive([Relation(x, u - x, "rate", "C1")], inputs=[u])
+>>> d.rates
+{x: u - x}
+>>> d.expand(Dt(Dt(x)))
+-u + x + Derivative(u(t), t)
+"""
+
+import networkx as nx
+import sympy
+
+from .elements import t
+from .exceptions import EquationError, LawInversionError
+from .relations import Dt, solve_linear
+
+__all__ = ["Derivation", "derive", "substitute_in_order", "expand_time_derivatives", "input_rates"]
+
+
+def substitute_in_order(rels, *, where="model"):
+    """Resolve algebraic relations in causal order.
+
+    Parameters
+    ----------
+    rels : list of Relation
+    where : str
+        Used in error messages.
+
+    Returns
+    -------
+    values : dict symbol -> expression
+        Every algebraic target in terms of the remaining (base) symbols.
+    loops : list of list of symbol
+        The groups solved together (algebraic loops).
+    unresolved : list of sympy.Eq
+        Loop equations that could not be solved explicitly (left implicit).
+    differential : list of list of symbol
+        Loops that close through a time derivative (left implicit).
+    """
+    alg = {}
+    for rel in rels:
+        if rel.kind != "alg":
+            continue
+        if rel.target in alg:
+            raise EquationError(
+                f"{where}: {rel.target} is computed twice (by '{alg[rel.target].element}' and '{rel.element}')"
+            )
+        alg[rel.target] = rel
+    graph = nx.DiGraph()
+    graph.add_nodes_from(alg)
+    for target, rel in alg.items():
+        for sym in rel.expr.free_symbols:
+            if sym in alg:
+                graph.add_edge(sym, target)
+    values = {}
+    loops = []
+    differential = []
+    unresolved = []
+    cond = nx.condensation(graph)
+    for comp_id in nx.topological_sort(cond):
+        members = cond.nodes[comp_id]["members"]
+        if len(members) == 1:
+            (v,) = members
+            if not graph.has_edge(v, v):
+                values[v] = alg[v].expr.xreplace(values)
+                continue
+        members = sorted(members, key=str)
+        inside_dt = set()
+        for v in members:
+            for d in alg[v].expr.atoms(Dt):
+                inside_dt |= d.args[0].free_symbols
+        if inside_dt & set(members):
+            # a loop through a time derivative (derivative causality closing on
+            # itself): an implicit DAE, not an algebraic loop to solve
+            differential.append(members)
+            unresolved.extend(sympy.Eq(v, alg[v].expr.xreplace(values)) for v in members)
+            for v in members:
+                values[v] = v
+            continue
+        loops.append(members)
+        solved = _solve_loop({v: alg[v].expr.xreplace(values) for v in members},
+                             f"{where}: algebraic loop through {', '.join(map(str, members))}")
+        if solved is None:
+            unresolved.extend(sympy.Eq(v, alg[v].expr.xreplace(values)) for v in members)
+            for v in members:
+                values[v] = v
+            continue
+        for v in members:
+            expr = solved[v]
+            values[v] = sympy.together(expr) if expr.is_rational_function() else expr
+    return values, loops, unresolved, differential
+
+
+def _solve_loop(assignments, where):
+    """Solve the equations ``v = expr_v`` of one algebraic loop by tearing.
+
+    Variables whose expression does not contain themselves are substituted
+    into the others; what is left (the tear variables, usually one) is
+    solved as a small system, linear when possible; then the eliminated
+    variables are recovered in reverse order.  Returns None when the torn
+    system has no unique explicit solution (the loop stays implicit).
+    """
+    eqs = dict(assignments)
+    eliminated = []
+    changed = True
+    while changed:
+        changed = False
+        for v in list(eqs):
+            expr = eqs[v]
+            if v in expr.free_symbols:
+                continue
+            del eqs[v]
+            for w in eqs:
+                if v in eqs[w].free_symbols:
+                    eqs[w] = eqs[w].xreplace({v: expr})
+            eliminated.append((v, expr))
+            changed = True
+    solution = {}
+    if eqs:
+        tears = list(eqs)
+        try:
+            solution = solve_linear([w - eqs[w] for w in tears], tears, where)
+        except LawInversionError:
+            return None
+    for v, expr in reversed(eliminated):
+        solution[v] = expr.xreplace(solution)
+    return solution
+
+
+def _total_derivative(arg, rates):
+    total = sympy.diff(arg, t)
+    for s in arg.free_symbols:
+        rate = rates.get(s)
+        if rate is not None:
+            total += sympy.diff(arg, s) * rate
+    return total
+
+
+def expand_time_derivatives(expr, rates):
+    """Replace every ``Dt(g)`` by the total time derivative of ``g``.
+
+    ``dg/dt = partial g/partial t + sum over s of partial g/partial s * rates[s]``,
+    where explicit functions of ``t`` (desired outputs ``y(t)``) are
+    differentiated by sympy and *rates* gives the derivative of every
+    time-varying symbol (states, inputs).  Nested derivatives are expanded
+    from the inside out, each through the same *rates*, so the rates must
+    be explicit (free of ``Dt``) for higher derivatives to be right.
+
+    Examples
+    --------
+    >>> x, u = sympy.symbols("x u"); dx = sympy.Symbol("dx")
+    >>> expand_time_derivatives(Dt(x**2 + u), {x: dx})
+    2*dx*x
+    """
+    if not expr.has(Dt):
+        return expr
+    while True:
+        inner = [d for d in expr.atoms(Dt) if not d.args[0].has(Dt)]
+        if not inner:
+            return expr
+        expr = expr.xreplace({d: _total_derivative(d.args[0], rates) for d in inner})
+
+
+def input_rates(inputs):
+    """``u -> Derivative(u(t), t)`` for each input symbol.
+
+    Examples
+    --------
+    >>> input_rates([sympy.Symbol("u")])
+    {u: Derivative(u(t), t)}
+    """
+    return {u: sympy.Derivative(sympy.Function(u.name)(t), t) for u in inputs}
+
+
+def tidy(expr):
+    """A cheap tidy-up: nested fractions over one denominator, no gcd.
+
+    ``sympy.simplify`` (and even ``cancel``, through multivariate gcds)
+    can take minutes on the solution of a coupled derivative system;
+    ``together`` only rewrites, in time linear in the expression.
+    """
+    if sympy.count_ops(expr) < 400:
+        return sympy.together(expr)
+    return expr
+
+
+def explicit_rates(raw, inputs_rates, where):
+    """The state rates free of ``Dt``: the one place derivative causality is resolved.
+
+    Parameters
+    ----------
+    raw : dict state -> expression
+        Rates after substitution, possibly with ``Dt(g)`` terms.
+    inputs_rates : dict symbol -> expression
+        Rates of the time-varying symbols that are not states (inputs).
+    where : str
+
+    Returns
+    -------
+    dict state -> expression
+
+    Raises
+    ------
+    LawInversionError
+        The derivatives cannot be made explicit (singular or nested).
+    """
+    states = set(raw)
+    rates = dict(raw)
+
+    def expand_state_free(expr):
+        # derivatives of expressions without states: taken at once
+        while True:
+            free = [d for d in expr.atoms(Dt)
+                    if not d.args[0].has(Dt) and not (d.args[0].free_symbols & states)]
+            if not free:
+                return expr
+            expr = expr.xreplace({d: _total_derivative(d.args[0], inputs_rates) for d in free})
+
+    rates = {s: expand_state_free(e) for s, e in rates.items()}
+    atoms = sorted({d for e in rates.values() for d in e.atoms(Dt)}, key=sympy.default_sort_key)
+    if not atoms:
+        return rates
+    if any(d.args[0].has(Dt) for d in atoms):
+        raise LawInversionError(
+            f"{where}: the state rates need second derivatives of states (nested derivative "
+            "causality); they are left implicit"
+        )
+    unknowns = [sympy.Dummy(f"D{k}") for k in range(len(atoms))]
+    as_unknowns = dict(zip(atoms, unknowns))
+    rates_d = {s: e.xreplace(as_unknowns) for s, e in rates.items()}
+    known = dict(inputs_rates)
+    known.update(rates_d)
+    equations = [u - _total_derivative(d.args[0], known) for d, u in zip(atoms, unknowns)]
+    solution = {u: tidy(v) for u, v in solve_linear(equations, unknowns, where).items()}
+    return {s: tidy(e.xreplace(solution)) for s, e in rates_d.items()}
+
+
+class Derivation:
+    """The result of :func:`derive`: every variable and rate of a causal model.
+
+    Attributes
+    ----------
+    values : dict symbol -> expression
+        Every algebraic variable in terms of states, inputs, parameters and
+        imposed outputs (``Dt`` still unexpanded; use :meth:`expand`).
+    raw_rates : dict state -> expression
+        The rates as substituted (``Dt`` terms kept).
+    rates : dict state -> expression or None
+        The explicit rates; None when they could not be made explicit.
+    loops, unresolved, differential
+        As returned by :func:`substitute_in_order`.
+    notes : list of str
+    """
+
+    def __init__(self, *, values, raw_rates, rates, input_rates, loops, unresolved, differential, notes):
+        self.values = values
+        self.raw_rates = raw_rates
+        self.rates = rates
+        self.input_rates = input_rates
+        self.loops = loops
+        self.unresolved = unresolved
+        self.differential = differential
+        self.notes = notes
+
+    @property
+    def explicit(self):
+        """Rates explicit and no loop left implicit."""
+        return self.rates is not None and not self.unresolved
+
+    def expand(self, expr):
+        """*expr* with every time derivative taken through the true rates."""
+        if self.rates is None:
+            raise EquationError("the state rates are implicit: time derivatives cannot be expanded")
+        known = dict(self.input_rates)
+        known.update(self.rates)
+        return expand_time_derivatives(expr, known)
+
+    def value(self, symbol):
+        """The expanded value of a variable (the symbol itself when it is a base symbol)."""
+        return self.expand(self.values.get(symbol, symbol))
+
+
+def derive(rels, *, inputs=(), where="model"):
+    """Resolve *rels* in causal order: values, rates, loops (see the module docstring).
+
+    Parameters
+    ----------
+    rels : list of Relation
+    inputs : iterable of sympy.Symbol
+        Time-varying symbols that are neither states nor computed (input
+        signals); their rates are ``Derivative(u(t), t)``.
+    where : str
+        Used in error messages.
+
+    Returns
+    -------
+    Derivation
+    """
+    values, loops, unresolved, differential = substitute_in_order(rels, where=where)
+    raw = {r.target: r.expr.xreplace(values) for r in rels if r.kind == "rate"}
+    known_inputs = input_rates(inputs)
+    notes = []
+    try:
+        rates = explicit_rates(raw, known_inputs, f"{where}: state derivatives")
+    except LawInversionError as exc:
+        rates = None
+        notes.append(f"left implicit: {exc}")
+    if any(e.has(Dt) for e in raw.values()) and rates is not None:
+        notes.append("derivative causality solved: the derivatives it needs form a small linear system")
+    if loops:
+        notes.append("algebraic loop(s) solved jointly: " + "; ".join(", ".join(map(str, lp)) for lp in loops))
+    for lp in differential:
+        notes.append("loop through a time derivative left implicit (a DAE; fix the causality "
+                     "differently to get an ODE): " + ", ".join(map(str, lp)))
+    return Derivation(values=values, raw_rates=raw, rates=rates, input_rates=known_inputs, loops=loops,
+                      unresolved=unresolved, differential=differential, notes=notes)
