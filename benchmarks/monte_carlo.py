@@ -15,6 +15,7 @@ closed-loop runs in under 2 minutes on 2 cores::
 import argparse
 import json
 import os
+import resource
 import sys
 import time
 
@@ -29,17 +30,26 @@ def benchmark(*, runs=50, laws=("paper", "improved"), workers=2, seed=0):
     dict
         ``closed_loop_runs``, ``plants``, ``laws``, ``workers``, ``wall_s``,
         ``runs_per_s``, ``load_average`` (1 min, before and after: other work
-        on the machine slows the runs), ``all_bounds_met`` (fraction per law).
+        on the machine slows the runs), ``cpu_s`` (user + system time of this
+        process and its finished workers: the work itself, whatever the
+        load), ``cpu_s_per_run``, ``all_bounds_met`` (fraction per law).
     """
     from pneumatic_case.robustness import RobustnessStudy, monte_carlo
 
+    def cpu():
+        own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+        return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
     load_before = os.getloadavg()[0]
+    cpu_before = cpu()
     start = time.perf_counter()
     rows = monte_carlo(runs, laws=laws, seed=seed, workers=workers)
     wall = time.perf_counter() - start
+    cpu_s = cpu() - cpu_before
     summary = RobustnessStudy([], rows, laws).monte_carlo_summary()
     return {"closed_loop_runs": len(rows), "plants": runs, "laws": list(laws), "workers": workers, "wall_s": wall,
             "runs_per_s": len(rows) / wall, "load_average": [load_before, os.getloadavg()[0]],
+            "cpu_s": cpu_s, "cpu_s_per_run": cpu_s / len(rows),
             "all_bounds_met": {law: s["fraction_all_met"] for law, s in summary.items()}}
 
 
@@ -59,6 +69,8 @@ def main(argv=None):
     print(f"{r['closed_loop_runs']} closed-loop runs (5 s of figure 8 each; {r['plants']} plants x laws "
           f"{', '.join(r['laws'])}) on {r['workers']} workers: {r['wall_s']:.1f} s wall, {verdict} the 2 min target "
           f"(load average {r['load_average'][0]:.1f} before, {r['load_average'][1]:.1f} after)")
+    print(f"  CPU time {r['cpu_s']:.1f} s ({r['cpu_s_per_run']:.2f} s a run): {r['cpu_s'] / r['workers']:.1f} s of "
+          f"wall time on {r['workers']} idle cores")
     for law, share in r["all_bounds_met"].items():
         print(f"  {law}: every bound met in {100 * share:.0f} % of the runs")
     if args.json:
