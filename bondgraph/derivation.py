@@ -149,7 +149,26 @@ def _solve_loop(assignments, where):
     return solution
 
 
+#: functions whose derivative sympy takes differently for complex arguments
+_COMPLEX_SENSITIVE = (sympy.Abs, sympy.sign, sympy.re, sympy.im, sympy.conjugate, sympy.arg)
+
+
 def _total_derivative(arg, rates):
+    if arg.has(*_COMPLEX_SENSITIVE):
+        # every model variable is real: differentiate with real stand-ins, so
+        # that d|x|/dt is sign(x) x' and not an expression in re(x), im(x)
+        real = {s: sympy.Dummy(s.name, real=True) for s in arg.free_symbols if s != t}
+        for f in arg.atoms(sympy.core.function.AppliedUndef):
+            if f.args == (t,):
+                real[f] = sympy.Function(type(f).__name__, real=True)(t)
+        back = {v: k for k, v in real.items()}
+        a = arg.xreplace(real)
+        total = sympy.diff(a, t)
+        for s in arg.free_symbols:
+            rate = rates.get(s)
+            if rate is not None and s in real:
+                total += sympy.diff(a, real[s]) * rate
+        return total.xreplace(back)
     total = sympy.diff(arg, t)
     for s in arg.free_symbols:
         rate = rates.get(s)
@@ -229,23 +248,40 @@ def explicit_rates(raw, inputs_rates, where):
     states = set(raw)
     rates = dict(raw)
 
-    def expand_state_free(expr):
-        # derivatives of expressions without states: taken at once
+    def expand_known(expr, known_states, known):
+        # derivatives of expressions whose states all have explicit rates:
+        # taken at once, innermost first (so nested derivatives are right)
         while True:
-            free = [d for d in expr.atoms(Dt)
-                    if not d.args[0].has(Dt) and not (d.args[0].free_symbols & states)]
-            if not free:
+            ready = [d for d in expr.atoms(Dt)
+                     if not d.args[0].has(Dt) and (d.args[0].free_symbols & states) <= known_states]
+            if not ready:
                 return expr
-            expr = expr.xreplace({d: _total_derivative(d.args[0], inputs_rates) for d in free})
+            expr = expr.xreplace({d: _total_derivative(d.args[0], known) for d in ready})
 
-    rates = {s: expand_state_free(e) for s, e in rates.items()}
+    rates = {s: expand_known(e, set(), inputs_rates) for s, e in rates.items()}
+    # states whose rates became explicit make further derivatives explicit
+    changed = True
+    while changed:
+        changed = False
+        explicit = {s: e for s, e in rates.items() if not e.has(Dt)}
+        if len(explicit) == len(rates):
+            return rates
+        known = dict(inputs_rates)
+        known.update(explicit)
+        for s, e in rates.items():
+            if s in explicit:
+                continue
+            new = expand_known(e, set(explicit), known)
+            if new is not e and new != e:
+                rates[s] = new
+                changed = True
+    # what is left couples derivatives of states whose rates need them: a
+    # system linear in the unknown derivatives (one per Dt term)
     atoms = sorted({d for e in rates.values() for d in e.atoms(Dt)}, key=sympy.default_sort_key)
-    if not atoms:
-        return rates
     if any(d.args[0].has(Dt) for d in atoms):
         raise LawInversionError(
-            f"{where}: the state rates need second derivatives of states (nested derivative "
-            "causality); they are left implicit"
+            f"{where}: the state rates need second derivatives of states whose own rates need "
+            "them (nested derivative causality in a loop); they are left implicit"
         )
     unknowns = [sympy.Dummy(f"D{k}") for k in range(len(atoms))]
     as_unknowns = dict(zip(atoms, unknowns))
