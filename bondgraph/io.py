@@ -6,7 +6,9 @@ it: TOML is read by :mod:`tomllib`, and every expression is parsed by
 :func:`~bondgraph.expressions.parse_expression` against a table of exactly
 the names that element may use.  Every problem found is reported at once in
 a :class:`~bondgraph.exceptions.ModelFileError` whose message names the file,
-the element or bond, and the line.
+the element or bond, and the line.  Hostile files are bounded: the path must
+be a regular file, and one linear scan enforces the ``MAX_*`` limits on the
+text before tomllib reads it (``docs/security.md``).
 
 Examples
 --------

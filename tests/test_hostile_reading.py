@@ -194,7 +194,7 @@ def test_expansion_estimates_bound_the_real_expansion():
 def test_check_expression_size_raises_the_error_class_asked_for():
     e, f, r = sympy.symbols("e f r")
     for bomb in [(f + 1) ** (10**9), f ** sympy.Float(1.852), (e + f + r + 1 + f * r) ** 60,
-                 sympy.Add(*[f**k / (k + 1) for k in range(3000)])]:
+                 sympy.Add(*sympy.symbols("x0:2500"))]:
         with pytest.raises(LawInversionError, match="element 'R1' law"):
             check_expression_size(e - bomb, "element 'R1' law", error=LawInversionError)
         with pytest.raises(ExpressionError):
