@@ -164,6 +164,13 @@ def one_at_a_time(*, perturbations=None, laws=None, scenario_names=("fig7", "fig
     list of dict
         :func:`robustness_run` results, with ``parameter`` (None for the
         nominal plant) and ``factor`` added.
+
+    Examples
+    --------
+    >>> rows = one_at_a_time(perturbations={"M": (2.0,)}, laws=("improved",), scenario_names=("fig7",),
+    ...                      duration=0.6, workers=1)
+    >>> [(r["parameter"], r["factor"], r["law"]) for r in rows]
+    [(None, 1.0, 'improved'), ('M', 2.0, 'improved')]
     """
     if perturbations is None:
         perturbations = {name: spec[1] for name, spec in FACTOR_RANGES.items()}
@@ -211,6 +218,12 @@ def monte_carlo(runs=50, *, laws=None, scenario_name="fig8", duration=None, seed
     -------
     list of dict
         :func:`robustness_run` results with ``draw`` (the plant's index).
+
+    Examples
+    --------
+    >>> rows = monte_carlo(1, laws=("paper",), duration=0.6, seed=7, workers=1)
+    >>> rows[0]["draw"], sorted(rows[0]["factors"]) == sorted(FACTOR_RANGES)
+    (0, True)
     """
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise ModelError(f"runs must be a positive integer (got {runs!r})")
@@ -398,6 +411,13 @@ def robustness_study(*, runs=50, perturbations=None, laws=None, duration=None, s
     Returns
     -------
     RobustnessStudy
+
+    Examples
+    --------
+    >>> study = robustness_study(runs=0, perturbations={"b": (2.0,)}, laws=("paper",), duration=0.6,
+    ...                          workers=1, one_at_a_time_scenarios=("fig7",))
+    >>> [r["parameter"] for r in study.bounds_table()], study.monte_carlo
+    (['nominal', 'b'], [])
     """
     def report(label):
         return None if progress is None else (lambda done, total: progress(label, done, total))

@@ -564,6 +564,12 @@ def closed_loop_check(bore, rod, q_max, duration, stiffness=2500.0, base=None, l
         ``pressures_ok`` (within ``[P_E, P_S]``), ``tracking_ok`` (max
         position error < 2.5 mm and max stiffness error <= 45 N/m, the
         paper's bounds) and ``bounds_met`` (both).
+
+    Examples
+    --------
+    >>> check = closed_loop_check(0.032, 0.012, 12e-3, 1.0)
+    >>> check["bounds_met"], check["saturated"]
+    (True, False)
     """
     from .plant import PlantParameters
     from .simulation import metrics, simulate
@@ -603,6 +609,14 @@ def saturation_free_move(bore, rod, q_max, low, high, stiffness=2500.0, base=Non
     -------
     float or None
         None when *high* saturates too.
+
+    Examples
+    --------
+    A move 5 % faster than the inverse's frontier saturates, so nothing in
+    that bracket is free of saturation:
+
+    >>> print(saturation_free_move(0.032, 0.012, 12e-3, 0.55, 0.6))
+    None
     """
     def clean(T):
         return not closed_loop_check(bore, rod, q_max, T, stiffness, base, law)["saturated"]

@@ -7,6 +7,11 @@ Examples
 >>> fig = sizing_figure(study)
 >>> len(fig.axes)
 2
+>>> from pneumatic_case.robustness import robustness_study
+>>> robust = robustness_study(runs=1, perturbations={"M": (2.0,)}, laws=("paper",), duration=0.6, workers=1,
+...                           one_at_a_time_scenarios=("fig7",))
+>>> len(robustness_figure(robust).axes), len(monte_carlo_figure(robust).axes)
+(4, 4)
 """
 
 import numpy as np
