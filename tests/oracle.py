@@ -370,10 +370,21 @@ class _Builder:
         prefix = {"0": "Z", "1": "J"}.get(kind, kind)
         return f"{prefix}{self.count[kind]}"
 
+    def parameter(self, name, value):
+        """Declare a parameter, nudged so that no two parameters of a model are equal.
+
+        Hypothesis likes the ends of a range, and equal parameters make
+        degenerate models (a cancelled pole, a zero denominator such as
+        ``1 - I5/I3``) that prove nothing; each parameter is scaled by a
+        distinct factor in [1, 1.1) (golden-ratio steps).
+        """
+        serial = len(self.parameters) + 1
+        self.parameters[name] = round(value * (1.0 + 0.1 * ((serial * 0.6180339887) % 1.0)), 6)
+
     def add(self, kind, value=None, **attributes):
         name = self.fresh(kind)
         if value is not None:
-            self.parameters[name] = value
+            self.parameter(name, value)
         if kind in ("C", "I"):
             self.storage += 1
         self.elements.append((kind, name, attributes))
@@ -475,6 +486,8 @@ def linear_models(draw, *, max_storage=12, n_sources=(1, 2), n_detectors=(1, 3),
                 b.bond(previous, j)
         if b.storage < max_storage:
             b.leaf(_storage_for(kind), j, draw(_VALUE))
+        else:  # no storage left: a damper keeps the junction connected
+            b.leaf("R", j, draw(_VALUE))
         if draw(st.integers(0, 3)) == 0:
             b.leaf("R", j, draw(_VALUE))
         kind = "0" if kind == "1" else "1"
@@ -578,7 +591,7 @@ def nonlinear_models(draw, *, random_directions=True):
         text = "".join(form.values())
         for key in "ab":
             if "{" + key + "}" in text:
-                b.parameters[names[key]] = draw(_VALUE)
+                b.parameter(names[key], draw(_VALUE))
         return b.leaf(element_kind, junction, **{k: v.format(**names) for k, v in form.items()})
 
     # on the path, storage elements end in derivative causality in the

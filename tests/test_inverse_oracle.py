@@ -89,9 +89,9 @@ def evaluate(expr, values):
         elif node.is_Atom or isinstance(node, (sympy.Derivative, sympy.core.function.AppliedUndef)):
             raise AssertionError(f"no value for {node} (in {str(expr)[:200]})")
         else:  # anything else on scalars (DiracDelta, Piecewise, ...): let sympy evaluate it
-            args = [walk(a) if isinstance(a, sympy.Expr) else a for a in node.args]
-            assert all(np.ndim(a) == 0 for a in args), f"{node.func} is evaluated on scalars only"
-            out = complex(node.func(*[sympy.sympify(a) for a in args]).evalf())
+            args = [a if not isinstance(a, sympy.Expr) or a.is_Integer else sympy.sympify(walk(a))
+                    for a in node.args]
+            out = complex(node.func(*args).evalf())
         memo[node] = out
         return out
 
@@ -537,17 +537,26 @@ def test_reversing_a_bond_leaves_the_physics_unchanged(kind):
 
 
 @pytest.mark.skipif(not two_port_ports_are_free(), reason="a two-port's bonds must be one in, one out")
-@pytest.mark.parametrize("bond", [("T", "J1"), ("T", "Z1"), ("G", "Z1"), ("G", "Z2")])
-def test_reversing_one_two_port_bond_with_its_port_kept_leaves_the_physics_unchanged(bond):
-    two_port, other = bond
+@pytest.mark.parametrize("two_port, other, rewritten", [
+    # on the 1-junction J1 the reversed bond flips the port's effort and flow: m -> -m
+    ("T", "J1", {"T": -1.7}),
+    # on a 0-junction the reversed bond's flow is still the port's flow: nothing to rewrite
+    ("T", "Z1", {}),
+    ("G", "Z1", {}),
+    ("G", "Z2", {}),
+])
+def test_reversing_one_two_port_bond_with_its_port_kept(two_port, other, rewritten):
     bg = reference_model(keep_ports=True)
-    reversed_bg = BondGraph("reference_reversed", parameters=bg.parameters)
+    reversed_bg = BondGraph("reference_reversed", parameters={**bg.parameters, **rewritten})
     reversed_bg.add(*[el.copy() for el in bg.elements.values()])
     for b in bg.bonds.values():
         if {b.tail, b.head} == {two_port, other}:
             reversed_bg.connect(b.head, b.tail, tail_port=b.head_port or None, head_port=b.tail_port or None)
         else:
             reversed_bg.connect(b.tail, b.head, tail_port=b.tail_port or None, head_port=b.head_port or None)
+    original, flipped = (next(b for b in g.bonds.values() if {b.tail, b.head} == {two_port, other})
+                         for g in (bg, reversed_bg))
+    assert flipped.head == original.tail and flipped.port_at(two_port) == original.port_at(two_port)
     oracle = linear_formulation(bg)
     for s in frequencies(12):
         want = oracle.transfer(s, *REFERENCE_IO)
@@ -695,7 +704,7 @@ def needed_orders(inv):
     return orders
 
 
-def round_trip(bg, inputs, outputs, states, input_values, *, rtol=1e-9):
+def round_trip(bg, inputs, outputs, states, input_values, *, rtol=1e-9, what="round trip"):
     """Feed the inverse of *bg* the output derivatives of the forward model; get the inputs back.
 
     Parameters
@@ -733,7 +742,7 @@ def round_trip(bg, inputs, outputs, states, input_values, *, rtol=1e-9):
         got = complex(evaluate(inv.inputs[name], known))
         want = input_values[name][0]
         assert abs(got.imag) <= rtol * abs(want) and abs(got.real - want) <= rtol * max(abs(want), 1e-300), (
-            f"round trip of {bg.name!r}: {name} = {want}, the inverse gives {got} "
+            f"{what} of {bg.name!r}: {name} = {want}, the inverse gives {got} "
             f"(outputs {outputs}, derivatives {y})"
         )
     return inv
@@ -787,19 +796,69 @@ def invertible_choices(bg):
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_example_models_round_trip(path):
+    """Every invertible choice of inputs and outputs of every example (other sources running)."""
     bg = load(path)
     rng = np.random.default_rng(5)
-    choices = list(invertible_choices(bg))
-    for us, ys in choices:
+    try:
+        linear_formulation(bg)
+        linear = True
+    except OracleError:
+        linear = False
+    for us, ys in invertible_choices(bg):
         states, inputs = random_point(bg, rng)
         round_trip(bg, us, ys, states, inputs)
-        try:
-            oracle = linear_formulation(bg)
-        except OracleError:
-            continue
-        if len(us) == 1 or oracle:
+        if linear:
+            others = [x for x in bg.input_names() if x not in us]
             assert_forward_agrees(bg, us, ys)
-            assert_inverse_agrees(inversion.invert(bg, us, ys), us, [x for x in bg.input_names() if x not in us])
+            assert_inverse_agrees(inversion.invert(bg, us, ys), us, others)
+
+
+def test_linear_siso_round_trips_with_the_other_source_running():
+    """The source not inverted is a known signal: its derivatives count too."""
+    outcomes = collections.Counter()
+
+    @linear_settings(20)
+    @given(drawn=linear_models(max_storage=6, n_sources=(2, 2), n_detectors=(1, 2)), seed=st.integers(0, 2**16))
+    def run(drawn, seed):
+        bg = drawn.bg
+        note_model(bg)
+        done = False
+        for us, ys, inv in inverse_cases(drawn, 1):
+            if inv is None:
+                continue
+            states, inputs = random_point(bg, np.random.default_rng(seed))
+            # first with the other source constant, then changing: tells the two failures apart
+            constant = {name: v if name in us else v[:1] + [0.0] * (len(v) - 1) for name, v in inputs.items()}
+            round_trip(bg, us, ys, states, constant, what="round trip, other source constant")
+            round_trip(bg, us, ys, states, inputs, what="round trip, other source changing")
+            done = True
+            outcomes["round trips"] += 1
+        outcomes["models"] += 1
+        assume(done)
+
+    run()
+    assert outcomes["round trips"] >= outcomes["models"], outcomes
+
+
+def quadratic_damper_chain():
+    """``Se F -> 1 (I m1) -> 0 (C k) -> 1 (I m2, R e = r f|f|, Df v2)``: the inverse differentiates ``|v2|``."""
+    bg = BondGraph("quadratic_damper", parameters={"m1": 1.2, "k": 0.7, "m2": 0.9, "r": 0.4})
+    bg.add(Se("F"), OneJunction("J1"), I("m1"), ZeroJunction("Z"), C("k"), OneJunction("J2"), I("m2"),
+           R("d", law="e = r*f*abs(f)"), Df("v2"))
+    for a, b in [("F", "J1"), ("J1", "m1"), ("J1", "Z"), ("Z", "k"), ("Z", "J2"), ("J2", "m2"), ("J2", "d"),
+                 ("J2", "v2")]:
+        bg.connect(a, b)
+    return bg
+
+
+def test_quadratic_damper_round_trip():
+    """Signals are real: the inverse must not carry ``re``/``im`` of the outputs."""
+    bg = quadratic_damper_chain()
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        states, inputs = random_point(bg, rng)
+        inv = round_trip(bg, ["F"], ["v2"], states, inputs)
+    assert inv.orders == {"v2": 3}
 
 
 def test_case_study_control_model_round_trip():
