@@ -30,6 +30,18 @@ def test_thread_and_process_pools_give_identical_tables():
         assert 0 < sum(flat) < len(flat)
 
 
+def test_closed_loop_sweep_is_the_same_on_threads_and_processes():
+    """Seeded noise and perturbed plants travel in the task arguments: no executor changes a run."""
+    from pneumatic_case.robustness import monte_carlo
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        threads = monte_carlo(2, laws=("improved",), duration=0.6, seed=11, executor=pool)
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        processes = monte_carlo(2, laws=("improved",), duration=0.6, seed=11, executor=pool)
+    assert threads == processes
+    assert threads[0]["metrics"] != threads[1]["metrics"]
+
+
 def _countdown(n, tag):
     """Work proportional to n, so that tasks finish out of order on a pool."""
     total = 0
