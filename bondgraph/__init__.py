@@ -23,6 +23,7 @@ from .elements import (
     I,
     IField,
     MGY,
+    MR,
     MSe,
     MSf,
     MTF,
@@ -67,7 +68,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "BondGraph", "Bond", "Element", "Se", "Sf", "MSe", "MSf", "SeSf", "De", "Df", "Dq", "Dp",
-    "DeDf", "ZeroJunction", "OneJunction", "TF", "MTF", "GY", "MGY", "R", "RField", "C", "I",
+    "DeDf", "ZeroJunction", "OneJunction", "TF", "MTF", "GY", "MGY", "R", "MR", "RField", "C", "I",
     "CField", "IField", "make_element", "t", "assign_causality", "CausalAssignment",
     "state_equations", "StateEquations", "SimulationResult", "load", "to_control", "linearize",
     "BondGraphError", "ModelError", "ValidationError", "ExpressionError", "ModelFileError",

@@ -50,6 +50,7 @@ __all__ = [
     "Dq",
     "Dp",
     "DeDf",
+    "SignalDetector",
     "Junction",
     "ZeroJunction",
     "OneJunction",
@@ -59,6 +60,7 @@ __all__ = [
     "GY",
     "MGY",
     "R",
+    "MR",
     "RField",
     "Storage",
     "C",
@@ -673,6 +675,107 @@ class DeDf(Element):
         return set()
 
 
+class SignalDetector(Element):
+    """A modulated element whose signal is to be determined (inversion to the actuator).
+
+    In the bicausal graph of an inversion whose input is the signal ``u`` of
+    an MR, MTF or MGY, the element stays in place with its laws, but ``u``
+    becomes an unknown: the bond on the inversion path brings both its
+    effort and flow (it is bicausal), and the element's laws, solved for
+    ``u`` and for the one port variable it still imposes, give the signal
+    the actuator must receive.
+
+    Parameters
+    ----------
+    name : str
+    original : MR, MTF or MGY
+    signal : str
+        The input signal of *original* to determine.
+
+    Examples
+    --------
+    >>> valve = MR("valve", law="f = u*a*sqrt(e)", inputs=["u"])
+    >>> SignalDetector("valve", original=valve, signal="u").signals
+    ('u',)
+    """
+
+    kind = "SignalDetector"
+
+    def __init__(self, name, *, original, signal):
+        super().__init__(name)
+        if signal not in original.inputs:
+            raise ModelError(f"element '{name}': {signal!r} is not an input of {original.kind} '{original.name}'")
+        self.original = original
+        self.signal = signal
+        self.power_in = original.power_in
+
+    @property
+    def n_bonds(self):
+        return self.original.n_bonds
+
+    @property
+    def ports(self):
+        return self.original.ports
+
+    @property
+    def signals(self):
+        return (self.signal,)
+
+    @property
+    def inputs(self):
+        return tuple(n for n in self.original.inputs if n != self.signal)
+
+    def local_names(self):
+        return self.original.local_names()
+
+    def expressions(self):
+        return self.original.expressions()
+
+    def port_sign(self, bond):
+        return self.original.port_sign(bond)
+
+    def signal_equation(self, ports):
+        """The law that fixes the signal (an expression that vanishes) and the port variable left.
+
+        Returns ``(residual, other)``: *other* is the port variable the
+        element still imposes (None on a one-port), absent from *residual*.
+        """
+        from .exceptions import CausalityError, LawInversionError
+
+        unknown = [(p, var) for p in ports for var in ("effort", "flow") if not p.receives(var)]
+        if len(unknown) > 1:
+            raise CausalityError(
+                f"element '{self.name}' ({self.original.kind}, signal '{self.signal}' to determine) "
+                f"imposes {len(unknown)} port variables; one at most can be computed with the signal"
+            )
+        other = None
+        if unknown:
+            p, var = unknown[0]
+            other = p.bond.effort if var == "effort" else p.bond.flow
+        u = sympy.Symbol(self.signal)
+        residuals = self.original.residuals(ports)
+        free = [r for r in residuals if other is None or not r.has(other)]
+        if not free or not free[0].has(u):
+            raise LawInversionError(
+                f"element '{self.name}' ({self.original.kind}): no law fixes the signal '{self.signal}' "
+                "from the port variables the inversion imposes"
+            )
+        return free[0], other
+
+    def relations(self, ports):
+        from .relations import Relation, solve_one
+
+        u = sympy.Symbol(self.signal)
+        residual, other = self.signal_equation(ports)
+        where = f"element '{self.name}' ({self.original.kind}) law inverted for {self.signal}"
+        out = [Relation(u, solve_one(residual, u, where), "alg", self.name)]
+        if other is not None:
+            rest = [r for r in self.original.residuals(ports) if r.has(other)]
+            out.append(Relation(other, solve_one(rest[0], other, f"element '{self.name}' ({self.original.kind})"),
+                                "alg", self.name))
+        return out
+
+
 # -------------------------------------------------------------- junctions
 
 
@@ -788,6 +891,11 @@ class TF(TwoPort):
 
     kind = "TF"
 
+    def residuals(self, ports):
+        """The laws as expressions that vanish: ``e1 - m e2`` and ``f2 - m f1``."""
+        p1, p2 = self._by_port(ports)
+        return [p1.effort - self.parameter * p2.effort, p2.flow - self.parameter * p1.flow]
+
     def relations(self, ports):
         p1, p2 = self._by_port(ports)
         m = self.parameter
@@ -803,16 +911,43 @@ class TF(TwoPort):
         return out
 
 
-class MTF(TF):
-    """Modulated transformer (its modulus may use signals).
+class _Modulated:
+    """Elements whose law uses input signals declared in ``inputs``.
+
+    A declared signal is an input of the model, like a source's: an
+    inversion may take it as the unknown to determine (the valve opening,
+    the lever ratio, the field current).
+    """
+
+    def _set_inputs(self, inputs):
+        names = _name_list(inputs, "inputs", self.name)
+        object.__setattr__(self, "_inputs", tuple(_check_name(n, "input") for n in names))
+
+    @property
+    def inputs(self):
+        return self._inputs
+
+    def attributes(self):
+        attrs = super().attributes()
+        if self._inputs:
+            attrs["inputs"] = self._inputs
+        return attrs
+
+
+class MTF(_Modulated, TF):
+    """Modulated transformer (its modulus may use signals declared in ``inputs``).
 
     Examples
     --------
-    >>> MTF("lever", parameter="L*cos(theta)").parameter
-    L*cos(theta)
+    >>> MTF("lever", parameter="L*cos(theta)", inputs=["theta"]).inputs
+    ('theta',)
     """
 
     kind = "MTF"
+
+    def __init__(self, name, parameter=None, *, inputs=()):
+        super().__init__(name, parameter)
+        self._set_inputs(inputs)
 
 
 class GY(TwoPort):
@@ -825,6 +960,11 @@ class GY(TwoPort):
     """
 
     kind = "GY"
+
+    def residuals(self, ports):
+        """The laws as expressions that vanish: ``e1 - r f2`` and ``e2 - r f1``."""
+        p1, p2 = self._by_port(ports)
+        return [p1.effort - self.parameter * p2.flow, p2.effort - self.parameter * p1.flow]
 
     def relations(self, ports):
         p1, p2 = self._by_port(ports)
@@ -841,16 +981,20 @@ class GY(TwoPort):
         return out
 
 
-class MGY(GY):
-    """Modulated gyrator.
+class MGY(_Modulated, GY):
+    """Modulated gyrator (its modulus may use signals declared in ``inputs``).
 
     Examples
     --------
-    >>> MGY("g", parameter="k*i_f").kind
+    >>> MGY("g", parameter="k*i_f", inputs=["i_f"]).kind
     'MGY'
     """
 
     kind = "MGY"
+
+    def __init__(self, name, parameter=None, *, inputs=()):
+        super().__init__(name, parameter)
+        self._set_inputs(inputs)
 
 
 # ------------------------------------------------------------- dissipation
@@ -902,6 +1046,12 @@ class R(Element):
             return {} if self.parameter == sympy.Symbol(self.name) else {"parameter": self.parameter}
         return {"law": self.law}
 
+    def residuals(self, ports):
+        """The law as an expression that vanishes (``rhs - lhs`` at the port)."""
+        lhs, rhs = self.law
+        m = self._local_map(ports)
+        return [rhs.xreplace(m) - m[sympy.Symbol(lhs)]]
+
     def relations(self, ports):
         from .relations import inverted_law, solve_one
 
@@ -917,6 +1067,29 @@ class R(Element):
         where = f"element '{self.name}' ({self.kind}) in {argument[0]}-out causality"
         solved = inverted_law(("R", lhs, rhs), lambda: solve_one(lhs_sym - rhs, other, where))
         return [p.set(argument, solved.xreplace(m))]
+
+
+class MR(_Modulated, R):
+    """Modulated resistor: an R whose law uses signals declared in ``inputs``.
+
+    A valve or an orifice with its opening ``u`` (``f = u*a*sqrt(e)``), a
+    servovalve ``q = phi(P) + psi(P)*u``, a brake with a commanded friction
+    coefficient (``e = r(u)*f``).  The signal may be taken as the input of
+    an inversion: the inverse then gives the actuator's own command.
+
+    Examples
+    --------
+    >>> MR("valve", law="f = u*a*sqrt(e)", inputs=["u"]).inputs
+    ('u',)
+    >>> MR("brake", parameter="r0*u", inputs=["u"]).law
+    ('e', f*r0*u)
+    """
+
+    kind = "MR"
+
+    def __init__(self, name, parameter=None, *, law=None, inputs=()):
+        super().__init__(name, parameter, law=law)
+        self._set_inputs(inputs)
 
 
 class RField(Element):
@@ -1300,8 +1473,8 @@ class IField(_StorageField):
 ELEMENT_TYPES = {
     cls.kind: cls
     for cls in (
-        Se, Sf, MSe, MSf, SeSf, De, Df, Dq, Dp, DeDf, ZeroJunction, OneJunction,
-        TF, MTF, GY, MGY, R, RField, C, I, CField, IField,
+        Se, Sf, MSe, MSf, SeSf, De, Df, Dq, Dp, DeDf, SignalDetector, ZeroJunction, OneJunction,
+        TF, MTF, GY, MGY, R, MR, RField, C, I, CField, IField,
     )
 }
 

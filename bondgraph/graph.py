@@ -231,7 +231,7 @@ class BondGraph:
             # a modulated element's parameter may use signals: declare nothing
             if isinstance(param, sympy.Basic) and element.kind not in ("MTF", "MGY"):
                 for sym in param.free_symbols:
-                    if sym.name not in self.parameters and sym.name != "t":
+                    if sym.name not in self.parameters and sym.name != "t" and sym.name not in element.inputs:
                         self.parameters[sym.name] = None
         return elements[0] if len(elements) == 1 else None
 

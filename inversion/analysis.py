@@ -84,6 +84,12 @@ class StructuralReport:
             "reason": self.reason,
             "lie": self.lie.as_dict() if self.lie is not None else None,
             "inverse": {k: sympy.sstr(v) for k, v in self.inverse.inputs.items()} if self.inverse else None,
+            "inverse_model": self.inverse.as_dict() if self.inverse else None,
+            "zero_dynamics": ({str(z): sympy.sstr(r) for z, r in self.inverse.zero_dynamics.items()}
+                              if self.inverse else None),
+            "actuators": dict(self.actuators),
+            "conditions": ({k: f"{sympy.sstr(v)} != 0" for k, v in self.inverse.conditions.items()}
+                           if self.inverse else {}),
             "notes": self.notes,
         }
         return d
@@ -94,8 +100,10 @@ class StructuralReport:
     def __str__(self):
         lines = [f"Structural analysis of {self.model!r}",
                  f"  states ({self.n_states}): {', '.join(self.states)}",
-                 f"  inputs: {', '.join(self.inputs)};  outputs: {', '.join(self.outputs)}",
-                 "  least-order causal paths:"]
+                 f"  inputs: {', '.join(self.inputs)};  outputs: {', '.join(self.outputs)}"]
+        for name, kind in self.actuators.items():
+            lines.append(f"    input {name}: {kind}")
+        lines.append("  least-order causal paths:")
         for (i, o), p in self.pair_paths.items():
             lines.append(f"    {i} -> {o}: " + (f"order {p.order} via {' - '.join(p.elements)}" if p else "no path"))
         if self.invertible:
@@ -126,6 +134,12 @@ class StructuralReport:
             lines.append("  inverse model:")
             for k, v in self.inverse.inputs.items():
                 lines.append(f"    {k} = {v}")
+                if k in self.inverse.conditions:
+                    lines.append(f"      (exists where {self.inverse.conditions[k]} != 0)")
+            if self.inverse.zero_dynamics:
+                lines.append("  zero dynamics:")
+                for z, rate in self.inverse.zero_dynamics.items():
+                    lines.append(f"    d{z}/dt = {rate}")
         for n in self.notes:
             lines.append(f"  note: {n}")
         return "\n".join(lines)
@@ -180,6 +194,12 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
     inputs, outputs = list(inputs), list(outputs)
     model = CausalModel.of(bg)  # the one forward causality of this analysis
     cg = CausalGraph(model, expression_outputs=expression_outputs)
+    actuators = {}
+    for name in inputs:
+        try:
+            actuators[name] = cg.actuator(name)
+        except InversionError as exc:
+            actuators[name] = f"not an input: {exc}"
     pair_paths = cg.all_pairs(inputs, outputs)
     ps = cg.disjoint_paths(inputs, outputs)
     n = cg.state_count()
@@ -230,8 +250,7 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
                         hs.append(cg.expression_outputs[o])
                     else:
                         hs.append(eqs.outputs[o])
-                us = [sympy.Symbol(cg.input_element(i).inputs[0]) if cg.input_element(i).inputs else None
-                      for i in inputs]
+                us = [cg.input_signal(i) for i in inputs]
                 if all(u is not None for u in us):
                     lie_result = lie_analysis(eqs.states, eqs.rhs, us, hs)
                     if invertible and lie_result.relative_degrees != [orders.get(o) for o in outputs]:
@@ -271,5 +290,5 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
         pair_paths=pair_paths, path_set=ps, invertible=invertible, total_order=total,
         flat=flat, zero_dynamics_dimension=zdim, zero_dynamics_storage=carriers,
         pairings=pairings, lie=lie_result, inverse=inverse, reason=reason, notes=notes,
-        orders=orders,
+        orders=orders, actuators=actuators,
     )

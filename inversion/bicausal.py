@@ -22,7 +22,7 @@ Examples
 import sympy
 
 from bondgraph.causality import assign_causality
-from bondgraph.elements import DeDf, Detector, SeSf, t
+from bondgraph.elements import DeDf, Detector, SeSf, SignalDetector, Source, t
 from bondgraph.exceptions import CausalConflict, NotInvertibleError
 
 __all__ = ["BicausalModel", "output_function", "bicausal_assignment"]
@@ -100,7 +100,11 @@ def bicausal_assignment(causal_graph, path_set):
     for path in path_set.paths:
         element = causal_graph.input_element(path.input)
         sources[path.input] = element
-        bg.replace(element.name, DeDf(element.name, original=element))
+        if isinstance(element, Source):
+            bg.replace(element.name, DeDf(element.name, original=element))
+        else:  # a modulated element: its signal becomes the unknown
+            signal = causal_graph.input_signal(path.input).name
+            bg.replace(element.name, SignalDetector(element.name, original=element, signal=signal))
         det = bg.element(path.output) if path.output in bg.elements else None
         if not isinstance(det, Detector):
             raise NotInvertibleError(

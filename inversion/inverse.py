@@ -23,7 +23,7 @@ import numpy as np
 import sympy
 
 from bondgraph.causal_model import CausalModel
-from bondgraph.elements import DeDf, t, to_expression
+from bondgraph.elements import DeDf, SignalDetector, Source, t, to_expression
 from bondgraph.exceptions import (
     InversionError,
     LawInversionError,
@@ -32,7 +32,7 @@ from bondgraph.exceptions import (
     StaleResultError,
     TrajectoryError,
 )
-from bondgraph.relations import solve_one
+from bondgraph.relations import ports_of, solve_one
 
 from .bicausal import bicausal_assignment, output_function
 from .paths import CausalGraph
@@ -82,8 +82,12 @@ class InverseModel:
     """
 
     def __init__(self, *, graph, bicausal, outputs, output_functions, inputs, port_variables,
-                 states, zero_dynamics, variables, path_set=None, notes=(), causal_model=None):
+                 states, zero_dynamics, variables, path_set=None, notes=(), causal_model=None,
+                 conditions=None):
         self.graph = graph
+        #: input signal -> the coefficient that must not vanish for the inverse
+        #: to exist (laws affine in the signal, such as a servovalve's)
+        self.conditions = dict(conditions or {})
         self.version = graph.version
         self.bicausal = bicausal
         self.causal_model = causal_model
@@ -103,7 +107,8 @@ class InverseModel:
                       output_functions=self.output_functions, inputs=self.inputs,
                       port_variables=self.port_variables, states=self.states,
                       zero_dynamics=self.zero_dynamics, variables=self.variables,
-                      path_set=self.path_set, notes=self.notes, causal_model=self.causal_model)
+                      path_set=self.path_set, notes=self.notes, causal_model=self.causal_model,
+                      conditions=self.conditions)
         fields.update(changes)
         return InverseModel(**fields)
 
@@ -239,6 +244,7 @@ class InverseModel:
             states=states,
             zero_dynamics={k: swap(v) for k, v in self.zero_dynamics.items()},
             variables={k: swap(v) for k, v in self.variables.items()},
+            conditions={k: swap(v) for k, v in self.conditions.items()},
             notes=self.notes + [f"output '{old}' replaced by '{new}' = {expression}"],
         )
 
@@ -427,6 +433,7 @@ class InverseModel:
             "states": {k: sympy.sstr(v) for k, v in self.states.items()},
             "zero_dynamics": {str(k): sympy.sstr(v) for k, v in self.zero_dynamics.items()},
             "zero_dynamics_states": [z.name for z in self.zero_dynamics],
+            "conditions": {k: f"{sympy.sstr(v)} != 0" for k, v in self.conditions.items()},
             "names": {"symbols": sorted(symbols), "functions": sorted(functions)},
             "flat": self.is_flat,
             "notes": self.notes,
@@ -573,29 +580,49 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     rates = dict(derivation.rates)
     variables = {k: derivation.expand(v) for k, v in derivation.values.items()}
     funcs = {o: output_function(o) for o in outputs}
-    inputs_out, ports = {}, {}
+    inputs_out, ports, conditions = {}, {}, {}
+    signal_of = {}
+    for path in ps.paths:
+        element = cg.input_element(path.input)
+        signal_of[element.name] = cg.input_signal(path.input)
     for element in bi.graph:
         if not isinstance(element, DeDf):
             continue
         eff = variables[sympy.Symbol(f"e_{element.name}")]
         flo = variables[sympy.Symbol(f"f_{element.name}")]
         ports[element.name] = {"effort": eff, "flow": flo}
-        src = element.original
-        imposed = eff if src.imposes == "effort" else flo
-        conj = sympy.Symbol("f" if src.imposes == "effort" else "e")
-        law = src.value.xreplace({conj: flo if src.imposes == "effort" else eff})
-        if not src.inputs:
-            raise NotInvertibleError(f"source '{src.name}' has no input signal to determine")
-        if len(src.inputs) > 1:
+        actuator = element.original
+        u = signal_of.get(element.name)
+        where = f"element '{actuator.name}' ({actuator.kind}) law inverted for {u}"
+        if u is None:
+            raise NotInvertibleError(f"source '{actuator.name}' has no input signal to determine")
+        imposed = eff if actuator.imposes == "effort" else flo
+        conj = sympy.Symbol("f" if actuator.imposes == "effort" else "e")
+        residual = actuator.value.xreplace({conj: flo if actuator.imposes == "effort" else eff}) - imposed
+        if isinstance(actuator, Source) and len(actuator.inputs) > 1:
             raise LawInversionError(
-                f"source '{src.name}' has several input signals ({', '.join(src.inputs)}): "
+                f"source '{actuator.name}' has several input signals ({', '.join(actuator.inputs)}): "
                 "its law cannot be inverted for all of them"
             )
-        u = sympy.Symbol(src.inputs[0])
-        if law == u:
+        if isinstance(actuator, Source) and actuator.value == u:
             inputs_out[u.name] = imposed
-        else:
-            inputs_out[u.name] = solve_one(law - imposed, u, f"element '{src.name}' law inverted for {u}")
+            continue
+        coefficient = sympy.diff(residual, u)
+        inputs_out[u.name] = solve_one(residual, u, where)
+        if not coefficient.has(u) and not coefficient.is_number:
+            # affine in the signal: the inverse exists where the coefficient is non-zero
+            conditions[u.name] = coefficient
+    for element in bi.graph:
+        if not isinstance(element, SignalDetector):
+            continue
+        # a modulated element: its laws were solved for the signal in the
+        # derivation; the inverse exists where the law's slope in u is not 0
+        u = sympy.Symbol(element.signal)
+        inputs_out[u.name] = variables[u]
+        residual, _ = element.signal_equation(ports_of(bi.causality, element.name))
+        coefficient = sympy.diff(residual, u)
+        if not coefficient.has(u) and not coefficient.is_number:
+            conditions[u.name] = coefficient.xreplace(variables)
     states = {}
     for sym in model.dependent_states:
         if sym in variables:
@@ -605,4 +632,4 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
         notes.append("algebraic loop(s) solved jointly in the inverse model")
     return InverseModel(graph=bg, bicausal=bi, outputs=outputs, output_functions=funcs, inputs=inputs_out,
                         port_variables=ports, states=states, zero_dynamics=rates, variables=variables,
-                        path_set=ps, notes=notes, causal_model=model)
+                        path_set=ps, notes=notes, causal_model=model, conditions=conditions)

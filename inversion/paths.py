@@ -28,7 +28,7 @@ import networkx as nx
 import sympy
 
 from bondgraph.causal_model import CausalModel
-from bondgraph.elements import Detector, Source, Storage, to_expression
+from bondgraph.elements import MGY, MR, MTF, Detector, Source, Storage, to_expression
 from bondgraph.exceptions import InversionError, ModelError
 
 __all__ = ["CausalPath", "CausalGraph", "PathSet"]
@@ -145,36 +145,74 @@ class CausalGraph:
     def input_node(self, name):
         """The node where paths from an input start.
 
-        The input signal when the source has one (so that every source it
+        The input signal when the actuator has one (so that every element it
         drives is reached), else the variable the source imposes.
         """
         element = self._input_element(name)
-        if len(element.inputs) == 1 and sympy.Symbol(element.inputs[0]) in self.graph:
-            return sympy.Symbol(element.inputs[0])
+        signal = self.input_signal(name)
+        if signal is not None and signal in self.graph:
+            return signal
+        if not isinstance(element, Source):
+            raise InversionError(f"input '{name}': the signal of {element.kind} '{element.name}' is used by no law")
         (bond,) = self.bg.bonds_of(element.name)
         return bond.effort if element.imposes == "effort" else bond.flow
 
+    def input_signal(self, name):
+        """The input signal (a symbol) an input name stands for, or None for a source without one."""
+        element = self._input_element(name)
+        if name != element.name:
+            return sympy.Symbol(name)
+        if len(element.inputs) == 1:
+            return sympy.Symbol(element.inputs[0])
+        return None
+
     def _input_element(self, name):
+        modulated = (MR, MTF, MGY)
         if name in self.bg.elements:
             element = self.bg.element(name)
-            if not isinstance(element, Source):
+            if isinstance(element, Source):
+                return element
+            if isinstance(element, modulated) and len(element.inputs) == 1:
+                return element
+            if isinstance(element, modulated):
                 raise InversionError(
-                    f"input '{name}' is a {element.kind}, not a source (Se, Sf, MSe, MSf)"
+                    f"input '{name}': {element.kind} '{name}' has {len(element.inputs)} input signals "
+                    f"({', '.join(element.inputs) or 'none'}): name the signal instead"
+                )
+            raise InversionError(
+                f"input '{name}' is a {element.kind}, not a source (Se, Sf, MSe, MSf), a modulated "
+                "element (MR, MTF, MGY) or an input signal"
+            )
+        owners = [e for e in self.bg if name in e.inputs]
+        if len(owners) == 1:
+            element = owners[0]
+            if not isinstance(element, (Source,) + modulated):
+                raise InversionError(
+                    f"input signal '{name}' belongs to {element.kind} '{element.name}', which cannot be inverted for it"
                 )
             return element
-        owners = [e for e in self.bg if isinstance(e, Source) and name in e.inputs]
-        if len(owners) == 1:
-            return owners[0]
         if not owners:
             raise InversionError(f"no source or input signal named '{name}'")
         raise InversionError(
-            f"input signal '{name}' drives several sources ({', '.join(e.name for e in owners)}): "
-            "name the source instead"
+            f"input signal '{name}' drives several elements ({', '.join(e.name for e in owners)}): "
+            "name the element instead"
         )
 
     def input_element(self, name):
-        """The source element behind an input name."""
+        """The actuator element (a source or an MR) behind an input name."""
         return self._input_element(name)
+
+    def actuator(self, name):
+        """What kind of actuator an input is, in words (for reports)."""
+        element = self._input_element(name)
+        signal = self.input_signal(name)
+        kinds = {"Se": "effort source", "Sf": "flow source", "MSe": "modulated effort source",
+                 "MSf": "modulated flow source", "MR": "modulated resistor",
+                 "MTF": "modulated transformer", "MGY": "modulated gyrator"}
+        text = f"{kinds.get(element.kind, element.kind)} {element.kind} '{element.name}'"
+        if signal is not None:
+            text += f", signal '{signal}'"
+        return text
 
     def output_node(self, name):
         """The node of an output (detector or expression output)."""
