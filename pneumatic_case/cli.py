@@ -665,6 +665,24 @@ def _run(args, out, err):
     for res in feasible.values():
         emit(str(res))
 
+    progress.stage("inversion to the valve voltages in one step")
+    from .voltage_inversion import compare_routes, voltage_report
+
+    t0 = time.perf_counter()
+    voltage_structure = voltage_report()
+    voltage_time = time.perf_counter() - t0
+    heading("4b. Inversion to the valve voltages (servovalves as modulated resistors with law (16))")
+    emit(str(voltage_structure))
+    routes = {name: compare_routes(sc, params) for name, sc in scenarios.items()}
+    for name, r in routes.items():
+        emit(f"  {name}: one-step u_P, u_N vs two-step (flows, then (16) solved for u): max |difference| "
+             f"{r['max_abs_difference_u_P']:.1e} / {r['max_abs_difference_u_N']:.1e} V "
+             f"(voltages up to {r['max_abs_u_P']:.2f} / {r['max_abs_u_N']:.2f} V)")
+        emit(f"    psi comes closest to 0 at {1e3 * r['min_psi_P']:.3f} g/(s V) (t = {r['t_min_psi_P']:.3f} s, "
+             f"servo P) and {1e3 * r['min_psi_N']:.3f} g/(s V) (t = {r['t_min_psi_N']:.3f} s, servo N): "
+             "the inverse exists all along")
+    emit(f"  (structure, Lie degrees with the voltages as inputs: {voltage_time:.2f} s)")
+
     progress.stage("the plant and the controllers: every assumed value")
     t0 = time.perf_counter()
     plant_params = PlantParameters(cylinder=params)
@@ -767,6 +785,7 @@ def _run(args, out, err):
         data["extra"]["gains"] = {law: runs[law][next(iter(scenarios))].gains for law in CONTROLLERS}
         data["extra"]["explanations"] = [{"label": label, "lambda_K": lk, **m} for label, lk, m in explanations]
         data["extra"]["plant_build_s"] = plant_time
+        data["extra"]["voltage_inversion"] = {"orders": voltage_structure.orders, "routes": routes}
         data["extra"]["duration_s"] = horizon
         data["extra"]["quick"] = bool(args.quick)
         _write_json_atomic(args.json, _finite(data))

@@ -37,6 +37,7 @@ from bondgraph import (
     De,
     Dq,
     I,
+    MR,
     MSe,
     MSf,
     OneJunction,
@@ -110,11 +111,13 @@ def control_model(params=None, *, servo="flow", name="cylinder_control"):
     ----------
     params : CylinderParameters, optional
         Numeric defaults of the parameters (all overridable later).
-    servo : {"flow", "polynomial"}
+    servo : {"flow", "polynomial", "valve"}
         ``"flow"``: the servovalves are mass-flow sources with inputs ``q_P``,
         ``q_N``.  ``"polynomial"``: modulated sources with the static model
         (16) ``q = phi_X(P) + psi_X(P) u_X`` (``phi_X``, ``psi_X`` undefined
-        functions), inputs ``u_P``, ``u_N``.
+        functions), inputs ``u_P``, ``u_N``.  ``"valve"``: each servovalve a
+        modulated resistor ``servo_X`` (MR) between ``Se:P_S`` and the chamber,
+        its law (16) in the chamber pressure ``P_S - e``; inputs ``u_P``, ``u_N``.
     name : str
 
     Returns
@@ -155,8 +158,30 @@ def control_model(params=None, *, servo="flow", name="cylinder_control"):
             e = sympy.Symbol("e")
             value = sympy.Function(f"phi_{side}")(e) + sympy.Function(f"psi_{side}")(e) * sympy.Symbol(f"u_{side}")
             source = MSf(f"servo_{side}", value=value, inputs=[f"u_{side}"])
+        elif servo == "valve":
+            source = None
         else:
-            raise ValueError(f"servo must be 'flow' or 'polynomial' (got {servo!r})")
+            raise ValueError(f"servo must be 'flow', 'polynomial' or 'valve' (got {servo!r})")
+        if source is None:
+            # the servovalve as a modulated resistor between the supply and the
+            # chamber: its drop is e = P_S - P and its law is (16) written in
+            # the chamber pressure P = P_S - e
+            for fn in (f"phi_{side}", f"psi_{side}"):
+                bg.add_function(fn)
+            if "P_S" not in bg.parameters:
+                bg.add_parameter("P_S", float(p.P_S))
+            law = f"f = phi_{side}(P_S - e) + psi_{side}(P_S - e)*u_{side}"
+            bg.add(Se(f"supply_{side}", value="P_S", inputs=[]), OneJunction(f"valve_{side}"),
+                   MR(f"servo_{side}", law=law, inputs=[f"u_{side}"]), ZeroJunction(f"J{side}"),
+                   De(f"pressure_{side}"),
+                   TF(f"piston_{side}", parameter=f"1/S_{side}" if side == "P" else f"S_{side}"))
+            bg.connect(f"supply_{side}", f"valve_{side}")
+            bg.connect(f"valve_{side}", f"servo_{side}")
+            bg.connect(f"valve_{side}", f"J{side}")
+            bg.connect(f"J{side}", chamber, head_port="mass")
+            bg.connect(f"J{side}", f"pressure_{side}")
+            _connect_piston(bg, side, chamber)
+            continue
         bg.add(source, ZeroJunction(f"J{side}"), De(f"pressure_{side}"),
                TF(f"piston_{side}", parameter=f"1/S_{side}" if side == "P" else f"S_{side}"))
         bg.connect(f"servo_{side}", f"J{side}")
