@@ -32,20 +32,7 @@ Examples
 
 from collections import deque
 
-from .elements import (
-    DeDf,
-    Detector,
-    Junction,
-    OneJunction,
-    R,
-    RField,
-    SeSf,
-    Source,
-    Storage,
-    TF,
-    GY,
-    ZeroJunction,
-)
+from .elements import Detector, Junction, R, Storage
 from .exceptions import CausalConflict, CausalityError, ModelError
 
 __all__ = ["CausalAssignment", "assign_causality"]
@@ -87,22 +74,8 @@ class _Engine:
             self.incident[hd].append(b)
         # counters: [e_in, e_out, f_in, f_out]
         self.count = [[0, 0, 0, 0] for _ in range(ne)]
-        self.kind = []
-        for el in self.elements:
-            if isinstance(el, ZeroJunction):
-                self.kind.append("0")
-            elif isinstance(el, OneJunction):
-                self.kind.append("1")
-            elif isinstance(el, TF):
-                self.kind.append("TF")
-            elif isinstance(el, GY):
-                self.kind.append("GY")
-            elif isinstance(el, R):
-                self.kind.append("R")
-            elif isinstance(el, Storage) and el.n_bonds > 1:
-                self.kind.append("field")
-            else:
-                self.kind.append("")
+        # the propagation rule of each element comes from the element itself
+        self.kind = [el.causal_rule for el in self.elements]
         self.queue = deque()
         self.queued = [False] * ne
         self.poisoned = set()
@@ -479,10 +452,16 @@ def assign_causality(bg, *, fixed=None, bicausal=None, on_conflict="raise", vali
     fixed = dict(fixed or {})
     bicausal = dict(bicausal or {})
     bic_names = set(bicausal)
+    for element in bg:
+        # an element that fixes both strokes of a bond (SeSf, DeDf) makes it bicausal
+        bonds = bg._adjacent[element.name]
+        if not bonds:
+            continue
+        by_bond = {}
+        for var, bond, _ in element.fixed_strokes(bonds):
+            by_bond.setdefault(bond.name, set()).add(var)
+        bic_names.update(name for name, vs in by_bond.items() if vs == {"e", "f"})
     for bond in bg._bonds.values():
-        for end in (bond.tail, bond.head):
-            if isinstance(bg.element(end), (SeSf, DeDf)):
-                bic_names.add(bond.name)
         if bond.is_bicausal:
             bic_names.add(bond.name)
     for name in list(fixed) + list(bicausal):
@@ -532,21 +511,11 @@ def assign_causality(bg, *, fixed=None, bicausal=None, on_conflict="raise", vali
         bonds = eng.incident[i]
         if not bonds:
             continue
+        local = {bg._bonds[eng.bond_names[b]].name: b for b in bonds}
         out = []
-        if isinstance(element, Source):
-            var = "e" if element.imposes == "effort" else "f"
-            out = [(var, bonds[0], other(bonds[0], i))]
-        elif isinstance(element, SeSf):
-            out = [("e", bonds[0], other(bonds[0], i)), ("f", bonds[0], other(bonds[0], i))]
-        elif isinstance(element, DeDf):
-            out = [("e", bonds[0], i), ("f", bonds[0], i)]
-        elif isinstance(element, Detector):
-            out = [("e" if element.detects == "effort" else "f", bonds[0], i)]
-        elif isinstance(element, RField):
-            for b in bonds:
-                port = bg._bonds[eng.bond_names[b]].port_at(element.name)
-                var = "e" if element.output_of(port) == "effort" else "f"
-                out.append((var, b, other(b, i)))
+        for var, bond, received in element.fixed_strokes([bg._bonds[eng.bond_names[b]] for b in bonds]):
+            b = local[bond.name]
+            out.append((var, b, i if received else other(b, i)))
         for var, b, receiver in out:
             # set every fixed stroke before propagating, so that a junction
             # sees all the sources that compete for it and names them all

@@ -270,9 +270,32 @@ class Element(metaclass=_FrozenAfterInit):
 
     kind = None
     n_bonds = 1
-    #: ``"effort"``/``"flow"``: the variable the element imposes on its bond,
-    #: ``"both"``, ``"none"`` (receives both), or ``None`` when it depends.
-    fixed_output = None
+    #: How SCAP propagates strokes through the element: ``"0"``, ``"1"``
+    #: (junctions), ``"TF"``, ``"GY"``, ``"R"`` (a bicausal R), ``"field"``
+    #: (a multiport storage element) or ``""`` (nothing to propagate).
+    causal_rule = ""
+
+    def fixed_strokes(self, bonds):
+        """Strokes the element fixes whatever the rest of the graph (SCAP step 1).
+
+        Parameters
+        ----------
+        bonds : list of Bond
+            The element's bonds.
+
+        Returns
+        -------
+        list of (str, Bond, bool)
+            ``("e" or "f", bond, received)``: the variable is imposed on
+            this element (``received``) or by it on the other end.
+
+        Examples
+        --------
+        >>> from bondgraph.graph import Bond
+        >>> Se("u").fixed_strokes([Bond("b1", "u", "J")])
+        [('e', Bond('b1': u -> J), False)]
+        """
+        return []
 
     def __init__(self, name):
         self.name = _check_name(name)
@@ -411,9 +434,8 @@ class Source(Element):
         self._inputs = tuple(_check_name(s, "input") for s in _name_list(inputs, "inputs", name))
         self.value = _symbol_or_expr(value, name, where)
 
-    @property
-    def fixed_output(self):
-        return self.imposes
+    def fixed_strokes(self, bonds):
+        return [("e" if self.imposes == "effort" else "f", bonds[0], False)]
 
     @property
     def inputs(self):
@@ -502,7 +524,9 @@ class SeSf(Element):
     """
 
     kind = "SeSf"
-    fixed_output = "both"
+
+    def fixed_strokes(self, bonds):
+        return [("e", bonds[0], False), ("f", bonds[0], False)]
 
     def __init__(self, name, effort=0, flow=0, *, inputs=(), signal=None, power_in=False):
         super().__init__(name)
@@ -559,10 +583,9 @@ class Detector(Element):
     detects = None  # "effort" or "flow"
     integrated = False
 
-    @property
-    def fixed_output(self):
-        # a detector imposes the conjugate (zero) of what it detects
-        return "flow" if self.detects == "effort" else "effort"
+    def fixed_strokes(self, bonds):
+        # a detector receives what it detects (and imposes a zero conjugate)
+        return [("e" if self.detects == "effort" else "f", bonds[0], True)]
 
     @property
     def signals(self):
@@ -652,7 +675,9 @@ class DeDf(Element):
     """
 
     kind = "DeDf"
-    fixed_output = "none"
+
+    def fixed_strokes(self, bonds):
+        return [("e", bonds[0], True), ("f", bonds[0], True)]
 
     def __init__(self, name, *, original=None):
         super().__init__(name)
@@ -831,6 +856,7 @@ class ZeroJunction(Junction):
     """
 
     kind = "0"
+    causal_rule = "0"
     common, summed = "effort", "flow"
 
 
@@ -844,6 +870,7 @@ class OneJunction(Junction):
     """
 
     kind = "1"
+    causal_rule = "1"
     common, summed = "flow", "effort"
 
 
@@ -890,6 +917,7 @@ class TF(TwoPort):
     """
 
     kind = "TF"
+    causal_rule = "TF"
 
     def residuals(self, ports):
         """The laws as expressions that vanish: ``e1 - m e2`` and ``f2 - m f1``."""
@@ -960,6 +988,7 @@ class GY(TwoPort):
     """
 
     kind = "GY"
+    causal_rule = "GY"
 
     def residuals(self, ports):
         """The laws as expressions that vanish: ``e1 - r f2`` and ``e2 - r f1``."""
@@ -1023,6 +1052,7 @@ class R(Element):
     """
 
     kind = "R"
+    causal_rule = "R"
 
     def __init__(self, name, parameter=None, *, law=None):
         super().__init__(name)
@@ -1143,6 +1173,9 @@ class RField(Element):
         """``"effort"`` or ``"flow"``: what the field imposes on *port*."""
         return "effort" if f"e_{port}" in self.laws else "flow"
 
+    def fixed_strokes(self, bonds):
+        return [("e" if self.output_of(b.port_at(self.name)) == "effort" else "f", b, False) for b in bonds]
+
     def expressions(self):
         return {f"law {k}": v for k, v in self.laws.items()}
 
@@ -1218,6 +1251,10 @@ class Storage(Element):
     @property
     def n_bonds(self):
         return len(self._ports)
+
+    @property
+    def causal_rule(self):
+        return "field" if len(self._ports) > 1 else ""
 
     @property
     def ports(self):
