@@ -106,6 +106,27 @@ class LinearFormulation:
             [self.R.astype(complex), -s * np.eye(n_x)],
         ]) if n_x else self.E.astype(complex)
 
+    def response(self, s, inputs=None):
+        """Every unknown ``(z, x)`` per unit of each input at *s*: shape (n_z + n_x, len(inputs)).
+
+        Raises
+        ------
+        OracleError
+            The system has no unique solution at *s* (conflicting sources).
+        """
+        cols = self._columns(inputs, self.inputs, "input")
+        n_z, n_x = self.E.shape[1], len(self.states)
+        M = self.pencil(s)
+        rhs = np.zeros((n_z + n_x, len(cols)), dtype=complex)
+        rhs[: self.G.shape[0], :] = -self.G[:, cols]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+            lu, pivots = scipy.linalg.lu_factor(M, check_finite=False)
+        diagonal = np.abs(np.diag(lu))
+        if diagonal.min() <= 1e-12 * diagonal.max():
+            raise OracleError(f"the linear system of {self.bonds} has no unique solution at s = {s}")
+        return scipy.linalg.lu_solve((lu, pivots), rhs, check_finite=False)
+
     def transfer(self, s, inputs=None, outputs=None):
         """The transfer matrix ``G(s)`` from *inputs* to *outputs* (other sources at zero).
 
@@ -124,20 +145,8 @@ class LinearFormulation:
         OracleError
             The system has no unique solution at *s* (conflicting sources).
         """
-        cols = self._columns(inputs, self.inputs, "input")
         rows = self._columns(outputs, self.outputs, "output")
-        n_z, n_x = self.E.shape[1], len(self.states)
-        M = self.pencil(s)
-        rhs = np.zeros((n_z + n_x, len(cols)), dtype=complex)
-        rhs[: self.G.shape[0], :] = -self.G[:, cols]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
-            lu, pivots = scipy.linalg.lu_factor(M, check_finite=False)
-        diagonal = np.abs(np.diag(lu))
-        if diagonal.min() <= 1e-12 * diagonal.max():
-            raise OracleError(f"the linear system of {self.bonds} has no unique solution at s = {s}")
-        solution = scipy.linalg.lu_solve((lu, pivots), rhs, check_finite=False)
-        return self.H[rows, :] @ solution[:n_z, :]
+        return self.H[rows, :] @ self.response(s, inputs)[: self.E.shape[1], :]
 
     def natural_frequencies(self):
         """Finite roots of ``det M(s) = 0``: the modes of the model, controllable or not."""
@@ -464,21 +473,26 @@ def linear_models(draw, *, max_storage=12, n_sources=(1, 2), n_detectors=(1, 3),
     path = []
     kind = first
     for k in range(length):
+        link = draw(st.sampled_from(("bond", "bond", "bond", "TF", "GY", "parallel"))) if k else None
+        if link in ("GY", "parallel"):
+            # a gyrator swaps effort and flow, and the parallel coupling below
+            # sits between junctions of one kind: the path keeps the kind
+            kind = "0" if kind == "1" else "1"
         j = b.add(kind)
         path.append(j)
         if k:
             previous = path[k - 1]
-            link = draw(st.sampled_from(("bond", "bond", "bond", "TF", "GY", "parallel")))
             if link == "TF":
                 b.two_port("TF", previous, j, draw(_VALUE))
             elif link == "GY":
                 b.two_port("GY", previous, j, draw(_VALUE))
             elif link == "parallel" and b.storage + 2 <= max_storage:
-                # spring || damper between two junctions: a 0-junction and a 1-junction
-                coupling = b.add("1")
-                b.leaf("C", coupling, draw(_VALUE))
+                # spring || damper between two masses: 1 -> 0 (node) -> 1 (C, R) and node -> 1;
+                # its dual (inertia || damper between two 0-junctions) when the path is at a 0
+                node = b.add("0" if kind == "1" else "1")
+                coupling = b.add(kind)
+                b.leaf("C" if kind == "1" else "I", coupling, draw(_VALUE))
                 b.leaf("R", coupling, draw(_VALUE))
-                node = b.add("0")
                 b.bond(previous, node)
                 b.bond(node, coupling)
                 b.bond(node, j)

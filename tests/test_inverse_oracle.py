@@ -16,12 +16,13 @@ power), long paths, zero dynamics and derivative causality.
 """
 
 import collections
+import itertools
 import pathlib
 
 import numpy as np
 import pytest
 import sympy
-from hypothesis import HealthCheck, Phase, assume, given, settings
+from hypothesis import HealthCheck, Phase, assume, given, note, settings
 from hypothesis import strategies as st
 
 import inversion
@@ -29,7 +30,7 @@ from bondgraph import (
     C, GY, TF, BondGraph, De, Df, I, OneJunction, R, Se, Sf, ZeroJunction, state_equations,
 )
 from bondgraph.elements import t
-from bondgraph.exceptions import LawInversionError, NotInvertibleError
+from bondgraph.exceptions import InversionError, LawInversionError, NotInvertibleError
 from bondgraph.io import load
 
 from .oracle import (
@@ -352,7 +353,12 @@ def test_oracle_sees_conflicting_sources():
 # ------------------------------------------------------------------ random linear models
 
 
-def linear_settings(n):
+def note_model(bg):
+    """Print *bg* with the report of a failing example."""
+    note(describe(bg))
+
+
+def property_settings(n):
     """*n* examples, no deadline, no shrinking (a failure is reported as drawn, with its model).
 
     Shrinking a failure on these models re-derives inverses hundreds of
@@ -367,7 +373,7 @@ def linear_settings(n):
 def test_forward_equations_give_the_oracle_transfer_matrix_for_any_bond_directions():
     outcomes = collections.Counter()
 
-    @linear_settings(40)
+    @property_settings(40)
     @given(drawn=linear_models())
     def run(drawn):
         bg = drawn.bg
@@ -385,22 +391,22 @@ def test_forward_equations_give_the_oracle_transfer_matrix_for_any_bond_directio
     assert outcomes["derivative causality"] >= 3, outcomes
 
 
-def note_model(bg):
-    from hypothesis import note
-
-    note(describe(bg))
-
-
 def inverse_cases(drawn, square):
-    """Every invertible choice of *square* sources and detectors of a drawn model."""
-    import itertools
+    """Every choice of *square* sources and detectors of a drawn model, with its inverse.
 
+    The inverse is None when the toolkit finds the choice not invertible, the
+    :class:`InversionError` when it refuses to derive it.
+    """
     for us in itertools.combinations(drawn.sources, square):
         for ys in itertools.combinations(drawn.detectors, square):
             try:
                 inv = inversion.invert(drawn.bg, list(us), list(ys))
             except NotInvertibleError:
                 yield list(us), list(ys), None
+                continue
+            except InversionError as error:
+                # a limitation the toolkit states (e.g. nested derivative causality in a loop)
+                yield list(us), list(ys), error
                 continue
             yield list(us), list(ys), inv
 
@@ -412,14 +418,18 @@ def check_inverse_cases(drawn, square, outcomes):
     compared = False
     for us, ys, inv in inverse_cases(drawn, square):
         if inv is None:
-            # not invertible: then det G(s) must vanish (parameters are random)
+            # not invertible: then det G(s) must vanish (parameters are random),
+            # to rounding relative to the size of the model's whole response
             s = frequencies(7, 1)[0]
             G = oracle.transfer(s, us, ys)
-            scale = np.prod(np.abs(G).max(axis=0)) if G.size else 1.0
-            assert abs(np.linalg.det(G)) <= 1e-9 * max(scale, 1e-300), (
+            scale = np.prod(np.abs(oracle.response(s, us)).max(axis=0))
+            assert abs(np.linalg.det(G)) <= 1e-9 * scale, (
                 f"invert() says {us} -> {ys} is not invertible, yet det G(s) = {np.linalg.det(G)}"
             )
             outcomes["not invertible"] += 1
+            continue
+        if isinstance(inv, InversionError):
+            outcomes["refused"] += 1
             continue
         others = [x for x in drawn.sources if x not in us]
         inverse = assert_inverse_agrees(inv, us, others, seed=len(bg.bonds))
@@ -435,7 +445,7 @@ def check_inverse_cases(drawn, square, outcomes):
 def test_siso_inverses_are_the_inverse_of_the_oracle_transfer_function():
     outcomes = collections.Counter()
 
-    @linear_settings(40)
+    @property_settings(40)
     @given(drawn=linear_models())
     def run(drawn):
         check_inverse_cases(drawn, 1, outcomes)
@@ -443,18 +453,20 @@ def test_siso_inverses_are_the_inverse_of_the_oracle_transfer_function():
     run()
     assert outcomes["models with an inverse"] >= 0.8 * outcomes["models"], outcomes
     assert outcomes["non-flat, order >= 2"] >= 0.4 * outcomes["compared"], outcomes
+    assert outcomes["refused"] <= 0.1 * outcomes["compared"], outcomes
 
 
 def test_square_mimo_inverses_are_the_inverse_of_the_oracle_transfer_matrix():
     outcomes = collections.Counter()
 
-    @linear_settings(25)
+    @property_settings(25)
     @given(drawn=linear_models(max_storage=8, n_sources=(2, 2), n_detectors=(2, 2)))
     def run(drawn):
         check_inverse_cases(drawn, 2, outcomes)
 
     run()
-    assert outcomes["models with an inverse"] >= 0.5 * outcomes["models"], outcomes
+    assert outcomes["models with an inverse"] >= 0.8 * outcomes["models"], outcomes
+    assert outcomes["refused"] <= 0.1 * outcomes["compared"], outcomes
 
 
 # ------------------------------------------------------------------ reversing one bond
@@ -758,7 +770,7 @@ def random_point(bg, rng):
 def test_nonlinear_round_trips_recover_the_input():
     outcomes = collections.Counter()
 
-    @linear_settings(30)
+    @property_settings(30)
     @given(drawn=nonlinear_models(), seed=st.integers(0, 2**16))
     def run(drawn, seed):
         bg = drawn.bg
@@ -780,8 +792,7 @@ def test_nonlinear_round_trips_recover_the_input():
 
 
 def invertible_choices(bg):
-    import itertools
-
+    """Every invertible choice of one or two inputs and as many detectors of *bg*."""
     sources = bg.input_names()
     detectors = [n for n, el in bg.elements.items() if el.kind in ("De", "Df", "Dq", "Dp")]
     for k in (1, 2):
@@ -817,14 +828,14 @@ def test_linear_siso_round_trips_with_the_other_source_running():
     """The source not inverted is a known signal: its derivatives count too."""
     outcomes = collections.Counter()
 
-    @linear_settings(20)
+    @property_settings(20)
     @given(drawn=linear_models(max_storage=6, n_sources=(2, 2), n_detectors=(1, 2)), seed=st.integers(0, 2**16))
     def run(drawn, seed):
         bg = drawn.bg
         note_model(bg)
         done = False
         for us, ys, inv in inverse_cases(drawn, 1):
-            if inv is None:
+            if inv is None or isinstance(inv, InversionError):
                 continue
             states, inputs = random_point(bg, np.random.default_rng(seed))
             # first with the other source constant, then changing: tells the two failures apart
