@@ -338,14 +338,16 @@ def _multinomial_terms(terms, power):
     return math.exp(log) if log < 700 else math.inf
 
 
-def _expansion(expr):
+def _expansion(expr, memo=None):
     """(degree, terms) that *expr* may reach once fully expanded, estimated.
 
     Degrees of factors add and are multiplied by numeric exponents; terms of
     sums add, of products multiply, and a power of a sum counts its
     multinomial terms.  Function arguments count as if expanded in place.
+    Each distinct subexpression is visited once (*memo*, filled here, maps
+    them to their estimates), so shared subexpressions cost nothing extra.
     """
-    memo = {}
+    memo = {} if memo is None else memo
     stack = [(expr, False)]
     while stack:
         node, ready = stack.pop()
@@ -379,13 +381,14 @@ def _expansion(expr):
 def _growth_problem(expr, max_degree=MAX_DEGREE, max_terms=MAX_EXPANDED_TERMS,
                     max_exponent=MAX_EXPONENT, decimals_as_fractions=False):
     """Why *expr* would grow too large once expanded, or None."""
-    for node in sympy.preorder_traversal(expr):
+    memo = {}
+    degree, terms = _expansion(expr, memo)
+    for node in memo:  # every distinct subexpression once
         if node.is_Pow and node.exp.is_number and not node.base.is_number:
             problem = _exponent_problem(node.exp, max_exponent,
                                         decimals_as_fractions=decimals_as_fractions)
             if problem:
                 return problem
-    degree, terms = _expansion(expr)
     if degree > max_degree:
         return (f"the expression would reach degree {_rounded(degree)} once expanded "
                 f"(at most {max_degree}; nested powers multiply their exponents)")
