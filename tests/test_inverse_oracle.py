@@ -665,13 +665,15 @@ def test_inductor_and_capacitor_through_a_transformer_oscillate(reverse):
 # ------------------------------------------------------------------ nonlinear round trips
 
 
-def output_derivatives(eqs, outputs, orders, states, inputs, values):
+def output_derivatives(eqs, outputs, orders, states, inputs, values, expressions=None):
     """Values of each output and its time derivatives, by repeated Lie differentiation.
 
     ``d/dt g(x, u, u', ...) = dg/dx . f(x, u, ...) + sum_k dg/du^(k) u^(k+1)``
     with the forward ``f`` of ``eqs.rhs``; *states* and *inputs* give the
     values of the states and of each input's derivatives (``inputs[name][k]``).
     Parameters are put in first (*values*) so the expressions stay small.
+    An output is a detector of the model or, if *expressions* names it, an
+    expression of the states.
 
     Returns
     -------
@@ -694,7 +696,7 @@ def output_derivatives(eqs, outputs, orders, states, inputs, values):
     numbers.update({sym: inputs[name][k] for (name, k), sym in u_sym.items()})
     out = {}
     for name in outputs:
-        g = plain(eqs.outputs[name])
+        g = plain((expressions or {}).get(name, eqs.outputs.get(name)))
         for k in range(orders[name] + 1):
             out[(name, k)] = evaluate(g, numbers)
             if k == orders[name]:
@@ -716,7 +718,8 @@ def needed_orders(inv):
     return orders
 
 
-def round_trip(bg, inputs, outputs, states, input_values, *, rtol=1e-9, what="round trip"):
+def round_trip(bg, inputs, outputs, states, input_values, *, rtol=1e-9, what="round trip",
+               inverse=None, expressions=None):
     """Feed the inverse of *bg* the output derivatives of the forward model; get the inputs back.
 
     Parameters
@@ -725,12 +728,16 @@ def round_trip(bg, inputs, outputs, states, input_values, *, rtol=1e-9, what="ro
         A point of the forward model's state space.
     input_values : mapping input name -> list of float
         Each input and its derivatives there.
+    inverse : InverseModel, optional
+        Default: ``inversion.invert(bg, inputs, outputs)``.
+    expressions : mapping output name -> sympy.Expr, optional
+        Outputs that are expressions of the states rather than detectors.
     """
     eqs = state_equations(bg)
-    inv = inversion.invert(bg, inputs, outputs)
+    inv = inverse if inverse is not None else inversion.invert(bg, inputs, outputs)
     values = parameter_values(bg)
     orders = needed_orders(inv)
-    y = output_derivatives(eqs, outputs, orders, states, input_values, values)
+    y = output_derivatives(eqs, inv.outputs, orders, states, input_values, values, expressions)
     known = dict(values)
     for name, func in inv.output_functions.items():
         known[func] = y[(name, 0)]
@@ -873,7 +880,8 @@ def test_quadratic_damper_round_trip():
 
 
 def test_case_study_control_model_round_trip():
-    from pneumatic_case.models import control_model
+    from pneumatic_case.inversion_study import inverse_model
+    from pneumatic_case.models import control_model, stiffness_expression
 
     bg = control_model()
     eqs = state_equations(bg)
@@ -884,4 +892,27 @@ def test_case_study_control_model_round_trip():
         assert set(states) == {x.name for x in eqs.states}, eqs.states
         inputs = {u.name: list(rng.uniform(-1e-3, 1e-3, 8)) for u in eqs.inputs}
         inv = round_trip(bg, ["q_P", "q_N"], ["y", "pressure_N"], states, inputs)
+        # the paper's outputs: position and stiffness K (5), through InverseModel.with_output
+        round_trip(bg, ["q_P", "q_N"], ["y", "K"], states, inputs, inverse=inverse_model(),
+                   expressions={"K": stiffness_expression()}, what="round trip for (y, K)")
     assert inv.orders == {"y": 3, "pressure_N": 1}
+    assert inverse_model().orders == {"y": 3, "K": 1}
+
+
+# ------------------------------------------------------------------ the checks can fail
+
+
+def test_the_checks_see_a_wrong_model():
+    """A forward or inverse model of a slightly different model fails every check above."""
+    bg, other = msd(), msd()
+    other.replace("b", R("b", parameter=1.001 * sympy.Symbol("b")))
+    wrong = inversion.invert(other, ["F"], ["v"])
+    with pytest.raises(AssertionError, match="round trip"):
+        states, inputs = random_point(bg, np.random.default_rng(0))
+        round_trip(bg, ["F"], ["v"], states, inputs, inverse=wrong)
+    oracle = linear_formulation(bg)
+    s = frequencies(0, 1)[0]
+    with pytest.raises(AssertionError, match="inverse"):
+        assert_close(InverseTransfer(wrong, ["F"]).transfer(s), 1 / oracle.transfer(s, ["F"], ["v"]), "inverse")
+    with pytest.raises(AssertionError, match="G"):
+        assert_close(StateSpace(other, ["F"], ["v"]).transfer(s), oracle.transfer(s, ["F"], ["v"]), "G")
