@@ -304,6 +304,18 @@ def _check_value(value, src, node):
     return value
 
 
+def _magnitude(number):
+    """|number| as a float for a numeric sympy value, cheaply for rationals and floats."""
+    if number.is_Rational:
+        try:
+            return abs(number.p) / number.q
+        except OverflowError:
+            return math.inf
+    if number.is_Float:
+        return abs(float(number))
+    return _size(number)
+
+
 def _exponent_problem(exponent, limit=MAX_EXPONENT, *, decimals_as_fractions=False):
     """Why a numeric *exponent* of an expression of variables is refused, or None.
 
@@ -311,7 +323,7 @@ def _exponent_problem(exponent, limit=MAX_EXPONENT, *, decimals_as_fractions=Fal
     a float counts as the simple fraction it is within 1e-12 (1.4 = 7/5, as
     ``sympy.solve`` reads it), and a float that is none is refused.
     """
-    size = _size(exponent)
+    size = _magnitude(exponent)
     if not size <= limit:
         return f"exponent too large (|exponent| at most {limit})"
     if exponent.is_Float and decimals_as_fractions:
@@ -367,7 +379,7 @@ def _expansion(expr, memo=None):
         elif node.is_Mul:
             memo[node] = (math.fsum(d for d, _ in parts), math.prod(t for _, t in parts))
         elif node.is_Pow and node.exp.is_number and not node.base.is_number:
-            power = _size(node.exp)
+            power = _magnitude(node.exp)
             (degree, terms) = parts[0]
             whole = int(power) if math.isfinite(power) and power == int(power) else math.ceil(power)
             memo[node] = (degree * power, _multinomial_terms(terms, whole))
