@@ -31,7 +31,7 @@ from .causal_graph import algebraic_loops, dependency_graph, relations
 from .causality import CausalAssignment, assign_causality
 from .derivation import derive
 from .elements import t
-from .exceptions import ModelError, StaleResultError
+from .exceptions import ModelError
 
 __all__ = ["CausalModel"]
 
@@ -104,10 +104,7 @@ class CausalModel:
     # ----------------------------------------------------------- freshness
     def check_fresh(self):
         """Raise :class:`StaleResultError` if the graph changed since the model was built."""
-        if self.graph.version != self.version:
-            raise StaleResultError(
-                f"model {self.graph.name!r} changed after its causal model was built: build it again"
-            )
+        self.graph.check_version(self.version, "its causal model was built")
         return self
 
     # ----------------------------------------------------------- labels

@@ -314,12 +314,7 @@ class CausalAssignment:
 
     def check_fresh(self):
         """Raise :class:`StaleResultError` if the graph changed after the assignment."""
-        if self.graph.version != self.version:
-            from .exceptions import StaleResultError
-
-            raise StaleResultError(
-                f"model {self.graph.name!r} changed after its causality was assigned: assign it again"
-            )
+        self.graph.check_version(self.version, "its causality was assigned")
         return self
 
     @property

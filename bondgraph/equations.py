@@ -111,12 +111,7 @@ class StateEquations:
 
     def check_fresh(self):
         """Raise :class:`StaleResultError` if the model changed after the derivation."""
-        if self.graph.version != self.version:
-            from .exceptions import StaleResultError
-
-            raise StaleResultError(
-                f"model {self.graph.name!r} changed after its state equations were derived: derive them again"
-            )
+        self.graph.check_version(self.version, "its state equations were derived")
         return self
 
     # ------------------------------------------------------------ labels

@@ -168,6 +168,24 @@ class BondGraph:
     def _changed(self):
         self._version += 1
 
+    def check_version(self, version, what):
+        """Raise :class:`StaleResultError` unless the model is still at *version*.
+
+        *what* says what was computed, e.g. ``"its causality was assigned"``.
+
+        Examples
+        --------
+        >>> bg = BondGraph("m"); v = bg.version; bg.add_parameter("k", 1.0)
+        >>> bg.check_version(v, "its equations were derived")
+        Traceback (most recent call last):
+        ...
+        bondgraph.exceptions.StaleResultError: model 'm' changed after its equations were derived: compute them again
+        """
+        if self._version != version:
+            from .exceptions import StaleResultError
+
+            raise StaleResultError(f"model {self.name!r} changed after {what}: compute them again")
+
     def add_parameter(self, name, value=None):
         """Declare a parameter with an optional numeric default.
 

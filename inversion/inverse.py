@@ -29,7 +29,6 @@ from bondgraph.exceptions import (
     LawInversionError,
     ModelError,
     NotInvertibleError,
-    StaleResultError,
     TrajectoryError,
 )
 from bondgraph.relations import ports_of, solve_one
@@ -114,10 +113,7 @@ class InverseModel:
 
     def check_fresh(self):
         """Raise :class:`StaleResultError` if the forward model changed after the inversion."""
-        if self.graph.version != self.version:
-            raise StaleResultError(
-                f"model {self.graph.name!r} changed after it was inverted: invert it again"
-            )
+        self.graph.check_version(self.version, "it was inverted")
         return self
 
     # ------------------------------------------------------------ labels

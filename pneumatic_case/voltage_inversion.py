@@ -101,15 +101,27 @@ def one_step_voltages(scenario, params=None, valve_model=None, *, step=1e-3):
     columns = [np.broadcast_to(np.asarray(d[c], dtype=float), t.shape) for c in _COLUMNS.values()]
     args, exprs = _plain_voltages(p)
     keys = list(exprs)
+    # one function for both branches of psi: the common parts are computed once
+    branches = (("positive", 1.0), ("negative", -1.0))
+    functions = {f"phi_{side}": valve.phi for side in "PN"}
+    outputs = []
+    for branch, sign in branches:
+        rename = {}
+        for side in "PN":
+            name = f"psi_{side}_{branch}"
+            functions[name] = lambda P, s=sign: valve.psi(P, s)
+            rename[sympy.Function(f"psi_{side}")] = sympy.Function(name)
+        for k in keys:
+            outputs.append(exprs[k].replace(
+                lambda x: isinstance(x, sympy.core.function.AppliedUndef) and type(x) in rename,
+                lambda x: rename[type(x)](*x.args)))
+    f = sympy.lambdify(args, outputs, modules=[functions, "numpy"], cse=True)
+    with np.errstate(all="ignore"):
+        values = f(*columns)
     out = {}
-    for branch, sign in (("positive", 1.0), ("negative", -1.0)):
-        # the model's functions phi_X, psi_X are the fitted valve's, psi on one branch
-        functions = {f"phi_{side}": valve.phi for side in "PN"}
-        functions.update({f"psi_{side}": (lambda P, s=sign: valve.psi(P, s)) for side in "PN"})
-        f = sympy.lambdify(args, [exprs[k] for k in keys], modules=[functions, "numpy"])
-        with np.errstate(all="ignore"):
-            values = f(*columns)
-        out[branch] = {k: np.broadcast_to(np.asarray(v, dtype=float), t.shape) for k, v in zip(keys, values)}
+    for i, (branch, _) in enumerate(branches):
+        chunk = values[i * len(keys):(i + 1) * len(keys)]
+        out[branch] = {k: np.broadcast_to(np.asarray(v, dtype=float), t.shape) for k, v in zip(keys, chunk)}
     result = {}
     for side in ("P", "N"):
         pos, neg = out["positive"][f"u_{side}"], out["negative"][f"u_{side}"]
