@@ -222,8 +222,9 @@ class BondGraph:
         >>> bg = BondGraph(); bg.add_function("phi"); bg.functions
         {'phi'}
         """
-        if not isinstance(name, str) or not name.isidentifier() or name.startswith("__"):
-            raise ModelError(f"function name {name!r} is not valid")
+        if (not isinstance(name, str) or not name.isascii() or not name.isidentifier()
+                or name.startswith("__")):
+            raise ModelError(f"function name {name!r:.100} is not valid (an ASCII identifier)")
         self.functions.add(name)
         self._changed()
 

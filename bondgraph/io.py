@@ -117,6 +117,7 @@ _BOND_KEYS = ("from", "to", "name", "from_port", "to_port", "effort_to", "flow_t
 
 _SOURCE_KEYS = ("value", "inputs")
 _TWO_PORT_KEYS = ("parameter",)
+_MODULATED_TWO_PORT_KEYS = ("parameter", "inputs")
 _ONE_PORT_STORAGE_KEYS = ("parameter", "law", "state", "rate", "output")
 _FIELD_KEYS = ("ports", "states", "rates", "outputs")
 
@@ -127,8 +128,10 @@ _ELEMENT_KEYS = {
     "SeSf": ("effort", "flow", "inputs", "signal"),
     "De": (), "Df": (), "Dq": (), "Dp": (), "DeDf": (),
     "0": (), "1": (),
-    "TF": _TWO_PORT_KEYS, "MTF": _TWO_PORT_KEYS, "GY": _TWO_PORT_KEYS, "MGY": _TWO_PORT_KEYS,
+    "TF": _TWO_PORT_KEYS, "MTF": _MODULATED_TWO_PORT_KEYS, "GY": _TWO_PORT_KEYS,
+    "MGY": _MODULATED_TWO_PORT_KEYS,
     "R": ("parameter", "law"),
+    "MR": ("parameter", "law", "inputs"),
     "RField": ("ports", "laws"),
     "C": _ONE_PORT_STORAGE_KEYS, "I": _ONE_PORT_STORAGE_KEYS,
     "CField": _FIELD_KEYS, "IField": _FIELD_KEYS,
@@ -137,9 +140,10 @@ _EXPRESSION_KEYS = {"value", "parameter", "rate", "output", "effort", "flow", "s
 _TABLE_KEYS = {"rates", "outputs", "laws"}
 _LIST_KEYS = {"inputs", "ports", "states"}
 #: Left-hand sides of a one-port ``law``; the first is used as placeholder.
-_LAW_LHS = {"R": ("e", "f"), "C": ("e",), "I": ("f",)}
+_LAW_LHS = {"R": ("e", "f"), "MR": ("e", "f"), "C": ("e",), "I": ("f",)}
 #: Variables the right-hand side of a ``law`` may use, by left-hand side.
-_LAW_RHS = {("R", "e"): {"f"}, ("R", "f"): {"e"}, ("C", "e"): {"q"}, ("I", "f"): {"p"}}
+_LAW_RHS = {("R", "e"): {"f"}, ("R", "f"): {"e"}, ("MR", "e"): {"f"}, ("MR", "f"): {"e"},
+            ("C", "e"): {"q"}, ("I", "f"): {"p"}}
 
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _BARE_KEY_RE = re.compile(r"^[A-Za-z0-9_-]+$")

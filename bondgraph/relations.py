@@ -32,6 +32,7 @@ from collections import OrderedDict
 import sympy
 
 from .exceptions import LawInversionError
+from .expressions import check_expression_size
 
 __all__ = ["Dt", "Relation", "Port", "ports_of", "solve_one", "solve_linear", "inverted_law"]
 
@@ -161,6 +162,8 @@ def solve_one(equation, unknown, where):
     if a != 0 and unknown not in a.free_symbols:
         # linear in the unknown: no need for the general solver
         return -equation.xreplace({unknown: 0}) / a
+    # a budget before the general solver: it hangs on bombs and odd powers
+    check_expression_size(equation, where, max_exponent=5, error=LawInversionError)
     try:
         sols = sympy.solve(equation, unknown, dict=False)
     except (NotImplementedError, ValueError, TypeError) as exc:
@@ -195,6 +198,8 @@ def solve_linear(equations, unknowns, where):
             )
         sol = A.LUsolve(b)
         return {u: s for u, s in zip(unknowns, sol)}
+    for equation in equations:
+        check_expression_size(equation, where, max_exponent=5, error=LawInversionError)
     try:
         sols = sympy.solve(equations, unknowns, dict=True)
     except (NotImplementedError, ValueError, TypeError) as exc:

@@ -29,6 +29,7 @@ bondgraph-inversion ...
 """
 
 import json
+import math
 import sys
 
 from bondgraph import __version__
@@ -165,6 +166,8 @@ def _codegen(args, out):
         try:
             name, value = parse_assignment(text, "--parameter")
             parameters[name] = float(value)
+            if not math.isfinite(parameters[name]):
+                raise _UsageError(f"--parameter: the value of '{name}' must be a finite number (got {value!r})")
         except ValueError as exc:
             message = str(exc) if str(exc).startswith("--parameter") else \
                 f"--parameter: the value of '{name}' must be a number (got {value!r})"

@@ -51,7 +51,7 @@ def derivative_order(expr, func):
     best = 0 if expr.has(func) else -1
     for d in expr.atoms(sympy.Derivative):
         if d.expr == func:
-            best = max(best, sum(c for v, c in d.variable_count if v == t))
+            best = max(best, int(sum(c for v, c in d.variable_count if v == t)))
     return best
 
 
