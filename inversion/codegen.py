@@ -78,7 +78,7 @@ class NonFiniteResult(CodegenError, FloatingPointError):
 #: Largest expression code is generated for: nodes of the expression trees
 #: of all results together (sympy ``preorder_traversal`` count, shared
 #: subtrees counted each time they appear).
-MAX_EXPRESSION_NODES = 200_000
+MAX_EXPRESSION_NODES = 100_000
 
 #: Samples per block in generated vectorised code.
 _BLOCK = 16384
@@ -116,7 +116,8 @@ def sanitize_identifier(name, taken=()):
 
 
 def _clip(text, limit=_MAX_TEXT):
-    text = str(text)
+    """*text* on one line (every kind of line break becomes a space), at most *limit* characters."""
+    text = " ".join(str(text).splitlines())
     return text if len(text) <= limit else text[:limit] + "..."
 
 
@@ -175,7 +176,8 @@ class _ProductPowers:
         if exp.is_Integer and 1 < abs(int(exp)) <= 4 and base.is_Atom:
             b = self.parenthesize(base, mul)
             prod = "*".join([b] * abs(int(exp)))
-            return prod if exp > 0 else f"1.0/({prod})"
+            # parenthesised: the Mul printer writes x/y**2 as "x/" + this
+            return f"({prod})" if exp > 0 else f"1.0/({prod})"
         if exp == -1:
             return f"1.0/{self.parenthesize(base, mul)}"
         if exp == sympy.S.Half:
@@ -312,14 +314,14 @@ def _user_calls(exprs, where):
             expr = new
         out.append(expr)
     calls = []
-    for func in sorted({g.func for e in out for g in e.atoms(AppliedUndef)}, key=str):
+    for func in {g.func for e in out for g in e.atoms(AppliedUndef)}:
         for (name, order), cls in derived.items():
             if cls == func:
                 calls.append((func, f"{name}_d{order}", f"the derivative of order {order} of {name}"))
                 break
         else:
             calls.append((func, func.__name__, f"the model function {func.__name__}"))
-    return out, calls
+    return out, sorted(calls, key=lambda call: call[1])
 
 
 class _ShapeLimiter:
@@ -388,6 +390,12 @@ class _ModuleWriter:
 
     def _prepare(self, exprs, args, where):
         """Names of the arguments, the callables and the CSE'd, shape-bounded statements."""
+        try:
+            return self._prepare_unguarded(exprs, args, where)
+        except RecursionError:
+            raise CodegenError(f"{where}: an expression is nested too deeply for code generation") from None
+
+    def _prepare_unguarded(self, exprs, args, where):
         args = list(args)
         for a in args:
             if not isinstance(a, sympy.Symbol):
@@ -403,10 +411,7 @@ class _ModuleWriter:
         exprs, calls = _user_calls(exprs, where)
         call_names = [self.table.name(func, hint) for func, hint, _ in calls]
         dummies = (sympy.Dummy(f"_cse{i}") for i in itertools.count())  # cse skips names in use
-        try:
-            subs, reduced = sympy.cse(exprs, symbols=dummies, order="none")
-        except RecursionError:
-            raise CodegenError(f"{where}: an expression is nested too deeply for code generation") from None
+        subs, reduced = sympy.cse(exprs, symbols=dummies, order="none")
         limiter = _ShapeLimiter(self.table)
         statements = []
         for sym, rhs in subs:
@@ -571,6 +576,8 @@ def _check_generated(text):
     defined = set()
     for node in tree.body:
         if isinstance(node, ast.Import):
+            if any(alias.name not in ("numpy", "math") for alias in node.names):
+                raise CodegenError("generated code: imports something other than numpy and math")
             defined |= {alias.asname or alias.name for alias in node.names}
         elif isinstance(node, ast.FunctionDef):
             defined.add(node.name)
@@ -587,8 +594,9 @@ def _check_generated(text):
             continue
         local = {a.arg for a in node.args.args + node.args.kwonlyargs}
         local |= {n.id for n in ast.walk(node) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
+        known = local | defined
         for n in ast.walk(node):
-            if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load) and n.id not in local | defined:
+            if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load) and n.id not in known:
                 raise CodegenError(f"generated code: function {node.name!r} refers to {n.id!r}, "
                                    "which the module does not define")
 

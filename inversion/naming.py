@@ -232,10 +232,13 @@ class NameTable:
         return self.style == "c" and _C_RESERVED_PATTERN.match(ident) is not None
 
     def _unique(self, ident, private=False):
-        base, k = ident, 1
+        # the suffix never doubles an underscore (C reserves names with "__")
+        base, k = ident.rstrip("_") or "v", 1
         while ident in self._taken or (not private and self._is_reserved(ident)):
             k += 1
             ident = f"{base}_{k}"
+            if k > 1000 and not private and self._is_reserved(ident):
+                base, k = "v_" + base, 1  # every suffix of base is reserved: leave its namespace
         self._taken.add(ident)
         return ident
 
