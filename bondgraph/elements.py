@@ -126,7 +126,10 @@ def _called_names(text):
     if len(text) > 10_000:
         return {}
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        from .expressions import PYTHON_COMPILER_LOCK
+
+        with PYTHON_COMPILER_LOCK:
+            tree = ast.parse(text.strip(), mode="eval")
     except (SyntaxError, ValueError, RecursionError, MemoryError):
         return {}
     from .expressions import KNOWN_FUNCTIONS

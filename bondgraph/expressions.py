@@ -24,6 +24,7 @@ Examples
 import ast
 import keyword
 import math
+import threading
 import warnings
 from collections.abc import Mapping
 
@@ -33,6 +34,12 @@ from sympy.core.function import AppliedUndef
 from sympy.printing.str import StrPrinter
 
 from bondgraph.exceptions import ExpressionError
+
+#: CPython 3.11's compiler (``ast.parse``, ``compile``) is not safe to run from
+#: several threads at once (``SystemError: AST constructor recursion depth
+#: mismatch``, seen in a threaded sweep); every parse and compile the toolkit
+#: makes holds this lock.
+PYTHON_COMPILER_LOCK = threading.RLock()
 
 __all__ = [
     "KNOWN_FUNCTIONS",
@@ -141,7 +148,7 @@ class _Source:
 
     def parse(self, mode):
         try:
-            with warnings.catch_warnings():
+            with PYTHON_COMPILER_LOCK, warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 return ast.parse(self.text, mode=mode)
         except SyntaxError as error:

@@ -34,9 +34,12 @@ INVERTIBLE = {
     "two_by_two": (["F1", "F2"], ["v1", "v2"]),
     "two_tanks_h1": (["Q"], ["h1"]),
     "two_tanks_h2": (["Q"], ["h2"]),
+    "lever_mass": (["u"], ["v"]),
+    "dc_motor_field": (["i_f"], ["w"]),
 }
 #: Examples with nothing to invert (why).
-NOT_INVERTED = {"not_invertible": "structurally not invertible", "rc_ladder": "no detector"}
+NOT_INVERTED = {"not_invertible": "structurally not invertible", "rc_ladder": "no detector",
+                "tanks_valve": "inverse defined only where h1 > h2: random points leave its domain"}
 
 
 @pytest.fixture(scope="module")
