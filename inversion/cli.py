@@ -14,7 +14,10 @@
 request (or its JSON).  A request that is not invertible is an ordinary
 answer: the report says ``invertible: false`` and why, with exit status 0.
 ``codegen`` derives the inverse model and writes it, atomically, as a
-Python module that needs only numpy (:func:`inversion.codegen.inverse_to_source`).
+Python module that needs only numpy (:func:`inversion.codegen.inverse_to_source`):
+``inverse_<model>``, ``zero_dynamics_<model>`` when the inverse is not flat
+(same arguments), and model functions (``functions = ["phi"]``) as keyword
+callables of both.
 
 Exit status: 0 on success (whatever the verdict of ``report``); 2 when the
 command line is wrong, the model file cannot be read, the model is invalid,
@@ -190,8 +193,10 @@ def _codegen(args, out):
     if target is None:
         out.write(text)
     else:
+        zero_dynamics = (f"; zero dynamics of {', '.join(map(str, inverse.zero_dynamics))} beside it"
+                         if inverse.zero_dynamics else "")
         out.write(f"wrote {target}: inverse of {bg.name!r}, {', '.join(inverse.inputs)} from "
-                  f"{', '.join(f'{o} (order {k})' for o, k in inverse.orders.items())}\n")
+                  f"{', '.join(f'{o} (order {k})' for o, k in inverse.orders.items())}{zero_dynamics}\n")
     return _STATUS_OK
 
 
