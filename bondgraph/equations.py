@@ -408,16 +408,20 @@ def state_equations(model, *, parameters=None):
     explicit = derivation.explicit
     notes = list(derivation.notes)
     raw = [derivation.raw_rates[s] for s in states]
-    # the implicit form: state derivatives as sympy Derivatives of x(t)
-    as_derivatives = {s: sympy.Derivative(sympy.Function(s.name)(t), t) for s in states}
-    as_derivatives.update(derivation.input_rates)
+    # the implicit form: state derivatives as sympy Derivatives of x(t) (built
+    # only for a DAE: making a Derivative per state costs more than the rest)
+    as_derivatives = {}
 
     def implicit_form(expr):
+        if not as_derivatives:
+            as_derivatives.update({s: sympy.Derivative(sympy.Function(s.name)(t), t) for s in states})
+            as_derivatives.update(derivation.input_rates)
         return _dt_as_derivative(expand_time_derivatives(expr, as_derivatives), bg)
 
     implicit = []
     if is_dae:
-        implicit = [sympy.Eq(as_derivatives[s], implicit_form(e)) for s, e in zip(states, raw)]
+        implicit = [sympy.Eq(sympy.Derivative(sympy.Function(s.name)(t), t), implicit_form(e))
+                    for s, e in zip(states, raw)]
         implicit.extend(sympy.Eq(eq.lhs, implicit_form(eq.rhs)) for eq in unresolved)
     if derivation.rates is not None:
         rhs = [derivation.rates[s] for s in states]
