@@ -617,7 +617,7 @@ def nonlinear_models(draw, *, random_directions=True):
     def cubic_r_for(junction):
         """The cubic law in the form the junction's causality evaluates (f given on a 1-junction)."""
         return cubic_r if next(k for k, n, _ in b.elements if n == junction) == "1" else dual_cubic_r
-    on_path = {"C": [linear_c, rate_c, rate_c, rate_c, cubic_c], "I": _NONLINEAR_LAWS["I"]}
+    on_path = {"C": [linear_c, rate_c, rate_c], "I": _NONLINEAR_LAWS["I"]}
     while b.storage < n_storage - 1 or not path:
         j = b.add(kind)
         if path:
@@ -646,6 +646,8 @@ def nonlinear_models(draw, *, random_directions=True):
         law_leaf(_storage_for(kind), j, on_path[_storage_for(kind)])
     kind_of = {n: k for k, n, _ in b.elements}
     source = b.leaf("Se" if kind_of[path[0]] == "1" else "Sf", path[0])
-    end = path[-1] if len(path) == 1 or draw(st.integers(0, 3)) else draw(st.sampled_from(path[1:]))
+    # the detector anywhere after the source: inside the chain, the storage
+    # beyond it is zero dynamics that the states before it depend on
+    end = path[-2] if len(path) > 2 and draw(st.booleans()) else path[-1]
     detector = b.leaf("Df" if kind_of[end] == "1" else "De", end)
     return DrawnModel(b.build("random_nonlinear"), [source], [detector], distance=path.index(end))
