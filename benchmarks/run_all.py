@@ -11,6 +11,9 @@ causality_scale.py     1e3 to 1e5 bonds, loops up to 1e4          1e3 bonds
 codegen_speed.py       1e6 samples, 5 rounds                      2e4 samples, 2 rounds
 closed_loop_speed.py   figures 7 and 8, 3 runs each               1 run each
 c_latency.py           2e5 C calls, 5 rounds; ARM cross-compile   2e4 calls, 2 rounds
+sizing_speed.py        1000 moves through the generated inverse   50 moves
+monte_carlo.py         50 plants x 2 laws, fig8, 2 workers        2 plants
+voltage_inverse.py     derivations (3) and 1e5 samples            1 derivation, 5e3 samples
 bondgraphtools_...py   N = 4 to 32, then doubling within budget  N = 2, 4
 =====================  =========================================  ==============================
 
@@ -70,11 +73,16 @@ BENCHMARKS = {
     "closed_loop_speed": ("closed_loop_speed.py", ["--repeat", "3"], ["--repeat", "1"]),
     "c_latency": ("c_latency.py", ["--calls", "200000", "--rounds", "5"],
                   ["--calls", "20000", "--rounds", "2", "--python-calls", "300", "--batch", "20000"]),
+    "sizing_speed": ("sizing_speed.py", ["--durations", "1000", "--repeat", "5"],
+                     ["--durations", "50", "--repeat", "1"]),
+    "monte_carlo": ("monte_carlo.py", ["--runs", "50", "--workers", "2"], ["--runs", "2", "--workers", "2"]),
+    "voltage_inverse": ("voltage_inverse.py", ["--repeat", "3", "--samples", "100000"],
+                        ["--repeat", "1", "--samples", "5000"]),
     "bondgraphtools_ladder": ("bondgraphtools_ladder.py", ["--sizes", "4,8,16,32"],
                               ["--sizes", "2,4", "--budget", "1"]),
 }
 ORDER = ("case_study", "ladder", "causality_scale", "codegen_speed", "closed_loop_speed", "c_latency",
-         "bondgraphtools_ladder")
+         "sizing_speed", "monte_carlo", "voltage_inverse", "bondgraphtools_ladder")
 #: The scripts run first, the inline part last: Linux counts the parent's resident set at the
 #: time of the fork in a child's ``ru_maxrss``, so the parent stays small while it starts them.
 RUN_ORDER = ORDER[1:] + ORDER[:1]
@@ -321,6 +329,25 @@ def _section_closed_loop(data):
     return lines
 
 
+def _section_flat(data, prefix=""):
+    """A two-column table of a result's figures (nested keys joined by dots)."""
+    rows = []
+
+    def walk(value, key):
+        if isinstance(value, dict):
+            for k, v in value.items():
+                walk(v, f"{key}.{k}" if key else str(k))
+        elif isinstance(value, float):
+            rows.append([key, f"{value:.4g}"])
+        elif isinstance(value, (int, str, bool)) or value is None:
+            rows.append([key, str(value)])
+        else:
+            rows.append([key, f"({len(value)} values)" if hasattr(value, "__len__") else str(value)])
+
+    walk(data, prefix)
+    return _table(["figure", "value"], rows)
+
+
 def _section_c_latency(data):
     lines = [f"Per call, median of {data['rounds']} rounds; `C, loop in C`: a generated C driver times "
              f"{data['calls']:,} calls with `clock_gettime` (no ctypes overhead); the vectorised numpy figure "
@@ -372,6 +399,10 @@ _SECTIONS = {
     "codegen_speed": ("Generated inverse code (`codegen_speed.py`)", _section_codegen),
     "closed_loop_speed": ("Closed-loop simulation (`closed_loop_speed.py`)", _section_closed_loop),
     "c_latency": ("Generated C: inverse and controller step latency (`c_latency.py`)", _section_c_latency),
+    "sizing_speed": ("Sizing by inversion: samples per second (`sizing_speed.py`)", lambda d: _section_flat(d)),
+    "monte_carlo": ("Closed-loop Monte Carlo (`monte_carlo.py`)", lambda d: _section_flat(d)),
+    "voltage_inverse": ("Case study inverted to the valve voltages (`voltage_inverse.py`)",
+                        lambda d: _section_flat(d)),
     "bondgraphtools_ladder": ("BondGraphTools 0.4.6 comparison (`bondgraphtools_ladder.py`)", _section_bgt),
 }
 
