@@ -221,7 +221,7 @@ class InverseModel:
             g = solve_one(eq, dummy, f"output '{new}' solved for '{old}'")
         except LawInversionError as exc:
             raise InversionError(str(exc)) from None
-        g = sympy.simplify(g)
+        g = sympy.factor_terms(sympy.together(g))  # rational: no simplify needed (it took 0.9 s here)
 
         def swap(expr):
             derivs = sorted((d for d in expr.atoms(sympy.Derivative) if d.expr == old_f),
