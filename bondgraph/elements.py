@@ -844,8 +844,10 @@ class Junction(Element):
         from .relations import Relation
 
         out = [Relation(common(p), common(s), "alg", self.name) for p in ports if p is not s]
-        total = sympy.Add(*[sign(p) * summed(p) for p in ports if p is not w])
-        out.append(Relation(summed(w), -total * sign(w), "alg", self.name))
+        # sum of the signed variables is zero: the weak bond's is minus the others' (one Add, no Mul)
+        sw = sign(w)
+        terms = [summed(p) if sign(p) != sw else -summed(p) for p in ports if p is not w]
+        out.append(Relation(summed(w), sympy.Add(*terms), "alg", self.name))
         return out
 
 

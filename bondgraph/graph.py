@@ -61,7 +61,7 @@ class Bond:
         same end make the bond bicausal (as drawn in the literature).
     """
 
-    __slots__ = ("name", "tail", "head", "tail_port", "head_port", "effort_to", "flow_to", "order")
+    __slots__ = ("name", "tail", "head", "tail_port", "head_port", "effort_to", "flow_to", "order", "_symbols")
 
     def __init__(self, name, tail, head, tail_port="", head_port="", effort_to=None, order=0,
                  flow_to=None):
@@ -79,15 +79,22 @@ class Bond:
         """True when both strokes were fixed by hand on the same end."""
         return self.effort_to is not None and self.effort_to == self.flow_to
 
+    def _pair(self):
+        pair = getattr(self, "_symbols", None)
+        if pair is None or pair[0] != self.name:
+            pair = (self.name, sympy.Symbol(f"e_{self.name}"), sympy.Symbol(f"f_{self.name}"))
+            self._symbols = pair
+        return pair
+
     @property
     def effort(self):
         """The effort symbol ``e_<bond>``."""
-        return sympy.Symbol(f"e_{self.name}")
+        return self._pair()[1]
 
     @property
     def flow(self):
         """The flow symbol ``f_<bond>``."""
-        return sympy.Symbol(f"f_{self.name}")
+        return self._pair()[2]
 
     def other(self, element):
         """The element at the other end."""

@@ -101,7 +101,7 @@ class Port:
         The port's effort (``e_<bond>``) and flow (``sign * f_<bond>``).
     """
 
-    __slots__ = ("element", "port", "bond", "sign", "effort", "flow", "_causality")
+    __slots__ = ("element", "port", "bond", "sign", "effort", "_flow", "_causality")
 
     def __init__(self, element, bond, sign, causality):
         self.element = element
@@ -109,8 +109,14 @@ class Port:
         self.bond = bond
         self.sign = sign
         self.effort = bond.effort
-        self.flow = bond.flow if sign > 0 else -bond.flow
+        self._flow = None
         self._causality = causality
+
+    @property
+    def flow(self):
+        if self._flow is None:
+            self._flow = self.bond.flow if self.sign > 0 else -self.bond.flow
+        return self._flow
 
     def receives(self, var):
         """Whether the element receives ``"effort"`` or ``"flow"`` on this port."""
