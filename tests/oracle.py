@@ -450,22 +450,34 @@ def _storage_for(kind):
 def linear_models(draw, *, max_storage=12, n_sources=(1, 2), n_detectors=(1, 3), random_directions=True):
     """Random linear bond graphs built around a long path from a source to a detector.
 
-    The main path is a chain of junctions alternating 1 and 0, each with the
-    storage element it leaves integral (a ladder of masses and springs, of
-    inductors and capacitors); links are plain bonds, TF or GY, or a spring
-    and a damper in parallel (a 0-junction to a 1-junction holding a C and
-    an R).  Side branches add compliant and inertial elements off the path
-    (zero dynamics), dampers are sprinkled on, and some draws add two
-    inertias in series or a capacitor next to an effort source (derivative
+    The main path is a chain of junctions alternating 1 and 0 (the kind
+    kept across a GY), each with the storage element it leaves integral (a
+    ladder of masses and springs, of inductors and capacitors); links are
+    plain bonds, TF or GY, or a spring and a damper in parallel (a
+    0-junction to a 1-junction holding a C and an R, or the dual).  Side
+    branches add compliant and inertial elements off the path (zero
+    dynamics), dampers are sprinkled on, and some draws add two inertias in
+    series or put an effort source on a capacitor's 0-junction (derivative
     causality).  Every bond direction is drawn at random, unless
     *random_directions* is false: then bonds point along the path, into
-    passive elements and out of sources.
+    passive elements and out of sources.  TF and GY bonds take explicit
+    ports (and random directions) when :func:`two_port_ports_are_free`.
+
+    Parameters
+    ----------
+    max_storage : int
+        At most this many C and I elements.
+    n_sources, n_detectors : (int, int)
+        Ranges of the numbers of sources and detectors.  With two sources,
+        the path is split into two stretches, each from a source to a
+        detector, so that two disjoint causal paths usually exist.
+    random_directions : bool
 
     Returns
     -------
     DrawnModel
-        Sources at the start of the path (and maybe one more elsewhere),
-        detectors two or more storage elements along it (and maybe more).
+        The first source at the start of the path (mostly), the first
+        detector two or more junctions along it.
     """
     b = _Builder(draw, free_ports=two_port_ports_are_free(), random_directions=random_directions)
     length = draw(st.integers(3 if n_sources[0] > 1 else 2, 6))
