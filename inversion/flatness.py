@@ -35,14 +35,23 @@ def lie_derivative(expr, states, rhs):
     return sympy.Add(*[sympy.diff(expr, s) * f for s, f in zip(states, rhs)])
 
 
+def _generic_point(expr, rng):
+    """Random values for the symbols of *expr*, and for the values and derivatives of its
+    undefined functions (``phi(P)``, ``Derivative(phi(P), P)``) taken as generic numbers."""
+    point = {s: sympy.Float(rng.uniform(0.5, 2.0)) for s in sorted(expr.free_symbols, key=str)}
+    atoms = expr.atoms(sympy.Derivative, sympy.Subs) | expr.atoms(sympy.core.function.AppliedUndef)
+    for a in sorted(atoms, key=sympy.default_sort_key):
+        point[a] = sympy.Float(rng.uniform(0.5, 2.0))
+    return point
+
+
 def _is_zero(expr, symbols, *, trials=4, seed=0):
     """Numeric-then-exact test that an expression vanishes identically."""
     if expr == 0:
         return True
     rng = random.Random(seed)
-    syms = sorted(expr.free_symbols, key=str)
     for _ in range(trials):
-        point = {s: sympy.Float(rng.uniform(0.5, 2.0)) for s in syms}
+        point = _generic_point(expr, rng)
         try:
             val = complex(expr.xreplace(point).evalf())
         except (TypeError, ValueError):
@@ -146,10 +155,9 @@ def _generic_rank(matrix, *, seed=1):
     if matrix.shape[0] == 0 or matrix.shape[1] == 0:
         return 0
     rng = random.Random(seed)
-    syms = sorted(matrix.free_symbols, key=str)
     best = 0
     for _ in range(3):
-        point = {s: sympy.Float(rng.uniform(0.5, 2.0)) for s in syms}
+        point = _generic_point(sympy.Add(*matrix), rng)
         try:
             num = matrix.xreplace(point).evalf()
             best = max(best, num.rank(iszerofunc=lambda x: abs(complex(x)) < 1e-9))

@@ -597,6 +597,7 @@ def _scenarios(quick):
 
 
 def _run(args, out, err):
+    from .controller import FlatnessController
     from .feasibility import feasibility
     from .figures import write_figures
     from .inversion_study import inverse_model, structural_reports
@@ -694,6 +695,7 @@ def _run(args, out, err):
 
     progress.stage("simulations (fair plant: improved law, the paper's law, open loop)")
     runs = {law: {} for law in CONTROLLERS}
+    one_step = {}
     opened = {}
     for name, sc in scenarios.items():
         for law in CONTROLLERS:
@@ -702,6 +704,11 @@ def _run(args, out, err):
             callback.done()
         callback = progress.percent(f"{name} open loop")
         opened[name] = simulate(sc, params=params, plant=plant, feedback=False, progress=callback)
+        callback.done()
+        # the improved law again, decoupled in the voltages directly (the one-step inverse)
+        callback = progress.percent(f"{name} improved, one-step route")
+        one_step[name] = simulate(sc, params=params, plant=plant, progress=callback,
+                                  controller=FlatnessController(sc, params, law="improved", route="voltages"))
         callback.done()
     closed = runs["improved"]
     run_metrics = {law: {name: metrics(run) for name, run in by.items()} for law, by in runs.items()}
@@ -729,6 +736,14 @@ def _run(args, out, err):
                  f"initial convergence (t < {m['tracking_from_s']:g} s) max |e_y| "
                  f"{1e3 * (m['initial_max_position_error_m'] or 0.0):.2f} mm, max |e_K| "
                  f"{m['initial_max_stiffness_error_N_per_m'] or 0.0:.0f} N/m")
+
+    for name in scenarios:
+        a, b = runs["improved"][name].signals, one_step[name].signals
+        du = max(float(np.max(np.abs(a["u_P"] - b["u_P"]))), float(np.max(np.abs(a["u_N"] - b["u_N"]))))
+        mb = metrics(one_step[name])
+        emit(f"  {name} improved, one-step route (law decoupled in the voltages, servovalves as MR): max |u "
+             f"difference| {du:.1e} V against the two-step route; max |e_y| "
+             f"{1e3 * mb['max_position_error_m']:.2f} mm, max |e_K| {mb['max_stiffness_error_N_per_m']:.1f} N/m")
 
     progress.stage("measured explanations (first-release plant, fig8)")
     explanations = explanation_runs(scenarios, params, duration=0.4 if args.quick else None)

@@ -14,8 +14,11 @@ with ``a`` computed from the measured pressures through the model and ``v``
 from a filtered derivative of the measured position.
 
 Since q is affine in u (16), decoupling in the flows and then inverting (16)
-is the same as decoupling directly in the voltages; the flows keep the law
-independent of the sign-dependent ``psi(P, sgn u)``.
+is the same as decoupling directly in the voltages (``route="voltages"``: the
+law is derived with the servovalves as modulated resistors, the toolkit's
+one-step inversion).  Measured, not assumed: in closed loop on fig7 and fig8
+the two routes' voltages differ by less than 1e-13 V (the main job's
+section 6, and ``tests/pneumatic_case/test_controller_routes.py``).
 
 Examples
 --------
@@ -39,7 +42,8 @@ from .parameters import CylinderParameters
 from .sensors import DerivativeFilter
 from .servovalve import fit_polynomial_model
 
-__all__ = ["flatness_law", "control_analysis", "FlatnessController", "LAWS", "paper_gains", "improved_gains"]
+__all__ = ["flatness_law", "control_analysis", "voltage_law", "voltage_analysis", "FlatnessController", "LAWS",
+           "ROUTES", "paper_gains", "improved_gains"]
 
 W_Y, W_K = sympy.symbols("w_y w_K")
 
@@ -64,8 +68,36 @@ def flatness_law():
     return linearising_law(analysis, [W_Y, W_K])
 
 
+@functools.lru_cache(maxsize=1)
+def voltage_analysis():
+    """Lie analysis of the control model with the servovalves as MR: inputs (u_P, u_N), outputs (y, K)."""
+    eqs = state_equations(control_model(servo="valve"))
+    inputs = [sympy.Symbol("u_P"), sympy.Symbol("u_N")]
+    outputs = [sympy.Symbol("y"), stiffness_expression()]
+    return eqs, lie_analysis(eqs.states, eqs.rhs, inputs, outputs)
+
+
+def voltage_law():
+    """The linearising law ``{u_P: ..., u_N: ...}`` directly in the voltages (one step).
+
+    It holds the valve model's functions ``phi_X(P_X)``, ``psi_X(P_X)``.
+
+    Examples
+    --------
+    >>> law = voltage_law()
+    >>> sorted(str(s) for s in law), sorted({type(f).__name__ for e in law.values()
+    ...     for f in e.atoms(sympy.core.function.AppliedUndef)})
+    (['u_N', 'u_P'], ['phi_N', 'phi_P', 'psi_N', 'psi_P'])
+    """
+    _, analysis = voltage_analysis()
+    return linearising_law(analysis, [W_Y, W_K])
+
+
 #: Controller laws of :class:`FlatnessController`.
 LAWS = ("paper", "improved")
+#: How the law reaches the voltages: decoupled in the flows then (16) inverted,
+#: or decoupled in the voltages directly (the toolkit's one-step inversion).
+ROUTES = ("flows", "voltages")
 
 
 def paper_gains(params):
@@ -137,6 +169,12 @@ class FlatnessController:
         inverse model along the desired trajectory, voltages from (16) at the
         desired pressures.
 
+    route : {"flows", "voltages"}
+        ``"flows"``: the law decouples in the mass flows, and (16) is
+        inverted for the voltages (two steps).  ``"voltages"``: the law is
+        derived with the servovalves as modulated resistors and gives the
+        voltages directly (one step); of the two branches of ``psi`` the
+        one whose voltage has its sign is kept.
     friction_compensation : bool, optional
         Add the nominal Coulomb friction ``F_coulomb tanh(v_d / v_stribeck)``
         along the desired velocity to the acceleration the pressures must
@@ -160,7 +198,10 @@ class FlatnessController:
     """
 
     def __init__(self, scenario, params=None, *, law="paper", gains=None, valve_model=None, derivative_cutoff=60.0,
-                 feedback=True, friction_compensation=None):
+                 feedback=True, friction_compensation=None, route="flows"):
+        if route not in ROUTES:
+            raise ModelError(f"FlatnessController route must be one of {', '.join(ROUTES)} (got {route!r})")
+        self.route = route
         if law not in LAWS:
             raise ModelError(f"FlatnessController law must be one of {', '.join(LAWS)} (got {law!r})")
         self.scenario = scenario
@@ -192,6 +233,32 @@ class FlatnessController:
         exprs = [law_exprs[sympy.Symbol("q_P")], law_exprs[sympy.Symbol("q_N")], K, accel]
         self._law = compile_scalar_function([e.xreplace(pvals) for e in exprs], x + [W_Y, W_K],
                                             function_name="flatness_law")
+        self._voltages = None
+        if route == "voltages":
+            veqs, _ = voltage_analysis()
+            if [s.name for s in veqs.states] != self._state_names:
+                raise ModelError("the voltage model's states differ from the flow model's")
+            vlaw = voltage_law()
+            vvals = dict(pvals)
+            vvals[sympy.Symbol("P_S")] = float(p.P_S)
+            self._voltages = compile_scalar_function(
+                [vlaw[sympy.Symbol("u_P")].xreplace(vvals), vlaw[sympy.Symbol("u_N")].xreplace(vvals)],
+                x + [W_Y, W_K], function_name="voltage_law")
+            phi = self.valve._scalar_polynomials[0]
+            psi_pos, psi_neg = self.valve._scalar_polynomials[1:]
+
+            def horner(parts):
+                off, scl, coef = parts
+
+                def value(P):
+                    z = off + scl * P
+                    acc = 0.0
+                    for c in coef:
+                        acc = acc * z + c
+                    return acc
+                return value
+
+            self._phi, self._psi_pos, self._psi_neg = horner(phi), horner(psi_pos), horner(psi_neg)
         self.velocity = DerivativeFilter(p.Ts, derivative_cutoff, order=2)
         self._integral_y = 0.0
         self._integral_K = 0.0
@@ -202,6 +269,17 @@ class FlatnessController:
 
             self._feedforward = inverse_model().to_numpy(parameters={k: float(getattr(p, k)) for k in (
                 "S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b")} | {"F_ext": float(p.F_ext)})
+
+    def _one_step(self, args, w_y, w_K):
+        """Voltages from the law in the voltages; per valve, the branch of psi consistent with the sign."""
+        phi, pos, neg = self._phi, self._psi_pos, self._psi_neg
+        uP, uN = self._voltages(*args, w_y, w_K, phi_P=phi, phi_N=phi, psi_P=pos, psi_N=pos)
+        if uP < 0 or uN < 0:
+            vP, vN = self._voltages(*args, w_y, w_K, phi_P=phi, phi_N=phi,
+                                    psi_P=neg if uP < 0 else pos, psi_N=neg if uN < 0 else pos)
+            uP, uN = (vP if uP < 0 else uP), (vN if uN < 0 else uN)
+        limit = self.valve.u_max
+        return min(max(uP, -limit), limit), min(max(uN, -limit), limit)
 
     def reset(self, y0):
         """Start the velocity filter at rest at *y0* and empty the integrators."""
@@ -251,8 +329,11 @@ class FlatnessController:
             w_y -= g["lambda_i"] * self._integral_y
             w_K -= g["lambda_Ki"] * self._integral_K
         qP, qN, _, _ = self._law(*args, w_y, w_K)
-        uP = self.valve.voltage_scalar(qP, PP)
-        uN = self.valve.voltage_scalar(qN, PN)
+        if self._voltages is None:
+            uP = self.valve.voltage_scalar(qP, PP)
+            uN = self.valve.voltage_scalar(qN, PN)
+        else:
+            uP, uN = self._one_step(args, w_y, w_K)
         limit = self.valve.u_max
         self._saturated = abs(uP) >= limit or abs(uN) >= limit
         return uP, uN, {"q_P": qP, "q_N": qN, "K_hat": K, "v_hat": v, "a_hat": a}
