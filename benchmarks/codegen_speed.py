@@ -94,9 +94,10 @@ def plain_expressions(inv, names, *, distribute=True):
     for name in names:
         expr = table[name].xreplace(derivatives).xreplace(functions)
         with distributing(distribute):
-            out[name] = expr.xreplace(values)
+            # the inverse's derivative symbols are Dummies: plain symbols of the same names here
+            out[name] = expr.xreplace(values).xreplace({d: sympy.Symbol(d.name) for d in symbols.values()})
     args = [sympy.Symbol(a) for a in ARGUMENTS]
-    assert [str(s) for s in sorted(symbols.values(), key=lambda s: ARGUMENTS.index(str(s)))] == list(ARGUMENTS)
+    assert sorted(s.name for s in symbols.values()) == sorted(ARGUMENTS)
     for name, expr in out.items():
         extra = expr.free_symbols - set(args)
         assert not extra, f"{name}: unbound symbols {extra}"
