@@ -54,6 +54,7 @@ from sympy.printing.pycode import PythonCodePrinter
 from bondgraph.elements import t as _TIME
 from bondgraph.elements import to_expression
 from bondgraph.exceptions import CodegenError
+from bondgraph.expressions import PYTHON_COMPILER_LOCK
 from bondgraph.files import write_atomic
 
 from .naming import NameTable, NameTablePrinter
@@ -560,7 +561,8 @@ class _ModuleWriter:
         text = self.source(title_lines)
         namespace = {"__name__": "bondgraph_inversion_generated"}
         try:
-            code = compile(text, "<bondgraph-inversion generated>", "exec")
+            with PYTHON_COMPILER_LOCK:
+                code = compile(text, "<bondgraph-inversion generated>", "exec")
         except (SyntaxError, RecursionError, MemoryError, ValueError) as exc:
             raise CodegenError(f"generated code does not compile ({type(exc).__name__}: {_clip(exc, 120)})") from None
         exec(code, namespace)  # noqa: S102 - checked generated text: escaped literals, table identifiers
@@ -570,7 +572,8 @@ class _ModuleWriter:
 def _check_generated(text):
     """The generated module parses and its functions refer only to names it defines."""
     try:
-        tree = ast.parse(text)
+        with PYTHON_COMPILER_LOCK:
+            tree = ast.parse(text)
     except (SyntaxError, RecursionError, MemoryError, ValueError) as exc:
         raise CodegenError(f"generated code does not parse ({type(exc).__name__}: {_clip(exc, 120)})") from None
     defined = set()

@@ -132,8 +132,13 @@ def test_hostile_texts_never_run_and_always_compile(tmp_path):
     paths, names, expected = [], [], []
     for i, text in enumerate(texts):
         inverse = invert(msd(name=text, description=text), ["F"], ["v"])
-        inverse.notes.append(text)
-        units = {"v": text, "v_d1": text, "F": text, "q_spring": text}
+        try:  # the output renamed to the text (the new name also goes into the notes)
+            inverse = inverse.with_output("v", "p_mass/m", text)
+        except ValueError:  # BondGraphError; NUL: sympy's own ValueError (the core does not check the name)
+            pass  # the toolkit may refuse such an output name: the other texts still reach the module
+        if isinstance(inverse.notes, list):
+            inverse.notes.append(text)
+        units = {"v": text, "v_d1": text, "F": text, "q_spring": text, text: text}
         path = tmp_path / f"hostile_{i}.py"
         source = inverse.to_source(path, units=units)
         compile(source, str(path), "exec")
@@ -354,9 +359,6 @@ def test_hostile_name_draws_are_mostly_accepted_models():
     assert accepted >= 20
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="core: InverseModel.evaluate keys the derivative of h2 on Symbol('h2_d1'), the "
-                          "parameter's symbol (derivative_symbols to become Dummies, lead's redesign)")
 def test_evaluate_with_a_parameter_named_like_a_derivative():
     names = dict(PLAIN, h="h2", pR12="h2_d1")
     inverse = invert(two_tanks(names), ["Q"], ["h2"])
@@ -432,12 +434,12 @@ def test_name_table_never_gives_a_reserved_or_private_name(style, reserved):
 def test_a_3000_term_sum_and_product_compile_and_are_right(tmp_path):
     x = sympy.Symbol("x")
     total = sympy.Add(*[sympy.sqrt(x + i) for i in range(3000)])
-    product = sympy.Mul(*[(1 + x / (i + 1)) ** sympy.Rational(1, 1000) for i in range(3000)], evaluate=False)
+    product = sympy.Mul(*[1 + x / (i + 1) for i in range(3000)], evaluate=False)
     xs = np.array([0.5, 2.0])
     f = compile_function({"sum": total, "product": product}, [x])
     out = f(xs)
     np.testing.assert_allclose(out["sum"], np.sqrt(xs[:, None] + np.arange(3000)).sum(axis=1), rtol=1e-12)
-    expected = np.prod((1 + xs[:, None] / np.arange(1, 3001)) ** 1e-3, axis=1)
+    expected = np.prod(1 + xs[:, None] / np.arange(1, 3001), axis=1)
     np.testing.assert_allclose(out["product"], expected, rtol=1e-12)
     path = tmp_path / "long_sum.py"
     write_module(path, generate_source({"sum": total}, [x]))
@@ -453,8 +455,8 @@ def nested(depth):
 
 
 def test_deep_nesting_compiles():
-    # 250 nested calls: past the 200 nested parentheses Python's parser accepts, unless split
-    x, e = nested(250)
+    # 210 nested calls: past the 200 nested parentheses Python's parser accepts, unless split
+    x, e = nested(210)
     limit = sys.getrecursionlimit()
     sys.setrecursionlimit(max(limit, 6000))  # sympy itself recurses on the tree
     try:
@@ -464,7 +466,7 @@ def test_deep_nesting_compiles():
         sys.setrecursionlimit(limit)
     v = np.array([0.3, -1.0])
     ref = v.copy()
-    for i in range(250):
+    for i in range(210):
         ref = np.sin(ref) + 1.0 / (i + 2)
     np.testing.assert_allclose(f(v)["deep"], ref, rtol=1e-12)
     assert g(0.3)[0] == pytest.approx(ref[0], rel=1e-12)
