@@ -204,6 +204,8 @@ class BondGraph:
         if (not isinstance(name, str) or not name.isascii() or not name.isidentifier()
                 or name.startswith("__")):
             raise ModelError(f"parameter name {name!r:.100} is not valid (an ASCII identifier)")
+        if name == "t":
+            raise ModelError("parameter name 't' is the time symbol of every model: choose another name")
         if value is not None:
             if isinstance(value, (bool, str, bytes)):
                 raise ModelError(f"parameter '{name}': value must be a number or None "
@@ -533,6 +535,27 @@ class BondGraph:
         for p in self.parameters:
             if p in owners:
                 out.append(f"parameter '{p}' has the name of the {owners[p]}")
+        # the variables of the bonds and the constants are names too: a
+        # parameter, signal or state with such a name would be the same symbol
+        from .expressions import KNOWN_CONSTANTS
+
+        bond_variables = {}
+        for bond in self._bonds.values():
+            bond_variables[f"e_{bond.name}"] = f"the effort of bond '{bond.name}'"
+            bond_variables[f"f_{bond.name}"] = f"the flow of bond '{bond.name}'"
+        constants_used = set()
+        for element in self:
+            for expr in element.expressions().values():
+                if isinstance(expr, sympy.Basic):
+                    constants_used.update(n for n, c in KNOWN_CONSTANTS.items() if expr.has(c))
+        for name, what in list(owners.items()) + [(p, "parameter") for p in self.parameters]:
+            label = what if what != "parameter" else f"parameter '{name}'"
+            if name in bond_variables:
+                out.append(f"{label} is named '{name}', {bond_variables[name]}: rename one of them")
+            elif name in constants_used:
+                # typed in Python, 'pi' and 'E' in a law are the constants, not this name
+                out.append(f"{label} is named '{name}', and a law uses the constant {name}: write the law "
+                           f"with sympy.Symbol({name!r}) or choose another name")
         globals_ = known | set(owners)
         for element in self:
             bonds = self.bonds_of(element.name)

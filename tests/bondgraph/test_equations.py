@@ -360,7 +360,9 @@ def test_as_dict_round_trip_with_names_sympy_reserves():
     # E, S and I mean exp(1), the singleton registry and sqrt(-1) to a bare
     # sympify; the name lists of as_dict let a reader parse them as symbols.
     bg = BondGraph("reserved", parameters={"E": 2.0, "S": 3.0})
-    bg.add(Se("I"), OneJunction("J"), R("Rx", parameter="S"), C("Cx", parameter="E"))
+    # typed as text, "E" would be Euler's number (the model refuses that clash):
+    # the parameter is given as a symbol
+    bg.add(Se("I"), OneJunction("J"), R("Rx", parameter="S"), C("Cx", parameter=sympy.Symbol("E")))
     for a, b in [("I", "J"), ("J", "Rx"), ("J", "Cx")]:
         bg.connect(a, b)
     eqs = state_equations(bg)

@@ -315,7 +315,7 @@ DERIVED_NAMES = ["y_d1", "h_d1", "h_d2", "e_b1", "f_b2", "e_J1", "f_R12", "q_C2"
                  "cse0", "t0", "v2x", "h_", "h_2", "evaluate", "inverse_model", "zero_dynamics_model",
                  "ARGUMENTS", "ZERO_DYNAMICS_STATES", "args", "res", "out", "shape"]
 PARAMETER_ONLY = ["lambda", "def", "class", "_d_x", "_D0", "_cse0", "_x0", "_np", "_float", "__init__"]
-#: Names the core itself conflates with other symbols (see the strict xfails below).
+#: Names that would be the same sympy objects as the core's own (refused by the model, tested below).
 CORE_CONFLATED = ["pi", "E", "e_b1", "f_b2"]
 ELEMENT_NAMES = [n for n in BUILTIN_NAMES + MODULE_NAMES + DERIVED_NAMES if n not in CORE_CONFLATED]
 PARAMETER_NAMES = [n for n in ELEMENT_NAMES + PARAMETER_ONLY if n not in CORE_CONFLATED]
@@ -370,35 +370,35 @@ def test_evaluate_with_a_parameter_named_like_a_derivative():
 
 
 @pytest.mark.parametrize("parameter", CORE_CONFLATED)
-@pytest.mark.xfail(strict=True, raises=(AssertionError, BondGraphError),
-                   reason="core: a parameter named like a bond variable (e_b1, f_b2) or a constant (pi, E) is "
-                          "the same sympy object as that variable or constant; the model should refuse the name "
-                          "or keep it apart")
-def test_parameter_named_like_a_bond_variable_or_constant(parameter):
+def test_parameter_named_like_a_bond_variable_or_constant_is_refused_by_name(parameter):
+    # a parameter named like a bond variable (e_b1, f_b2) or a constant a law uses (pi, E) would be
+    # the same sympy object as that variable or constant: the model refuses the name
     for sensor_at in ("J1", "J2"):
-        numbers, _ = tank_numbers(dict(PLAIN, pR2=parameter), sensor_at, TANK_ARGS[sensor_at])
+        try:
+            numbers, _ = tank_numbers(dict(PLAIN, pR2=parameter), sensor_at, TANK_ARGS[sensor_at])
+        except BondGraphError as exc:
+            assert parameter in str(exc)
+            continue
         assert numbers == plain_numbers(sensor_at)
 
 
 @pytest.mark.parametrize("element", ["e_b1", "f_b2"])
-@pytest.mark.xfail(strict=True, raises=BondGraphError,
-                   reason="core: a detector named like a bond variable is refused by invert "
-                          "('e_b1 is computed twice'), not by validation, and only in some models")
-def test_element_named_like_a_bond_variable(element):
+def test_element_named_like_a_bond_variable_is_refused_by_validation(element):
+    checked = 0
     for sensor_at in ("J1", "J2"):
-        numbers, _ = tank_numbers(dict(PLAIN, h=element), sensor_at, TANK_ARGS[sensor_at])
-        assert numbers == plain_numbers(sensor_at)
+        bg = two_tanks(dict(PLAIN, h=element), sensor_at=sensor_at)
+        names = {f"{v}_{b}" for b in bg.bonds for v in "ef"}
+        if element not in names:
+            continue  # this model has no bond of that name: nothing to clash with
+        checked += 1
+        with pytest.raises(ModelError, match=element):
+            bg.validate()
+    assert checked
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="core: the API accepts a parameter named 't' (the model file refuses it); it is "
-                          "then the time symbol and the inverse differentiates it")
-def test_parameter_named_t_is_refused_or_harmless():
-    try:
-        numbers, _ = tank_numbers(dict(PLAIN, pR12="t"), "J2", TANK_ARGS["J2"])
-    except BondGraphError:
-        return
-    assert numbers == plain_numbers("J2")
+def test_parameter_named_t_is_refused():
+    with pytest.raises(BondGraphError, match="'t' is the time symbol"):
+        tank_numbers(dict(PLAIN, pR12="t"), "J2", TANK_ARGS["J2"])
 
 
 def test_name_table_keys_on_objects_not_names():
