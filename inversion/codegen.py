@@ -720,8 +720,8 @@ def _inverse_parts(inverse, parameters, bind_parameters):
     """
     keys = sorted(inverse.derivative_symbols(), key=lambda kv: (inverse.outputs.index(kv[0]), kv[1]))
     dsyms = {(name, k): sympy.Dummy(name if k == 0 else f"{name}_d{k}") for name, k in keys}
-    exprs = {k: inverse._to_plain(v, dsyms) for k, v in inverse.expressions().items()}
-    rates = {str(z): inverse._to_plain(r, dsyms) for z, r in inverse.zero_dynamics.items()}
+    exprs = {k: inverse.to_plain(v, dsyms) for k, v in inverse.expressions().items()}
+    rates = {str(z): inverse.to_plain(r, dsyms) for z, r in inverse.zero_dynamics.items()}
     args = [dsyms[k] for k in keys] + list(inverse.zero_dynamics)
     everything = list(exprs.values()) + list(rates.values())
     if bind_parameters:

@@ -200,6 +200,8 @@ class InverseModel:
         -------
         InverseModel
         """
+        if not isinstance(new, str) or not new.isascii() or not new.isidentifier() or new.startswith("_"):
+            raise InversionError(f"new output name {new!r:.100} is not valid (an ASCII identifier, not starting with _)")
         if old not in self.output_functions:
             raise InversionError(f"'{old}' is not an output of this inverse model ({', '.join(self.outputs)})")
         if isinstance(expression, str):
@@ -274,7 +276,25 @@ class InverseModel:
             self._derivative_symbols = out
         return dict(self._derivative_symbols)
 
-    def _to_plain(self, expr, dsyms):
+    def to_plain(self, expr, symbols=None):
+        """*expr* with each output and derivative replaced by its symbol of :meth:`derivative_symbols`.
+
+        Parameters
+        ----------
+        expr : sympy.Expr
+        symbols : dict, optional
+            ``(output, k) -> symbol`` (default: :meth:`derivative_symbols`).
+
+        Examples
+        --------
+        >>> from bondgraph import BondGraph, Se, I, R, OneJunction, Df
+        >>> bg = BondGraph("m"); bg.add(Se("F"), OneJunction("J"), I("m"), R("b"), Df("v"))
+        >>> for a, b in [("F", "J"), ("J", "m"), ("J", "b"), ("J", "v")]: _ = bg.connect(a, b)
+        >>> inv = invert(bg, ["F"], ["v"])
+        >>> inv.to_plain(inv.inputs["F"])
+        _v*b + _v_d1*m
+        """
+        dsyms = self.derivative_symbols() if symbols is None else symbols
         rep = {}
         for (name, k), sym in sorted(dsyms.items(), key=lambda kv: -kv[0][1]):
             f = self.output_functions[name]
@@ -336,7 +356,7 @@ class InverseModel:
         results = {}
         args = list(columns) + zsyms
         for label, expr in self.expressions().items():
-            plain = self._to_plain(expr, dsyms).xreplace(pvals)
+            plain = self.to_plain(expr, dsyms).xreplace(pvals)
             leftover = plain.free_symbols - set(args) - {t}
             if leftover:
                 raise ModelError(
@@ -364,7 +384,7 @@ class InverseModel:
         from scipy.integrate import solve_ivp
 
         zsyms = list(self.zero_dynamics)
-        exprs = [self._to_plain(e, dsyms).xreplace(pvals) for e in self.zero_dynamics.values()]
+        exprs = [self.to_plain(e, dsyms).xreplace(pvals) for e in self.zero_dynamics.values()]
         dlist = list(dsyms.items())
         f = sympy.lambdify([t, zsyms] + [s for _, s in dlist], exprs, modules="numpy")
         given = dict(z0 or {})

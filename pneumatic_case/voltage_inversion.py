@@ -77,9 +77,9 @@ def _plain_voltages(params):
     values = _numeric(params)
     exprs = {}
     for name in ("u_P", "u_N"):
-        exprs[name] = inv._to_plain(inv.inputs[name], dsyms).xreplace(values)
+        exprs[name] = inv.to_plain(inv.inputs[name], dsyms).xreplace(values)
         # psi_X's argument is the chamber pressure the valve sees
-        exprs[f"P_{name[-1]}"] = inv._to_plain(inv.conditions[name].args[0], dsyms).xreplace(values)
+        exprs[f"P_{name[-1]}"] = inv.to_plain(inv.conditions[name].args[0], dsyms).xreplace(values)
     return args, exprs
 
 
