@@ -344,6 +344,29 @@ class Element(metaclass=_FrozenAfterInit):
         """A new element with the same name and attributes."""
         return type(self)(self.name, **self.attributes())
 
+    #: constructor arguments a model file cannot hold (objects made by the toolkit)
+    _internal_arguments = ()
+    #: False for elements only the toolkit builds (they have no file form)
+    _in_files = True
+
+    @classmethod
+    def file_keys(cls):
+        """Keys of the element's table in a model file: its constructor's keyword arguments.
+
+        None for an element type that only the toolkit builds.
+
+        Examples
+        --------
+        >>> R.file_keys(), MR.file_keys()
+        (('parameter', 'law'), ('parameter', 'law', 'inputs'))
+        """
+        if not cls._in_files:
+            return None
+        import inspect
+
+        params = inspect.signature(cls.__init__).parameters
+        return tuple(p for p in params if p not in ("self", "name") and p not in cls._internal_arguments)
+
     def replace(self, **changes):
         """A new element with some constructor arguments changed (``name`` too).
 
@@ -527,6 +550,7 @@ class SeSf(Element):
     """
 
     kind = "SeSf"
+    _internal_arguments = ("power_in",)
 
     def fixed_strokes(self, bonds):
         return [("e", bonds[0], False), ("f", bonds[0], False)]
@@ -678,6 +702,7 @@ class DeDf(Element):
     """
 
     kind = "DeDf"
+    _internal_arguments = ("original",)
 
     def fixed_strokes(self, bonds):
         return [("e", bonds[0], True), ("f", bonds[0], True)]
@@ -728,6 +753,7 @@ class SignalDetector(Element):
     """
 
     kind = "SignalDetector"
+    _in_files = False
 
     def __init__(self, name, *, original, signal):
         super().__init__(name)

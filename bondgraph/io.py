@@ -115,27 +115,10 @@ _MAX_SHOWN = 20
 _TOP_KEYS = ("name", "description", "functions", "parameters", "element", "bond")
 _BOND_KEYS = ("from", "to", "name", "from_port", "to_port", "effort_to", "flow_to")
 
-_SOURCE_KEYS = ("value", "inputs")
-_TWO_PORT_KEYS = ("parameter",)
-_MODULATED_TWO_PORT_KEYS = ("parameter", "inputs")
-_ONE_PORT_STORAGE_KEYS = ("parameter", "law", "state", "rate", "output")
-_FIELD_KEYS = ("ports", "states", "rates", "outputs")
-
-#: Keys an element table may hold besides ``name`` and ``type``, by type; the
-#: keys are the keyword arguments of the element's constructor.
-_ELEMENT_KEYS = {
-    "Se": _SOURCE_KEYS, "Sf": _SOURCE_KEYS, "MSe": _SOURCE_KEYS, "MSf": _SOURCE_KEYS,
-    "SeSf": ("effort", "flow", "inputs", "signal"),
-    "De": (), "Df": (), "Dq": (), "Dp": (), "DeDf": (),
-    "0": (), "1": (),
-    "TF": _TWO_PORT_KEYS, "MTF": _MODULATED_TWO_PORT_KEYS, "GY": _TWO_PORT_KEYS,
-    "MGY": _MODULATED_TWO_PORT_KEYS,
-    "R": ("parameter", "law"),
-    "MR": ("parameter", "law", "inputs"),
-    "RField": ("ports", "laws"),
-    "C": _ONE_PORT_STORAGE_KEYS, "I": _ONE_PORT_STORAGE_KEYS,
-    "CField": _FIELD_KEYS, "IField": _FIELD_KEYS,
-}
+#: Keys an element table may hold besides ``name`` and ``type``, by type: the
+#: keyword arguments of the element's constructor (``Element.file_keys``), so
+#: that a new element type needs nothing here.
+_ELEMENT_KEYS = {kind: cls.file_keys() for kind, cls in ELEMENT_TYPES.items() if cls.file_keys() is not None}
 _EXPRESSION_KEYS = {"value", "parameter", "rate", "output", "effort", "flow", "signal"}
 _TABLE_KEYS = {"rates", "outputs", "laws"}
 _LIST_KEYS = {"inputs", "ports", "states"}
