@@ -1,13 +1,20 @@
 """Bond-graph elements and their constitutive laws.
 
 Each element owns its *local* names: ``e`` and ``f`` for the effort and flow
-of a one-port, ``e1, f1, e2, f2`` for the two ports of a TF or GY (port 1 is
-the bond pointing into the element, port 2 the bond pointing out),
+of a one-port, ``e1, f1, e2, f2`` for the two ports of a TF or GY (port 1
+takes power in, port 2 gives it out; by default the bond pointing into the
+element is port 1),
 ``e_<port>, f_<port>`` for a named port of a field, the energy variable ``q``
 (C) or ``p`` (I) of a linear or energy-form storage element, or the state
 names a user chose for a storage field in rate form.  Laws are sympy
 expressions of these local names, of parameters, of signals (detector
 outputs and external inputs) and of the shared time symbol ``t``.
+
+Each element type is the one home of its behaviour: its sign convention
+(:attr:`Element.power_in`, :meth:`Element.port_sign`), what SCAP does at it
+(:attr:`Element.causal_rule`, :meth:`Element.fixed_strokes`), its relations
+given the strokes (:meth:`Element.relations`), its laws in acausal form
+(``residuals``) and its model-file keys (:meth:`Element.file_keys`).
 
 Conventions of the linear laws (one parameter each):
 
@@ -909,7 +916,11 @@ class OneJunction(Junction):
 
 
 class TwoPort(Element):
-    """Base of TF and GY: port 1 is the bond into the element, port 2 out."""
+    """Base of TF and GY: port 1 takes power in, port 2 gives it out.
+
+    A bond drawn against its port's convention has its flow sign-corrected
+    (``BondGraph.connect(..., head_port="2")`` puts a bond pointing in on port 2).
+    """
 
     n_bonds = 2
     default_prefix = ""
