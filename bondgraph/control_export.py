@@ -213,6 +213,16 @@ def vector_function(exprs, args, where):
     return evaluate
 
 
+def _prepared(model, outputs, parameters, where):
+    """Explicit equations, the chosen outputs and the numeric parameters they use."""
+    eqs = explicit_equations(model, where)
+    chosen = selected_outputs(eqs, outputs, where)
+    used = set()
+    for expr in list(eqs.rhs) + list(chosen.values()):
+        used |= expr.free_symbols
+    return eqs, chosen, bound_parameters(eqs.graph, used, parameters, where)
+
+
 def to_control(model, *, parameters=None, outputs=None):
     """The forward model as a ``control.NonlinearIOSystem`` with named signals.
 
@@ -260,12 +270,7 @@ def to_control(model, *, parameters=None, outputs=None):
     """
     control = import_control()
     where = "to_control"
-    eqs = explicit_equations(model, where)
-    chosen = selected_outputs(eqs, outputs, where)
-    used = set()
-    for expr in list(eqs.rhs) + list(chosen.values()):
-        used |= expr.free_symbols
-    defaults = bound_parameters(eqs.graph, used, parameters, where)
+    eqs, chosen, defaults = _prepared(model, outputs, parameters, where)
     psyms = [sympy.Symbol(n) for n in defaults]
     args = [t] + list(eqs.states) + list(eqs.inputs) + psyms
     name = eqs.graph.name
@@ -392,12 +397,7 @@ def linearize(model, x0=None, u0=None, *, parameters=None, outputs=None, time=0.
     """
     control = import_control()
     where = "linearize"
-    eqs = explicit_equations(model, where)
-    chosen = selected_outputs(eqs, outputs, where)
-    used = set()
-    for expr in list(eqs.rhs) + list(chosen.values()):
-        used |= expr.free_symbols
-    values = bound_parameters(eqs.graph, used, parameters, where)
+    eqs, chosen, values = _prepared(model, outputs, parameters, where)
     try:
         moment = float(time)
     except (TypeError, ValueError):
