@@ -140,10 +140,9 @@ class _Progress:
 
 
 def _numeric(params):
-    names = ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b")
-    values = {name: float(getattr(params, name)) for name in names}
-    values["F_ext"] = float(params.F_ext)
-    return values
+    from .models import CONTROL_PARAMETERS
+
+    return params.numeric(CONTROL_PARAMETERS)
 
 
 def hand_derivation_check(params, *, n_points=8, seed=0):

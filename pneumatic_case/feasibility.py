@@ -194,10 +194,9 @@ class FeasibilityResult:
 
 
 def _numeric_parameters(params):
-    names = ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b")
-    values = {name: float(getattr(params, name)) for name in names}
-    values["F_ext"] = float(params.F_ext)
-    return values
+    from .models import CONTROL_PARAMETERS
+
+    return params.numeric(CONTROL_PARAMETERS)
 
 
 def _violation(name, unit, record, limit):

@@ -336,6 +336,19 @@ class CylinderParameters:
         """
         return dataclasses.asdict(self)
 
+    def numeric(self, names):
+        """Values of the named fields and derived quantities as floats (name -> float).
+
+        The one place a model's parameter values are read from this object
+        (``models.CONTROL_PARAMETERS`` for the control model).
+
+        Examples
+        --------
+        >>> CylinderParameters().numeric(["M", "l"])
+        {'M': 17.0, 'l': 0.5}
+        """
+        return {name: float(getattr(self, name)) for name in names}
+
     # -- derived quantities -----------------------------------------------------------
     @property
     def c_v(self):

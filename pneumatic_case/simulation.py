@@ -102,10 +102,9 @@ def initial_pressures(y0, K0, params):
 
 
 def _numeric(params):
-    names = ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b")
-    values = {k: float(getattr(params, k)) for k in names}
-    values["F_ext"] = float(params.F_ext)
-    return values
+    from .models import CONTROL_PARAMETERS
+
+    return params.numeric(CONTROL_PARAMETERS)
 
 
 def _stiffness(y, P_P, P_N, p):

@@ -63,10 +63,9 @@ def voltage_report():
 
 
 def _numeric(params):
-    names = ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b", "P_S")
-    values = {sympy.Symbol(n): float(getattr(params, n)) for n in names}
-    values[sympy.Symbol("F_ext")] = float(params.F_ext)
-    return values
+    from .models import CONTROL_PARAMETERS
+
+    return {sympy.Symbol(n): v for n, v in params.numeric(CONTROL_PARAMETERS + ("P_S",)).items()}
 
 
 def _plain_voltages(params):
