@@ -321,6 +321,13 @@ def metrics(run, *, settle=0.3, transient=None, u_max=10.0):
     if transient is None:
         transient = 0.0 if getattr(run, "start_on_desired", True) else settle
     tracking = t >= transient - 1e-12
+    if not tracking.any():
+        from bondgraph.exceptions import ModelError
+
+        raise ModelError(
+            f"metrics: the run ends at t = {t[-1]:g} s, before the tracking window starts at {transient:g} s "
+            "(run longer, or pass transient=0)"
+        )
     early = ~tracking
     P = np.concatenate([s["P_P"], s["P_N"]]) / 1e5
     u = np.concatenate([s["u_P"], s["u_N"]])

@@ -183,3 +183,14 @@ def test_scenario_shortened_by_duration_keeps_the_sampling():
     sc = dataclasses.replace(figure7(), duration=0.1)
     run = simulate(sc, duration=0.05)
     assert run.t.size == 51 and np.allclose(np.diff(run.t), PARAMS.Ts)
+
+
+def test_metrics_of_a_run_shorter_than_the_transient_window_say_so():
+    from bondgraph.exceptions import ModelError
+    from pneumatic_case.scenarios import figure7
+    from pneumatic_case.simulation import metrics, simulate
+
+    run = simulate(figure7(), duration=0.1)
+    with pytest.raises(ModelError, match="before the tracking window"):
+        metrics(run)
+    assert metrics(run, transient=0.0)["max_position_error_m"] >= 0.0
