@@ -307,9 +307,14 @@ class StateEquations:
             if unknown:
                 raise ModelError(f"initial value for unknown state(s): {', '.join(sorted(unknown))}")
             x0 = [float(x0.get(s.name, 0.0)) for s in self.states]
-        x0 = np.asarray(x0, dtype=float)
-        if x0.shape != (len(self.states),):
-            raise ModelError(f"x0 must have {len(self.states)} values (got {x0.size})")
+        from .numeric_checks import BoundedRhs, finite_vector, time_grid, time_span
+
+        x0 = finite_vector(x0, "x0", len(self.states))
+        t_span = time_span(t_span, "t_span")
+        if t_eval is not None:
+            t_eval = time_grid(t_eval, "t_eval")
+            if t_eval[0] < t_span[0] or t_eval[-1] > t_span[1]:
+                raise ModelError(f"t_eval: the times must lie within t_span {t_span}")
         ufuncs = []
         given = dict(inputs or {})
         unknown = set(given) - {u.name for u in self.inputs}
@@ -319,8 +324,7 @@ class StateEquations:
             v = given.get(u.name, 0.0)
             ufuncs.append(v if callable(v) else (lambda _t, c=float(v): c))
 
-        def rhs(time, x):
-            return f(time, x, [g(time) for g in ufuncs])
+        rhs = BoundedRhs(lambda time, x: f(time, x, [g(time) for g in ufuncs]), f"simulation of {self.graph.name!r}")
 
         sol = solve_ivp(rhs, t_span, x0, t_eval=t_eval, method=method, rtol=rtol, atol=atol)
         if not sol.success:

@@ -25,6 +25,7 @@ import sympy
 from bondgraph.causal_model import CausalModel
 from bondgraph.elements import DeDf, SignalDetector, Source, t, to_expression
 from bondgraph.exceptions import (
+    EquationError,
     InversionError,
     LawInversionError,
     ModelError,
@@ -326,8 +327,10 @@ class InverseModel:
         -------
         InverseEvaluation
         """
+        from bondgraph.numeric_checks import time_grid
+
         self.check_fresh()
-        time = np.asarray(time, dtype=float)
+        time = time_grid(time, "evaluate: time")
         missing = [o for o in self.outputs if o not in trajectories]
         if missing:
             raise TrajectoryError(f"no trajectory given for output(s) {', '.join(missing)}")
@@ -394,7 +397,9 @@ class InverseModel:
                 f"z0 names unknown zero-dynamics state(s) {', '.join(sorted(unknown))} "
                 f"(zero dynamics: {', '.join(map(str, zsyms)) or 'none'})"
             )
-        x0 = [float(given.get(str(z), 0.0)) for z in zsyms]
+        from bondgraph.numeric_checks import BoundedRhs, finite_vector
+
+        x0 = finite_vector([given.get(str(z), 0.0) for z in zsyms], "z0", len(zsyms))
 
         def outputs_at(tt):
             vals = []
@@ -403,8 +408,14 @@ class InverseModel:
                 vals.append(float(traj(tt, derivative=k)) if callable(traj) else (float(traj) if k == 0 else 0.0))
             return vals
 
-        sol = solve_ivp(lambda tt, z: np.array(f(tt, z, *outputs_at(tt)), dtype=float),
-                        (time[0], time[-1]), x0, t_eval=time, rtol=rtol, atol=atol, method="LSODA")
+        rates = BoundedRhs(lambda tt, z: np.array(f(tt, z, *outputs_at(tt)), dtype=float),
+                           "zero dynamics of the inverse model")
+        if time.size == 1:
+            return {z: np.array([x0[i]]) for i, z in enumerate(zsyms)}
+        try:
+            sol = solve_ivp(rates, (time[0], time[-1]), x0, t_eval=time, rtol=rtol, atol=atol, method="LSODA")
+        except EquationError as exc:
+            raise InversionError(str(exc)) from None
         if not sol.success:
             raise InversionError(f"zero dynamics integration failed: {sol.message}")
         return {z: sol.y[i] for i, z in enumerate(zsyms)}

@@ -1,0 +1,106 @@
+"""Checks of numeric arguments: time grids, initial states, bounded integration.
+
+One home for the checks every simulation or evaluation makes of what it is
+given, so that bad values get the project's errors naming the argument
+(never a raw ``IndexError`` from numpy or a solver that never returns).
+
+Examples
+--------
+>>> time_grid([0.0, 0.5, 1.0], "time").tolist()
+[0.0, 0.5, 1.0]
+>>> time_grid([0.0, float("nan")], "time")
+Traceback (most recent call last):
+...
+bondgraph.exceptions.TrajectoryError: time: every value must be finite (got nan at index 1)
+"""
+
+import numpy as np
+
+from .exceptions import EquationError, ModelError, TrajectoryError
+
+__all__ = ["time_grid", "time_span", "finite_vector", "BoundedRhs", "MAX_RHS_EVALUATIONS"]
+
+#: An integration is stopped after this many right-hand-side evaluations (a
+#: huge time span or a stiff blow-up would otherwise run for ever).
+MAX_RHS_EVALUATIONS = 500_000
+
+
+def _finite(values, what):
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        i = int(bad[0])
+        raise TrajectoryError(f"{what}: every value must be finite (got {float(values.flat[i])!r} at index {i})")
+
+
+def time_grid(values, what="time"):
+    """A non-empty, finite, strictly increasing 1-d array of times."""
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise TrajectoryError(f"{what}: expected an array of times (got {type(values).__name__})") from None
+    arr = arr.reshape(-1) if arr.ndim == 0 else arr
+    if arr.ndim != 1:
+        raise TrajectoryError(f"{what}: expected a 1-d array of times (got shape {arr.shape})")
+    if arr.size == 0:
+        raise TrajectoryError(f"{what}: the time grid is empty")
+    _finite(arr, what)
+    steps = np.diff(arr)
+    if np.any(steps <= 0):
+        i = int(np.flatnonzero(steps <= 0)[0])
+        raise TrajectoryError(f"{what}: times must be strictly increasing (t[{i}] = {arr[i]:g}, "
+                              f"t[{i + 1}] = {arr[i + 1]:g})")
+    return arr
+
+
+def time_span(span, what="t_span"):
+    """``(t0, t1)`` with finite ``t0 < t1``."""
+    try:
+        t0, t1 = (float(v) for v in span)
+    except (TypeError, ValueError):
+        raise TrajectoryError(f"{what}: expected two times (t0, t1) (got {span!r:.100})") from None
+    _finite(np.array([t0, t1]), what)
+    if not t1 > t0:
+        raise TrajectoryError(f"{what}: the end must be after the start (got {t0:g}, {t1:g})")
+    return t0, t1
+
+
+def finite_vector(values, what, size):
+    """A finite float vector of *size* values."""
+    try:
+        arr = np.asarray(values, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ModelError(f"{what}: expected {size} numbers (got {values!r:.100})") from None
+    if arr.size != size:
+        raise ModelError(f"{what}: expected {size} values (got {arr.size})")
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        raise ModelError(f"{what}: value {int(bad[0])} is not finite ({float(arr[int(bad[0])])!r})")
+    return arr
+
+
+class BoundedRhs:
+    """A right-hand side that refuses to be evaluated more than *limit* times.
+
+    Examples
+    --------
+    >>> f = BoundedRhs(lambda t, x: -x, "test", limit=2)
+    >>> float(f(0.0, 1.0)), float(f(0.0, 2.0))
+    (-1.0, -2.0)
+    >>> f(0.0, 3.0)
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.EquationError: test: integration stopped after 2 evaluations of the rates (time span too long, or the solution blows up)
+    """
+
+    def __init__(self, function, what, *, limit=None):
+        self.function = function
+        self.what = what
+        self.limit = MAX_RHS_EVALUATIONS if limit is None else int(limit)
+        self.count = 0
+
+    def __call__(self, t, x):
+        self.count += 1
+        if self.count > self.limit:
+            raise EquationError(f"{self.what}: integration stopped after {self.limit} evaluations of the rates "
+                                "(time span too long, or the solution blows up)")
+        return self.function(t, x)
