@@ -234,8 +234,10 @@ class StateEquations:
                 f"model {self.graph.name!r}: the equations need input derivatives "
                 f"({', '.join(map(str, self.input_derivatives))}); drive the model through states instead"
             )
+        from .numeric_checks import substitute_parameters
+
         values = self.parameter_values(parameters)
-        rhs = [e.xreplace(values) for e in self.rhs]
+        rhs = substitute_parameters(self.rhs, values, self.graph, f"model {self.graph.name!r}")
         x = sympy.MatrixSymbol("_x", len(self.states), 1)
         u = sympy.MatrixSymbol("_u", max(len(self.inputs), 1), 1)
         sub = {s: x[i, 0] for i, s in enumerate(self.states)}
@@ -258,9 +260,12 @@ class StateEquations:
         Missing inputs (``u=None``) are taken as zero.
         """
         self.check_fresh()
+        from .numeric_checks import substitute_parameters
+
         values = self.parameter_values(parameters)
         names = list(self.outputs)
-        exprs = [self.outputs[k].xreplace(values) for k in names]
+        exprs = substitute_parameters([self.outputs[k] for k in names], values, self.graph,
+                                      f"model {self.graph.name!r}")
         func = sympy.lambdify((t, self.states, self.inputs), exprs, modules="numpy")
         n_inputs = len(self.inputs)
 

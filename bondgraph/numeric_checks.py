@@ -18,7 +18,7 @@ import numpy as np
 
 from .exceptions import EquationError, ModelError, TrajectoryError
 
-__all__ = ["time_grid", "time_span", "finite_vector", "BoundedRhs", "MAX_RHS_EVALUATIONS"]
+__all__ = ["time_grid", "time_span", "finite_vector", "BoundedRhs", "MAX_RHS_EVALUATIONS", "substitute_parameters"]
 
 #: An integration is stopped after this many right-hand-side evaluations (a
 #: huge time span or a stiff blow-up would otherwise run for ever).
@@ -104,3 +104,50 @@ class BoundedRhs:
             raise EquationError(f"{self.what}: integration stopped after {self.limit} evaluations of the rates "
                                 "(time span too long, or the solution blows up)")
         return self.function(t, x)
+
+
+def substitute_parameters(exprs, values, bg, where):
+    """``expr.xreplace(values)`` for each expression, refusing a division by a parameter's value.
+
+    A parameter of value 0 in a law that divides by it (``R2 = 0`` in
+    ``f = e/R2``) makes a result infinite; the error names the parameter and
+    the elements whose laws use it, instead of an exception from deep inside
+    sympy or the printer.
+
+    Parameters
+    ----------
+    exprs : dict or list of sympy.Expr
+    values : dict sympy.Symbol -> float
+    bg : BondGraph
+    where : str
+
+    Examples
+    --------
+    >>> import sympy
+    >>> from bondgraph import BondGraph
+    >>> e, r = sympy.symbols("e r")
+    >>> substitute_parameters([e / r], {r: 2.0}, BondGraph("m"), "test")
+    [0.5*e]
+    >>> substitute_parameters([e / r], {r: 0.0}, BondGraph("m"), "test")
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.ModelError: test: parameter 'r' = 0 makes a result infinite (a law divides by it)
+    """
+    import sympy
+
+    items = list(exprs.items()) if isinstance(exprs, dict) else list(enumerate(exprs))
+    out = []
+    bad_atoms = (sympy.zoo, sympy.nan, sympy.oo, -sympy.oo)
+    for key, expr in items:
+        value = expr.xreplace(values)
+        if any(value.has(a) for a in bad_atoms):
+            zeros = sorted((p for p, v in values.items() if v == 0 and expr.has(p)), key=str)
+            if not zeros:
+                raise ModelError(f"{where}: a result is infinite for these parameter values")
+            p = zeros[0]
+            users = [el.name for el in bg
+                     if any(isinstance(x, sympy.Basic) and x.has(p) for x in el.expressions().values())]
+            raise ModelError(f"{where}: parameter '{p}' = 0 makes a result infinite (a law divides by it)"
+                             + (f": element(s) {', '.join(users)}" if users else ""))
+        out.append((key, value))
+    return dict(out) if isinstance(exprs, dict) else [v for _, v in out]

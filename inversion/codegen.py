@@ -725,9 +725,12 @@ def _inverse_parts(inverse, parameters, bind_parameters):
     args = [dsyms[k] for k in keys] + list(inverse.zero_dynamics)
     everything = list(exprs.values()) + list(rates.values())
     if bind_parameters:
+        from bondgraph.numeric_checks import substitute_parameters
+
         pvals = inverse.parameter_values(parameters)
-        exprs = {k: v.xreplace(pvals) for k, v in exprs.items()}
-        rates = {k: v.xreplace(pvals) for k, v in rates.items()}
+        where = f"inverse of {inverse.graph.name!r}"
+        exprs = substitute_parameters(exprs, pvals, inverse.graph, where)
+        rates = substitute_parameters(rates, pvals, inverse.graph, where)
     else:
         taken = set(args) | {_TIME}
         args += sorted({s for e in everything for s in e.free_symbols} - taken, key=str)

@@ -32,6 +32,7 @@ from bondgraph.exceptions import (
     NotInvertibleError,
     TrajectoryError,
 )
+from bondgraph.numeric_checks import substitute_parameters
 from bondgraph.relations import ports_of, solve_one
 
 from .bicausal import bicausal_assignment, output_function
@@ -359,7 +360,8 @@ class InverseModel:
         results = {}
         args = list(columns) + zsyms
         for label, expr in self.expressions().items():
-            plain = self.to_plain(expr, dsyms).xreplace(pvals)
+            (plain,) = substitute_parameters([self.to_plain(expr, dsyms)], pvals, self.graph,
+                                             f"inverse of {self.graph.name!r}, '{label}'")
             leftover = plain.free_symbols - set(args) - {t}
             if leftover:
                 raise ModelError(
@@ -387,7 +389,8 @@ class InverseModel:
         from scipy.integrate import solve_ivp
 
         zsyms = list(self.zero_dynamics)
-        exprs = [self.to_plain(e, dsyms).xreplace(pvals) for e in self.zero_dynamics.values()]
+        exprs = substitute_parameters([self.to_plain(e, dsyms) for e in self.zero_dynamics.values()], pvals,
+                                      self.graph, f"zero dynamics of the inverse of {self.graph.name!r}")
         dlist = list(dsyms.items())
         f = sympy.lambdify([t, zsyms] + [s for _, s in dlist], exprs, modules="numpy")
         given = dict(z0 or {})

@@ -72,3 +72,20 @@ def test_integrations_are_bounded_in_work_not_time(tanks, monkeypatch):
     inv = inversion.invert(tanks, ["Q"], ["h1"])
     with pytest.raises(BondGraphError, match="stopped after 50 evaluations"):
         inv.evaluate({"h1": rest_to_rest(0.0, 1e5, 0.1, 0.5, smoothness=2)}, np.linspace(0.0, 1e5, 200))
+
+
+def test_a_zero_parameter_a_law_divides_by_is_named_with_its_element(tanks, tmp_path):
+    from inversion.codegen import inverse_to_numpy
+
+    eqs = state_equations(tanks)
+    with pytest.raises(ModelError, match="parameter 'R2' = 0 .* element\\(s\\) R2"):
+        eqs.simulate((0.0, 1.0), [0.0, 0.0], parameters={"R2": 0.0}, inputs={"Q": 1.0})
+    inv = inversion.invert(tanks, ["Q"], ["h1"])
+    with pytest.raises(ModelError, match="parameter 'R2' = 0"):
+        inverse_to_numpy(inv, parameters={"R2": 0.0})
+    with pytest.raises(ModelError, match="parameter 'R2' = 0"):
+        inv.evaluate({"h1": rest_to_rest(0.0, 1.0, 0.1, 0.5, smoothness=2)}, np.linspace(0, 1, 5),
+                     parameters={"R2": 0.0})
+    # a zero parameter that no law divides by is fine
+    assert np.all(np.isfinite(eqs.simulate((0.0, 1.0), [0.0, 0.0], parameters={"R12": 1.0},
+                                           inputs={"Q": 0.0}).x))
