@@ -33,13 +33,13 @@ REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples"
 
 
-def model_text(extra_r="", *, extra_u="", tail=""):
+def model_text(extra_r="", *, parameters="r = 1.0\n", extra_u="", tail=""):
     """A small valid model (Se u -> R R1) with lines added to its elements."""
     return (
         'name = "hostile"\n'
         "\n"
         "[parameters]\n"
-        "r = 1.0\n"
+        f"{parameters}"
         "\n"
         "[[element]]\n"
         'name = "u"\n'

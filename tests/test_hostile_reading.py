@@ -56,6 +56,8 @@ from bondgraph.io import dumps, loads, save
 from inversion import cli as inversion_cli
 from pneumatic_case import cli as case_cli
 
+from .test_hostile_input import line_of, model_text
+
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples"
 
@@ -64,36 +66,6 @@ needs_flow_to = pytest.mark.skipif("flow_to" not in Bond.__slots__,
                                    reason="Bond has no independent flow stroke yet")
 
 
-def model_text(extra_r="", *, parameters="r = 1.0\n", extra_u="", tail=""):
-    """A small valid model (Se u -> R R1) with lines added."""
-    return (
-        'name = "hostile"\n'
-        "\n"
-        "[parameters]\n"
-        f"{parameters}"
-        "\n"
-        "[[element]]\n"
-        'name = "u"\n'
-        'type = "Se"\n'
-        f"{extra_u}"
-        "\n"
-        "[[element]]\n"
-        'name = "R1"\n'
-        'type = "R"\n'
-        f"{extra_r}"
-        "\n"
-        "[[bond]]\n"
-        'from = "u"\n'
-        'to = "R1"\n'
-        f"{tail}"
-    )
-
-
-def line_of(text, fragment):
-    for number, line in enumerate(text.split("\n"), 1):
-        if fragment in line:
-            return number
-    raise AssertionError(f"{fragment!r} not in the text")
 
 
 def refused(text, source="m.toml"):
