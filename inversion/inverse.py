@@ -23,7 +23,7 @@ import numpy as np
 import sympy
 
 from bondgraph.causal_model import CausalModel
-from bondgraph.elements import DeDf, SignalDetector, Source, t, to_expression
+from bondgraph.elements import DeDf, SignalDetector, t, to_expression
 from bondgraph.exceptions import (
     EquationError,
     InversionError,
@@ -611,48 +611,38 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     variables = {k: derivation.expand(v) for k, v in derivation.values.items()}
     funcs = {o: output_function(o) for o in outputs}
     inputs_out, ports, conditions = {}, {}, {}
-    signal_of = {}
-    for path in ps.paths:
-        element = cg.input_element(path.input)
-        signal_of[element.name] = cg.input_signal(path.input)
+
+    def record(u, value, residual, at):
+        # affine in the signal: the inverse exists where the law's slope in u is not 0
+        inputs_out[u.name] = value
+        slope = sympy.diff(residual, u)
+        if not slope.has(u) and not slope.is_number:
+            conditions[u.name] = slope.xreplace(at)
+
+    signal_of = {cg.input_element(p.input).name: cg.input_signal(p.input) for p in ps.paths}
     for element in bi.graph:
-        if not isinstance(element, DeDf):
-            continue
-        eff = variables[sympy.Symbol(f"e_{element.name}")]
-        flo = variables[sympy.Symbol(f"f_{element.name}")]
-        ports[element.name] = {"effort": eff, "flow": flo}
-        actuator = element.original
-        u = signal_of.get(element.name)
-        where = f"element '{actuator.name}' ({actuator.kind}) law inverted for {u}"
-        if u is None:
-            raise NotInvertibleError(f"source '{actuator.name}' has no input signal to determine")
-        imposed = eff if actuator.imposes == "effort" else flo
-        conj = sympy.Symbol("f" if actuator.imposes == "effort" else "e")
-        residual = actuator.value.xreplace({conj: flo if actuator.imposes == "effort" else eff}) - imposed
-        if isinstance(actuator, Source) and len(actuator.inputs) > 1:
-            raise LawInversionError(
-                f"source '{actuator.name}' has several input signals ({', '.join(actuator.inputs)}): "
-                "its law cannot be inverted for all of them"
-            )
-        if isinstance(actuator, Source) and actuator.value == u:
-            inputs_out[u.name] = imposed
-            continue
-        coefficient = sympy.diff(residual, u)
-        inputs_out[u.name] = solve_one(residual, u, where)
-        if not coefficient.has(u) and not coefficient.is_number:
-            # affine in the signal: the inverse exists where the coefficient is non-zero
-            conditions[u.name] = coefficient
-    for element in bi.graph:
-        if not isinstance(element, SignalDetector):
-            continue
-        # a modulated element: its laws were solved for the signal in the
-        # derivation; the inverse exists where the law's slope in u is not 0
-        u = sympy.Symbol(element.signal)
-        inputs_out[u.name] = variables[u]
-        residual, _ = element.signal_equation(ports_of(bi.causality, element.name))
-        coefficient = sympy.diff(residual, u)
-        if not coefficient.has(u) and not coefficient.is_number:
-            conditions[u.name] = coefficient.xreplace(variables)
+        if isinstance(element, DeDf):  # a source: its law, at the port values, gives its signal
+            eff = variables[sympy.Symbol(f"e_{element.name}")]
+            flo = variables[sympy.Symbol(f"f_{element.name}")]
+            ports[element.name] = {"effort": eff, "flow": flo}
+            source, u = element.original, signal_of.get(element.name)
+            if u is None:
+                raise NotInvertibleError(f"source '{source.name}' has no input signal to determine")
+            if len(source.inputs) > 1:
+                raise LawInversionError(
+                    f"source '{source.name}' has several input signals ({', '.join(source.inputs)}): "
+                    "its law cannot be inverted for all of them"
+                )
+            imposed = eff if source.imposes == "effort" else flo
+            conj = sympy.Symbol("f" if source.imposes == "effort" else "e")
+            residual = source.value.xreplace({conj: flo if source.imposes == "effort" else eff}) - imposed
+            value = imposed if source.value == u else solve_one(
+                residual, u, f"element '{source.name}' ({source.kind}) law inverted for {u}")
+            record(u, value, residual, {})
+        elif isinstance(element, SignalDetector):  # a modulated element: solved for its signal in the derivation
+            u = sympy.Symbol(element.signal)
+            residual, _ = element.signal_equation(ports_of(bi.causality, element.name))
+            record(u, variables[u], residual, variables)
     states = {}
     for sym in model.dependent_states:
         if sym in variables:
