@@ -153,7 +153,8 @@ class CausalModel:
         self.check_fresh()
         if self._derivation is None:
             object.__setattr__(self, "_derivation", derive(
-                list(self.relations), inputs=self.inputs, where=f"model {self.graph.name!r}"))
+                list(self.relations), inputs=self.inputs, where=f"model {self.graph.name!r}",
+                derivative_elements=tuple(self.causality.derivative)))
         return self._derivation
 
     def __repr__(self):

@@ -338,7 +338,7 @@ class Derivation:
         return self.expand(self.values.get(symbol, symbol))
 
 
-def derive(rels, *, inputs=(), where="model"):
+def derive(rels, *, inputs=(), where="model", derivative_elements=()):
     """Resolve *rels* in causal order: values, rates, loops (see the module docstring).
 
     Parameters
@@ -349,6 +349,8 @@ def derive(rels, *, inputs=(), where="model"):
         signals); their rates are ``Derivative(u(t), t)``.
     where : str
         Used in error messages.
+    derivative_elements : sequence of str, optional
+        The storage elements in derivative causality, named in the notes.
 
     Returns
     -------
@@ -364,7 +366,11 @@ def derive(rels, *, inputs=(), where="model"):
         rates = None
         notes.append(f"left implicit: {exc}")
     if any(e.has(Dt) for e in raw.values()) and rates is not None:
-        notes.append("derivative causality solved: the derivatives it needs form a small linear system")
+        if derivative_elements:
+            notes.append("derivative causality (" + ", ".join(derivative_elements)
+                         + ") solved: the derivatives of the dependent states form a small linear system")
+        else:
+            notes.append("derivative causality solved: the derivatives it needs form a small linear system")
     if loops:
         notes.append("algebraic loop(s) solved jointly: " + "; ".join(", ".join(map(str, lp)) for lp in loops))
     for lp in differential:

@@ -438,11 +438,6 @@ def state_equations(model, *, parameters=None):
     else:
         rhs = [implicit_form(e) for e in raw]
         expand = implicit_form
-    if ca.derivative and derivation.rates is not None:
-        notes = [n if not n.startswith("derivative causality solved") else
-                 "derivative causality (" + ", ".join(ca.derivative)
-                 + ") solved: the derivatives of the dependent states form a small linear system"
-                 for n in notes]
     outputs = {}
     for element in bg:
         if isinstance(element, Detector):
