@@ -92,7 +92,21 @@ class StructuralReport:
                            if self.inverse else {}),
             "notes": self.notes,
         }
+        point = getattr(self, "operating_point", None)
+        d["operating_point"] = point.as_dict() if point is not None else None
+        d["other_operating_points"] = [p.as_dict() for p in getattr(self, "other_operating_points", [])]
+        d["feedforward"] = self.feedforward
         return d
+
+    @property
+    def feedforward(self):
+        """What the inverse is good for, one line (see :func:`inversion.zero_dynamics.feedforward_verdict`)."""
+        from .zero_dynamics import feedforward_verdict
+
+        if not self.invertible:
+            return "usable as a feedforward: no (not invertible)"
+        point = getattr(self, "operating_point", None)
+        return feedforward_verdict(self.flat, point.verdict if point is not None else None)
 
     def to_json(self, **kwargs):
         return json.dumps(self.as_dict(), **kwargs)
@@ -142,6 +156,10 @@ class StructuralReport:
                     lines.append(f"    d{z}/dt = {rate}")
         for n in self.notes:
             lines.append(f"  note: {n}")
+        for point in [p for p in [getattr(self, "operating_point", None)] if p is not None] + list(
+                getattr(self, "other_operating_points", [])):
+            lines.extend("  " + line for line in str(point).splitlines())
+        lines.append(self.feedforward)
         return "\n".join(lines)
 
 
@@ -170,7 +188,8 @@ def _paired_paths(cg, pairing):
     return best
 
 
-def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_inverse=True):
+def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_inverse=True, at=None,
+            start=None):
     """Analyse whether *outputs* can be tracked with *inputs*.
 
     Parameters
@@ -186,6 +205,13 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
         Also compute relative degrees by Lie derivatives.
     derive_inverse : bool
         Derive the inverse model when possible (outputs all detectors).
+    at : mapping name -> number, optional
+        Constant outputs (known inputs, parameter overrides): the report then
+        holds the operating point there and its minimum-phase verdict (see
+        :mod:`inversion.operating_point`; the first equilibrium in
+        ``operating_point``, the others in ``other_operating_points``).
+    start : mapping, optional
+        A start for the numeric search of the operating point.
 
     Returns
     -------
@@ -285,7 +311,13 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
                     carriers.append(owners.get(st, st))
             if off:
                 notes.append("zero dynamics estimated as the states off the chosen paths: " + ", ".join(off))
+    points = []
+    if at is not None and inverse is not None:
+        points = inverse.operating_points(at, start=start)
+    elif at is not None:
+        notes.append("no operating point: the inverse model was not derived")
     return StructuralReport(
+        operating_point=points[0] if points else None, other_operating_points=points[1:],
         model=bg.name, n_states=n, states=states, inputs=inputs, outputs=outputs,
         pair_paths=pair_paths, path_set=ps, invertible=invertible, total_order=total,
         flat=flat, zero_dynamics_dimension=zdim, zero_dynamics_storage=carriers,

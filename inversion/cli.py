@@ -3,7 +3,7 @@
 ::
 
     python -m inversion report MODEL --inputs A,B --outputs C,D [--json]
-                               [--output-expr NAME=EXPR ...]
+                               [--output-expr NAME=EXPR ...] [--at NAME=VALUE ...]
     python -m inversion codegen MODEL --inputs A,B --outputs C,D -o FILE.py
                                 [--with-output OLD:NEW=EXPR ...] [--parameter NAME=VALUE ...]
                                 [--free-parameters] [--no-check-finite]
@@ -138,7 +138,16 @@ def _report(args, out):
         expressions[name] = value
     bg = _load_model(args.model)
     parsed = {name: bg.expression(value, f"output '{name}'") for name, value in expressions.items()}
-    report = analyze(bg, inputs, outputs, expression_outputs=parsed)
+    at = {}
+    for text in args.at:
+        try:
+            name, value = parse_assignment(text, "--at")
+            at[name] = float(value)
+        except ValueError as exc:
+            message = str(exc) if str(exc).startswith("--at") else \
+                f"--at: the value of '{name}' must be a number (got {value!r})"
+            raise _UsageError(message) from None
+    report = analyze(bg, inputs, outputs, expression_outputs=parsed, at=at if args.at else None)
     if args.json:
         out.write(json.dumps(report.as_dict(), indent=2) + "\n")
     else:
@@ -264,6 +273,12 @@ def build_parser():
                         help="an output that is a function of the states, signals and parameters "
                              "rather than a detector, e.g. 'K=k*(S_P**2*P_P/V_P + ...)'; NAME "
                              "must be one of --outputs; repeat for several")
+    report.add_argument("--at", action="append", default=[], metavar="NAME=VALUE",
+                        help="an operating point: a constant value for an output, a known input, a "
+                             "parameter (override) or a free zero-dynamics state; repeat for each. "
+                             "The report then gives the equilibrium (inputs, every state), the "
+                             "zero-dynamics eigenvalues and the minimum-phase verdict (JSON key "
+                             "operating_point)")
     report.set_defaults(run=_report)
 
     codegen = commands.add_parser(

@@ -423,6 +423,24 @@ class InverseModel:
             raise InversionError(f"zero dynamics integration failed: {sol.message}")
         return {z: sol.y[i] for i, z in enumerate(zsyms)}
 
+    # ------------------------------------------------------------ operating points
+    def operating_point(self, at, *, parameters=None, start=None):
+        """The equilibrium with the outputs held at *at* (see :mod:`inversion.operating_point`).
+
+        *at* maps every output (and known input) to a constant; it may also
+        override parameters.  Returns an :class:`~inversion.operating_point.OperatingPoint`
+        with the inputs, every state and the minimum-phase verdict.
+        """
+        from .operating_point import operating_point
+
+        return operating_point(self, at, parameters=parameters, start=start)
+
+    def operating_points(self, at, *, parameters=None, start=None):
+        """Every equilibrium with the outputs held at *at* (see :meth:`operating_point`)."""
+        from .operating_point import operating_points
+
+        return operating_points(self, at, parameters=parameters, start=start)
+
     # ------------------------------------------------------------ codegen
     def to_numpy(self, **options):
         """A vectorised numpy function of the outputs' derivatives (see :mod:`inversion.codegen`)."""
