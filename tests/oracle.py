@@ -663,3 +663,52 @@ def nonlinear_models(draw, *, random_directions=True):
     end = path[-2] if len(path) > 2 and draw(st.booleans()) else path[-1]
     detector = b.leaf("Df" if kind_of[end] == "1" else "De", end)
     return DrawnModel(b.build("random_nonlinear"), [source], [detector], distance=path.index(end))
+
+
+# ---------------------------------------------------------------- invariant zeros
+
+
+def invariant_zeros(formulation, inputs, outputs):
+    """Finite zeros of the Rosenbrock system matrix of a square choice of inputs and outputs.
+
+    The unknowns are the bond variables, the states and the chosen inputs;
+    the equations are the formulation's with the chosen outputs set to zero
+    (the other sources at zero).  The values of ``s`` at which that square
+    pencil is singular are the invariant zeros: for an invertible choice,
+    the eigenvalues of the zero dynamics.
+
+    Parameters
+    ----------
+    formulation : LinearFormulation
+    inputs, outputs : sequence of str
+        As many sources as detectors.
+
+    Returns
+    -------
+    numpy.ndarray of complex
+
+    Examples
+    --------
+    >>> from bondgraph import BondGraph, Se, I, C, R, OneJunction, Df
+    >>> bg = BondGraph("msd", parameters={"m": 1.0, "k": 0.5, "b": 2.0})
+    >>> bg.add(Se("F"), OneJunction("J"), I("m"), C("k"), R("b"), Df("v"))
+    >>> for a, b in [("F", "J"), ("J", "m"), ("J", "k"), ("J", "b"), ("J", "v")]: _ = bg.connect(a, b)
+    >>> np.round(invariant_zeros(linear_formulation(bg), ["F"], ["v"]), 9).tolist()   # v/F = s/(m s^2 + b s + 1/k)
+    [0j]
+    """
+    cols = formulation._columns(inputs, formulation.inputs, "input")
+    rows = formulation._columns(outputs, formulation.outputs, "output")
+    if len(cols) != len(rows):
+        raise OracleError(f"{len(cols)} inputs for {len(rows)} outputs: the system matrix is not square")
+    n_z, n_x, m = formulation.E.shape[1], len(formulation.states), len(cols)
+    P0 = np.zeros((n_z + n_x + m, n_z + n_x + m))
+    P0[:n_z, :n_z] = formulation.E
+    P0[:n_z, n_z:n_z + n_x] = formulation.F
+    P0[:n_z, n_z + n_x:] = formulation.G[:, cols]
+    P0[n_z:n_z + n_x, :n_z] = formulation.R
+    P0[n_z + n_x:, :n_z] = formulation.H[rows, :]
+    B = np.zeros_like(P0)
+    B[n_z:n_z + n_x, n_z:n_z + n_x] = np.eye(n_x)
+    alpha, beta = scipy.linalg.eig(P0, B, right=False, homogeneous_eigvals=True)
+    finite = np.abs(beta) > 1e-9 * np.abs(alpha)
+    return alpha[finite] / beta[finite]
