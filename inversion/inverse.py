@@ -309,7 +309,8 @@ class InverseModel:
         """Numeric parameter values: the model's defaults overridden by *parameters*."""
         return self.graph.numeric_parameters(parameters)
 
-    def evaluate(self, trajectories, time, *, parameters=None, z0=None, rtol=1e-9, atol=1e-12):
+    def evaluate(self, trajectories, time, *, parameters=None, z0=None, rtol=1e-9, atol=1e-12,
+                 zero_dynamics="causal", sensitivities=None):
         """Evaluate the inverse model along desired trajectories.
 
         Parameters
@@ -323,6 +324,16 @@ class InverseModel:
             Numeric parameter values (defaults from the model).
         z0 : mapping, optional
             Initial values of the zero-dynamics states.
+        zero_dynamics : {"causal", "stable"}
+            "causal" (default): integrated forward from *z0*; a
+            non-minimum-phase inverse warns that it diverges
+            (:class:`~inversion.stable_inversion.DivergenceWarning`).
+            "stable": the bounded non-causal solution between the
+            equilibria at the ends of *time* (:mod:`inversion.stable_inversion`).
+        sensitivities : list of str, optional
+            Parameters whose sensitivities ``ev.sensitivities[input][parameter]``
+            (d input / d parameter along *time*, z0 held fixed) are also
+            computed (:mod:`inversion.sensitivity`).
 
         Returns
         -------
@@ -355,7 +366,16 @@ class InverseModel:
         zvals = {}
         if z0 and not zsyms:
             raise InversionError(f"z0 given but the inverse model has no zero dynamics ({', '.join(z0)})")
-        if zsyms:
+        if zero_dynamics not in ("causal", "stable"):
+            raise InversionError(f"zero_dynamics must be 'causal' or 'stable' (got {zero_dynamics!r:.60})")
+        if zsyms and zero_dynamics == "stable":
+            from .stable_inversion import stable_zero_dynamics
+
+            zvals = stable_zero_dynamics(self, trajectories, time, parameters=parameters, z0=z0)
+        elif zsyms:
+            from .stable_inversion import warn_if_diverging
+
+            warn_if_diverging(self, trajectories, time, parameters, z0)
             zvals = self._integrate_zero_dynamics(trajectories, time, dsyms, pvals, z0, rtol, atol)
         results = {}
         args = list(columns) + zsyms

@@ -199,7 +199,7 @@ def _symbolic_solutions(rates, zsyms, where):
     if not unknowns:
         return []  # a nonzero constant rate: no rest point
     try:
-        solutions = sympy.solve(exact, unknowns, dict=True)
+        solutions = sympy.solve(exact, unknowns, dict=True, check=False)  # checked numerically below
     except (NotImplementedError, ValueError, TypeError, ZeroDivisionError, sympy.PolynomialError):
         return None
     if not solutions and not all(sympy.sympify(r).is_polynomial(*unknowns) for r in exact):
@@ -264,7 +264,7 @@ def _default_starts(n, user):
     return starts
 
 
-def operating_points(inverse, at, *, parameters=None, start=None):
+def operating_points(inverse, at, *, parameters=None, start=None, compiled=None):
     """Every equilibrium of the model with the outputs held at *at*.
 
     Parameters
@@ -278,6 +278,8 @@ def operating_points(inverse, at, *, parameters=None, start=None):
         Further parameter overrides.
     start : mapping state -> number, optional
         A start for the numeric route (zero-dynamics states).
+    compiled : NumericZeroDynamics, optional
+        The zero dynamics already compiled for these parameters (saves the work).
 
     Returns
     -------
@@ -310,7 +312,7 @@ def operating_points(inverse, at, *, parameters=None, start=None):
     missing = [o for o in inverse.outputs if o not in outputs]
     if missing:
         raise InversionError(f"{where}: give a value for output(s) {', '.join(missing)}")
-    zd = NumericZeroDynamics(inverse, overrides)
+    zd = compiled if compiled is not None else NumericZeroDynamics(inverse, overrides)
     symbols = zd.signals
     known_needed = sorted({name for name, _ in symbols} - set(inverse.outputs) - set(known))
     if known_needed:

@@ -88,6 +88,7 @@ class NumericZeroDynamics:
         args = [t, self.states] + [self.signals[k] for k in self._keys]
         self._rate = sympy.lambdify(args, self.rates, modules="numpy")
         self._jac = sympy.lambdify(args, self.jacobian, modules="numpy")
+        self._jac_entries = sympy.lambdify(args, list(self.jacobian), modules="numpy")
 
     def names(self):
         """The zero-dynamics state names."""
@@ -110,6 +111,23 @@ class NumericZeroDynamics:
         with np.errstate(all="ignore"):
             return np.array(self._jac(time, list(z), *self._signal_args(signals)), dtype=float).reshape(
                 len(self.states), len(self.states))
+
+    def rates_along(self, time, z, signals):
+        """Rates at many points: *z* of shape (n, m), signal arrays of shape (m,); returns (n, m)."""
+        time = np.asarray(time, dtype=float)
+        with np.errstate(all="ignore"):
+            out = self._rate(time, list(z), *self._signal_args(signals))
+        return np.array([np.broadcast_to(np.asarray(v, dtype=float), time.shape) for v in out]).reshape(
+            len(self.states), time.size)
+
+    def jacobian_along(self, time, z, signals):
+        """``df/dz`` at many points: shape (n, n, m)."""
+        time = np.asarray(time, dtype=float)
+        n = len(self.states)
+        with np.errstate(all="ignore"):
+            out = self._jac_entries(time, list(z), *self._signal_args(signals))
+        return np.array([np.broadcast_to(np.asarray(v, dtype=float), time.shape) for v in out]).reshape(
+            n, n, time.size)
 
     def owners(self):
         """State name -> the element that stores it."""
