@@ -368,6 +368,8 @@ class InverseModel:
             raise InversionError(f"z0 given but the inverse model has no zero dynamics ({', '.join(z0)})")
         if zero_dynamics not in ("causal", "stable"):
             raise InversionError(f"zero_dynamics must be 'causal' or 'stable' (got {zero_dynamics!r:.60})")
+        if sensitivities is not None and zero_dynamics == "stable" and zsyms:
+            raise InversionError("sensitivities are computed with z0 held fixed: use zero_dynamics='causal'")
         if zsyms and zero_dynamics == "stable":
             from .stable_inversion import stable_zero_dynamics
 
@@ -403,7 +405,13 @@ class InverseModel:
             results[label] = vals
         for z in zsyms:
             results[str(z)] = zvals[z]
-        return InverseEvaluation(time, results)
+        evaluation = InverseEvaluation(time, results)
+        if sensitivities is not None:
+            from .sensitivity import input_sensitivities
+
+            evaluation.sensitivities = input_sensitivities(self, trajectories, time, sensitivities,
+                                                           parameters=parameters, z0=z0, rtol=rtol, atol=atol)
+        return evaluation
 
     def _integrate_zero_dynamics(self, trajectories, time, dsyms, pvals, z0, rtol, atol):
         from scipy.integrate import solve_ivp
@@ -536,6 +544,8 @@ class InverseEvaluation:
     def __init__(self, time, values):
         self.t = time
         self.values = values
+        #: input -> parameter -> d input / d parameter along t (``evaluate(..., sensitivities=[...])``)
+        self.sensitivities = {}
 
     def __getitem__(self, name):
         try:
