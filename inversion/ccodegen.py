@@ -321,25 +321,18 @@ class CModule:
 
 
 def _plain(inverse, expr, dsyms):
-    """*expr* with each output function and its derivatives replaced by its symbol."""
-    derivatives, functions = {}, {}
-    for (name, k), sym in dsyms.items():
-        f = inverse.output_functions[name]
-        if k:
-            derivatives[sympy.Derivative(f, (_time_symbol, k))] = sym
-        else:
-            functions[f] = sym
-    return sympy.sympify(expr).xreplace(derivatives).xreplace(functions)
+    """*expr* with each output, known input and their derivatives replaced by its symbol."""
+    return inverse.to_plain(sympy.sympify(expr), dsyms)
 
 
 def _ordered_derivative_symbols(inverse):
-    dsyms = inverse.derivative_symbols()
-    keys = sorted(dsyms, key=lambda kv: (inverse.outputs.index(kv[0]), kv[1]))
-    return dsyms, [(key, dsyms[key]) for key in keys]
+    ordered = inverse.ordered_derivative_symbols()
+    return dict(ordered), ordered
 
 
-def _derivative_label(name, k):
-    return f"output {name}" if k == 0 else f"derivative {k} of output {name}"
+def _derivative_label(inverse, name, k):
+    what = f"output {name}" if name in inverse.output_functions else f"known input {name}"
+    return what if k == 0 else f"derivative {k} of {what}"
 
 
 class _Generator:
@@ -542,7 +535,8 @@ def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scal
         fills it with the model's values).
     arguments : {"scalars", "struct"}
         ``double`` arguments (each output and its derivatives in output
-        order, then the zero-dynamics states: the order of
+        order, each known input and the derivatives of it the inverse needs,
+        then the zero-dynamics states: the order of
         :meth:`InverseModel.to_numpy`), or one ``const struct
         <prefix>_inverse_arguments *`` with those fields.
     include_forward : bool
@@ -585,7 +579,7 @@ def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scal
     gen = _Generator(stem, f"inverse model of {inverse.graph.name!r}", parameters_mode=parameters,
                      arguments_mode=arguments, parameter_values=values)
     dsyms, ordered = _ordered_derivative_symbols(inverse)
-    args = [(_derivative_label(name, k), sym) for (name, k), sym in ordered]
+    args = [(_derivative_label(inverse, name, k), sym) for (name, k), sym in ordered]
     args += [(f"zero-dynamics state {z}", z) for z in inverse.zero_dynamics]
     exprs = {label: _plain(inverse, e, dsyms) for label, e in inverse.expressions().items()}
     gen.add("inverse", args, exprs, argument_key="inverse_arguments")
@@ -597,6 +591,12 @@ def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scal
         _add_forward(gen, inverse.graph)
     description = [f"outputs {', '.join(inverse.outputs)}; orders "
                    f"{', '.join(f'{k} {v}' for k, v in inverse.orders.items())}"]
+    known = {name: k for name, k in inverse.known_input_orders.items() if k >= 0}
+    if known:
+        description.append("known inputs (not inverted; arguments after the outputs, with the derivatives "
+                           "needed): " + ", ".join(
+                               f"{name} ({', '.join([name] + [f'{name}_d{j}' for j in range(1, k + 1)])})"
+                               for name, k in known.items()))
     if inverse.zero_dynamics:
         description.append(f"zero dynamics of dimension {len(inverse.zero_dynamics)}: "
                            f"{', '.join(map(str, inverse.zero_dynamics))}")

@@ -715,10 +715,11 @@ def write_module(path, text):
 def _inverse_parts(inverse, parameters, bind_parameters):
     """Plain expressions of the inverse and of its zero dynamics, and their arguments.
 
-    The output derivatives are new ``Dummy`` symbols (keyed by
-    ``(output, order)``), so no parameter or state can be mistaken for one.
+    The derivatives of the outputs and of the known inputs are new
+    ``Dummy`` symbols (keyed by ``(signal, order)``), so no parameter or
+    state can be mistaken for one.
     """
-    keys = sorted(inverse.derivative_symbols(), key=lambda kv: (inverse.outputs.index(kv[0]), kv[1]))
+    keys = [key for key, _ in inverse.ordered_derivative_symbols()]
     dsyms = {(name, k): sympy.Dummy(name if k == 0 else f"{name}_d{k}") for name, k in keys}
     exprs = {k: inverse.to_plain(v, dsyms) for k, v in inverse.expressions().items()}
     rates = {str(z): inverse.to_plain(r, dsyms) for z, r in inverse.zero_dynamics.items()}
@@ -743,6 +744,11 @@ def _inverse_doc(inverse):
     lines = [f"Inverse model of {_clip(repr(inverse.graph.name))}: outputs {_clip(', '.join(inverse.outputs))}."]
     for name, order in inverse.orders.items():
         lines.append(f"Output {_clip(name)} enters with derivatives up to order {order} ({_clip(name)}_d1, ...).")
+    for name, order in inverse.known_input_orders.items():
+        if order >= 0:
+            lines.append(f"Known input {_clip(name)} (not inverted: its trajectory is an argument) enters with "
+                         f"derivatives up to order {order}"
+                         + (f" ({_clip(name)}_d1, ...)." if order else "."))
     if inverse.zero_dynamics:
         lines.append(f"Zero dynamics: {_clip(', '.join(map(str, inverse.zero_dynamics)))} (their values are "
                      "arguments; their rates come from the zero-dynamics function).")
@@ -769,6 +775,9 @@ def _inverse_module(inverse, parameters, bind_parameters, units, check_finite):
     if description:
         title += [""] + _text_lines(description)
     title += ["", f"{func}: inputs from the outputs and their derivatives."]
+    known = [name for name, order in inverse.known_input_orders.items() if order >= 0]
+    if known:
+        title.append(f"Known inputs (arguments after the outputs): {_clip(', '.join(known))}.")
     if zd:
         title.append(f"{zd}: rates of the zero-dynamics states {_clip(', '.join(rates))}.")
     return writer, func, zd, [writer.table[a] for a in args], title
@@ -778,8 +787,12 @@ def inverse_to_numpy(inverse, *, parameters=None, bind_parameters=True, check_fi
     """Vectorised callable of an inverse model.
 
     Its arguments are each output and its derivatives (``y, y_d1, y_d2, ...``
-    in output order), the zero-dynamics states, and the parameters when not
-    bound (led by ``t`` when the model depends on time explicitly); it
+    in output order), each known input the inverse depends on and the
+    derivatives of it it needs (``d, d_d1, ...``: the signals of
+    :attr:`InverseModel.known_inputs`, up to
+    :attr:`InverseModel.known_input_orders`), the zero-dynamics states, and
+    the parameters when not bound (led by ``t`` when the model depends on
+    time explicitly); it
     returns a dictionary with every input, port variable and state of
     :meth:`InverseModel.expressions`.  ``f.arguments`` lists the argument
     names; ``f.zero_dynamics`` is the function (same arguments) of the rates

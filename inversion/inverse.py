@@ -38,7 +38,8 @@ from bondgraph.relations import ports_of, solve_one
 from .bicausal import bicausal_assignment, output_function
 from .paths import CausalGraph
 
-__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order"]
+__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list",
+           "differentiability"]
 
 
 def derivative_order(expr, func):
@@ -55,6 +56,41 @@ def derivative_order(expr, func):
         if d.expr == func:
             best = max(best, int(sum(c for v, c in d.variable_count if v == t)))
     return best
+
+
+def differentiability(name, order, *, known=False):
+    """How many times signal *name* must be differentiable, in words for people.
+
+    Parameters
+    ----------
+    name : str
+    order : int
+        Highest derivative needed (-1: not needed at all).
+    known : bool
+        *name* is a known input (not an output).
+
+    Examples
+    --------
+    >>> differentiability("y", 3), differentiability("v", 1), differentiability("h", 0)
+    ('y must be differentiable 3 times', 'v must be differentiable 1 time', 'h is used without derivatives')
+    >>> differentiability("d", -1, known=True)
+    'known input d is not needed by the inverse'
+    """
+    label = f"known input {name}" if known else name
+    if order < 0:
+        return f"{label} is not needed by the inverse"
+    if order == 0:
+        return f"{label} is used without derivatives"
+    return f"{label} must be differentiable {order} time{'s' if order > 1 else ''}"
+
+
+def _used_orders(expr, func):
+    """The orders of the derivatives of *func* (0: itself) that appear in *expr*."""
+    derivs = [d for d in expr.atoms(sympy.Derivative) if d.expr == func]
+    used = {int(sum(c for v, c in d.variable_count if v == t)) for d in derivs}
+    if expr.xreplace({d: sympy.Dummy() for d in derivs}).has(func):
+        used.add(0)
+    return used
 
 
 class InverseModel:
@@ -76,15 +112,30 @@ class InverseModel:
         States of the forward model fixed by the outputs (derivative causality).
     zero_dynamics : dict sympy.Symbol -> sympy.Expr
         Rates of the states left in integral causality (empty if flat).
+    known_inputs : dict str -> sympy function of t
+        The *known inputs*: every source signal and modulating signal of
+        the model that is not an inversion input (a load, a disturbance, a
+        base motion, a supply pressure), as the function ``d(t)`` it is in
+        every expression of this model (inputs, port variables, states,
+        zero dynamics, variables, conditions), with ``Derivative(d(t), t)``
+        ... where the inverse needs its derivatives.  Never a plain symbol.
+    known_input_orders : dict str -> int
+        Highest derivative of each known input the inverse needs (inputs,
+        port variables, fixed states and zero dynamics); -1 when the
+        inverse does not depend on it at all.
     orders : dict str -> int
-        How many times each output must be differentiable.
+        How many times each output must be differentiable (everything the
+        inverse computes, the zero dynamics included).
+    conditions : dict str -> sympy.Expr
+        Input signal -> the coefficient that must not vanish for the
+        inverse to exist (laws affine in the signal).
     variables : dict sympy.Symbol -> sympy.Expr
         Every variable of the bicausal graph (efforts, flows, signals).
     """
 
     def __init__(self, *, graph, bicausal, outputs, output_functions, inputs, port_variables,
                  states, zero_dynamics, variables, path_set=None, notes=(), causal_model=None,
-                 conditions=None):
+                 conditions=None, known_inputs=None):
         self.graph = graph
         #: input signal -> the coefficient that must not vanish for the inverse
         #: to exist (laws affine in the signal, such as a servovalve's)
@@ -101,6 +152,7 @@ class InverseModel:
         self.variables = dict(variables)
         self.path_set = path_set
         self.notes = list(notes)
+        self.known_inputs = dict(known_inputs or {})
         self._derivative_symbols = None
 
     def _replace(self, **changes):
@@ -109,7 +161,7 @@ class InverseModel:
                       port_variables=self.port_variables, states=self.states,
                       zero_dynamics=self.zero_dynamics, variables=self.variables,
                       path_set=self.path_set, notes=self.notes, causal_model=self.causal_model,
-                      conditions=self.conditions)
+                      conditions=self.conditions, known_inputs=self.known_inputs)
         fields.update(changes)
         return InverseModel(**fields)
 
@@ -152,13 +204,47 @@ class InverseModel:
         raise InversionError(f"no output named '{name}' (outputs: {', '.join(self.outputs)})")
 
     # ------------------------------------------------------------ derived facts
+    def _all_expressions(self):
+        """Everything the inverse computes: inputs, port variables, fixed states, zero-dynamics rates."""
+        return list(self.expressions().values()) + list(self.zero_dynamics.values())
+
     @property
     def orders(self):
-        """Highest derivative of each output needed by the inputs."""
-        out = {}
-        exprs = list(self.inputs.values()) + [v for pv in self.port_variables.values() for v in pv.values()]
-        for name, func in self.output_functions.items():
-            out[name] = max([derivative_order(e, func) for e in exprs] + [0])
+        """Highest derivative of each output the inverse needs (zero dynamics included)."""
+        exprs = self._all_expressions()
+        return {name: max([derivative_order(e, func) for e in exprs] + [0])
+                for name, func in self.output_functions.items()}
+
+    @property
+    def known_input_orders(self):
+        """Highest derivative of each known input the inverse needs (-1: not needed at all)."""
+        exprs = self._all_expressions()
+        return {name: max([derivative_order(e, func) for e in exprs] + [-1])
+                for name, func in self.known_inputs.items()}
+
+    def signal_function(self, name):
+        """The function of ``t`` standing for output or known input *name* (``y(t)``, ``d(t)``)."""
+        if name in self.output_functions:
+            return self.output_functions[name]
+        if name in self.known_inputs:
+            return self.known_inputs[name]
+        raise InversionError(f"'{name}' is neither an output nor a known input of this inverse model "
+                             f"(outputs: {', '.join(self.outputs)}; known inputs: "
+                             f"{', '.join(self.known_inputs) or 'none'})")
+
+    def signal_orders(self):
+        """The signals the inverse is computed from, in argument order, with their highest derivative.
+
+        The outputs first (each from order 0, even when only its derivatives
+        appear), then the known inputs the inverse depends on: the order of
+        the arguments of the generated code (``y, y_d1, ..., d, d_d1``).
+
+        Returns
+        -------
+        list of (str, int)
+        """
+        out = list(self.orders.items())
+        out += [(name, k) for name, k in self.known_input_orders.items() if k >= 0]
         return out
 
     @property
@@ -212,6 +298,8 @@ class InverseModel:
         subs = {sympy.Symbol(k): v for k, v in self.states.items()}
         for name, func in self.output_functions.items():
             subs.setdefault(sympy.Symbol(name), func)
+        for name, func in self.known_inputs.items():
+            subs.setdefault(sympy.Symbol(name), func)
         for sym, val in self.variables.items():
             subs.setdefault(sym, val)
         h = expression.xreplace(subs)
@@ -262,30 +350,33 @@ class InverseModel:
 
     # ------------------------------------------------------------ numeric
     def derivative_symbols(self):
-        """Symbols standing for each output and its derivatives, keyed ``(output, k)``.
+        """Symbols standing for each signal and its derivatives, keyed ``(signal, k)``.
 
-        They are :class:`sympy.Dummy` symbols (printed ``y``, ``y_d1``, ...):
-        no name in the model, however chosen, can be mistaken for one.  The
-        same objects are returned on every call.
+        The signals are the outputs and the known inputs the inverse depends
+        on (:meth:`signal_orders`, in that order), each from order 0 up to
+        the highest derivative needed.  They are :class:`sympy.Dummy`
+        symbols (printed ``y``, ``y_d1``, ...): no name in the model,
+        however chosen, can be mistaken for one.  The same objects are
+        returned on every call.
         """
         if self._derivative_symbols is None:
-            out = {}
-            for name, order in self.orders.items():
-                zd = max([derivative_order(e, self.output_functions[name])
-                          for e in self.zero_dynamics.values()] + [0])
-                for k in range(max(order, zd) + 1):
-                    out[(name, k)] = sympy.Dummy(name if k == 0 else f"{name}_d{k}")
-            self._derivative_symbols = out
+            self._derivative_symbols = {
+                (name, k): sympy.Dummy(name if k == 0 else f"{name}_d{k}")
+                for name, order in self.signal_orders() for k in range(order + 1)}
         return dict(self._derivative_symbols)
 
+    def ordered_derivative_symbols(self):
+        """``[((signal, k), symbol), ...]`` of :meth:`derivative_symbols` in argument order."""
+        return list(self.derivative_symbols().items())
+
     def to_plain(self, expr, symbols=None):
-        """*expr* with each output and derivative replaced by its symbol of :meth:`derivative_symbols`.
+        """*expr* with each output, known input and derivative replaced by its symbol.
 
         Parameters
         ----------
         expr : sympy.Expr
         symbols : dict, optional
-            ``(output, k) -> symbol`` (default: :meth:`derivative_symbols`).
+            ``(signal, k) -> symbol`` (default: :meth:`derivative_symbols`).
 
         Examples
         --------
@@ -299,7 +390,7 @@ class InverseModel:
         dsyms = self.derivative_symbols() if symbols is None else symbols
         rep = {}
         for (name, k), sym in sorted(dsyms.items(), key=lambda kv: -kv[0][1]):
-            f = self.output_functions[name]
+            f = self.signal_function(name)
             rep[f.diff(t, k) if k else f] = sym
         derivs = [d for d in expr.atoms(sympy.Derivative)]
         first = {d: rep[d] for d in derivs if d in rep}
@@ -314,10 +405,13 @@ class InverseModel:
 
         Parameters
         ----------
-        trajectories : mapping output -> trajectory
-            Each trajectory is called ``traj(time, derivative=k)`` and must
-            return the k-th derivative analytically (see
-            :mod:`inversion.trajectories`); a number is a constant output.
+        trajectories : mapping signal -> trajectory
+            One trajectory per output and per known input the inverse
+            depends on (:attr:`known_inputs`), in the same mapping
+            (``{"y": y_traj, "d": d_traj}``).  Each is called
+            ``traj(time, derivative=k)`` and must return the k-th derivative
+            analytically (see :mod:`inversion.trajectories`); a number is a
+            constant.
         time : array
         parameters : mapping, optional
             Numeric parameter values (defaults from the model).
@@ -332,9 +426,16 @@ class InverseModel:
 
         self.check_fresh()
         time = time_grid(time, "evaluate: time")
+        if not hasattr(trajectories, "keys") or isinstance(trajectories, (str, bytes)):
+            raise TrajectoryError("evaluate: trajectories must be a mapping signal -> trajectory "
+                                  f"(got {type(trajectories).__name__})")
         missing = [o for o in self.outputs if o not in trajectories]
         if missing:
             raise TrajectoryError(f"no trajectory given for output(s) {', '.join(missing)}")
+        missing = [name for name, order in self.known_input_orders.items() if order >= 0 and name not in trajectories]
+        if missing:
+            raise TrajectoryError(f"no trajectory given for known input(s) {', '.join(missing)} (the inverse "
+                                  "depends on them; a number is a constant)")
         dsyms = self.derivative_symbols()
         needed = {}
         for (name, k) in dsyms:
@@ -439,6 +540,25 @@ class InverseModel:
         return inverse_to_source(self, path, **options)
 
     # ------------------------------------------------------------ display
+    def known_inputs_description(self):
+        """Each known input and the derivatives of it the inverse needs (JSON-ready).
+
+        Returns
+        -------
+        dict str -> dict
+            ``{"order": k, "derivatives": [orders that appear], "arguments":
+            [names in generated code]}``; order -1 and empty lists for a
+            known input the inverse does not depend on.
+        """
+        exprs = self._all_expressions()
+        out = {}
+        for name, func in self.known_inputs.items():
+            order = self.known_input_orders[name]
+            used = sorted(set().union(*[_used_orders(e, func) for e in exprs]))
+            out[name] = {"order": order, "derivatives": used,
+                         "arguments": [name if k == 0 else f"{name}_d{k}" for k in range(order + 1)]}
+        return out
+
     def as_dict(self):
         """JSON-ready dictionary; expressions are sympy-parsable strings.
 
@@ -458,6 +578,7 @@ class InverseModel:
         return {
             "outputs": self.outputs,
             "orders": self.orders,
+            "known_inputs": self.known_inputs_description(),
             "inputs": {k: sympy.sstr(v) for k, v in self.inputs.items()},
             "port_variables": {s: {k: sympy.sstr(v) for k, v in pv.items()} for s, pv in self.port_variables.items()},
             "states": {k: sympy.sstr(v) for k, v in self.states.items()},
@@ -472,7 +593,9 @@ class InverseModel:
     def __str__(self):
         lines = [f"Inverse model of {self.graph.name!r}: outputs {', '.join(self.outputs)}"]
         for name, order in self.orders.items():
-            lines.append(f"  {name} must be {order} time(s) differentiable")
+            lines.append(f"  {differentiability(name, order)}")
+        for name, order in self.known_input_orders.items():
+            lines.append(f"  {differentiability(name, order, known=True)}")
         for k, v in self.inputs.items():
             lines.append(f"  {k} = {v}")
         for k, v in self.states.items():
@@ -589,7 +712,7 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     LawInversionError
         A constitutive law the bicausal graph needs inverted cannot be.
     """
-    inputs, outputs = list(inputs), list(outputs)
+    inputs, outputs = name_list(inputs, "inputs", "invert"), name_list(outputs, "outputs", "invert")
     if len(inputs) != len(outputs):
         raise NotInvertibleError(
             f"inversion needs as many inputs as outputs (got {len(inputs)} inputs, {len(outputs)} outputs)"
@@ -650,6 +773,61 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     notes = []
     if derivation.loops:
         notes.append("algebraic loop(s) solved jointly in the inverse model")
-    return InverseModel(graph=bg, bicausal=bi, outputs=outputs, output_functions=funcs, inputs=inputs_out,
-                        port_variables=ports, states=states, zero_dynamics=rates, variables=variables,
-                        path_set=ps, notes=notes, causal_model=model, conditions=conditions)
+    # the signals the bicausal graph still takes from outside are the known
+    # inputs: one representation, d(t), wherever they appear (the derivation
+    # already wrote their derivatives as Derivative(d(t), t))
+    known = {u.name: sympy.Function(u.name)(t) for u in model.inputs}
+    clash = sorted(set(known) & set(funcs))
+    if clash:
+        raise InversionError(f"{where}: {', '.join(clash)} is both an output and a known input signal")
+    as_functions = {sympy.Symbol(name): f for name, f in known.items()}
+
+    def functions_of_t(expr):
+        return expr.xreplace(as_functions) if as_functions else expr
+
+    if as_functions:
+        notes.append("known inputs (not inverted, functions of t): " + ", ".join(known))
+    return InverseModel(graph=bg, bicausal=bi, outputs=outputs, output_functions=funcs,
+                        inputs={k: functions_of_t(v) for k, v in inputs_out.items()},
+                        port_variables={s: {k: functions_of_t(v) for k, v in pv.items()} for s, pv in ports.items()},
+                        states={k: functions_of_t(v) for k, v in states.items()},
+                        zero_dynamics={z: functions_of_t(r) for z, r in rates.items()},
+                        variables={k: functions_of_t(v) for k, v in variables.items()},
+                        path_set=ps, notes=notes, causal_model=model,
+                        conditions={k: functions_of_t(v) for k, v in conditions.items()},
+                        known_inputs=known)
+
+
+def name_list(names, argument, where):
+    """*names* as a list of names; a single string is refused (it is not a list of names).
+
+    Parameters
+    ----------
+    names : iterable of str
+    argument : str
+        The argument's name, for the error message.
+    where : str
+        The function taking it, for the error message.
+
+    Examples
+    --------
+    >>> name_list(("F",), "inputs", "invert")
+    ['F']
+    >>> name_list("F", "inputs", "invert")
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.InversionError: invert: inputs must be a list of names, not the string 'F' (write ['F'])
+    """
+    if isinstance(names, (str, bytes)):
+        text = names.decode("utf-8", "replace") if isinstance(names, bytes) else names
+        raise InversionError(f"{where}: {argument} must be a list of names, not the string {text[:80]!r} "
+                             f"(write [{text[:80]!r}])")
+    try:
+        out = list(names)
+    except TypeError:
+        raise InversionError(f"{where}: {argument} must be a list of names (got {type(names).__name__})") from None
+    for name in out:
+        if not isinstance(name, str):
+            raise InversionError(f"{where}: {argument} must be names (strings); got {str(name)[:80]!r} "
+                                 f"({type(name).__name__})")
+    return out

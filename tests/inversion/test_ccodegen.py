@@ -36,6 +36,7 @@ INVERTIBLE = {
     "two_tanks_h2": (["Q"], ["h2"]),
     "lever_mass": (["u"], ["v"]),
     "dc_motor_field": (["i_f"], ["w"]),
+    "base_motion": (["F"], ["Fs"]),
 }
 #: Examples with nothing to invert (why).
 NOT_INVERTED = {"not_invertible": "structurally not invertible", "rc_ladder": "no detector",
