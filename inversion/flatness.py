@@ -15,6 +15,7 @@ Examples
 
 import random
 
+import numpy as np
 import sympy
 
 from bondgraph.elements import to_expression
@@ -35,13 +36,29 @@ def lie_derivative(expr, states, rhs):
     return sympy.Add(*[sympy.diff(expr, s) * f for s, f in zip(states, rhs)])
 
 
-def _generic_point(expr, rng):
-    """Random values for the symbols of *expr*, and for the values and derivatives of its
-    undefined functions (``phi(P)``, ``Derivative(phi(P), P)``) taken as generic numbers."""
-    point = {s: sympy.Float(rng.uniform(0.5, 2.0)) for s in sorted(expr.free_symbols, key=str)}
-    atoms = expr.atoms(sympy.Derivative, sympy.Subs) | expr.atoms(sympy.core.function.AppliedUndef)
+def _generic_point(exprs, rng, *, exact=False):
+    """Random values for every symbol of *exprs* (an expression or a sequence of them), and for
+    the values and derivatives of their undefined functions (``phi(P)``, ``Derivative(phi(P), P)``)
+    taken as generic numbers.
+
+    Every entry counts on its own: a symbol that cancels in a sum of the
+    entries still gets a value.  With *exact*, the values are rationals in
+    [0.5, 2] (exact arithmetic where the expressions are rational), otherwise floats.
+    """
+    exprs = [exprs] if isinstance(exprs, sympy.Basic) else [sympy.sympify(e) for e in exprs]
+
+    def draw():
+        if exact:
+            return sympy.Rational(rng.randint(500, 2000), 1000)
+        return sympy.Float(rng.uniform(0.5, 2.0))
+
+    symbols, atoms = set(), set()
+    for e in exprs:
+        symbols |= e.free_symbols
+        atoms |= e.atoms(sympy.Derivative, sympy.Subs) | e.atoms(sympy.core.function.AppliedUndef)
+    point = {s: draw() for s in sorted(symbols, key=str)}
     for a in sorted(atoms, key=sympy.default_sort_key):
-        point[a] = sympy.Float(rng.uniform(0.5, 2.0))
+        point[a] = draw()
     return point
 
 
@@ -151,18 +168,61 @@ def lie_analysis(states, rhs, inputs, outputs, *, max_order=None):
     return LieAnalysis(states, rhs, inputs, outputs, degrees, derivs, matrix, rank)
 
 
-def _generic_rank(matrix, *, seed=1):
+def _rank_at(matrix):
+    """Rank of a matrix of numbers: exact when every entry is rational, else by SVD.
+
+    Returns None when an entry is not a finite number (the point is singular).
+    """
+    entries = list(matrix)
+    if all(e.is_Rational for e in entries):
+        return matrix.rank()
+    values = np.empty(matrix.shape, dtype=complex)
+    for k, e in enumerate(entries):
+        if not e.is_number:
+            raise InversionError(f"decoupling matrix entry {e} is not a number at a random point")
+        try:
+            values.flat[k] = complex(e.evalf(30))
+        except (TypeError, ValueError):
+            return None  # zoo, nan: a singular point
+    if not np.all(np.isfinite(values)):
+        return None
+    singular = np.linalg.svd(values, compute_uv=False)
+    return int(np.sum(singular > 1e-10 * max(singular.max(initial=0.0), 1e-300)))
+
+
+def _generic_rank(matrix, *, seed=1, trials=3):
+    """Generic rank of a symbolic matrix: the largest rank at a few random points.
+
+    Every free symbol and undefined function of every entry gets a random
+    rational value (seeded); the rank at each point is exact for rational
+    entries and by singular values otherwise.  A point where an entry is
+    not finite is skipped; if every point is, :class:`InversionError`.
+
+    Examples
+    --------
+    >>> a = sympy.Symbol("a")
+    >>> _generic_rank(sympy.Matrix([[a, 0], [0, -a]]))   # the entries cancel in their sum
+    2
+    """
     if matrix.shape[0] == 0 or matrix.shape[1] == 0:
         return 0
     rng = random.Random(seed)
-    best = 0
-    for _ in range(3):
-        point = _generic_point(sympy.Add(*matrix), rng)
-        try:
-            num = matrix.xreplace(point).evalf()
-            best = max(best, num.rank(iszerofunc=lambda x: abs(complex(x)) < 1e-9))
-        except (TypeError, ValueError):
+    full = min(matrix.shape)
+    best, evaluated = 0, 0
+    for _ in range(trials):
+        point = _generic_point(list(matrix), rng, exact=True)
+        rank = _rank_at(matrix.xreplace(point))
+        if rank is None:
             continue
+        evaluated += 1
+        best = max(best, rank)
+        if best == full:
+            break
+    if not evaluated:
+        raise InversionError(
+            f"the decoupling matrix {matrix.tolist()} is not finite at any of {trials} random points: "
+            "its rank cannot be found"
+        )
     return best
 
 

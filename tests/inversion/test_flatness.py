@@ -176,3 +176,74 @@ def test_cylinder_linearising_law_matches_the_inverse_numerically(cylinder):
         for u in ("q_P", "q_N"):
             from_lie = float(law[sympy.Symbol(u)].xreplace(ws).xreplace(states).xreplace(values))
             assert from_lie == pytest.approx(at(inv.inputs[u]), rel=1e-9)
+
+
+# ------------------------------------------------------------------ the decoupling rank (issue 15, section 4)
+
+
+def test_generic_rank_of_matrices_whose_entries_cancel_in_their_sum():
+    """A parameter entering one entry with + and another with -: each entry still gets a value."""
+    from inversion.flatness import _generic_rank
+
+    a, b, c = sympy.symbols("a b c")
+    assert _generic_rank(sympy.Matrix([[a, 0], [0, -a]])) == 2
+    assert _generic_rank(sympy.Matrix([[a, b], [-b, -a]])) == 2
+    assert _generic_rank(sympy.Matrix([[a, b - c], [c - b, -a]])) == 2
+    # a rank that is really deficient stays so, exactly
+    assert _generic_rank(sympy.Matrix([[a, -a], [-a, a]])) == 1
+    assert _generic_rank(sympy.Matrix([[a * b, -a], [-b * c, c]])) == 1
+    # undefined functions (a valve characteristic) and irrational entries
+    phi = sympy.Function("phi")(a)
+    assert _generic_rank(sympy.Matrix([[phi, 0], [0, -phi]])) == 2
+    assert _generic_rank(sympy.Matrix([[sympy.sqrt(a), 0], [0, -sympy.sqrt(a)]])) == 2
+
+
+def test_generic_rank_refuses_rather_than_reporting_zero():
+    from inversion.flatness import _generic_rank
+
+    a = sympy.Symbol("a")
+    with pytest.raises(InversionError, match="not finite"):
+        _generic_rank(sympy.Matrix([[1 / (a - a), a], [0, 1]]))
+
+
+def test_decouplable_system_whose_decoupling_entries_cancel_has_a_linearising_law():
+    x1, x2, u1, u2, a = sympy.symbols("x1 x2 u1 u2 a")
+    lie = lie_analysis([x1, x2], [a * u1 - x2, -a * u2 + x1], [u1, u2], [x1, x2])
+    assert lie.decoupling_matrix == sympy.diag(a, -a)
+    assert lie.decoupling_rank == 2 and lie.flat
+    law = linearising_law(lie)
+    w1, w2 = sympy.symbols("w1 w2")
+    # the law put into the top derivatives gives the new inputs back
+    tops = [seq[-1].xreplace(law) for seq in lie.derivatives]
+    assert [sympy.simplify(e) for e in tops] == [w1, w2]
+
+
+def two_masses_pushed_opposite_ways():
+    """``F1 -> 1 J1 (I m1, Df v1)`` and ``1 J2 -> F2`` (the source's bond drawn into it), both masses ``m``.
+
+    The decoupling matrix is ``diag(1/m, -1/m)``: its entries cancel in their sum.
+    """
+    from bondgraph import BondGraph, Df, I, OneJunction, Se
+
+    bg = BondGraph("opposite", parameters={"m": 1.5})
+    bg.add(Se("F1"), Se("F2"), OneJunction("J1"), OneJunction("J2"), I("m1", parameter="m"),
+           I("m2", parameter="m"), Df("v1"), Df("v2"))
+    for a, b in [("F1", "J1"), ("J1", "m1"), ("J1", "v1"), ("J2", "F2"), ("J2", "m2"), ("J2", "v2")]:
+        bg.connect(a, b)
+    return bg
+
+
+def test_mimo_model_with_cancelling_decoupling_entries_is_decouplable():
+    from inversion import analyze
+
+    bg = two_masses_pushed_opposite_ways()
+    report = analyze(bg, ["F1", "F2"], ["v1", "v2"])
+    m = sympy.Symbol("m")
+    assert report.lie.decoupling_matrix == sympy.diag(1 / m, -1 / m)
+    assert report.lie.decoupling_rank == 2
+    assert report.lie.flat and report.invertible
+    law = linearising_law(report.lie)
+    inv = invert(bg, ["F1", "F2"], ["v1", "v2"])
+    ws = {sympy.Symbol("w1"): output_derivative("v1", 1), sympy.Symbol("w2"): output_derivative("v2", 1)}
+    for u in ("F1", "F2"):
+        assert sympy.simplify(law[sympy.Symbol(u)].xreplace(ws) - inv.inputs[u]) == 0
