@@ -1175,6 +1175,11 @@ class RField(Element):
     laws : mapping
         For each port, one law giving either ``f_<port>`` or ``e_<port>``
         as an expression of the other ports' received variables.
+    bicausal_ports : sequence of str, optional
+        Set by the inversion only: ports on a bicausal path, whose strokes
+        the path sets instead of the laws.  The laws are then solved
+        together for whatever the field must impose (both variables of the
+        port the path leaves by, none of the port it arrives at).
 
     Examples
     --------
@@ -1183,8 +1188,9 @@ class RField(Element):
     """
 
     kind = "RField"
+    _internal_arguments = ("bicausal_ports",)
 
-    def __init__(self, name, *, ports, laws):
+    def __init__(self, name, *, ports, laws, bicausal_ports=()):
         super().__init__(name)
         self._ports = tuple(_check_name(p, "port") for p in _name_list(ports, "ports", name))
         where = f"element '{name}' law"
@@ -1202,6 +1208,10 @@ class RField(Element):
                     f"element '{name}': port '{port}' needs exactly one law, for "
                     f"e_{port} or f_{port} (got {len(given)})"
                 )
+        self.bicausal_ports = tuple(_name_list(bicausal_ports, "bicausal_ports", name))
+        unknown = [p for p in self.bicausal_ports if p not in self._ports]
+        if unknown:
+            raise ModelError(f"element '{name}': bicausal port(s) {', '.join(unknown)} are not ports of the field")
 
     @property
     def n_bonds(self):
@@ -1216,29 +1226,79 @@ class RField(Element):
         return "effort" if f"e_{port}" in self.laws else "flow"
 
     def fixed_strokes(self, bonds):
-        return [("e" if self.output_of(b.port_at(self.name)) == "effort" else "f", b, False) for b in bonds]
+        return [("e" if self.output_of(b.port_at(self.name)) == "effort" else "f", b, False)
+                for b in bonds if b.port_at(self.name) not in self.bicausal_ports]
 
     def expressions(self):
         return {f"law {k}": v for k, v in self.laws.items()}
 
     def attributes(self):
-        return {"ports": self._ports, "laws": dict(self.laws)}
+        attrs = {"ports": self._ports, "laws": dict(self.laws)}
+        if self.bicausal_ports:
+            attrs["bicausal_ports"] = self.bicausal_ports
+        return attrs
 
     def relations(self, ports):
         from .exceptions import CausalityError
 
         m = self._local_map(ports)
-        out = []
+        if all(p.receives("flow" if self.output_of(p.port) == "effort" else "effort") for p in ports):
+            # every port in the causality its law is written for
+            return [p.set(self.output_of(p.port), self.laws[f"{self.output_of(p.port)[0]}_{p.port}"].xreplace(m))
+                    for p in ports]
+        if not self.bicausal_ports:
+            wrong = next(p for p in ports if not p.receives("flow" if self.output_of(p.port) == "effort" else "effort"))
+            imposed = self.output_of(wrong.port)
+            raise CausalityError(
+                f"element '{self.name}' (RField) port '{wrong.port}' must receive its "
+                f"{'flow' if imposed == 'effort' else 'effort'}; its law gives {imposed[0]}_{wrong.port}"
+            )
+        return self._solved_relations(ports, m)
+
+    def _solved_relations(self, ports, m):
+        """The laws solved for the variables the field imposes (a bicausal path crosses it).
+
+        A law with one unknown left is solved for it and put into the others
+        (so that an orifice law ``f = a*sqrt(e_a - e_b)`` needs only be solved
+        for the pressure); what is left is solved as one system.
+        """
+        from .exceptions import CausalityError, LawInversionError
+        from .relations import solve_linear, solve_one
+
+        unknown = {}  # local symbol -> (port view, "effort"/"flow")
         for p in ports:
-            imposed = self.output_of(p.port)
-            wanted = "flow" if imposed == "effort" else "effort"
-            lhs = f"{imposed[0]}_{p.port}"
-            if not p.receives(wanted):
-                raise CausalityError(
-                    f"element '{self.name}' (RField) port '{p.port}' must receive its {wanted}; its law gives {lhs}"
-                )
-            out.append(p.set(imposed, self.laws[lhs].xreplace(m)))
-        return out
+            e, f = local_symbols(p.port)
+            for var, sym in (("effort", e), ("flow", f)):
+                if not p.receives(var):
+                    unknown[sym] = (p, var)
+        where = f"element '{self.name}' (RField) on the inversion path"
+        if len(unknown) != len(self.laws):
+            raise CausalityError(f"{where}: {len(self.laws)} laws for {len(unknown)} variables to impose")
+        known = {k: v for k, v in m.items() if k not in unknown}
+        laws = {lhs: rhs.xreplace(known) - sympy.Symbol(lhs).xreplace(known) for lhs, rhs in self.laws.items()}
+        solved = {}
+        while laws:
+            single = next(((lhs, r) for lhs, r in laws.items()
+                           if len(r.free_symbols & (set(unknown) - set(solved))) == 1), None)
+            if single is None:
+                break
+            lhs, residual = single
+            (sym,) = residual.free_symbols & (set(unknown) - set(solved))
+            solved[sym] = solve_one(residual, sym, f"{where}: its law for {lhs} solved for {sym}")
+            del laws[lhs]
+            laws = {k: r.xreplace({sym: solved[sym]}) for k, r in laws.items()}
+        left = [sym for sym in unknown if sym not in solved]
+        if laws and left:
+            names = ", ".join(map(str, left))
+            joint = solve_linear(list(laws.values()), left, f"{where}: its laws for "
+                                 f"{', '.join(laws)} solved for {names}")
+            missing = [str(sym) for sym in left if sym not in joint or joint[sym].has(*left)]
+            if missing:
+                raise LawInversionError(f"{where}: its laws do not fix {', '.join(missing)}")
+            solved.update(joint)
+        elif left:
+            raise LawInversionError(f"{where}: its laws do not fix {', '.join(map(str, left))}")
+        return [p.set(var, solved[sym]) for sym, (p, var) in unknown.items()]
 
 
 # ---------------------------------------------------------------- storage

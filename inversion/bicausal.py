@@ -22,7 +22,7 @@ Examples
 import sympy
 
 from bondgraph.causality import assign_causality
-from bondgraph.elements import DeDf, Detector, SeSf, SignalDetector, Source, t
+from bondgraph.elements import DeDf, Detector, RField, SeSf, SignalDetector, Source, t
 from bondgraph.exceptions import CausalConflict, NotInvertibleError
 
 __all__ = ["BicausalModel", "output_function", "bicausal_assignment"]
@@ -70,6 +70,19 @@ def _sesf_for(detector):
     return SeSf(detector.name, effort=0, flow=value, signal=y, power_in=True)
 
 
+def _free_fields_on_paths(bg, bicausal):
+    """Let the paths set the strokes of the R fields they cross (their laws are then solved together)."""
+    crossed = {}
+    for bond in bicausal:
+        b = bg.bond(bond)
+        for end in (b.tail, b.head):
+            if isinstance(bg.element(end), RField):
+                crossed.setdefault(end, []).append(b.port_at(end))
+    for name, ports in crossed.items():
+        field = bg.element(name)
+        bg.replace(name, field.replace(bicausal_ports=tuple(sorted(set(ports) | set(field.bicausal_ports)))))
+
+
 def bicausal_assignment(causal_graph, path_set):
     """Build the bicausal graph along *path_set* and complete it by MSCAPI.
 
@@ -92,8 +105,8 @@ def bicausal_assignment(causal_graph, path_set):
     """
     if not path_set.complete:
         raise NotInvertibleError(
-            "no complete set of disjoint input-output paths: "
-            + (f"all paths share {', '.join(path_set.bottleneck_elements)}" if path_set.bottleneck_elements else "")
+            "no complete set of disjoint input-output paths"
+            + (f": all paths share {', '.join(path_set.bottleneck_elements)}" if path_set.bottleneck_elements else "")
         )
     bg = causal_graph.bg.copy()
     sources = {}
@@ -133,6 +146,7 @@ def bicausal_assignment(causal_graph, path_set):
             if isinstance(bg.element(end), (SeSf, DeDf)):
                 other = b.other(end)
                 bicausal[bond] = (end, end) if isinstance(bg.element(end), DeDf) else (other, other)
+    _free_fields_on_paths(bg, bicausal)
     try:
         ca = assign_causality(bg, bicausal=bicausal, validate=False)
     except CausalConflict as exc:
