@@ -61,7 +61,7 @@ import tomllib
 
 import sympy
 
-from .elements import ELEMENT_TYPES, RField, Storage
+from .elements import ELEMENT_TYPES, RField, Storage, TwoPort
 from .files import read_regular_file, write_atomic
 from .exceptions import ExpressionError, ModelError, ModelFileError, ValidationError
 from .expressions import (
@@ -1134,7 +1134,14 @@ def dumps(bg):
 
 
 def _has_named_ports(element):
-    return isinstance(element, (Storage, RField)) and element.ports != ("",)
+    """True for elements whose bonds' ports are written: fields, and TF/GY (ports 1 and 2).
+
+    A TF or GY's ports set the sign of its laws, and a bond may sit on a port
+    against its direction (``connect(..., head_port="2")``): its ports are
+    always written, so that ``load`` never has to guess them from the order
+    of the bonds.
+    """
+    return isinstance(element, TwoPort) or (isinstance(element, (Storage, RField)) and element.ports != ("",))
 
 
 def _element_lines(element):

@@ -1,0 +1,183 @@
+"""Save and load keep the physics: ``loads(dumps(bg))`` on random models.
+
+The models are drawn at random and decorated with what a file must carry:
+bonds pointing every way, TF and GY ports against their bonds, fields with
+their ports either way, strokes fixed by hand (bicausal ones too), modulated
+resistors with their input signals, rate-form storage, parameters without a
+default.  What is read back must have the same state equations, the same
+causality and the same inverses; for linear models the independent acausal
+formulation of ``tests/oracle.py`` (which reads the ports and directions
+itself) must also give the same transfer matrix.
+"""
+
+import collections
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, given, note, settings
+from hypothesis import strategies as st
+
+import inversion
+from bondgraph import BondGraph, RField, assign_causality, make_element, state_equations
+from bondgraph.elements import MR, R
+from bondgraph.exceptions import BondGraphError
+from bondgraph.io import dumps, loads
+from tests.oracle import OracleError, linear_formulation, linear_models, nonlinear_models
+
+SETTINGS = settings(max_examples=30, deadline=None, database=None, derandomize=True, report_multiple_bugs=False,
+                    phases=[Phase.explicit, Phase.reuse, Phase.generate],
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
+def rebuild(bg, *, elements=None, strokes=None, parameters=None, extra=()):
+    """A copy of *bg* with some elements, strokes or parameter values replaced.
+
+    *extra* lists ``(element, [(tail, head, tail_port, head_port), ...])``
+    added at the end.
+    """
+    elements = dict(elements or {})
+    strokes = dict(strokes or {})
+    new = BondGraph(bg.name, parameters=dict(parameters if parameters is not None else bg.parameters),
+                    functions=bg.functions)
+    for element in bg:
+        new.add(elements.get(element.name, element))
+    for bond in bg.bonds.values():
+        effort_to, flow_to = strokes.get(bond.name, (bond.effort_to, bond.flow_to))
+        new.connect(bond.tail, bond.head, name=bond.name, tail_port=bond.tail_port or None,
+                    head_port=bond.head_port or None, effort_to=effort_to, flow_to=flow_to)
+    for element, bonds in extra:
+        new.add(element)
+        for tail, head, tail_port, head_port in bonds:
+            new.connect(tail, head, tail_port=tail_port, head_port=head_port)
+    return new
+
+
+@st.composite
+def decorated_models(draw):
+    """A random model with everything a model file must carry, and its sources and detectors."""
+    drawn = draw(st.one_of(linear_models(max_storage=6), nonlinear_models()))
+    bg = drawn.bg
+    elements, extra = {}, []
+    parameters = dict(bg.parameters)
+    # modulated resistors: a linear R becomes a valve-like MR with its own signal
+    for element in bg:
+        if type(element) is R and element.parameter is not None and draw(st.integers(0, 3)) == 0:
+            signal = f"u_{element.name}"
+            elements[element.name] = MR(element.name, parameter=f"{element.parameter}*{signal}",
+                                        inputs=[signal])
+    # a resistive field between a 0-junction and a new capacitor, its ports drawn either way
+    zeros = [e.name for e in bg if e.kind == "0"]
+    if zeros and draw(st.booleans()):
+        at = draw(st.sampled_from(zeros))
+        ports = draw(st.permutations(["a", "b"]))
+        parameters["g_RF"] = draw(st.sampled_from([0.5, 1.5, 2.0]))
+        field = RField("RF", ports=["a", "b"], laws={"f_a": "g_RF*(e_a - e_b)",
+                                                     "f_b": "g_RF*(e_b - e_a)"})
+        node = make_element("0", "Z_RF")
+        store = make_element("C", "C_RF")
+        parameters["C_RF"] = 1.25
+        outward = draw(st.booleans())
+        first = ("RF", at, ports[0], None) if outward else (at, "RF", None, ports[0])
+        extra = [(field, []), (node, []),
+                 (store, [first, ("Z_RF", "RF", None, ports[1]), ("Z_RF", "C_RF", None, None)])]
+    # a parameter without a default
+    if draw(st.integers(0, 2)) == 0:
+        parameters[draw(st.sampled_from(sorted(parameters)))] = None
+    model = rebuild(bg, elements=elements, parameters=parameters, extra=extra)
+    # strokes fixed by hand: some as the assignment has them, one maybe bicausal
+    causality = assign_causality(model, on_conflict="report")
+    strokes = {}
+    for bond in model.bonds.values() if draw(st.booleans()) else ():
+        choice = draw(st.integers(0, 5))
+        if choice == 0:
+            effort_to = causality.effort_to(bond.name)
+            strokes[bond.name] = (effort_to, None)
+        elif choice == 1:
+            strokes[bond.name] = (None, causality.flow_to(bond.name))
+    if draw(st.integers(0, 4)) == 0:
+        bond = draw(st.sampled_from(sorted(model.bonds)))
+        end = draw(st.sampled_from([model.bond(bond).tail, model.bond(bond).head]))
+        strokes[bond] = (end, end)
+    return rebuild(model, strokes=strokes), drawn.sources, drawn.detectors
+
+
+def outcome(function, *args):
+    """What *function* gives: its result's JSON form, or the error it raises."""
+    try:
+        return "ok", function(*args).as_dict()
+    except BondGraphError as error:
+        return type(error).__name__, str(error)
+
+
+def structure(bg):
+    """Everything a model file must keep, element by element and bond by bond."""
+    return (bg.name, dict(bg.parameters), sorted(bg.functions),
+            [(e.kind, e.name, e.attributes()) for e in bg],
+            [(b.name, b.tail, b.head, b.tail_port, b.head_port, b.effort_to, b.flow_to)
+             for b in bg.bonds.values()])
+
+
+def assert_same_physics(bg, again, sources, detectors, counts):
+    assert structure(again) == structure(bg)
+    assert (assign_causality(again, on_conflict="report").summary()
+            == assign_causality(bg, on_conflict="report").summary())
+    forward = outcome(state_equations, bg)
+    assert outcome(state_equations, again) == forward
+    counts["equations"] += forward[0] == "ok"
+    if not any(b.effort_to or b.flow_to for b in bg.bonds.values()):
+        inverse = outcome(inversion.invert, bg, sources[:1], detectors[:1])
+        assert outcome(inversion.invert, again, sources[:1], detectors[:1]) == inverse
+        counts["inverses"] += inverse[0] == "ok"
+    try:
+        oracle = linear_formulation(bg)
+    except (OracleError, BondGraphError, TypeError):
+        return
+    s = 0.37 + 1.3j
+    np.testing.assert_allclose(linear_formulation(again).transfer(s), oracle.transfer(s), rtol=1e-12)
+    counts["oracle"] += 1
+
+
+def test_loads_of_dumps_keeps_the_physics_of_random_models():
+    counts = collections.Counter()
+
+    @SETTINGS
+    @given(case=decorated_models())
+    def run(case):
+        bg, sources, detectors = case
+        text = dumps(bg)
+        note(text)
+        again = loads(text)
+        assert_same_physics(bg, again, sources, detectors, counts)
+        assert dumps(again) == text
+        counts["models"] += 1
+        counts["two-port against its bond"] += any(
+            e.kind in ("TF", "GY") and any(e.port_sign(b) < 0 for b in bg.bonds_of(e.name)) for e in bg)
+        counts["fields"] += "RF" in bg
+        counts["modulated"] += any(e.kind == "MR" for e in bg)
+        counts["fixed strokes"] += any(b.effort_to or b.flow_to for b in bg.bonds.values())
+        counts["no default"] += any(v is None for v in bg.parameters.values())
+
+    run()
+    # the draws reach every feature the file must carry
+    for feature in ("two-port against its bond", "fields", "modulated", "fixed strokes", "no default",
+                    "equations", "inverses", "oracle"):
+        assert counts[feature] >= 1, counts
+
+
+@pytest.mark.parametrize("port_of_inward_bond", ["1", "2"])
+@pytest.mark.parametrize("kind", ["TF", "GY"])
+def test_two_port_ports_are_written_and_read_back(kind, port_of_inward_bond):
+    # both bonds point into the two-port: which one is port 1 is the user's choice
+    bg = BondGraph("m", parameters={"n": 3.0, "L": 0.5})
+    bg.add(make_element("Se", "u"), make_element("1", "J1"), make_element(kind, "n"),
+           make_element("1", "J2"), make_element("I", "L"), make_element("Df", "v"))
+    bg.connect("u", "J1")
+    bg.connect("J1", "n", head_port=port_of_inward_bond)
+    bg.connect("J2", "n", head_port="2" if port_of_inward_bond == "1" else "1")
+    bg.connect("J2", "L")
+    bg.connect("J2", "v")
+    text = dumps(bg)
+    assert f'to_port = "{port_of_inward_bond}"' in text
+    again = loads(text)
+    assert [b.head_port for b in again.bonds.values()] == [b.head_port for b in bg.bonds.values()]
+    assert state_equations(again).as_dict() == state_equations(bg).as_dict()
