@@ -150,6 +150,12 @@ class BondGraph:
         self.functions = set()
         self.description = ""
         self._version = 0
+        #: port name -> inner element name (see :meth:`add_port`)
+        self.ports = {}
+        #: instance name -> :class:`~bondgraph.components.Instance` (see :meth:`add_instance`)
+        self.instances = {}
+        #: parameter (or signal) name -> unit text, e.g. ``{"M": "kg"}`` (see :meth:`set_unit`)
+        self.units = {}
         for key, value in dict(parameters or {}).items():
             self.add_parameter(key, value)
         for fname in functions:
@@ -296,6 +302,8 @@ class BondGraph:
                                 ("effort_to", effort_to), ("flow_to", flow_to),
                                 ("tail_port", tail_port), ("head_port", head_port)):
             _check_name_argument(argument, value)
+        if "." in f"{tail}{head}{effort_to}{flow_to}":  # "instance.port" ends
+            tail, head, effort_to, flow_to = self._resolve_ports(tail, head, effort_to, flow_to)
         for end in (tail, head):
             if end not in self.graph:
                 raise ModelError(f"cannot connect {tail!r:.100} -> {head!r:.100}: no element named {end!r:.100}")
@@ -418,6 +426,9 @@ class BondGraph:
         """An independent copy (elements are shared: they are immutable in use)."""
         new = BondGraph(self.name, parameters=dict(self.parameters), functions=set(self.functions))
         new.description = self.description
+        new.ports = dict(self.ports)
+        new.instances = dict(self.instances)
+        new.units = dict(self.units)
         new._counter = self._counter
         new._made = self._made
         for name in self.graph.nodes:
@@ -430,6 +441,109 @@ class BondGraph:
             new._adjacent[b.head].append(b)
             new.graph.add_edge(b.tail, b.head, key=b.name, bond=b)
         return new
+
+    # --------------------------------------------------------- components
+    def add_port(self, name, element):
+        """Declare a port: outer bonds attach to *element* when this model is a component.
+
+        Parameters
+        ----------
+        name : str
+            The port name (``"a"``), used as ``"<instance>.<name>"`` by the
+            model that uses this one.
+        element : str
+            The inner element it names (usually a junction), or
+            ``"<instance>.<port>"`` to pass on a port of an inner instance.
+            Several ports may name one element.
+
+        Examples
+        --------
+        >>> from bondgraph import OneJunction, R
+        >>> part = BondGraph("damper"); part.add(OneJunction("J"), R("b"))
+        >>> _ = part.connect("J", "b"); part.add_port("a", "J"); part.ports
+        {'a': 'J'}
+        """
+        from .components import ComponentError, resolve_end
+
+        if not isinstance(name, str) or not name.isascii() or not name.isidentifier() \
+                or name.startswith("_"):
+            raise ComponentError(f"model '{self.name}': port name {name!r:.100} is not valid "
+                                 "(an ASCII identifier)")
+        if name in self.ports:
+            raise ComponentError(f"model '{self.name}': duplicate port name '{name}'")
+        target = resolve_end(self, element, what=f"port '{name}'")
+        if not isinstance(target, str) or target not in self.graph:
+            raise ComponentError(f"model '{self.name}': port '{name}' names no element "
+                                 f"{element!r:.100}")
+        self.ports[name] = target
+        self._changed()
+
+    def add_instance(self, name, component, *, parameters=None):
+        """Add an instance of the bond graph *component*, flattened into this model.
+
+        Parameters
+        ----------
+        name : str
+            The instance name; its elements, states and parameters are named
+            ``<name>__<inner name>`` in this model (``sd1__spring``), and its
+            ports are connected as ``"<name>.<port>"``.
+        component : BondGraph
+            A model with ports (:meth:`add_port`); it is copied, so later
+            changes of it do not reach this model.
+        parameters : mapping, optional
+            Overrides of the component's parameters: a number, or an
+            expression (text or sympy) of this model's parameters.  The others
+            keep the component's defaults, per instance.
+
+        Returns
+        -------
+        Instance
+
+        Raises
+        ------
+        ComponentError
+            Naming the instance: an unknown parameter, a bad override, a name
+            in use, a model used inside itself, nesting or size limits.
+
+        Examples
+        --------
+        >>> from bondgraph import OneJunction, R, Se
+        >>> damper = BondGraph("damper", parameters={"b": 1.0})
+        >>> damper.add(OneJunction("J"), R("r", parameter="b")); _ = damper.connect("J", "r")
+        >>> damper.add_port("a", "J")
+        >>> bg = BondGraph("m", parameters={"b0": 3.0}); _ = bg.add(Se("F"))
+        >>> inst = bg.add_instance("d1", damper, parameters={"b": "2*b0"})
+        >>> _ = bg.connect("F", "d1.a"); bg.element("d1__r").parameter
+        2*b0
+        >>> bg.add_instance("d2", damper, parameters={"c": 1.0})
+        Traceback (most recent call last):
+        ...
+        bondgraph.components.ComponentError: instance 'd2': component 'damper' has no parameter 'c' (parameters: b)
+        """
+        from .components import add_instance
+
+        return add_instance(self, name, component, parameters)
+
+    def set_unit(self, name, unit):
+        """Give the parameter (or signal) *name* a unit, e.g. ``"kg"`` or ``"N*m/rad"``.
+
+        Units are kept by save/load and shown by reports; ``python -m
+        bondgraph check --units`` checks the laws with them (needs pint).
+
+        Examples
+        --------
+        >>> bg = BondGraph(parameters={"M": 2.3}); bg.set_unit("M", "kg"); bg.units
+        {'M': 'kg'}
+        """
+        from .units import check_unit_text
+
+        self.units[name] = check_unit_text(unit, f"model '{self.name}': unit of '{name}'")
+        self._changed()
+
+    def _resolve_ports(self, *ends):
+        from .components import resolve_end
+
+        return tuple(resolve_end(self, end) for end in ends)
 
     # ------------------------------------------------------------- lookup
     @property

@@ -112,7 +112,9 @@ MAX_NUMBER_DIGITS = 100
 #: them are kept in the error's ``problems`` attribute).
 _MAX_SHOWN = 20
 
-_TOP_KEYS = ("name", "description", "functions", "parameters", "element", "bond")
+_TOP_KEYS = ("name", "description", "functions", "parameters", "element", "component", "port", "bond")
+_COMPONENT_KEYS = ("name", "file", "library", "parameters")
+_PORT_KEYS = ("name", "element")
 _BOND_KEYS = ("from", "to", "name", "from_port", "to_port", "effort_to", "flow_to")
 
 #: Keys an element table may hold besides ``name`` and ``type``, by type: the
@@ -136,7 +138,7 @@ _ONE = sympy.Integer(1)
 # ---------------------------------------------------------------- reading
 
 
-def load(path):
+def load(path, *, _context=None):
     """Read a model file.
 
     Parameters
@@ -189,10 +191,12 @@ def load(path):
             f"{source}: the file is not UTF-8 text (byte {raw[error.start]:#04x} at offset {error.start})"
         ) from None
     stem = os.path.splitext(os.path.basename(source))[0]
-    return _Reader(source).read(text.removeprefix("\ufeff"), default_name=stem or "model")
+    context = _context if _context is not None else _Context(os.path.dirname(os.path.abspath(path)))
+    context = context.entering(os.path.realpath(path))
+    return _Reader(source, context).read(text.removeprefix("\ufeff"), default_name=stem or "model")
 
 
-def loads(text, *, source="<string>"):
+def loads(text, *, source="<string>", folder=None):
     """Read a model from TOML text.
 
     Parameters
@@ -201,6 +205,9 @@ def loads(text, *, source="<string>"):
         The model, in the format of ``docs/model_format.md``.
     source : str
         Name of the text in error messages (a file name).
+    folder : str or os.PathLike, optional
+        The folder that ``file`` components are read from (they must stay
+        inside it); without it only ``library`` components can be used.
 
     Returns
     -------
@@ -225,7 +232,8 @@ def loads(text, *, source="<string>"):
         raise TypeError(f"loads() takes the model as str, got {type(text).__name__}")
     if len(text) > MAX_FILE_SIZE or len(text.encode("utf-8", "surrogatepass")) > MAX_FILE_SIZE:
         raise ModelFileError(_too_large(source, len(text.encode("utf-8", "surrogatepass"))))
-    return _Reader(source).read(text, default_name="model")
+    context = _Context(None if folder is None else os.path.abspath(os.fspath(folder)))
+    return _Reader(source, context).read(text, default_name="model")
 
 
 def _too_large(source, size):
@@ -304,8 +312,8 @@ class _LineMap:
         self.source = source
         self.top = {}
         self.sections = {}
-        self.arrays = {"element": [], "bond": []}
-        self.usable = {"element": True, "bond": True}
+        self.arrays = {"element": [], "bond": [], "component": [], "port": []}
+        self.usable = {"element": True, "bond": True, "component": True, "port": True}
         self._current, self._prefix, self._where = self.top, "", ""
         self._tables = 0
         lines = text.count("\n") + 1
@@ -475,7 +483,7 @@ class _LineMap:
             self._current, self._prefix, self._where = {"": line}, "", name
             if name in self.arrays:
                 self.arrays[name].append(self._current)
-                limit = MAX_ELEMENTS if name == "element" else MAX_BONDS
+                limit = MAX_BONDS if name == "bond" else MAX_ELEMENTS
                 if len(self.arrays[name]) > limit:
                     self._fail(line, f"the file has more than {limit} [[{name}]] tables")
             return
@@ -511,6 +519,15 @@ class _LineMap:
         return entry.get(key, entry[""])
 
 
+class _Instance:
+    """A ``[[component]]`` table being read."""
+
+    def __init__(self, index, name, kind, where, overrides):
+        self.index, self.name, self.kind, self.where, self.overrides = index, name, kind, where, overrides
+        self.part = None
+        self.path = None
+
+
 class _Entry:
     """An element table being read."""
 
@@ -520,12 +537,32 @@ class _Entry:
         self.failed = False
 
 
+class _Context:
+    """What the readings of one model and its component files share.
+
+    ``folder`` is the folder of the file being read (None for text without
+    one), ``stack`` the component files being read (to find cycles),
+    ``cache`` the parts already read (each file is read once), ``counts``
+    the instances and elements made so far in the whole model.
+    """
+
+    def __init__(self, folder, stack=(), cache=None):
+        self.folder = folder
+        self.stack = tuple(stack)
+        self.cache = {} if cache is None else cache
+
+    def entering(self, path):
+        return _Context(os.path.dirname(path), self.stack + (path,), self.cache)
+
+
 class _Reader:
     """One reading of one model text; collects problems and raises once."""
 
-    def __init__(self, source):
+    def __init__(self, source, context=None):
         self.source = source
+        self.context = context if context is not None else _Context(None)
         self.problems = []  # (place, text)
+        self.units = {}
         self._functions_cache = None
 
     # -- problems ---------------------------------------------------------
@@ -591,23 +628,200 @@ class _Reader:
         self.lines.check("element", len(elements))
         self.lines.check("bond", len(bonds))
 
+        components = self._array(data, "component")
+        ports = self._array(data, "port")
+        self.lines.check("component", len(components))
+        self.lines.check("port", len(ports))
+
         entries, seen = self._first_pass(elements)
         self.element_index = seen
-        self._collect_names(entries)
+        instances = self._read_components(components, seen)
+        self._collect_names(entries, instances)
         for name, value in self.parameters.items():
             bg.add_parameter(name, value)
-        for entry in entries:
-            if not entry.failed:
-                self._build(bg, entry)
+        for name, unit in self.units.items():
+            if name in bg.parameters:
+                bg.units[name] = unit
+        # elements and instances in the order of the file, so that the flat
+        # model has the order of the model that was written
+        steps = [(self.lines.table("element", e.index - 1) or 0, 0, e.index, e) for e in entries]
+        steps += [(self.lines.table("component", i.index - 1) or 0, 1, i.index, i) for i in instances]
+        if not (self.lines.usable["element"] and self.lines.usable["component"]):
+            steps = [(0, kind, index, item) for _, kind, index, item in steps]
+        for *_, item in sorted(steps, key=lambda step: step[:3]):
+            if isinstance(item, _Entry):
+                if not item.failed:
+                    self._build(bg, item)
+            elif item.part is not None:
+                self._instantiate(bg, item)
+        self._ports(bg, ports)
         self._bonds(bg, bonds, seen)
         self.raise_problems()
-        try:
-            bg.validate()
-        except ValidationError as error:
-            for text in error.problems:
-                self.problem(self._line_of_problem(text, bg), text)
-            self.raise_problems()
+        from .components import part_problems
+
+        problems = part_problems(bg) if bg.ports else bg.problems()
+        for text in problems:
+            self.problem(self._line_of_problem(text, bg), text)
+        self.raise_problems()
         return bg
+
+    # -- components and ports -------------------------------------------------
+    def _component_place(self, index, key="", name=None):
+        line = self.lines.table("component", index - 1, key)
+        who = f"instance {quote(name)}" if isinstance(name, str) else f"component {index}"
+        return f"line {line}, {who}" if line else who
+
+    def _read_components(self, components, seen):
+        """Check the ``[[component]]`` tables and read their parts (each file once)."""
+        from .components import ComponentError, check_instance_name
+
+        out, names = [], set()
+        for index, table in enumerate(components, 1):
+            name = table.get("name") if isinstance(table, dict) else None
+            place = self._component_place(index, name=name)
+            if not isinstance(table, dict):
+                self.problem(place, f"must be a table, written [[component]] (got {_toml_type(table)})")
+                continue
+            bad = [key for key in table if key not in _COMPONENT_KEYS]
+            for key in bad:
+                self.problem(self._component_place(index, key, name),
+                             f"unknown key {quote(key)} (allowed: {', '.join(_COMPONENT_KEYS)})")
+            if "name" not in table:
+                self.problem(place, "missing key 'name'")
+                continue
+            try:
+                check_instance_name(name)
+            except ComponentError as error:
+                self.problem(self._component_place(index, "name"), str(error))
+                continue
+            if name in names or name in seen:
+                self.problem(self._component_place(index, "name", name),
+                             "the name is already used by an element or another instance")
+                continue
+            names.add(name)
+            where = [key for key in ("file", "library") if key in table]
+            if len(where) != 1:
+                self.problem(place, "give exactly one of 'file' (a model file beside this one) and "
+                                    "'library' (a part of bondgraph.library)")
+                continue
+            key = where[0]
+            if not isinstance(table[key], str):
+                self.problem(self._component_place(index, key, name),
+                             f"'{key}' must be a string (got {_toml_type(table[key])})")
+                continue
+            overrides = table.get("parameters", {})
+            if not isinstance(overrides, dict):
+                self.problem(self._component_place(index, "parameters", name),
+                             "'parameters' must be a table, written [component.parameters] "
+                             f"(got {_toml_type(overrides)})")
+                continue
+            for sub, value in overrides.items():
+                if not (_is_number(value) or isinstance(value, str)):
+                    self.problem(self._component_place(index, f"parameters.{sub}", name),
+                                 f"parameter '{sub}': the value must be a number or an expression "
+                                 f"of the outer parameters (got {_toml_type(value)})")
+            if bad or any(not (_is_number(v) or isinstance(v, str)) for v in overrides.values()):
+                continue
+            entry = _Instance(index, name, key, table[key], overrides)
+            entry.part = self._read_part(entry, self._component_place(index, key, name))
+            out.append(entry)
+        return out
+
+    def _read_part(self, entry, place):
+        """The component of a ``[[component]]`` table, or None (a problem is recorded)."""
+        from .components import MAX_COMPONENT_DEPTH
+
+        if entry.kind == "library":
+            from . import library
+
+            try:
+                path = library.path_of(entry.where)
+            except ModelError as error:
+                self.problem(place, str(error))
+                return None
+            shown = f"library part '{entry.where}'"
+        else:
+            shown = f"component file {quote(entry.where)}"
+            folder = self.context.folder
+            if folder is None:
+                self.problem(place, f"{shown}: a model read from text has no folder to read "
+                                    "component files from (pass loads(..., folder=...))")
+                return None
+            if os.path.isabs(entry.where) or "\0" in entry.where:
+                self.problem(place, f"{shown} must be a path relative to the model's folder")
+                return None
+            root = os.path.realpath(folder)
+            path = os.path.realpath(os.path.join(root, entry.where))
+            if os.path.commonpath([root, path]) != root:
+                self.problem(place, f"{shown} is outside the model's folder {root!r}")
+                return None
+            if not os.path.exists(path):
+                self.problem(place, f"{shown} does not exist (looked for {path!r})")
+                return None
+        if path in self.context.stack:
+            chain = " -> ".join(os.path.basename(p) for p in self.context.stack + (path,))
+            self.problem(place, f"components include each other: {chain}")
+            return None
+        if len(self.context.stack) > MAX_COMPONENT_DEPTH:
+            self.problem(place, f"components are nested more than {MAX_COMPONENT_DEPTH} levels deep")
+            return None
+        entry.path = path
+        if path in self.context.cache:
+            return self.context.cache[path]
+        try:
+            part = load(path, _context=self.context)
+        except ModelFileError as error:
+            self.problem(place, f"in {shown}: {error}")
+            return None
+        except OSError as error:
+            self.problem(place, f"{shown}: {error.strerror or error}")
+            return None
+        if not part.ports:
+            self.problem(place, f"{shown} declares no [[port]]: nothing could connect to it")
+            return None
+        self.context.cache[path] = part
+        return part
+
+    def _instantiate(self, bg, entry):
+        from .components import ComponentError
+
+        source = (("library", entry.where) if entry.kind == "library"
+                  else ("file", entry.where, entry.path))
+        try:
+            instance = bg.add_instance(entry.name, entry.part, parameters=entry.overrides)
+        except ModelError as error:
+            message = str(error)
+            if not isinstance(error, ComponentError):
+                message = f"instance '{entry.name}': {message}"
+            self.problem(f"line {self.lines.table('component', entry.index - 1)}"
+                         if self.lines.table("component", entry.index - 1) else "", message)
+            return
+        instance.source = source
+
+    def _ports(self, bg, ports):
+        for index, table in enumerate(ports, 1):
+            line = self.lines.table("port", index - 1)
+            place = f"port {index} (line {line})" if line else f"port {index}"
+            if not isinstance(table, dict):
+                self.problem(place, f"must be a table, written [[port]] (got {_toml_type(table)})")
+                continue
+            bad = False
+            for key, value in table.items():
+                if key not in _PORT_KEYS:
+                    self.problem(place, f"unknown key {quote(key)} (allowed: {', '.join(_PORT_KEYS)})")
+                    bad = True
+                elif not isinstance(value, str):
+                    self.problem(place, f"'{key}' must be a string (got {_toml_type(value)})")
+                    bad = True
+            missing = [key for key in _PORT_KEYS if key not in table]
+            for key in missing:
+                self.problem(place, f"missing key '{key}'")
+            if bad or missing:
+                continue
+            try:
+                bg.add_port(table["name"], table["element"])
+            except ModelError as error:
+                self.problem(place, re.sub(r"^model '[^']*': ", "", str(error)))
 
     def _string(self, data, key, default):
         value = data.get(key, default)
@@ -663,10 +877,31 @@ class _Reader:
             if name in KNOWN_FUNCTIONS or name in self.functions:
                 self.problem(place, f"'{name}' is the name of a function")
                 continue
+            if isinstance(value, dict):
+                value = self._parameter_with_unit(place, name, value)
+                if value is False:
+                    continue
             number = self._parameter_value(place, name, value)
             if number is not False:
                 declared[name] = number
         return declared
+
+    def _parameter_with_unit(self, place, name, table):
+        """The value of ``{value = ..., unit = "..."}``, its unit noted; False if rejected."""
+        from .units import check_unit_text
+
+        wrong = [key for key in table if key not in ("value", "unit")]
+        if wrong:
+            self.problem(place, f"unknown key {quote(wrong[0])} (a parameter table has 'value' "
+                                "and 'unit')")
+            return False
+        if "unit" in table:
+            try:
+                self.units[name] = check_unit_text(table["unit"], "unit")
+            except ModelError as error:
+                self.problem(place, str(error))
+                return False
+        return table.get("value", math.nan)
 
     def _parameter_value(self, place, name, value):
         """The default of a parameter (None for ``nan``), or False if rejected."""
@@ -832,9 +1067,15 @@ class _Reader:
             self.problem(self.element_place(entry), message)
             return None
 
-    def _collect_names(self, entries):
-        """Global names: parameters (declared and automatic), signals, states."""
+    def _collect_names(self, entries, instances=()):
+        """Global names: parameters (declared and automatic), signals, states, instances' names."""
         self.owners = {}
+        from .components import flat_names
+
+        for instance in instances:
+            if instance.part is not None:
+                for name in flat_names(instance.name, instance.part):
+                    self.owners.setdefault(name, instance)
         for entry in entries:
             if entry.failed:
                 continue
@@ -1002,6 +1243,8 @@ class _Reader:
 
     # -- bonds --------------------------------------------------------------
     def _bonds(self, bg, bonds, seen):
+        from .components import resolve_end
+
         explicit = {t.get("name") for t in bonds if isinstance(t, dict)}
         used = set()
         counter = 0
@@ -1026,10 +1269,17 @@ class _Reader:
                 if key not in table:
                     self.problem(place, f"missing key '{key}'")
                     ok = False
-                elif isinstance(table[key], str) and table[key] not in seen:
+                elif isinstance(table[key], str) and table[key] not in seen and "." not in table[key]:
                     self.problem(place, f"unknown element {quote(table[key])} in '{key}'")
                     ok = False
-            if not ok or table["from"] not in bg.graph or table["to"] not in bg.graph:
+            if not ok:
+                continue
+            try:
+                ends = [resolve_end(bg, table[key], what=f"'{key}'") for key in ("from", "to")]
+            except ModelError as error:
+                self.problem(place, str(error))
+                continue
+            if ends[0] not in bg.graph or ends[1] not in bg.graph:
                 continue  # an end that failed to build was reported already
             if name is None:
                 counter += 1
@@ -1061,7 +1311,7 @@ class _Reader:
 # ---------------------------------------------------------------- writing
 
 
-def dumps(bg):
+def dumps(bg, *, flat=False, _sources=None):
     """The TOML text of a model.
 
     Every expression is written with
@@ -1110,27 +1360,64 @@ def dumps(bg):
     name = "b1"
     <BLANKLINE>
     """
+    from .components import composite_layout
+
+    layout = None if flat or not bg.instances else composite_layout(bg, _sources)
     out = [f"name = {_toml_string(str(bg.name))}"]
     if bg.description:
         out.append(f"description = {_toml_string(str(bg.description))}")
     if bg.functions:
         out.append(f"functions = {_toml_array(sorted(bg.functions))}")
-    if bg.parameters:
+    parameters = {name: value for name, value in bg.parameters.items()
+                  if layout is None or name not in layout.inner_parameters}
+    if parameters:
         out += ["", "[parameters]"]
-        out += [f"{_toml_key(name)} = {_toml_number(value, name)}" for name, value in bg.parameters.items()]
+        for name, value in parameters.items():
+            number = _toml_number(value, name)
+            unit = bg.units.get(name)
+            if unit is not None:
+                number = f"{{value = {number}, unit = {_toml_string(unit)}}}"
+            out.append(f"{_toml_key(name)} = {number}")
     for element in bg:
-        out += [""] + _element_lines(element)
+        if layout is None or element.name not in layout.owner:
+            out += [""] + _element_lines(element)
+        elif element.name in layout.first:
+            out += [""] + _component_lines(layout.first[element.name])
+    for instance in ([] if layout is None else layout.without_elements):
+        out += [""] + _component_lines(instance)
+    for port, element in bg.ports.items():
+        target = element if layout is None else layout.end(element, f"port '{port}'")
+        out += ["", "[[port]]", f"name = {_toml_string(port)}", f"element = {_toml_string(target)}"]
     for bond in bg.bonds.values():
-        out += ["", "[[bond]]", f"from = {_toml_string(bond.tail)}", f"to = {_toml_string(bond.head)}",
-                f"name = {_toml_string(bond.name)}"]
-        for key, end, port in (("from_port", bond.tail, bond.tail_port),
-                               ("to_port", bond.head, bond.head_port)):
-            if _has_named_ports(bg.element(end)):
+        if layout is not None and bond.name in layout.inner_bonds:
+            continue
+        end = (lambda name: name) if layout is None else (
+            lambda name, bond=bond: layout.end(name, f"bond '{bond.name}'"))
+        out += ["", "[[bond]]", f"from = {_toml_string(end(bond.tail))}",
+                f"to = {_toml_string(end(bond.head))}", f"name = {_toml_string(bond.name)}"]
+        for key, element, port in (("from_port", bond.tail, bond.tail_port),
+                                   ("to_port", bond.head, bond.head_port)):
+            if _has_named_ports(bg.element(element)):
                 out.append(f"{key} = {_toml_string(port)}")
         for key in ("effort_to", "flow_to"):
             if getattr(bond, key, None) is not None:
-                out.append(f"{key} = {_toml_string(getattr(bond, key))}")
+                out.append(f"{key} = {_toml_string(end(getattr(bond, key)))}")
     return "\n".join(out) + "\n"
+
+
+def _component_lines(entry):
+    """The ``[[component]]`` table of one instance (``entry``: a components.LayoutEntry)."""
+    lines = ["[[component]]", f"name = {_toml_string(entry.name)}",
+             f"{entry.kind} = {_toml_string(entry.where)}"]
+    if entry.overrides:
+        lines += ["", "[component.parameters]"]
+        for key, value in entry.overrides.items():
+            if isinstance(value, sympy.Basic):
+                text = _toml_string(_text(value, f"instance '{entry.name}' parameter '{key}'"))
+            else:
+                text = _toml_number(value, f"{entry.name}.{key}")
+            lines.append(f"{_toml_key(key)} = {text}")
+    return lines
 
 
 def _has_named_ports(element):
@@ -1237,7 +1524,7 @@ def _toml_number(value, name):
     return repr(value)
 
 
-def save(bg, path):
+def save(bg, path, *, flat=False):
     """Write a model file, atomically.
 
     The text is written to a temporary file in the same directory, flushed
@@ -1269,7 +1556,60 @@ def save(bg, path):
     ...     print(sorted(load(path).elements))
     ['R1', 'u']
     """
-    write_atomic(path, dumps(bg), write=lambda handle, data: _write(handle, data))
+    folder = os.path.dirname(os.path.abspath(os.fspath(path)))
+    text = dumps(bg, flat=True) if flat else _composite_text(bg, folder, {}, os.fspath(path))
+    write_atomic(path, text, write=lambda handle, data: _write(handle, data))
+
+
+def _composite_text(bg, folder, written, target):
+    """The text of *bg* saved in *folder*, writing the parts its instances need beside it.
+
+    An instance of a library part names it; one read from a file inside
+    *folder* names that file; any other part (built in Python, or from a
+    file elsewhere) is written to ``<part name>.toml`` in *folder* (a free
+    name: ``_2``, ``_3``, ... when taken by another file).  *written* maps
+    the files written by this save to their text.
+    """
+    if not bg.instances:
+        return dumps(bg)
+    root = os.path.realpath(folder)
+    sources = {}
+    for instance in bg.instances.values():
+        source = instance.source
+        if source is not None and source[0] == "library":
+            continue
+        if source is not None and source[0] == "file":
+            relative = os.path.relpath(os.path.realpath(source[2]), root)
+            if not relative.startswith(os.pardir) and os.path.isfile(source[2]):
+                sources[instance.name] = ("file", relative.replace(os.sep, "/"))
+                continue
+        text = _composite_text(instance.part, folder, written, target)
+        stem = re.sub(r"[^A-Za-z0-9_-]", "_", str(instance.part.name))[:60] or "part"
+        for serial in range(1, 1000):
+            name = f"{stem}.toml" if serial == 1 else f"{stem}_{serial}.toml"
+            path = os.path.join(folder, name)
+            if os.path.abspath(path) == os.path.abspath(target):
+                continue
+            if written.get(path) == text:
+                break
+            if path in written:
+                continue
+            if not os.path.exists(path):
+                write_atomic(path, text)
+                written[path] = text
+                break
+            try:
+                same = read_regular_file(path, max_size=MAX_FILE_SIZE + 1, error=OSError) == text.encode()
+            except OSError:
+                same = False
+            if same:
+                written[path] = text
+                break
+        else:
+            raise ModelFileError(f"cannot write the part of instance '{instance.name}': no free file "
+                                 f"name {stem}_N.toml in {folder!r}")
+        sources[instance.name] = ("file", name)
+    return dumps(bg, _sources=sources)
 
 
 def _write(handle, data):
