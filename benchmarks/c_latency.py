@@ -196,6 +196,13 @@ def main(argv=None):
                         help="cross compiler to try on the generated sources (default arm-linux-gnueabihf-gcc)")
     parser.add_argument("--json", metavar="FILE")
     args = parser.parse_args(argv)
+    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
+        from bondgraph.files import OutputPathError, check_output_path
+
+        try:
+            check_output_path(args.json, what="--json")
+        except OutputPathError as exc:
+            parser.error(str(exc))
     for name in ("calls", "python_calls", "batch", "rounds"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1")
@@ -302,8 +309,9 @@ def main(argv=None):
                "goal_us": 1.0, "step_us": goal, "goal_met": all(us < 1.0 for us in goal.values()),
                "cross": cross, "library_calls": library_calls}
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as handle:
-            json.dump(payload, handle, indent=2)
+        from bondgraph.files import write_atomic
+
+        write_atomic(args.json, json.dumps(payload, indent=2) + "\n")
     shutil.rmtree(folder, ignore_errors=True)
     return 0
 

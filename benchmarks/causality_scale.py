@@ -182,14 +182,22 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=0, help="seed of the random trees")
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
+    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
+        from bondgraph.files import OutputPathError, check_output_path
+
+        try:
+            check_output_path(args.json, what="--json")
+        except OutputPathError as exc:
+            parser.error(str(exc))
     targets = [n for n in TARGETS if n <= args.max_n]
     if not targets or (args.max_n not in targets and args.max_n < TARGETS[-1]):
         targets.append(args.max_n)
     targets = sorted(set(targets))
     result = benchmark(targets, seed=args.seed, loops_max=args.loops_max)
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(result, fh, indent=2)
+        from bondgraph.files import write_atomic
+
+        write_atomic(args.json, json.dumps(result, indent=2) + "\n")
     return 0
 
 

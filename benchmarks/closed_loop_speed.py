@@ -20,11 +20,9 @@ timed separately as ``setup_s``.
 
 import argparse
 import json
-import os
 import statistics
 import sys
 import time
-import uuid
 
 __all__ = ["benchmark", "main", "CONFIGURATIONS"]
 
@@ -98,19 +96,9 @@ def benchmark(*, repeat=3, scenarios=("fig7", "fig8"), configurations=CONFIGURAT
 
 
 def _write_json_atomic(path, data):
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    # a fresh name opened exclusively: permissions follow the umask (mkstemp would give 0600)
-    tmp = os.path.join(directory, f".tmp-{uuid.uuid4().hex}.json")
-    try:
-        with open(tmp, "x", encoding="utf-8") as handle:
-            json.dump(data, handle, indent=2)
-            handle.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    from bondgraph.files import write_atomic
+
+    write_atomic(path, json.dumps(data, indent=2) + "\n")
 
 
 def main(argv=None):
@@ -119,6 +107,13 @@ def main(argv=None):
     parser.add_argument("--repeat", type=int, default=3, help="runs per scenario (median reported; default 3)")
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
+    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
+        from bondgraph.files import OutputPathError, check_output_path
+
+        try:
+            check_output_path(args.json, what="--json")
+        except OutputPathError as exc:
+            parser.error(str(exc))
     if args.repeat < 1:
         parser.error(f"--repeat must be >= 1 (got {args.repeat})")
     result = benchmark(repeat=args.repeat)

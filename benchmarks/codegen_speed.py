@@ -199,6 +199,13 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=2003, help="seed of the random samples")
     parser.add_argument("--json", metavar="FILE", help="also write the figures as JSON to FILE")
     args = parser.parse_args(argv)
+    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
+        from bondgraph.files import OutputPathError, check_output_path
+
+        try:
+            check_output_path(args.json, what="--json")
+        except OutputPathError as exc:
+            parser.error(str(exc))
 
     from inversion.codegen import compile_function
 
@@ -280,9 +287,9 @@ def main(argv=None):
             "python": sys.version.split()[0], "numpy": np.__version__, "sympy": sympy.__version__,
             "machine": platform.machine(), "cpus": os.cpu_count(),
         }
-        with open(args.json, "w", encoding="utf-8") as handle:
-            json.dump(report, handle, indent=2)
-            handle.write("\n")
+        from bondgraph.files import write_atomic
+
+        write_atomic(args.json, json.dumps(report, indent=2) + "\n")
     return 0 if agree else 1
 
 

@@ -208,13 +208,21 @@ def main(argv=None):
     parser.add_argument("--no-memory", action="store_true",
                         help="skip the tracemalloc run of the largest ladder")
     args = parser.parse_args(argv)
+    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
+        from bondgraph.files import OutputPathError, check_output_path
+
+        try:
+            check_output_path(args.json, what="--json")
+        except OutputPathError as exc:
+            parser.error(str(exc))
     sizes = [n for n in SIZES if n <= args.max_n]
     if args.max_n not in sizes and args.max_n > 0:
         sizes.append(args.max_n)
     result = benchmark(sizes, memory=not args.no_memory)
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(result, fh, indent=2)
+        from bondgraph.files import write_atomic
+
+        write_atomic(args.json, json.dumps(result, indent=2) + "\n")
     return 0
 
 

@@ -61,6 +61,13 @@ def main(argv=None):
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
+    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
+        from bondgraph.files import OutputPathError, check_output_path
+
+        try:
+            check_output_path(args.json, what="--json")
+        except OutputPathError as exc:
+            parser.error(str(exc))
     if args.runs < 1 or args.workers < 1:
         parser.error("--runs and --workers must be >= 1")
     laws = tuple(name.strip() for name in args.laws.split(",") if name.strip())

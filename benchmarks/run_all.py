@@ -454,19 +454,20 @@ def render(results, machine, *, quick):
     return "\n".join(lines) + "\n"
 
 
+def _check_outputs(args):
+    """``--out`` and ``--json`` checked before any benchmark runs (the project's output policy)."""
+    from bondgraph.files import check_distinct_outputs, check_output_path
+
+    outputs = [("--out", args.out)] + ([("--json", args.json)] if args.json else [])
+    for what, path in outputs:
+        check_output_path(path, what=what)
+    check_distinct_outputs(outputs)
+
+
 def _write_atomic(path, text):
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".md", dir=directory)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    from bondgraph.files import write_atomic
+
+    write_atomic(path, text)
 
 
 # ------------------------------------------------------------------ main
@@ -494,6 +495,13 @@ def main(argv=None):
         unknown = [name for name in selected if name not in ORDER]
         if unknown:
             parser.error(f"--only: unknown benchmark(s) {', '.join(unknown)} (known: {', '.join(ORDER)})")
+    from bondgraph.exceptions import BondGraphError
+
+    try:
+        _check_outputs(args)
+    except BondGraphError as exc:  # one line, status 2, as every command of the project
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     out = sys.stdout
     machine = machine_info()
     machine["run_all_rss_at_start_bytes"] = _rss_now()

@@ -78,6 +78,13 @@ def main(argv=None):
     parser.add_argument("--samples", type=int, default=100_000)
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
+    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
+        from bondgraph.files import OutputPathError, check_output_path
+
+        try:
+            check_output_path(args.json, what="--json")
+        except OutputPathError as exc:
+            parser.error(str(exc))
     r = benchmark(repeat=args.repeat, samples=args.samples)
     print(f"derivation, inputs u_P, u_N (servovalves as MR): {r['derive_voltages_s']:.3f} s")
     print(f"derivation, inputs q_P, q_N (flow sources):       {r['derive_flows_s']:.3f} s")
@@ -85,8 +92,9 @@ def main(argv=None):
           f"two steps {r['two_step_us_per_sample']:.3f} us/sample (the two-step figure includes the "
           "limit checks of the feasibility report)")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(r, fh, indent=2)
+        from bondgraph.files import write_atomic
+
+        write_atomic(args.json, json.dumps(r, indent=2) + "\n")
     return 0
 
 

@@ -59,7 +59,7 @@ from sympy.printing.codeprinter import PrintMethodNotImplementedError
 
 from bondgraph.elements import t as _time_symbol
 from bondgraph.exceptions import CodegenError, ModelError
-from bondgraph.files import write_atomic
+from bondgraph.files import check_output_path, write_atomic
 
 from .naming import NameTable, NameTablePrinter
 
@@ -73,6 +73,7 @@ __all__ = [
     "comment_text",
     "c_statements",
     "inverse_to_c",
+    "c_file_names",
     "find_compiler",
     "build_shared_library",
 ]
@@ -312,6 +313,9 @@ class CModule:
             raise CodegenError(f"C output directory {directory!r} does not exist or is not a directory")
         header = os.path.join(directory, f"{self.stem}.h")
         source = os.path.join(directory, f"{self.stem}.c")
+        # both checked before either is written (no link followed, no device, FIFO or directory replaced)
+        check_output_path(directory, directory=True, files=[f"{self.stem}.h", f"{self.stem}.c"],
+                          what="C output directory")
         write_atomic(header, self.header)
         write_atomic(source, self.source)
         return header, source
@@ -516,6 +520,20 @@ def _stem(prefix, default):
     else:
         hint = NameTable(style="c").name("prefix", default)[:MAX_PREFIX_LENGTH - 3].rstrip("_")
     return NameTable(style="c").name("prefix", hint)
+
+
+def c_file_names(model_name, prefix=None):
+    """The files :meth:`CModule.write` writes for a model: ``(<stem>.h, <stem>.c)``.
+
+    Known before any work, so that a command can check its outputs first.
+
+    Examples
+    --------
+    >>> c_file_names("two tanks")
+    ('two_tanks.h', 'two_tanks.c')
+    """
+    stem = _stem(prefix, model_name)
+    return f"{stem}.h", f"{stem}.c"
 
 
 def _parameter_values(inverse, overrides):

@@ -178,6 +178,11 @@ def _codegen(args, out):
     if args.output != "-":  # before any work; never onto the model file
         check_output_path(args.output, inputs=[args.model], directory=args.lang == "c", what="-o")
     bg = _load_model(args.model)
+    if args.lang == "c" and args.output != "-":  # each file it receives, before the inversion
+        from .ccodegen import c_file_names
+
+        check_output_path(args.output, inputs=[args.model], directory=True, files=c_file_names(bg.name),
+                          what="-o")
     inverse = invert(bg, inputs, outputs)
     for old, new, expr in changes:
         inverse = inverse.with_output(old, expr, new)

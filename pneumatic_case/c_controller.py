@@ -134,7 +134,11 @@ def _horner(poly):
     return offset, scale, [float(c) for c in reversed(poly.coef)]
 
 
-def controller_to_c(controller, *, prefix="pneumatic_controller"):
+#: Prefix of the C names and stem of the files by default.
+DEFAULT_PREFIX = "pneumatic_controller"
+
+
+def controller_to_c(controller, *, prefix=DEFAULT_PREFIX):
     """C99 module of a :class:`~pneumatic_case.controller.FlatnessController`.
 
     Parameters
@@ -473,7 +477,9 @@ def _run(args, out):
     scenario = {"fig7": figure7, "fig8": figure8}[args.scenario]()
     if not (args.duration > 0 and np.isfinite(args.duration)):
         raise ModelError(f"--duration must be > 0 (got {args.duration!r})")
-    check_output_path(args.out, directory=True, what="--out")  # before the runs
+    # before the runs: the directory and both files it receives (no link followed, nothing special replaced)
+    check_output_path(args.out, directory=True, files=[f"{DEFAULT_PREFIX}.h", f"{DEFAULT_PREFIX}.c"],
+                      what="--out")
     os.makedirs(args.out, exist_ok=True)
     result = compare(scenario, law=args.law, duration=args.duration)  # built in a private temporary directory
     header, source = result["controller"].exported.write(args.out)

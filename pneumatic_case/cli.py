@@ -53,7 +53,7 @@ import time
 import numpy as np
 
 from bondgraph.commands import CommandParser, run_command
-from bondgraph.files import check_output_path, write_atomic
+from bondgraph.files import check_distinct_outputs, check_output_path, write_atomic
 
 __all__ = ["main", "build_parser", "hand_derivation_check", "thermal_comparison", "results_table",
            "assumption_lines", "explanation_runs", "explanation_lines", "first_release_plant",
@@ -605,11 +605,20 @@ def _run(args, out, err):
     from .servovalve import fit_polynomial_model
     from .simulation import metrics, plant_for, simulate
 
+    from .figures import figure_files
+
     started = time.perf_counter()
-    # every output checked before the run (not after it, naming a temporary file)
-    check_output_path(args.out, directory=True, what="--out")
+    params = CylinderParameters()
+    scenarios = _scenarios(args.quick)
+    # every output checked before the run (not after it, naming a temporary file): the folder, each
+    # figure in it and the JSON file, none of them a link followed, a device, FIFO or directory replaced
+    names = figure_files(scenarios)
+    check_output_path(args.out, directory=True, files=names, what="--out")
+    outputs = [(f"figure {name}", os.path.join(args.out, name)) for name in names]
     if args.json:
         check_output_path(args.json, what="--json")
+        outputs.append(("--json", args.json))
+    check_distinct_outputs(outputs)
     os.makedirs(args.out, exist_ok=True)  # fail early if the figures cannot be written
     progress = _Progress(err, 8)
 
@@ -621,8 +630,6 @@ def _run(args, out, err):
         emit(text)
         emit("=" * len(text))
 
-    params = CylinderParameters()
-    scenarios = _scenarios(args.quick)
     horizon = next(iter(scenarios.values())).duration
 
     progress.stage("structural analysis of the control and thermal models")

@@ -22,10 +22,12 @@ Examples
 ['chamber pressure P (bar, abs.)', 'chamber pressure P (bar, abs.)']
 """
 
+import io
 import os
-import uuid
 
 import numpy as np
+
+from bondgraph.files import write_atomic
 
 from .feasibility import plot_feasibility
 from .parameters import CylinderParameters
@@ -34,6 +36,7 @@ from .servovalve import fit_polynomial_model, net_mass_flow
 __all__ = [
     "PAPER_BOUNDS",
     "save_figure",
+    "figure_files",
     "valve_fit_figure",
     "feasibility_figure",
     "closed_loop_figure",
@@ -67,18 +70,22 @@ def save_figure(fig, path, *, dpi=110):
         The path written.
     """
     path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    # a fresh name opened exclusively: permissions follow the umask (mkstemp would give 0600)
-    tmp = os.path.join(directory, f".tmp-{uuid.uuid4().hex}.png")
-    try:
-        with open(tmp, "xb") as handle:
-            fig.savefig(handle, format="png", dpi=dpi)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
+    write_atomic(path, buffer.getvalue())  # the project's output policy (bondgraph.files)
     return path
+
+
+def figure_files(scenario_names=("fig7", "fig8")):
+    """The file names :func:`write_figures` may write for runs of *scenario_names* (checked before a job).
+
+    Examples
+    --------
+    >>> figure_files(["fig7"])
+    ['valve_fit.png', 'feasibility.png', 'fig7_closed_loop.png', 'open_loop_drift.png']
+    """
+    return (["valve_fit.png", "feasibility.png"] + [f"{name}_closed_loop.png" for name in scenario_names]
+            + ["open_loop_drift.png"])
 
 
 def valve_fit_figure(params=None, valve_model=None, *, voltages=(-10.0, -5.0, -2.0, 0.0, 2.0, 5.0, 10.0)):

@@ -33,7 +33,7 @@ import sys
 import time
 
 from bondgraph.commands import CommandParser, run_command
-from bondgraph.files import write_atomic
+from bondgraph.files import check_distinct_outputs, check_output_path, write_atomic
 
 __all__ = ["COMMANDS", "main", "build_parser"]
 
@@ -101,6 +101,22 @@ def _stage(err, text, start):
     print(f"[{time.perf_counter() - start:7.1f} s] {text}", file=err, flush=True)
 
 
+#: The figures each command writes into ``--out``.
+FIGURES = {"sizing": ("sizing.png",), "robustness": ("robustness_one_at_a_time.png", "robustness_monte_carlo.png")}
+
+
+def _check_outputs(args):
+    """Every output of the command, checked before any work (:mod:`bondgraph.files`' policy)."""
+    names = FIGURES[args.command]
+    check_output_path(args.out, directory=True, files=names, what="--out")
+    outputs = [(f"figure {name}", os.path.join(args.out, name)) for name in names]
+    if args.json is not None:
+        check_output_path(args.json, what="--json")
+        outputs.append(("--json", args.json))
+    check_distinct_outputs(outputs)
+    os.makedirs(args.out, exist_ok=True)
+
+
 def _write_json(path, data):
     write_atomic(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
 
@@ -117,7 +133,6 @@ def _sizing(args, out, err):
     durations = DEFAULT_DURATIONS if not args.quick else tuple(np.round(np.geomspace(0.2, 4.0, 24), 4))
     capacities = DEFAULT_CAPACITIES if not args.quick else tuple(np.round(np.geomspace(2e-3, 40e-3, 8), 6))
     points = FRONTIER_POINTS if not args.quick else FRONTIER_POINTS[:1]
-    os.makedirs(args.out, exist_ok=True)
     with sweep_executor(workers=args.workers) as pool:
         _stage(err, f"sizing sweep: {len(ISO_CYLINDERS)} cylinders x {len(capacities)} valves x "
                     f"{len(durations)} move durations (inverse model only)", start)
@@ -154,7 +169,7 @@ def _sizing(args, out, err):
         if c.get("saturation_free_move_s"):
             line += f"; shortest move without saturation in closed loop {c['saturation_free_move_s']:.3f} s"
         print(line, file=out)
-    path = save_figure(sizing_figure(study), os.path.join(args.out, "sizing.png"))
+    path = save_figure(sizing_figure(study), os.path.join(args.out, FIGURES["sizing"][0]))
     print(f"  sweep: {study.samples} trajectory samples in {sweep_s:.2f} s; chart: {path}", file=out)
     if args.json:
         data = study.as_dict()
@@ -178,7 +193,6 @@ def _robustness(args, out, err):
     else:
         perturbations, scenarios, duration = None, ("fig7", "fig8"), None
     laws = LAWS
-    os.makedirs(args.out, exist_ok=True)
     with sweep_executor(workers=args.workers) as pool:
         _stage(err, f"robustness: laws {', '.join(laws)}; one at a time on {', '.join(scenarios)}, "
                     f"then {runs} random plants on fig8", start)
@@ -194,8 +208,8 @@ def _robustness(args, out, err):
                                  seed=args.seed, executor=pool, workers=1, one_at_a_time_scenarios=scenarios,
                                  progress=progress)
     print(study, file=out)
-    paths = [save_figure(robustness_figure(study), os.path.join(args.out, "robustness_one_at_a_time.png")),
-             save_figure(monte_carlo_figure(study), os.path.join(args.out, "robustness_monte_carlo.png"))]
+    paths = [save_figure(figure(study), os.path.join(args.out, name))
+             for figure, name in zip((robustness_figure, monte_carlo_figure), FIGURES["robustness"])]
     print(f"  figures: {', '.join(paths)}", file=out)
     if args.json:
         data = study.as_dict()
@@ -225,6 +239,7 @@ def main(argv=None, *, out=None, err=None):
     err = sys.stderr if err is None else err
 
     def run(args):
+        _check_outputs(args)
         return _sizing(args, out, err) if args.command == "sizing" else _robustness(args, out, err)
 
     return run_command(build_parser(), argv, run)
