@@ -177,7 +177,8 @@ def controller_to_c(controller, *, prefix="pneumatic_controller"):
                                                "voltage", "u_max", "M", "Ts", "i", "acc", "z", "excess", "u",
                                                "v", "p_M", "K_hat", "a_hat", "e_y", "e_K", "w_y", "w_K",
                                                "q_P", "q_N", "u_P", "u_N", "coef", "n", "P", "q", "a_model",
-                                               "th", "F_hat", "dF_hat", "w_y_ff", "v0", "F_coulomb")}
+                                               "th", "F_hat", "dF_hat", "w_y_ff", "v0", "F_coulomb", "P_measured",
+                                               "P_low", "P_high", "psi", "psi_minimum")}
     gain_names = {k: table.private(k) for k in g}
 
     b = [float(v) for v in filt.b]
@@ -255,6 +256,9 @@ def controller_to_c(controller, *, prefix="pneumatic_controller"):
         _array(pv["phi"], [phi[0], phi[1], *phi[2]]), _array(pv["psi_positive"], [psi_pos[0], psi_pos[1], *psi_pos[2]]),
         _array(pv["psi_negative"], [psi_neg[0], psi_neg[1], *psi_neg[2]]),
         f"static const double {pv['u_max']} = {_literal(valve.u_max)};",
+        f"static const double {pv['P_low']} = {_literal(valve.pressure_range[0])};",
+        f"static const double {pv['P_high']} = {_literal(valve.pressure_range[1])};",
+        f"static const double {pv['psi_minimum']} = {_literal(valve.psi_minimum)};",
         f"static const double {pv['M']} = {_literal(p.M)};",
         *([f"static const double {pv['F_coulomb']} = {_literal(p.F_coulomb)};",
            f"static const double {pv['v0']} = {_literal(p.v_stribeck if p.v_stribeck > 0 else 0.01)};"]
@@ -273,12 +277,17 @@ def controller_to_c(controller, *, prefix="pneumatic_controller"):
         f"    return {pv['acc']};",
         "}", "",
         "/* the voltage that delivers the flow q at the pressure P: (16) inverted, clipped to +-u_max */",
-        f"static double {pv['voltage']}(double {pv['q']}, double {pv['P']})",
+        "/* guards: the measured pressure clamped to the fitted range, psi at least its fitted lower bound */",
+        f"static double {pv['voltage']}(double {pv['q']}, double {pv['P_measured']})",
         "{",
+        f"    const double {pv['P']} = {pv['P_measured']} < {pv['P_low']} ? {pv['P_low']} : "
+        f"({pv['P_measured']} > {pv['P_high']} ? {pv['P_high']} : {pv['P_measured']});",
         f"    const double {pv['excess']} = {pv['q']} - {pv['horner']}({pv['phi']}, {len(phi[2]) + 2}, {pv['P']});",
-        f"    const double {pv['u']} = {pv['excess']} / ({pv['excess']} >= 0 ? "
+        f"    const double {pv['psi']} = {pv['excess']} >= 0 ? "
         f"{pv['horner']}({pv['psi_positive']}, {len(psi_pos[2]) + 2}, {pv['P']}) : "
-        f"{pv['horner']}({pv['psi_negative']}, {len(psi_neg[2]) + 2}, {pv['P']}));",
+        f"{pv['horner']}({pv['psi_negative']}, {len(psi_neg[2]) + 2}, {pv['P']});",
+        f"    const double {pv['u']} = {pv['excess']} / ({pv['psi']} > {pv['psi_minimum']} ? {pv['psi']} : "
+        f"{pv['psi_minimum']});",
         f"    return {pv['u']} < -{pv['u_max']} ? -{pv['u_max']} : ({pv['u']} > {pv['u_max']} ? {pv['u_max']} : "
         f"{pv['u']});",
         "}", "",

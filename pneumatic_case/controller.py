@@ -246,19 +246,22 @@ class FlatnessController:
                 x + [W_Y, W_K], function_name="voltage_law")
             phi = self.valve._scalar_polynomials[0]
             psi_pos, psi_neg = self.valve._scalar_polynomials[1:]
+            clamp, floor = self.valve.clamped_pressure, self.valve.psi_minimum
 
-            def horner(parts):
+            def horner(parts, minimum):
+                # the valve model's guards (PolynomialValveModel): the pressure clamped to the fitted
+                # range, psi kept at or above its fitted lower bound, so a spike cannot flip the command
                 off, scl, coef = parts
 
                 def value(P):
-                    z = off + scl * P
+                    z = off + scl * clamp(float(P))
                     acc = 0.0
                     for c in coef:
                         acc = acc * z + c
-                    return acc
+                    return acc if minimum is None or acc > minimum else minimum
                 return value
 
-            self._phi, self._psi_pos, self._psi_neg = horner(phi), horner(psi_pos), horner(psi_neg)
+            self._phi, self._psi_pos, self._psi_neg = horner(phi, None), horner(psi_pos, floor), horner(psi_neg, floor)
         self.velocity = DerivativeFilter(p.Ts, derivative_cutoff, order=2)
         self._integral_y = 0.0
         self._integral_K = 0.0

@@ -264,7 +264,7 @@ def feasibility(scenario, params=None, valve_model=None, *, step=1e-3):
         signals[f"q_{side}"] = q
         signals[f"q_{side}_max"] = q_hi
         signals[f"q_{side}_min"] = q_lo
-        signals[f"u_{side}"] = np.asarray(valve.voltage(q, P, clip=False), dtype=float)
+        signals[f"u_{side}"] = np.asarray(valve.voltage(q, P, clip=False, guard=False), dtype=float)
 
     scalar_limits = {"y": (-p.l / 2, p.l / 2), "P_P": (p.P_E, p.P_S), "P_N": (p.P_E, p.P_S),
                      "u_P": (-p.u_max, p.u_max), "u_N": (-p.u_max, p.u_max)}

@@ -433,6 +433,21 @@ class PolynomialValveModel:
         Input saturation (V) used by :meth:`voltage`.
     statistics : FitStatistics
         Fit error against the characteristic.
+    psi_minimum : float
+        Smallest gain the inversion divides by (kg/(s V)), the fit's lower
+        bound of ``psi`` on the pressure range (0: no guard).
+
+    Notes
+    -----
+    **Safe commands.** Outside the fitted pressure range the polynomials
+    are extrapolations: ``psi`` of the default fit changes sign above about
+    7.3 bar and below about 0.8 bar, so a pressure-sensor spike would flip
+    the sign of the command. :meth:`voltage` and :meth:`voltage_scalar`
+    (what a controller calls) therefore evaluate ``phi`` and ``psi`` at the
+    measured pressure clamped to :attr:`pressure_range`
+    (:meth:`clamped_pressure`) and divide by ``max(psi, psi_minimum)``;
+    inside the range neither guard changes anything (the fit bounds ``psi``
+    below by ``psi_minimum`` there). The C export applies the same guards.
     """
 
     phi_polynomial: Polynomial
@@ -441,6 +456,23 @@ class PolynomialValveModel:
     pressure_range: tuple
     u_max: float
     statistics: FitStatistics
+    psi_minimum: float = 0.0
+
+    def clamped_pressure(self, P):
+        """*P* clamped to the fitted :attr:`pressure_range` (Pa); floats stay floats.
+
+        Examples
+        --------
+        >>> from pneumatic_case.parameters import CylinderParameters
+        >>> from pneumatic_case.servovalve import fit_polynomial_model
+        >>> model = fit_polynomial_model(CylinderParameters())
+        >>> model.clamped_pressure(12e5), model.clamped_pressure(3e5)
+        (700000.0, 300000.0)
+        """
+        low, high = self.pressure_range
+        if isinstance(P, float):
+            return low if P < low else (high if P > high else P)
+        return np.clip(np.asarray(P, dtype=float), low, high)
 
     def phi(self, P):
         """Zero-input flow ``phi(P)`` (kg/s).
@@ -484,7 +516,7 @@ class PolynomialValveModel:
         u = np.asarray(u, dtype=float)
         return self.phi(P) + self.psi(P, u) * u
 
-    def voltage(self, q, P, *, clip=True):
+    def voltage(self, q, P, *, clip=True, guard=True):
         """Input that delivers the flow ``q`` at pressure ``P``: the inverse of (16).
 
         ``u = (q - phi(P)) / psi(P, s)`` with ``s = sgn(q - phi(P))``.
@@ -497,6 +529,10 @@ class PolynomialValveModel:
             Chamber pressure (Pa).
         clip : bool, optional
             Saturate the result to ``[-u_max, u_max]`` (default True).
+        guard : bool, optional
+            Evaluate the model at ``P`` clamped to the fitted range and divide
+            by ``max(psi, psi_minimum)`` (default True: a command); False
+            evaluates the bare polynomials (a model study outside the range).
 
         Returns
         -------
@@ -512,8 +548,11 @@ class PolynomialValveModel:
         >>> u.round(12).tolist()
         [-4.0, 2.5]
         """
+        if guard:
+            P = self.clamped_pressure(np.asarray(P, dtype=float))
         excess = np.asarray(q, dtype=float) - self.phi(P)
-        u = excess / self.psi(P, excess)
+        psi = self.psi(P, excess)
+        u = excess / (np.maximum(psi, self.psi_minimum) if guard else psi)
         if clip:
             u = np.clip(u, -self.u_max, self.u_max)
         return u
@@ -550,8 +589,10 @@ class PolynomialValveModel:
             return acc
 
         phi, psi_pos, psi_neg = self._scalar_polynomials
+        P = self.clamped_pressure(float(P))
         excess = q - value(phi, P)
-        u = excess / value(psi_pos if excess >= 0 else psi_neg, P)
+        psi = value(psi_pos if excess >= 0 else psi_neg, P)
+        u = excess / (psi if psi > self.psi_minimum else self.psi_minimum)
         return -self.u_max if u < -self.u_max else (self.u_max if u > self.u_max else u)
 
     @property
@@ -711,4 +752,5 @@ def fit_polynomial_model(
         pressure_range=(domain[0], domain[1]),
         u_max=float(params.u_max),
         statistics=statistics,
+        psi_minimum=float(psi_floor * q_ref / params.u_max),
     )

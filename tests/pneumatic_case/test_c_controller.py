@@ -155,3 +155,26 @@ def test_command_writes_the_files_and_compares(tmp_path, capsys):
     assert (tmp_path / "c" / "pneumatic_controller.c").is_file()
     assert "max |u_C - u_Python|" in out and "| max_position_error_m |" in out
     assert main(["--out", str(tmp_path / "c"), "--duration", "-1"]) == 2
+
+
+@pytest.mark.parametrize("spike", [9.5e5, 0.3e5])
+def test_a_pressure_spike_does_not_flip_the_compiled_command(spike, compiled, scenario):
+    """A reading far outside the fitted range: C and Python (both routes) keep the sign of q - phi at the range's edge."""
+    python = FlatnessController(scenario, law=compiled.law)
+    one_step = FlatnessController(scenario, law=compiled.law, route="voltages")
+    valve = python.valve
+    d = {"y": -0.05, "v": 0.02, "a": 0.0, "j": 0.0, "K": 2500.0, "dK": 0.0}
+    for ctrl in (compiled, python, one_step):
+        ctrl.reset(-0.05)
+    for _ in range(3):  # a spike on chamber P, then on chamber N
+        for readings in ((spike, 2.7e5), (2.4e5, spike)):
+            outputs = [ctrl(d, -0.05, *readings) for ctrl in (compiled, python, one_step)]
+            (u_c, n_c, info), (u_py, n_py, _), (u_1, n_1, _) = outputs
+            assert (u_c, n_c) == pytest.approx((u_py, n_py), rel=1e-10, abs=1e-12)
+            for u, q, P in ((u_c, info["q_P"], readings[0]), (n_c, info["q_N"], readings[1])):
+                edge = valve.clamped_pressure(P)
+                excess = q - float(valve.phi(edge))
+                assert u == 0.0 or math.copysign(1.0, u) == math.copysign(1.0, excess)
+                assert u == pytest.approx(float(valve.voltage(q, edge)), rel=1e-12, abs=1e-12)
+            # the one-step route decouples in the voltages with the same guarded phi, psi
+            assert (u_1, n_1) == pytest.approx((u_py, n_py), rel=1e-7, abs=1e-9)

@@ -1,5 +1,7 @@
 """Tests of pneumatic_case.servovalve: orifices, static characteristic, lag, polynomial model."""
 
+import math
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -229,3 +231,21 @@ def test_fit_validates_its_arguments():
         fit_polynomial_model(PARAMS, pressures=[1e5, 2e5, 3e5])
     with pytest.raises(ModelError, match="positive and negative"):
         fit_polynomial_model(PARAMS, voltages=[0.0, 5.0])
+
+
+@pytest.mark.parametrize("spike, q", [(9e5, 3e-3), (10e5, 1e-3), (0.5e5, -2e-3), (0.2e5, -0.5e-3)])
+def test_a_pressure_spike_beyond_the_fitted_range_does_not_flip_the_command(spike, q):
+    """psi's polynomials change sign outside the fitted range; the guarded inversion keeps the sign of q - phi."""
+    model = fit_polynomial_model(PARAMS)
+    edge = model.clamped_pressure(spike)
+    assert edge in model.pressure_range
+    sign = math.copysign(1.0, q - float(model.phi(edge)))
+    # the bare polynomials at the spike do flip it (the hazard the guard removes)
+    raw = float(model.voltage(q, spike, clip=False, guard=False))
+    assert math.copysign(1.0, raw) != sign
+    for u in (float(model.voltage(q, spike)), model.voltage_scalar(q, spike)):
+        assert math.copysign(1.0, u) == sign and u != 0.0
+    assert model.voltage_scalar(q, spike) == pytest.approx(float(model.voltage(q, edge)), rel=1e-12)
+    # inside the range the guards change nothing
+    P = np.linspace(*model.pressure_range, 13)
+    np.testing.assert_array_equal(model.voltage(q, P), model.voltage(q, P, guard=False))
