@@ -101,6 +101,15 @@ class CylinderParameters:
         Critical pressure ratio of the servovalve orifices (ISO 6358).
     valve_leak : float
         Null leak: opening fraction of each orifice at zero input.
+    valve_dead_band : float
+        Total width (V) of the servovalves' dead band (overlapped spool):
+        no opening while ``|u - valve_null_offset| < valve_dead_band / 2``;
+        0 for the ideal valve (the controller's nominal knowledge).
+    valve_null_offset : float
+        Null offset (V): the input that centres the spool.
+    valve_gain_asymmetry : float
+        Flow-gain asymmetry ``a``: the inlet orifice's opening slope is
+        ``1 + a/2`` times, the outlet's ``1 - a/2`` times the nominal one.
     valve_frequency, valve_damping : float
         Natural frequency (Hz) and damping ratio of the servovalve dynamics.
     Ts : float
@@ -196,6 +205,9 @@ class CylinderParameters:
     q_max: float = 12e-3
     b_cr: float = 0.3
     valve_leak: float = 0.01
+    valve_dead_band: float = 0.0
+    valve_null_offset: float = 0.0
+    valve_gain_asymmetry: float = 0.0
     valve_frequency: float = 80.0
     valve_damping: float = 0.7
     # Sampling and sensors.
@@ -260,6 +272,9 @@ class CylinderParameters:
         expect("rod_diameter", self.rod_diameter < self.bore, f"< bore={self.bore!r}")
         expect("b_cr", 0 < self.b_cr < 1, "in (0, 1)")
         expect("valve_leak", 0 <= self.valve_leak < 1, "in [0, 1)")
+        expect("valve_dead_band", 0 <= self.valve_dead_band < self.u_max, f"in [0, u_max={self.u_max!r})")
+        expect("valve_null_offset", abs(self.valve_null_offset) < self.u_max / 2, f"within +-u_max/2")
+        expect("valve_gain_asymmetry", abs(self.valve_gain_asymmetry) < 1, "in (-1, 1)")
         expect("pressure_adc_bits", 1 <= self.pressure_adc_bits <= 32, "in [1, 32]")
         expect(
             "pressure_sensor_max",

@@ -55,7 +55,7 @@ from .friction import lugre_friction, stribeck_curve_scalar
 from .models import thermal_model
 from .parameters import ISO_RHO_REF, ISO_T_REF, CylinderParameters, _iso_factor
 
-__all__ = ["Plant", "PlantParameters", "FRICTION_MODELS", "PERTURBATIONS", "orifice_flow_expression",
+__all__ = ["Plant", "PlantParameters", "FRICTION_MODELS", "PERTURBATIONS", "ERRORS", "orifice_flow_expression",
            "friction_expression", "default_plant"]
 
 #: Friction models of the plant.
@@ -71,6 +71,18 @@ PERTURBATIONS = {
     "valve_bandwidth": ("valve_frequency",),
     "P_S": ("P_S",),
     "T_S": ("T_S",),
+}
+
+
+#: Names accepted by :meth:`PlantParameters.with_errors`: the field each sets and whether it is a pair (P, N).
+ERRORS = {
+    "pressure_offset": ("pressure_offsets", True),
+    "pressure_gain": ("pressure_gain_errors", True),
+    "position_offset": ("position_offset", False),
+    "valve_dead_band": ("valve_dead_band", False),
+    "valve_null_offset": ("valve_null_offset", False),
+    "valve_hysteresis": ("valve_hysteresis", False),
+    "valve_gain_asymmetry": ("valve_gain_asymmetry", False),
 }
 
 
@@ -145,6 +157,18 @@ class PlantParameters:
     valve_delay : float
         Transport delay between the controller's command and the spool (s),
         a multiple of the integration step (assumed 0.5 ms).
+    pressure_offsets, pressure_gain_errors : (float, float)
+        Pressure sensors' offset (Pa) and relative gain error, chambers P
+        and N: the sensor reads ``(1 + gain) P + offset`` before noise and
+        the ADC (0 for an ideal sensor; industrial: +-0.25-0.5 % of the
+        10 bar full scale, i.e. 2.5-5 kPa, and 0.25-0.5 %).
+    position_offset : float
+        Position sensor zero offset (m): it reads ``y + offset``.
+    valve_hysteresis : float
+        Width (V) of the servovalves' input hysteresis (a play between the
+        command and the spool, :class:`~pneumatic_case.servovalve.CommandHysteresis`).
+        The static imperfections (dead band, null offset, flow-gain
+        asymmetry) are fields of ``cylinder``.
 
     Examples
     --------
@@ -167,6 +191,10 @@ class PlantParameters:
     pressure_noise_std: float = 100.0
     quantise: bool = True
     valve_delay: float = 0.5e-3
+    pressure_offsets: tuple = (0.0, 0.0)
+    pressure_gain_errors: tuple = (0.0, 0.0)
+    position_offset: float = 0.0
+    valve_hysteresis: float = 0.0
 
     def __post_init__(self):
         problems = []
@@ -183,6 +211,17 @@ class PlantParameters:
             ok = ok and (value > 0 if low == "> 0" else value >= 0)
             if not ok:
                 problems.append(f"PlantParameters.{name} must be a finite number {low} (got {value!r})")
+        for name in ("pressure_offsets", "pressure_gain_errors"):
+            value = getattr(self, name)
+            if not (isinstance(value, tuple) and len(value) == 2 and all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)):
+                problems.append(f"PlantParameters.{name} must be a tuple of two finite numbers (P, N) (got {value!r})")
+        for name in ("position_offset", "valve_hysteresis"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)):
+                problems.append(f"PlantParameters.{name} must be a finite number (got {value!r})")
+        if isinstance(self.valve_hysteresis, (int, float)) and self.valve_hysteresis < 0:
+            problems.append(f"PlantParameters.valve_hysteresis must be >= 0 (got {self.valve_hysteresis!r})")
         if not isinstance(self.quantise, bool):
             problems.append(f"PlantParameters.quantise must be True or False (got {self.quantise!r})")
         if problems:
@@ -260,6 +299,48 @@ class PlantParameters:
         changes["q_max"] = conductance * P_S * ISO_RHO_REF * math.sqrt(ISO_T_REF / T_S) * factor
         return dataclasses.replace(self, cylinder=c.replace(**changes))
 
+    def with_errors(self, **errors):
+        """A copy with sensor and valve errors (additive values, not factors).
+
+        Parameters
+        ----------
+        **errors
+            Keys of :data:`ERRORS`: ``pressure_offset`` (Pa) and
+            ``pressure_gain`` (relative), each a number (both sensors) or a
+            pair (P, N); ``position_offset`` (m); ``valve_dead_band``,
+            ``valve_null_offset``, ``valve_hysteresis`` (V);
+            ``valve_gain_asymmetry`` (relative). Both valves get the same
+            valve errors.
+
+        Returns
+        -------
+        PlantParameters
+
+        Examples
+        --------
+        >>> pp = PlantParameters().with_errors(pressure_offset=(2e3, -1e3), valve_dead_band=0.2)
+        >>> pp.pressure_offsets, pp.cylinder.valve_dead_band
+        ((2000.0, -1000.0), 0.2)
+        >>> PlantParameters().with_errors(offset=1.0)
+        Traceback (most recent call last):
+        ...
+        bondgraph.exceptions.ValidationError: PlantParameters.with_errors: unknown error 'offset' (expected one of pressure_offset, pressure_gain, position_offset, valve_dead_band, valve_null_offset, valve_hysteresis, valve_gain_asymmetry)
+        """
+        unknown = [name for name in errors if name not in ERRORS]
+        if unknown:
+            raise ValidationError([f"PlantParameters.with_errors: unknown error {name!r} (expected one of "
+                                   f"{', '.join(ERRORS)})" for name in unknown])
+        mine, cylinder = {}, {}
+        for name, value in errors.items():
+            target, pair = ERRORS[name]
+            if pair:
+                value = tuple(float(v) for v in value) if isinstance(value, (tuple, list)) else (float(value),) * 2
+            else:
+                value = float(value)
+            (cylinder if target.startswith("valve_") and name != "valve_hysteresis" else mine)[target] = value
+        out = dataclasses.replace(self, **mine)
+        return dataclasses.replace(out, cylinder=out.cylinder.replace(**cylinder)) if cylinder else out
+
     def describe(self):
         """The plant's assumptions as (name, value, why) lines for reports.
 
@@ -293,6 +374,13 @@ class PlantParameters:
              f"{c.pressure_sensor_max / 1e5:g}] bar, noise {self.pressure_noise_std:g} Pa rms"
              + ("" if self.quantise else " (quantisation off)"), "assumed"),
             ("heat exchange K_th", f"{c.K_th:g} W/(m^2 K)", "assumed (reference note)"),
+            ("sensor errors", f"pressure offsets {self.pressure_offsets[0] / 1e3:+.2f} / "
+             f"{self.pressure_offsets[1] / 1e3:+.2f} kPa, gain errors {100 * self.pressure_gain_errors[0]:+.2f} / "
+             f"{100 * self.pressure_gain_errors[1]:+.2f} %, position zero {self.position_offset * 1e3:+.3f} mm",
+             "unknown to the controller unless calibrated"),
+            ("valve imperfections", f"dead band {c.valve_dead_band:.3f} V, null offset {c.valve_null_offset:+.3f} V, "
+             f"hysteresis {self.valve_hysteresis:.3f} V, flow-gain asymmetry {100 * c.valve_gain_asymmetry:+.1f} %",
+             "the controller's model (16) is fitted to measured flows"),
         ]
 
 
@@ -313,9 +401,13 @@ class _CompiledCore:
         for side, spool in (("P", sP), ("N", sN)):
             P = outputs[f"pressure_{side}"]
             T = outputs[f"temperature_{side}"]
-            opening = _clip(spool, -p.u_max, p.u_max) / p.u_max
-            a_in = leak + (1 - leak) * sympy.Max(opening, 0)
-            a_out = leak + (1 - leak) * sympy.Max(-opening, 0)
+            # the same opening law as servovalve.orifice_openings (null offset, dead band, asymmetry)
+            centred = _clip(spool, -p.u_max, p.u_max) - p.valve_null_offset
+            half = p.valve_dead_band / 2
+            opening = (centred - _clip(centred, -half, half)) / p.u_max if half else centred / p.u_max
+            asym = p.valve_gain_asymmetry
+            a_in = leak + (1 - leak) * (1 + asym / 2) * sympy.Max(opening, 0)
+            a_out = leak + (1 - leak) * (1 - asym / 2) * sympy.Max(-opening, 0)
             q_in = orifice_flow_expression(p.P_S, P, p.T_S, C * a_in, p.b_cr)
             q_out = orifice_flow_expression(P, p.P_E, T, C * a_out, p.b_cr)
             subs[sympy.Symbol(f"q_{side}")] = q_in - q_out

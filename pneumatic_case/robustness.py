@@ -43,7 +43,11 @@ from .sweeps import run_sweep
 
 __all__ = [
     "FACTOR_RANGES",
+    "ERROR_RANGES",
     "LAWS",
+    "perturbed_plant",
+    "measured_valve_model",
+    "draw_plant",
     "robustness_run",
     "one_at_a_time",
     "monte_carlo",
@@ -68,30 +72,94 @@ FACTOR_RANGES = {
     "T_S": ("supply temperature", (0.95, 1.05), (0.966, 1.034)),
 }
 
+#: Sensor and valve error name -> (description, one-at-a-time values, Monte Carlo range, unit, per chamber).
+#: Additive errors (zero on the nominal plant), drawn uniformly; the pressure sensors' are drawn for each
+#: chamber (a pair P, N), the valve errors are the same on both valves.  Industrial tolerances: pressure
+#: transmitters +-0.25-0.5 % of the 10 bar full scale in offset (2.5-5 kPa) and in gain; a position sensor
+#: mounted without a reference: a zero within +-2 mm; proportional valves: a dead band of a few percent
+#: of the input range, a null offset of the same size, hysteresis below 1 %, flow gains within +-10 %.
+ERROR_RANGES = {
+    "pressure_offset": ("pressure sensor offset", (2.5e3, 5e3), (-5e3, 5e3), "Pa", True),
+    "pressure_gain": ("pressure sensor gain error", (0.0025, 0.005), (-0.005, 0.005), "", True),
+    "position_offset": ("position sensor zero offset", (0.5e-3, 2e-3), (-2e-3, 2e-3), "m", False),
+    "valve_dead_band": ("valve dead band (width)", (0.1, 0.3), (0.0, 0.3), "V", False),
+    "valve_null_offset": ("valve null offset", (0.1, 0.3), (-0.3, 0.3), "V", False),
+    "valve_hysteresis": ("valve hysteresis (width)", (0.05, 0.1), (0.0, 0.1), "V", False),
+    "valve_gain_asymmetry": ("valve flow-gain asymmetry", (0.05, 0.1), (-0.1, 0.1), "", False),
+}
+
 #: Control laws compared: the paper's (23) and the improved one (integral action, anti-windup).
 LAWS = ("paper", "improved")
 
-#: The scenarios' metrics judged against the paper's bounds.
+#: The scenarios' metrics judged against the bounds (the job's criteria, saturation included).
 METRICS = ("max_position_error_m", "steady_position_error_m", "max_stiffness_error_N_per_m",
-           "steady_stiffness_error_N_per_m", "pressure_range_bar", "input_range_V")
+           "steady_stiffness_error_N_per_m", "pressure_range_bar", "input_range_V", "tracking_input_range_V")
 
 
 def _check_factors(factors):
     factors = dict(factors)
     for name in factors:
-        if name not in FACTOR_RANGES:
-            raise ModelError(f"unknown perturbation {name!r} (known: {', '.join(FACTOR_RANGES)})")
+        if name not in FACTOR_RANGES and name not in ERROR_RANGES:
+            raise ModelError(f"unknown perturbation {name!r} (known: {', '.join([*FACTOR_RANGES, *ERROR_RANGES])})")
     return factors
 
 
-def _simulate(scenario, law, factors, seed, duration):
+def perturbed_plant(factors, nominal=None):
+    """The plant of a run: *nominal* with multiplicative factors and sensor and valve errors.
+
+    Parameters
+    ----------
+    factors : mapping
+        Keys of :data:`FACTOR_RANGES` (factors) and :data:`ERROR_RANGES`
+        (additive errors).
+    nominal : CylinderParameters, optional
+
+    Returns
+    -------
+    PlantParameters
+
+    Examples
+    --------
+    >>> pp = perturbed_plant({"M": 1.5, "pressure_offset": (1e3, -2e3)})
+    >>> pp.cylinder.M, pp.pressure_offsets
+    (25.5, (1000.0, -2000.0))
+    """
     from .plant import PlantParameters
+
+    factors = _check_factors(factors)
+    nominal = CylinderParameters() if nominal is None else nominal
+    plant = PlantParameters(cylinder=nominal).perturbed(**{k: v for k, v in factors.items() if k in FACTOR_RANGES})
+    return plant.with_errors(**{k: v for k, v in factors.items() if k in ERROR_RANGES})
+
+
+def measured_valve_model(plant_params, seed):
+    """The controller's valve model (16), fitted to bench flow measurements of the plant's own valve.
+
+    The flows come from the plant's valve (its dead band, null offset,
+    asymmetry) with the flow meter's noise
+    (:func:`~pneumatic_case.servovalve.bench_flow_measurements`, seeded):
+    the model is not the plant's law.
+
+    Examples
+    --------
+    >>> from pneumatic_case.plant import PlantParameters
+    >>> model = measured_valve_model(PlantParameters(), 0)
+    >>> model.pressure_range
+    (100000.0, 700000.0)
+    """
+    from .servovalve import bench_flow_measurements, fit_polynomial_model
+
+    cylinder = plant_params.cylinder
+    return fit_polynomial_model(cylinder, measured=bench_flow_measurements(cylinder, seed=seed))
+
+
+def _simulate(scenario, law, factors, seed, duration):
     from .simulation import simulate
 
     nominal = CylinderParameters()
-    plant_params = PlantParameters(cylinder=nominal).perturbed(**factors)
+    plant_params = perturbed_plant(factors, nominal)
     return simulate(scenario, params=nominal, plant_params=plant_params, controller=law, seed=seed,
-                    duration=duration)
+                    duration=duration, valve_model=measured_valve_model(plant_params, seed))
 
 
 def robustness_run(scenario_name, law, factors, seed, duration=None):
@@ -119,7 +187,7 @@ def robustness_run(scenario_name, law, factors, seed, duration=None):
         and ``worst_ratio`` (largest error / bound over the four
         error bounds).
     """
-    from .cli import PAPER_OUTCOME, results_table
+    from .cli import JOB_CRITERIA, PAPER_OUTCOME, results_table
     from .scenarios import scenarios
     from .simulation import metrics
 
@@ -129,7 +197,7 @@ def robustness_run(scenario_name, law, factors, seed, duration=None):
     factor_map = _check_factors(factors)
     run = _simulate(known[scenario_name], law, factor_map, int(seed), duration)
     m = metrics(run)
-    _, verdicts = results_table({scenario_name: m})
+    _, verdicts = results_table({scenario_name: m}, criteria=JOB_CRITERIA)
     met = verdicts[scenario_name]
     ratios = [m[key] / bound for key, _, kind, bound, _, _ in PAPER_OUTCOME
               if kind in ("<", "<=") and m.get(key) is not None]
@@ -173,7 +241,7 @@ def one_at_a_time(*, perturbations=None, laws=None, scenario_names=("fig7", "fig
     [(None, 1.0, 'improved'), ('M', 2.0, 'improved')]
     """
     if perturbations is None:
-        perturbations = {name: spec[1] for name, spec in FACTOR_RANGES.items()}
+        perturbations = {name: spec[1] for name, spec in [*FACTOR_RANGES.items(), *ERROR_RANGES.items()]}
     laws = tuple(laws) if laws is not None else LAWS
     points = [(None, 1.0)] + [(name, float(f)) for name, values in perturbations.items() for f in values]
     for name, _ in points[1:]:
@@ -189,13 +257,36 @@ def one_at_a_time(*, perturbations=None, laws=None, scenario_names=("fig7", "fig
     return [dict(row, parameter=name, factor=factor) for row, (name, factor) in zip(rows, labels)]
 
 
+def draw_plant(rng):
+    """One random plant: every factor (log-uniform) and every error (uniform) of the stated tolerances.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    tuple of (str, value)
+        Names of :data:`FACTOR_RANGES`, then of :data:`ERROR_RANGES`; the
+        pressure sensors' errors are pairs (P, N).
+
+    Examples
+    --------
+    >>> draw = dict(draw_plant(np.random.default_rng(0)))
+    >>> len(draw["pressure_offset"]), 0.8 <= draw["M"] <= 1.25
+    (2, True)
+    """
+    draw = [(name, float(np.exp(rng.uniform(math.log(lo), math.log(hi)))))
+            for name, (_, _, (lo, hi)) in FACTOR_RANGES.items()]
+    for name, (_, _, (lo, hi), _, pair) in ERROR_RANGES.items():
+        draw.append((name, (float(rng.uniform(lo, hi)), float(rng.uniform(lo, hi))) if pair
+                     else float(rng.uniform(lo, hi))))
+    return tuple(draw)
+
+
 def _draws(runs, seed):
     rng = np.random.default_rng(seed)
-    draws = []
-    for _ in range(runs):
-        draws.append(tuple((name, float(np.exp(rng.uniform(math.log(lo), math.log(hi)))))
-                           for name, (_, _, (lo, hi)) in FACTOR_RANGES.items()))
-    return draws
+    return [draw_plant(rng) for _ in range(runs)]
 
 
 def monte_carlo(runs=50, *, laws=None, scenario_name="fig8", duration=None, seed=0, executor=None, workers=None,
@@ -222,7 +313,7 @@ def monte_carlo(runs=50, *, laws=None, scenario_name="fig8", duration=None, seed
     Examples
     --------
     >>> rows = monte_carlo(1, laws=("paper",), duration=0.6, seed=7, workers=1)
-    >>> rows[0]["draw"], sorted(rows[0]["factors"]) == sorted(FACTOR_RANGES)
+    >>> rows[0]["draw"], sorted(rows[0]["factors"]) == sorted([*FACTOR_RANGES, *ERROR_RANGES])
     (0, True)
     """
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
@@ -243,12 +334,23 @@ _LABELS = {"max_position_error_m": ("max position error", 1e3, "mm"),
            "max_stiffness_error_N_per_m": ("max stiffness error", 1.0, "N/m"),
            "steady_stiffness_error_N_per_m": ("steady stiffness error", 1.0, "N/m"),
            "pressure_range_bar": ("pressures", 1.0, "bar"),
-           "input_range_V": ("inputs", 1.0, "V")}
+           "input_range_V": ("inputs", 1.0, "V"),
+           "tracking_input_range_V": ("inputs not saturated", 1.0, "V")}
 
 
 def _value_text(key, value):
     _, scale, unit = _LABELS[key]
     return f"[{value[0]:.2f}, {value[1]:.2f}] {unit}" if isinstance(value, list) else f"{value * scale:.2f} {unit}"
+
+
+def _factor_text(name, value):
+    """``x1.5`` for a factor, ``2500 Pa`` for an error."""
+    if name in ERROR_RANGES:
+        unit = ERROR_RANGES[name][3]
+        if isinstance(value, (list, tuple)):
+            return "(" + ", ".join(f"{v:g}" for v in value) + f") {unit}".rstrip()
+        return f"{value:g} {unit}".rstrip()
+    return f"x{value:g}"
 
 
 def _failures(row):
@@ -339,14 +441,14 @@ class RobustnessStudy:
                 lines.append(f"{law} law, nominal plant: bounds NOT met: " + "; ".join(
                     f"{name}: {', '.join(_failures(r))}" for name, r in nominal.items() if not r["all_met"]))
             held, broke, same = [], [], []
-            for name in FACTOR_RANGES:
+            for name in [*FACTOR_RANGES, *ERROR_RANGES]:
                 mine = [r for r in rows if r["parameter"] == name]
                 if not mine:
                     continue
                 factors = sorted({r["factor"] for r in mine})
                 ok = [f for f in factors if all(r["all_met"] for r in mine if r["factor"] == f)]
                 if len(ok) == len(factors):
-                    held.append(f"{name} x{factors[0]:g}..x{factors[-1]:g}")
+                    held.append(f"{name} {_factor_text(name, factors[0])}..{_factor_text(name, factors[-1])}")
                     continue
                 new = {}
                 for r in mine:
@@ -360,9 +462,11 @@ class RobustnessStudy:
                     same.append(name)
                     continue
                 worst = "; ".join(
-                    f"{_LABELS[key][0]} {_value_text(key, r['metrics'][key])} at x{r['factor']:g} ({r['scenario']})"
+                    f"{_LABELS[key][0]} {_value_text(key, r['metrics'][key])} at {_factor_text(name, r['factor'])} "
+                    f"({r['scenario']})"
                     for key, (_, r) in new.items())
-                met_at = f"all met at x{', x'.join(f'{f:g}' for f in ok)}" if ok else "met at no factor tried"
+                met_at = (f"all met at {', '.join(_factor_text(name, f) for f in ok)}" if ok
+                          else "met at no factor tried")
                 broke.append(f"{name} ({met_at}; {worst})")
             if held:
                 lines.append(f"{law} law, every bound holds one at a time for: " + ", ".join(held))
@@ -384,13 +488,18 @@ class RobustnessStudy:
                 "statements": self.statements()}
 
     def __str__(self):
+        import textwrap
+
         lines = ["Robustness (plant perturbed, controller nominal):"]
-        header = f"  {'perturbation':<16}{'factor':>7}  {'law':<9}{'scenario':<9}bounds"
-        lines.append(header)
+        lines.append(f"  {'perturbation':<21}{'value':>10}  {'law':<9}{'scenario':<9}bounds")
+        indent = " " * 53
         for r in self.bounds_table():
             verdict = "all met" if r["all_met"] else "NOT MET: " + ", ".join(r["failures"])
-            lines.append(f"  {r['parameter']:<16}{r['factor']:>7g}  {r['law']:<9}{r['scenario']:<9}{verdict}")
-        lines += ["  " + s for s in self.statements()]
+            value = _factor_text(r["parameter"], r["factor"])
+            text = f"  {r['parameter']:<21}{value:>10}  {r['law']:<9}{r['scenario']:<9}{verdict}"
+            lines += textwrap.wrap(text, width=100, subsequent_indent=indent) or [text]
+        for statement in self.statements():
+            lines += textwrap.wrap(statement, width=100, initial_indent="  ", subsequent_indent="    ")
         return "\n".join(lines)
 
 

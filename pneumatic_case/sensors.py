@@ -409,6 +409,10 @@ class MeasurementChain:
         Both chambers' sensor; None for ideal readings.
     position_noise_std, pressure_noise_std : float, optional
         Noise standard deviations (m, Pa), ``>= 0``.
+    position_offset : float, optional
+        Zero offset of the position sensor (m).
+    pressure_offsets, pressure_gain_errors : (float, float), optional
+        Offsets (Pa) and relative gain errors of the pressure sensors P, N.
     seed : int, optional
         Seed of the noise generator.
 
@@ -425,7 +429,8 @@ class MeasurementChain:
 
     _BLOCK = 4096
 
-    def __init__(self, position_sensor, pressure_sensor, *, position_noise_std=0.0, pressure_noise_std=0.0, seed=0):
+    def __init__(self, position_sensor, pressure_sensor, *, position_noise_std=0.0, pressure_noise_std=0.0, seed=0,
+                 position_offset=0.0, pressure_offsets=(0.0, 0.0), pressure_gain_errors=(0.0, 0.0)):
         for name, value in (("position_noise_std", position_noise_std), ("pressure_noise_std", pressure_noise_std)):
             if not (math.isfinite(value) and value >= 0):
                 raise ModelError(f"MeasurementChain.{name} must be finite and >= 0 (got {value!r})")
@@ -434,6 +439,10 @@ class MeasurementChain:
         self.position_noise_std = float(position_noise_std)
         self.pressure_noise_std = float(pressure_noise_std)
         self.seed = seed
+        self.position_offset = float(position_offset)
+        self.pressure_offsets = tuple(float(v) for v in pressure_offsets)
+        self.pressure_gains = tuple(1.0 + float(v) for v in pressure_gain_errors)
+        self._biased = bool(self.position_offset or any(self.pressure_offsets) or any(pressure_gain_errors))
         self._rng = np.random.default_rng(seed)
         self._noise = []
         self._next = 0
@@ -454,7 +463,9 @@ class MeasurementChain:
         return cls(PositionSensor.from_parameters(c) if quantised else None,
                    PressureSensor.from_parameters(c) if quantised else None,
                    position_noise_std=plant_params.position_noise_std,
-                   pressure_noise_std=plant_params.pressure_noise_std, seed=seed)
+                   pressure_noise_std=plant_params.pressure_noise_std, seed=seed,
+                   position_offset=plant_params.position_offset, pressure_offsets=plant_params.pressure_offsets,
+                   pressure_gain_errors=plant_params.pressure_gain_errors)
 
     def _draw(self):
         if self._next >= len(self._noise):
@@ -468,7 +479,14 @@ class MeasurementChain:
         return row
 
     def read(self, y, P_P, P_N):
-        """Measured ``(y, P_P, P_N)`` (m, Pa, Pa) from the true values."""
+        """Measured ``(y, P_P, P_N)`` (m, Pa, Pa) from the true values.
+
+        Each reading is ``(1 + gain error) x + offset``, plus noise, through the sensor.
+        """
+        if self._biased:
+            y = y + self.position_offset
+            P_P = self.pressure_gains[0] * P_P + self.pressure_offsets[0]
+            P_N = self.pressure_gains[1] * P_N + self.pressure_offsets[1]
         if self.position_noise_std or self.pressure_noise_std:
             ny, nP, nN = self._draw()
             y, P_P, P_N = y + ny, P_P + nP, P_N + nN

@@ -40,6 +40,8 @@ __all__ = [
     "enthalpy_flows",
     "net_mass_flow",
     "ValveDynamics",
+    "CommandHysteresis",
+    "bench_flow_measurements",
     "FitStatistics",
     "PolynomialValveModel",
     "fit_polynomial_model",
@@ -94,9 +96,13 @@ def orifice_mass_flow(p_up, p_down, T_up, conductance, b_cr, *, rho_ref=ISO_RHO_
 def orifice_openings(u, params):
     """Opening fractions of the inlet and outlet orifices for an input ``u``.
 
-    ``a_in = leak + (1 - leak) max(u, 0) / u_max`` and
-    ``a_out = leak + (1 - leak) max(-u, 0) / u_max``, with ``u`` saturated to
-    ``[-u_max, u_max]`` and ``leak = params.valve_leak``.
+    ``a_in = leak + (1 - leak) (1 + a/2) max(e, 0) / u_max`` and
+    ``a_out = leak + (1 - leak) (1 - a/2) max(-e, 0) / u_max``, with ``u``
+    saturated to ``[-u_max, u_max]``, ``leak = params.valve_leak``, the
+    flow-gain asymmetry ``a = params.valve_gain_asymmetry``, and the spool
+    travel ``e`` past the dead band: ``c = u - valve_null_offset``, ``e = c -
+    clip(c, -w/2, w/2)`` with ``w = params.valve_dead_band`` (``e = u`` for
+    the ideal valve).
 
     Parameters
     ----------
@@ -117,10 +123,12 @@ def orifice_openings(u, params):
     >>> a_in.tolist(), a_out.tolist()
     ([0.01, 0.01, 0.505], [1.0, 0.01, 0.01])
     """
-    u = np.clip(np.asarray(u, dtype=float), -params.u_max, params.u_max) / params.u_max
-    leak = params.valve_leak
-    a_in = leak + (1.0 - leak) * np.maximum(u, 0.0)
-    a_out = leak + (1.0 - leak) * np.maximum(-u, 0.0)
+    centred = np.clip(np.asarray(u, dtype=float), -params.u_max, params.u_max) - params.valve_null_offset
+    half = 0.5 * params.valve_dead_band
+    travel = (centred - np.clip(centred, -half, half)) / params.u_max
+    leak, asym = params.valve_leak, params.valve_gain_asymmetry
+    a_in = leak + (1.0 - leak) * (1.0 + 0.5 * asym) * np.maximum(travel, 0.0)
+    a_out = leak + (1.0 - leak) * (1.0 - 0.5 * asym) * np.maximum(-travel, 0.0)
     return a_in, a_out
 
 
@@ -225,6 +233,84 @@ def net_mass_flow(u, P, params, *, T_chamber=None):
     """
     q_in, q_out = static_flows(u, P, T_chamber, params)
     return q_in - q_out
+
+
+class CommandHysteresis:
+    """Input hysteresis of a servovalve: a play of width *width* (V) between command and spool.
+
+    The output follows the input only once the input has moved more than
+    ``width / 2`` away from it (a backlash), so the spool lags a reversal
+    of the command by ``width``; ``width = 0`` passes the input through.
+    Applied at each controller sample to the (held) command.
+
+    Examples
+    --------
+    >>> play = CommandHysteresis(0.2)
+    >>> [round(play(u), 3) for u in (1.0, 0.95, 0.85, 1.0)]
+    [0.9, 0.9, 0.9, 0.9]
+    >>> round(play(0.5), 3)
+    0.6
+    """
+
+    def __init__(self, width, start=0.0):
+        if not (math.isfinite(width) and width >= 0):
+            raise ModelError(f"CommandHysteresis width must be finite and >= 0 (got {width!r})")
+        self.half = 0.5 * float(width)
+        self.output = float(start)
+
+    def __call__(self, u):
+        if u > self.output + self.half:
+            self.output = u - self.half
+        elif u < self.output - self.half:
+            self.output = u + self.half
+        return self.output
+
+
+def bench_flow_measurements(params, *, seed=0, pressures=None, voltages=None, relative_noise=0.01,
+                            absolute_noise=2e-5):
+    """Simulated bench measurements of one servovalve's static characteristic.
+
+    What a flow bench gives: at each chamber pressure held by a regulator
+    (a grid over ``[P_E, P_S]``) and each input voltage, the net mass flow
+    read by a flow meter, with a Gaussian error of ``relative_noise`` of the
+    reading plus ``absolute_noise`` (kg/s).  The valve is the one of
+    *params* (``valve_*`` fields: its leak, dead band, null offset,
+    flow-gain asymmetry), so fitting these data gives a model (16) that is
+    **not** the plant's own law.
+
+    Parameters
+    ----------
+    params : CylinderParameters
+        The valve measured (typically a plant's cylinder).
+    seed : int, optional
+    pressures, voltages : array_like, optional
+        Grids (default 31 pressures over ``[P_E, P_S]``, 41 voltages over
+        ``+-u_max``, 0 included).
+    relative_noise, absolute_noise : float, optional
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray, numpy.ndarray)
+        ``pressures`` (n), ``voltages`` (m) and the measured flows (n x m).
+
+    Examples
+    --------
+    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> P, u, q = bench_flow_measurements(CylinderParameters(), seed=1)
+    >>> q.shape, bool(abs(q[0, -1] - 12e-3) < 1e-3)
+    ((31, 41), True)
+    """
+    if pressures is None:
+        pressures = np.linspace(params.P_E, params.P_S, 31)
+    if voltages is None:
+        voltages = np.linspace(-params.u_max, params.u_max, 41)
+    pressures = np.unique(np.asarray(pressures, dtype=float))
+    voltages = np.unique(np.append(np.asarray(voltages, dtype=float), 0.0))
+    P_grid, u_grid = np.meshgrid(pressures, voltages, indexing="ij")
+    q = np.asarray(net_mass_flow(u_grid, P_grid, params), dtype=float)
+    rng = np.random.default_rng(seed)
+    noise = rng.standard_normal(q.shape) * (relative_noise * np.abs(q) + absolute_noise)
+    return pressures, voltages, q + noise
 
 
 class ValveDynamics:
@@ -637,6 +723,7 @@ def fit_polynomial_model(
     voltages=None,
     *,
     psi_floor=1e-3,
+    measured=None,
 ):
     """Fit the polynomial servovalve model (16) to the static characteristic.
 
@@ -669,6 +756,11 @@ def fit_polynomial_model(
         ``u = 0`` is added if missing.
     psi_floor : float, optional
         Lower bound of ``psi`` relative to ``q_ref / u_max``.
+    measured : (array_like, array_like, array_like), optional
+        Fit these measurements instead of the law of *params*: pressures
+        (n), voltages (m, 0 included) and flows (n x m), as
+        :func:`bench_flow_measurements` returns them (then *pressures* and
+        *voltages* must not be given).
 
     Returns
     -------
@@ -700,12 +792,20 @@ def fit_polynomial_model(
     for name, value in (("degree_phi", degree_phi), ("degree_psi", degree_psi)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
             raise ModelError(f"{name} must be a non-negative integer (got {value!r})")
+    if measured is not None:
+        if pressures is not None or voltages is not None:
+            raise ModelError("fit_polynomial_model: give measured= or the grids pressures=, voltages=, not both")
+        pressures, voltages, q_measured = (np.asarray(a, dtype=float) for a in measured)
+        if q_measured.shape != (len(pressures), len(voltages)) or not np.any(voltages == 0.0):
+            raise ModelError(f"fit_polynomial_model: measured flows must be {len(pressures)} x {len(voltages)} "
+                             f"(pressures x voltages, u = 0 included; got {q_measured.shape})")
     if pressures is None:
         pressures = np.linspace(params.P_E, params.P_S, 61)
     if voltages is None:
         voltages = np.linspace(-params.u_max, params.u_max, 81)
-    pressures = np.unique(np.asarray(pressures, dtype=float))
-    voltages = np.unique(np.append(np.asarray(voltages, dtype=float), 0.0))
+    if measured is None:
+        pressures = np.unique(np.asarray(pressures, dtype=float))
+        voltages = np.unique(np.append(np.asarray(voltages, dtype=float), 0.0))
     if len(pressures) <= max(degree_phi, degree_psi):
         raise ModelError(
             f"pressure grid has {len(pressures)} points; more than "
@@ -716,7 +816,7 @@ def fit_polynomial_model(
     domain = [float(pressures[0]), float(pressures[-1])]
 
     P_grid, u_grid = np.meshgrid(pressures, voltages, indexing="ij")
-    q_grid = np.asarray(net_mass_flow(u_grid, P_grid, params))
+    q_grid = np.asarray(net_mass_flow(u_grid, P_grid, params)) if measured is None else q_measured
     q_ref = float(np.max(np.abs(q_grid)))
 
     # Stage 1: phi on the zero-input column.

@@ -123,24 +123,26 @@ def plant_for(plant_params):
     return Plant(plant_params)
 
 
-def _controller(controller, scenario, params, gains, feedback):
+def _controller(controller, scenario, params, gains, feedback, valve_model=None):
     if not feedback:
-        return FlatnessController(scenario, params, gains=gains, feedback=False), "open loop"
+        return FlatnessController(scenario, params, gains=gains, feedback=False, valve_model=valve_model), "open loop"
     if isinstance(controller, str):
         if controller not in LAWS:
             raise ModelError(f"simulate: controller must be one of {', '.join(LAWS)} or a controller object "
                              f"(got {controller!r})")
-        return FlatnessController(scenario, params, law=controller, gains=gains), controller
+        return FlatnessController(scenario, params, law=controller, gains=gains, valve_model=valve_model), controller
     if not (callable(controller) and callable(getattr(controller, "reset", None))):
         raise ModelError(f"simulate: controller object {type(controller).__name__} must be callable as "
                          "controller(d, y, P_P, P_N) and have reset(y0)")
-    if gains is not None:
-        raise ModelError("simulate: gains= applies to a controller built by simulate, not to a controller object")
+    if gains is not None or valve_model is not None:
+        raise ModelError("simulate: gains= and valve_model= apply to a controller built by simulate, not to a "
+                         "controller object")
     return controller, type(controller).__name__
 
 
 def simulate(scenario, *, params=None, plant_params=None, plant=None, controller="improved", start_on_desired=False,
-             initial_offset=None, seed=0, duration=None, feedback=True, substeps=2, gains=None, progress=None):
+             initial_offset=None, seed=0, duration=None, feedback=True, substeps=2, gains=None, progress=None,
+             valve_model=None):
     """Run a scenario against the plant.
 
     Parameters
@@ -178,6 +180,9 @@ def simulate(scenario, *, params=None, plant_params=None, plant=None, controller
         RK4 steps per controller sample.
     gains : mapping, optional
         Gain overrides for the controller built here.
+    valve_model : PolynomialValveModel, optional
+        The valve model (16) of the controller built here (default: the
+        controller's default fit).
     progress : callable(fraction), optional
 
     Returns
@@ -213,7 +218,7 @@ def simulate(scenario, *, params=None, plant_params=None, plant=None, controller
         raise ModelError(f"simulate: PlantParameters.valve_delay={plant_params.valve_delay!r} s must be a multiple "
                          f"of the integration step Ts/substeps = {h!r} s")
     desired = scenario.evaluate(t)
-    ctrl, label = _controller(controller, scenario, p, gains, feedback)
+    ctrl, label = _controller(controller, scenario, p, gains, feedback, valve_model)
     y0, K0 = float(desired["y"][0]), float(desired["K"][0])
     offset = {"y": 0.0, "K": 0.0}
     if not start_on_desired:
@@ -233,6 +238,11 @@ def simulate(scenario, *, params=None, plant_params=None, plant=None, controller
     keys = ("y", "v", "a", "j", "K", "dK")
     cols = [desired[k] for k in keys]
     pending = collections.deque([(0.0, 0.0)] * delay_steps)
+    hysteresis = None
+    if plant_params.valve_hysteresis > 0:
+        from .servovalve import CommandHysteresis
+
+        hysteresis = (CommandHysteresis(plant_params.valve_hysteresis), CommandHysteresis(plant_params.valve_hysteresis))
     i_friction = plant.state_names.index("friction_state")
     karnopp = plant_params.friction_model == "karnopp"
     start = _time.perf_counter()
@@ -248,6 +258,8 @@ def simulate(scenario, *, params=None, plant_params=None, plant=None, controller
         rec["u_P"][i], rec["u_N"][i] = uP, uN
         rec["q_P_cmd"][i], rec["q_N_cmd"][i] = info["q_P"], info["q_N"]
         rec["K_hat"][i], rec["v_hat"][i] = info["K_hat"], info["v_hat"]
+        if hysteresis is not None:  # the spools see the commands through the valves' play
+            uP, uN = hysteresis[0](uP), hysteresis[1](uN)
         if i < n - 1:
             if delay_steps:
                 for _ in range(substeps):

@@ -6,7 +6,7 @@ import math
 import pytest
 
 from bondgraph.exceptions import ModelError
-from pneumatic_case.robustness import FACTOR_RANGES, _draws, monte_carlo, robustness_run, robustness_study
+from pneumatic_case.robustness import ERROR_RANGES, FACTOR_RANGES, _draws, monte_carlo, robustness_run, robustness_study
 
 #: Long enough for the first move (0.5 to 1.5 s) and a little hold.
 DURATION = 1.7
@@ -24,10 +24,19 @@ def test_monte_carlo_draws_are_seeded_and_in_range():
     draws = _draws(20, 3)
     assert draws == _draws(20, 3) and draws != _draws(20, 4)
     for draw in draws:
-        assert [name for name, _ in draw] == list(FACTOR_RANGES)
+        assert [name for name, _ in draw] == list(FACTOR_RANGES) + list(ERROR_RANGES)
         for name, factor in draw:
-            lo, hi = FACTOR_RANGES[name][2]
-            assert lo <= factor <= hi
+            if name in FACTOR_RANGES:
+                lo, hi = FACTOR_RANGES[name][2]
+                assert lo <= factor <= hi
+            else:
+                lo, hi = ERROR_RANGES[name][2]
+                values = factor if ERROR_RANGES[name][4] else (factor,)
+                assert len(values) == (2 if ERROR_RANGES[name][4] else 1)
+                assert all(lo <= v <= hi for v in values)
+    # the Monte Carlo factors the JSON reports (issue 18)
+    for name in ("pressure_offset", "pressure_gain", "position_offset", "valve_dead_band", "valve_null_offset"):
+        assert name in dict(draws[0])
 
 
 @pytest.fixture(scope="module")

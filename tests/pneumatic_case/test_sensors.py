@@ -139,3 +139,15 @@ def test_measurement_chain_rejects_negative_noise():
 
     with pytest.raises(ModelError, match="pressure_noise_std must be finite and >= 0"):
         MeasurementChain(None, None, pressure_noise_std=-1.0)
+
+
+def test_sensor_offsets_and_gain_errors_are_applied_before_the_adc():
+    from pneumatic_case.plant import PlantParameters
+
+    plant = PlantParameters(quantise=False, position_noise_std=0.0, pressure_noise_std=0.0).with_errors(
+        pressure_offset=(3e3, -2e3), pressure_gain=(0.004, -0.005), position_offset=1e-3)
+    chain = MeasurementChain.from_plant_parameters(plant)
+    y, P_P, P_N = chain.read(0.1, 4e5, 5e5)
+    assert y == pytest.approx(0.101, abs=1e-15)
+    assert P_P == pytest.approx(1.004 * 4e5 + 3e3, rel=1e-15)
+    assert P_N == pytest.approx(0.995 * 5e5 - 2e3, rel=1e-15)

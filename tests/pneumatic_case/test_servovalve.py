@@ -249,3 +249,33 @@ def test_a_pressure_spike_beyond_the_fitted_range_does_not_flip_the_command(spik
     # inside the range the guards change nothing
     P = np.linspace(*model.pressure_range, 13)
     np.testing.assert_array_equal(model.voltage(q, P), model.voltage(q, P, guard=False))
+
+
+def test_valve_imperfections_shape_the_characteristic():
+    """Dead band: no opening inside it; null offset: shifts it; asymmetry: inlet and outlet gains differ."""
+    valve = PARAMS.replace(valve_dead_band=0.4, valve_null_offset=0.1, valve_gain_asymmetry=0.1)
+    a_in, a_out = orifice_openings([0.25, 0.31, -0.09, -0.2, 10.0, -10.0], valve)
+    leak = PARAMS.valve_leak
+    assert a_in[0] == a_out[0] == leak and a_in[2] == a_out[2] == leak   # inside [0.1 - 0.2, 0.1 + 0.2]
+    assert a_in[1] > leak and a_out[3] > leak
+    # full opening: travel 10 - 0.1 - 0.2 V, slopes 1.05 and 0.95
+    assert a_in[4] == pytest.approx(leak + (1 - leak) * 1.05 * 9.7 / 10)
+    assert a_out[5] == pytest.approx(leak + (1 - leak) * 0.95 * 9.9 / 10)
+
+
+def test_model_fitted_to_bench_measurements_is_not_the_plants_law():
+    from pneumatic_case.servovalve import bench_flow_measurements
+
+    real = PARAMS.replace(valve_dead_band=0.2, valve_null_offset=-0.15, valve_gain_asymmetry=0.08)
+    P, u, q = bench_flow_measurements(real, seed=4)
+    assert np.array_equal(bench_flow_measurements(real, seed=4)[2], q)
+    model = fit_polynomial_model(real, measured=(P, u, q))
+    ideal = fit_polynomial_model(PARAMS)
+    grid_P, grid_u = np.meshgrid(P, u, indexing="ij")
+    truth = net_mass_flow(grid_u, grid_P, real)
+    error = np.abs(model.flow(grid_u, grid_P) - truth)
+    # it follows the real valve better than the ideal valve's fit does, but not exactly
+    assert np.sqrt(np.mean(error**2)) < 0.7 * np.sqrt(np.mean((ideal.flow(grid_u, grid_P) - truth) ** 2))
+    assert error.max() > 1e-5
+    with pytest.raises(ModelError, match="measured flows must be"):
+        fit_polynomial_model(real, measured=(P, u, q[:, 1:]))
