@@ -143,6 +143,7 @@ def test_measurement_chain_rejects_negative_noise():
 
 def test_sensor_offsets_and_gain_errors_are_applied_before_the_adc():
     from pneumatic_case.plant import PlantParameters
+    from pneumatic_case.sensors import MeasurementChain
 
     plant = PlantParameters(quantise=False, position_noise_std=0.0, pressure_noise_std=0.0).with_errors(
         pressure_offset=(3e3, -2e3), pressure_gain=(0.004, -0.005), position_offset=1e-3)
