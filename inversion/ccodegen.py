@@ -59,7 +59,7 @@ from sympy.printing.codeprinter import PrintMethodNotImplementedError
 
 from bondgraph.elements import t as _time_symbol
 from bondgraph.exceptions import CodegenError, ModelError
-from bondgraph.files import write_atomic
+from bondgraph.files import check_output_path, write_atomic
 
 from .naming import NameTable, NameTablePrinter
 
@@ -73,6 +73,7 @@ __all__ = [
     "comment_text",
     "c_statements",
     "inverse_to_c",
+    "c_file_names",
     "find_compiler",
     "build_shared_library",
 ]
@@ -312,6 +313,9 @@ class CModule:
             raise CodegenError(f"C output directory {directory!r} does not exist or is not a directory")
         header = os.path.join(directory, f"{self.stem}.h")
         source = os.path.join(directory, f"{self.stem}.c")
+        # both checked before either is written (no link followed, no device, FIFO or directory replaced)
+        check_output_path(directory, directory=True, files=[f"{self.stem}.h", f"{self.stem}.c"],
+                          what="C output directory")
         write_atomic(header, self.header)
         write_atomic(source, self.source)
         return header, source
@@ -321,25 +325,18 @@ class CModule:
 
 
 def _plain(inverse, expr, dsyms):
-    """*expr* with each output function and its derivatives replaced by its symbol."""
-    derivatives, functions = {}, {}
-    for (name, k), sym in dsyms.items():
-        f = inverse.output_functions[name]
-        if k:
-            derivatives[sympy.Derivative(f, (_time_symbol, k))] = sym
-        else:
-            functions[f] = sym
-    return sympy.sympify(expr).xreplace(derivatives).xreplace(functions)
+    """*expr* with each output, known input and their derivatives replaced by its symbol."""
+    return inverse.to_plain(sympy.sympify(expr), dsyms)
 
 
 def _ordered_derivative_symbols(inverse):
-    dsyms = inverse.derivative_symbols()
-    keys = sorted(dsyms, key=lambda kv: (inverse.outputs.index(kv[0]), kv[1]))
-    return dsyms, [(key, dsyms[key]) for key in keys]
+    ordered = inverse.ordered_derivative_symbols()
+    return dict(ordered), ordered
 
 
-def _derivative_label(name, k):
-    return f"output {name}" if k == 0 else f"derivative {k} of output {name}"
+def _derivative_label(inverse, name, k):
+    what = f"output {name}" if name in inverse.output_functions else f"known input {name}"
+    return what if k == 0 else f"derivative {k} of {what}"
 
 
 class _Generator:
@@ -518,6 +515,20 @@ def _stem(prefix, default):
     return NameTable(style="c").name("prefix", hint)
 
 
+def c_file_names(model_name, prefix=None):
+    """The files :meth:`CModule.write` writes for a model: ``(<stem>.h, <stem>.c)``.
+
+    Known before any work, so that a command can check its outputs first.
+
+    Examples
+    --------
+    >>> c_file_names("two tanks")
+    ('two_tanks.h', 'two_tanks.c')
+    """
+    stem = _stem(prefix, model_name)
+    return f"{stem}.h", f"{stem}.c"
+
+
 def _parameter_values(inverse, overrides):
     try:
         given = inverse.parameter_values(overrides)
@@ -542,7 +553,8 @@ def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scal
         fills it with the model's values).
     arguments : {"scalars", "struct"}
         ``double`` arguments (each output and its derivatives in output
-        order, then the zero-dynamics states: the order of
+        order, each known input and the derivatives of it the inverse needs,
+        then the zero-dynamics states: the order of
         :meth:`InverseModel.to_numpy`), or one ``const struct
         <prefix>_inverse_arguments *`` with those fields.
     include_forward : bool
@@ -585,7 +597,7 @@ def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scal
     gen = _Generator(stem, f"inverse model of {inverse.graph.name!r}", parameters_mode=parameters,
                      arguments_mode=arguments, parameter_values=values)
     dsyms, ordered = _ordered_derivative_symbols(inverse)
-    args = [(_derivative_label(name, k), sym) for (name, k), sym in ordered]
+    args = [(_derivative_label(inverse, name, k), sym) for (name, k), sym in ordered]
     args += [(f"zero-dynamics state {z}", z) for z in inverse.zero_dynamics]
     exprs = {label: _plain(inverse, e, dsyms) for label, e in inverse.expressions().items()}
     gen.add("inverse", args, exprs, argument_key="inverse_arguments")
@@ -597,6 +609,12 @@ def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scal
         _add_forward(gen, inverse.graph)
     description = [f"outputs {', '.join(inverse.outputs)}; orders "
                    f"{', '.join(f'{k} {v}' for k, v in inverse.orders.items())}"]
+    known = {name: k for name, k in inverse.known_input_orders.items() if k >= 0}
+    if known:
+        description.append("known inputs (not inverted; arguments after the outputs, with the derivatives "
+                           "needed): " + ", ".join(
+                               f"{name} ({', '.join([name] + [f'{name}_d{j}' for j in range(1, k + 1)])})"
+                               for name, k in known.items()))
     if inverse.zero_dynamics:
         description.append(f"zero dynamics of dimension {len(inverse.zero_dynamics)}: "
                            f"{', '.join(map(str, inverse.zero_dynamics))}")
