@@ -3,8 +3,7 @@
 An inverse model is written in functions of ``t``: each imposed output
 ``y(t)`` and, for a source that is not inverted (a *known input*, such as a
 load or a supply), its signal ``d(t)``, both with their ``Derivative``\\ s.
-(A known input may also still appear as the plain symbol ``d``; it is the
-same signal.)  The numeric uses of the inverse (operating points, stable
+The numeric uses of the inverse (operating points, stable
 inversion, sensitivities) replace each of them by a plain symbol and give it
 a value from one mapping ``name -> number or trajectory``: a number is a
 constant signal (zero derivatives), a trajectory is called
@@ -28,18 +27,14 @@ _v*b + _v_d1*m + q_spring/k
 """
 
 import numpy as np
-import sympy
-from sympy.core.function import AppliedUndef
 
-from bondgraph.elements import t
 from bondgraph.exceptions import TrajectoryError
 
-__all__ = ["known_input_names", "all_expressions", "signal_symbols", "plain", "signal_values",
-           "constant_signal_values"]
+__all__ = ["known_input_names", "signal_symbols", "plain", "signal_values", "constant_signal_values"]
 
 
 def known_input_names(inverse):
-    """Signals of the model's sources that the inverse does not determine.
+    """The known inputs of the inverse (the sources' signals it does not determine).
 
     Examples
     --------
@@ -53,76 +48,21 @@ def known_input_names(inverse):
     >>> known_input_names(inversion.invert(bg, ["Q"], ["h"]))
     ['Qd']
     """
-    declared = getattr(inverse, "known_inputs", None)
-    if declared is not None:
-        return list(declared)
-    return [name for name in inverse.graph.input_names() if name not in inverse.inputs]
-
-
-def all_expressions(inverse):
-    """Every expression of the inverse: inputs, port variables, fixed states, zero dynamics."""
-    exprs = list(inverse.expressions().values()) + list(inverse.zero_dynamics.values())
-    return exprs + list(inverse.conditions.values())
-
-
-def _order(derivative):
-    return int(sum(c for v, c in derivative.variable_count if v == t))
+    return list(inverse.known_inputs)
 
 
 def signal_symbols(inverse):
     """A plain symbol for every signal of time and derivative the inverse uses.
 
-    The outputs' symbols are those of :meth:`InverseModel.derivative_symbols`
-    (the same objects); a known input ``d`` gets ``(d, 0)`` always (its plain
-    symbol stands for it) and ``(d, k)`` for each derivative used.
-
-    Returns
-    -------
-    dict (str, int) -> sympy.Dummy
+    These are the inverse's own :meth:`~inversion.inverse.InverseModel.derivative_symbols`
+    (outputs and known inputs), keyed ``(name, k)``.
     """
-    symbols = dict(inverse.derivative_symbols())
-    known = set(known_input_names(inverse))
-    found = {}
-    for expr in all_expressions(inverse):
-        for f in expr.atoms(AppliedUndef):
-            if f.args == (t,):
-                found.setdefault(type(f).__name__, 0)
-        for d in expr.atoms(sympy.Derivative):
-            if isinstance(d.expr, AppliedUndef) and d.expr.args == (t,):
-                name = type(d.expr).__name__
-                found[name] = max(found.get(name, 0), _order(d))
-        for s in expr.free_symbols:
-            if s.name in known:
-                found.setdefault(s.name, 0)
-    for name, top in found.items():
-        for k in range(top + 1):
-            if (name, k) not in symbols:
-                symbols[(name, k)] = sympy.Dummy(name if k == 0 else f"{name}_d{k}")
-    return symbols
+    return inverse.derivative_symbols()
 
 
 def plain(inverse, expr, symbols):
-    """*expr* with every signal of time (and known input's plain symbol) replaced by its symbol.
-
-    Parameters
-    ----------
-    inverse : InverseModel
-    expr : sympy.Expr
-    symbols : dict
-        From :func:`signal_symbols`.
-    """
-    rep = {}
-    for (name, k), sym in symbols.items():
-        f = sympy.Function(name)(t)
-        rep[f.diff(t, k) if k else f] = sym
-    derivatives = {d: rep[d] for d in expr.atoms(sympy.Derivative) if d in rep}
-    out = expr.xreplace(derivatives)
-    functions = {f: rep[f] for f in out.atoms(AppliedUndef) if f in rep}
-    out = out.xreplace(functions)
-    known = set(known_input_names(inverse))
-    bare = {s: symbols[(s.name, 0)] for s in out.free_symbols
-            if s.name in known and (s.name, 0) in symbols and not isinstance(s, sympy.Dummy)}
-    return out.xreplace(bare)
+    """*expr* with every signal of time replaced by its symbol (:meth:`InverseModel.to_plain`)."""
+    return inverse.to_plain(expr, symbols)
 
 
 def _check_names(inverse, values, symbols):
