@@ -191,6 +191,9 @@ def _symbolic_solutions(rates, zsyms, where):
             check_expression_size(r, where)
     except ExpressionError:
         return None
+    linear = _regular_linear_solution(rates, zsyms)
+    if linear is not None:
+        return [linear]
     exact = [sympy.nsimplify(r, rational=True) for r in rates]
     exact = [r for r in exact if r != 0]
     if not exact:
@@ -210,6 +213,22 @@ def _symbolic_solutions(rates, zsyms, where):
             return None
         out.append(sol)
     return out
+
+
+def _regular_linear_solution(rates, zsyms):
+    """The one solution of rates affine in the states with a regular matrix (None otherwise).
+
+    Linear algebra in floating point: the rates already hold the numeric
+    parameter values, and a regular system has exactly one rest point.
+    """
+    try:
+        A, b = sympy.linear_eq_to_matrix(rates, zsyms)
+        A, b = np.array(A, dtype=float), np.array(b, dtype=float).reshape(-1)
+    except (ValueError, TypeError, sympy.PolynomialError, NotImplementedError):
+        return None
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))) or np.linalg.matrix_rank(A) < len(zsyms):
+        return None
+    return dict(zip(zsyms, (sympy.Float(v) for v in np.linalg.solve(A, b))))
 
 
 def _numeric_solutions(zd, signals, starts):

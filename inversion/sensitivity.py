@@ -41,6 +41,7 @@ from bondgraph.exceptions import EquationError, InversionError, ModelError
 from bondgraph.numeric_checks import BoundedRhs, finite_vector, substitute_parameters
 
 from .signal_values import plain, signal_symbols, signal_values
+from .zero_dynamics import SparseJacobian
 
 __all__ = ["partial_derivatives", "input_sensitivities", "rank_parameters"]
 
@@ -125,8 +126,8 @@ def input_sensitivities(inverse, trajectories, time, names, *, parameters=None, 
     leftover = set().union(set(), *(e.free_symbols for e in inputs + rates)) - set(args[3:]) - set(zsyms) - set(psyms) - {t}
     if leftover:
         raise ModelError(f"{where}: no numeric value for {', '.join(sorted(map(str, leftover)))}")
-    explicit = _lambdify(args, [[sympy.diff(u, p) for p in psyms] for u in inputs])
-    through_z = _lambdify(args, [[sympy.diff(u, z) for z in zsyms] for u in inputs])
+    explicit = SparseJacobian(inputs, psyms, args)
+    through_z = SparseJacobian(inputs, zsyms, args)
     grid = signal_values(inverse, trajectories, symbols, time)
     columns = [grid[symbols[k]] for k in keys]
     n, m = len(zsyms), len(psyms)
@@ -137,14 +138,14 @@ def input_sensitivities(inverse, trajectories, time, names, *, parameters=None, 
     elif z0:
         raise InversionError(f"z0 given but the inverse model has no zero dynamics ({', '.join(z0)})")
     out = {}
-    U_p = explicit(time, z_path, at, *columns)
-    U_z = through_z(time, z_path, at, *columns)
+    U_p = explicit(time, z_path, at, *columns, points=time.size)
+    U_z = through_z(time, z_path, at, *columns, points=time.size)
     for i, u in enumerate(inverse.inputs):
         out[u] = {}
         for j, p in enumerate(psyms):
-            value = np.broadcast_to(np.asarray(U_p[i][j], dtype=float), time.shape).copy()
+            value = U_p[i, j].copy()
             for k in range(n):
-                value += np.broadcast_to(np.asarray(U_z[i][k], dtype=float), time.shape) * S[k, j]
+                value += U_z[i, k] * S[k, j]
             if not np.all(np.isfinite(value)):
                 raise InversionError(f"{where}: d{u}/d{p} is not finite along the trajectory")
             out[u][p.name] = value
@@ -157,10 +158,9 @@ def _integrate(inverse, trajectories, time, symbols, keys, zsyms, psyms, rates, 
 
     n, m = len(zsyms), len(psyms)
     args = [t, zsyms, psyms] + [symbols[k] for k in keys]
-    matrix = sympy.Matrix(rates)
     f = _lambdify(args, list(rates))
-    f_z = _lambdify(args, list(matrix.jacobian(zsyms)))
-    f_p = _lambdify(args, list(matrix.jacobian(psyms)))
+    f_z = SparseJacobian(rates, zsyms, args)
+    f_p = SparseJacobian(rates, psyms, args)
     given = dict(z0 or {})
     unknown = set(given) - {z.name for z in zsyms}
     if unknown:
@@ -175,8 +175,8 @@ def _integrate(inverse, trajectories, time, symbols, keys, zsyms, psyms, rates, 
         z, S = x[:n], x[n:].reshape(n, m)
         w = signals_at(tt)
         rate = np.array(f(tt, list(z), at, *w), dtype=float)
-        A = np.array(f_z(tt, list(z), at, *w), dtype=float).reshape(n, n)
-        B = np.array(f_p(tt, list(z), at, *w), dtype=float).reshape(n, m)
+        A = f_z(tt, list(z), at, *w)[..., 0]
+        B = f_p(tt, list(z), at, *w)[..., 0]
         return np.concatenate([rate, (A @ S + B).ravel()])
 
     start = np.concatenate([x0, np.zeros(n * m)])

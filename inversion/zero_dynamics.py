@@ -29,7 +29,7 @@ from bondgraph.numeric_checks import substitute_parameters
 
 from .signal_values import plain, signal_symbols
 
-__all__ = ["NumericZeroDynamics", "PhaseVerdict", "phase_verdict", "feedforward_verdict",
+__all__ = ["NumericZeroDynamics", "SparseJacobian", "PhaseVerdict", "phase_verdict", "feedforward_verdict",
            "participation"]
 
 #: Real parts within this fraction of the Jacobian's norm (at least 1) count as zero.
@@ -53,6 +53,8 @@ class NumericZeroDynamics:
         The signal symbols (see :mod:`inversion.signal_values`).
     rates : list of sympy.Expr
         The rates in the states and signal symbols, parameters replaced.
+    jacobian : SparseJacobian
+        ``df/dz``, its nonzero entries only.
 
     Examples
     --------
@@ -83,12 +85,10 @@ class NumericZeroDynamics:
         if leftover:
             raise ModelError(f"{where}: no numeric value for {', '.join(sorted(map(str, leftover)))} "
                              "(parameters without defaults?)")
-        self.jacobian = sympy.Matrix(self.rates).jacobian(self.states) if self.states else sympy.zeros(0, 0)
         self._keys = list(self.signals)
         args = [t, self.states] + [self.signals[k] for k in self._keys]
         self._rate = sympy.lambdify(args, self.rates, modules="numpy")
-        self._jac = sympy.lambdify(args, self.jacobian, modules="numpy")
-        self._jac_entries = sympy.lambdify(args, list(self.jacobian), modules="numpy")
+        self.jacobian = SparseJacobian(self.rates, self.states, args)
 
     def names(self):
         """The zero-dynamics state names."""
@@ -108,9 +108,7 @@ class NumericZeroDynamics:
 
     def jacobian_at(self, z, signals, time=0.0):
         """``df/dz`` (an n x n float array) at one state and one set of signal values."""
-        with np.errstate(all="ignore"):
-            return np.array(self._jac(time, list(z), *self._signal_args(signals)), dtype=float).reshape(
-                len(self.states), len(self.states))
+        return self.jacobian(time, list(z), *self._signal_args(signals))[..., 0]
 
     def rates_along(self, time, z, signals):
         """Rates at many points: *z* of shape (n, m), signal arrays of shape (m,); returns (n, m)."""
@@ -123,15 +121,53 @@ class NumericZeroDynamics:
     def jacobian_along(self, time, z, signals):
         """``df/dz`` at many points: shape (n, n, m)."""
         time = np.asarray(time, dtype=float)
-        n = len(self.states)
-        with np.errstate(all="ignore"):
-            out = self._jac_entries(time, list(z), *self._signal_args(signals))
-        return np.array([np.broadcast_to(np.asarray(v, dtype=float), time.shape) for v in out]).reshape(
-            n, n, time.size)
+        return self.jacobian(time, list(z), *self._signal_args(signals), points=time.size)
 
     def owners(self):
         """State name -> the element that stores it."""
         return {s: e.name for e in self.inverse.graph for s in e.states}
+
+
+class SparseJacobian:
+    """The Jacobian of *exprs* in *variables*, differentiated and compiled only where it is not zero.
+
+    Each expression is differentiated only in the variables it contains (a
+    ladder's rates hold two or three states each), and the nonzero entries
+    are compiled as one numpy function of *args*.  Calling it with the
+    values of *args* (and ``points=m`` when they are arrays of ``m`` points)
+    returns an array of shape ``(len(exprs), len(variables), m)``.
+
+    Examples
+    --------
+    >>> x, y, a = sympy.symbols("x y a")
+    >>> J = SparseJacobian([x * y, a * x], [x, y], [[x, y], a])
+    >>> J.entries
+    {(0, 0): y, (0, 1): x, (1, 0): a}
+    >>> J([2.0, 3.0], 5.0)[..., 0].tolist()
+    [[3.0, 2.0], [5.0, 0.0]]
+    """
+
+    def __init__(self, exprs, variables, args):
+        self.shape = (len(exprs), len(variables))
+        self.entries = {}
+        for i, expr in enumerate(exprs):
+            present = expr.free_symbols
+            for j, v in enumerate(variables):
+                if v in present:
+                    d = sympy.diff(expr, v)
+                    if d != 0:
+                        self.entries[(i, j)] = d
+        self._compiled = sympy.lambdify(args, list(self.entries.values()), modules="numpy")
+
+    def __call__(self, *values, points=1):
+        with np.errstate(all="ignore"):
+            out = self._compiled(*values)
+        arrays = [np.asarray(v, dtype=float) for v in out]
+        size = int(points)
+        result = np.zeros(self.shape + (size,))
+        for (i, j), v in zip(self.entries, arrays):
+            result[i, j, :] = np.broadcast_to(v.reshape(-1) if v.ndim else v, (size,))
+        return result
 
 
 def participation(matrix):
