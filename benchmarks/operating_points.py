@@ -37,12 +37,19 @@ from bondgraph import De  # noqa: E402
 from inversion.trajectories import constant, rest_to_rest  # noqa: E402
 
 
-def _median(func, repeat):
-    times, value = [], None
+#: CPU seconds of each timed step (the machine is shared: wall times include waiting).
+CPU = {}
+
+
+def _median(func, repeat, key=None):
+    times, cpu, value = [], [], None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         value = func()
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    if key is not None:
+        CPU[key] = statistics.median(cpu)
     return statistics.median(times), value
 
 
@@ -81,12 +88,13 @@ def benchmark(repeat=3, samples=2001):
     case = inverse_model()
     results["case_study_inverse_s"] = time.perf_counter() - t0
     at = {"y": 0.05, "K": 2500.0}
-    results["case_study_operating_point_s"], point = _median(lambda: case.operating_point(at), repeat)
+    results["case_study_operating_point_s"], point = _median(
+        lambda: case.operating_point(at), repeat, "case_study_operating_point_s")
     results["case_study_operating_point_inputs"] = {k: float(v) for k, v in point.inputs.items()}
     tgrid = np.linspace(0.0, 2.0, samples)
     move = {"y": rest_to_rest(0.25, 1.25, -0.15, 0.15, smoothness=3), "K": constant(2500.0)}
     results["case_study_stable_inverse_s"], _ = _median(
-        lambda: case.evaluate(move, tgrid, zero_dynamics="stable"), repeat)
+        lambda: case.evaluate(move, tgrid, zero_dynamics="stable"), repeat, "case_study_stable_inverse_s")
 
     t0 = time.perf_counter()
     ladder = ladder_inverse()
@@ -94,27 +102,31 @@ def benchmark(repeat=3, samples=2001):
     results["ladder_zero_dynamics_states"] = len(ladder.zero_dynamics)
     results["ladder_inverse_s"] = time.perf_counter() - t0
     results["ladder_operating_point_symbolic_s"], point = _median(
-        lambda: ladder.operating_point({"v1": 0.2}), repeat)
+        lambda: ladder.operating_point({"v1": 0.2}), repeat, "ladder_operating_point_symbolic_s")
     results["ladder_operating_point_method"] = point.method
     results["ladder_slowest_zero"] = float(max(point.eigenvalues.real))
     results["ladder_operating_point_numeric_s"], _ = _median(
-        lambda: _numeric_route(lambda: ladder.operating_point({"v1": 0.2})), repeat)
+        lambda: _numeric_route(lambda: ladder.operating_point({"v1": 0.2})), repeat,
+        "ladder_operating_point_numeric_s")
     lgrid = np.linspace(0.0, 0.6, samples)
     lmove = {"v1": rest_to_rest(0.05, 0.15, 0.0, 0.2, smoothness=2)}
     results["ladder_stable_inverse_s"], _ = _median(
-        lambda: ladder.evaluate(lmove, lgrid, zero_dynamics="stable"), repeat)
+        lambda: ladder.evaluate(lmove, lgrid, zero_dynamics="stable"), repeat, "ladder_stable_inverse_s")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         results["ladder_causal_inverse_s"], _ = _median(
-            lambda: ladder.evaluate(lmove, lgrid, z0={}), repeat)
+            lambda: ladder.evaluate(lmove, lgrid, z0={}), repeat, "ladder_causal_inverse_s")
 
     boost = boost_inverse()
-    results["boost_operating_point_s"], _ = _median(lambda: boost.operating_point({"v": 24.0}), repeat)
+    results["boost_operating_point_s"], _ = _median(
+        lambda: boost.operating_point({"v": 24.0}), repeat, "boost_operating_point_s")
     bgrid = np.linspace(-2.5e-3, 3e-3, samples)
     bmove = {"v": rest_to_rest(0.0, 1e-3, 18.0, 24.0, smoothness=3)}
     results["boost_stable_inverse_s"], _ = _median(
-        lambda: boost.evaluate(bmove, bgrid, zero_dynamics="stable"), repeat)
+        lambda: boost.evaluate(bmove, bgrid, zero_dynamics="stable"), repeat, "boost_stable_inverse_s")
     results["samples"] = samples
+    results["cpu_s"] = dict(CPU)
+    results["load_average"] = list(os.getloadavg())
     return results
 
 

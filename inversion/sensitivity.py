@@ -123,7 +123,8 @@ def input_sensitivities(inverse, trajectories, time, names, *, parameters=None, 
     inputs = numeric(inverse.inputs.values())
     rates = numeric(inverse.zero_dynamics.values())
     args = [t, zsyms, psyms] + [symbols[k] for k in keys]
-    leftover = set().union(set(), *(e.free_symbols for e in inputs + rates)) - set(args[3:]) - set(zsyms) - set(psyms) - {t}
+    allowed = set(args[3:]) | set(zsyms) | set(psyms) | {t}
+    leftover = set().union(set(), *(e.free_symbols for e in inputs + rates)) - allowed
     if leftover:
         raise ModelError(f"{where}: no numeric value for {', '.join(sorted(map(str, leftover)))}")
     explicit = SparseJacobian(inputs, psyms, args)

@@ -55,6 +55,8 @@ __all__ = ["stable_zero_dynamics", "DivergenceWarning", "warn_if_diverging", "mo
 
 #: Nodes allowed to the boundary-value solver's adaptive mesh.
 MAX_NODES = 200_000
+#: Nodes of its first mesh (evenly spaced; the solver refines it where the residuals ask).
+INITIAL_NODES = 300
 
 
 class DivergenceWarning(RuntimeWarning):
@@ -191,7 +193,7 @@ def stable_zero_dynamics(inverse, trajectories, time, *, parameters=None, z0=Non
     def bc(za, zb):
         return np.concatenate([left_s.T @ (za - z_a), left_u.T @ (zb - z_b)])
 
-    mesh = time if time.size <= 2000 else np.linspace(time[0], time[-1], 2000)
+    mesh = time if time.size <= INITIAL_NODES else np.linspace(time[0], time[-1], INITIAL_NODES)
     weights = (mesh - mesh[0]) / (mesh[-1] - mesh[0])
     guess = np.outer(z_a, 1.0 - weights) + np.outer(z_b, weights)
     with warnings.catch_warnings():

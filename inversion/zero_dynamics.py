@@ -97,7 +97,8 @@ class NumericZeroDynamics:
     def _signal_args(self, signals):
         missing = [k for k in self._keys if k not in signals]
         if missing:
-            raise InversionError(f"zero dynamics: no value for {', '.join(f'{n} (derivative {k})' for n, k in missing)}")
+            listed = ", ".join(f"{n} (derivative {k})" for n, k in missing)
+            raise InversionError(f"zero dynamics: no value for {listed}")
         return [signals[k] for k in self._keys]
 
     def rate_at(self, z, signals, time=0.0):
@@ -312,8 +313,9 @@ def feedforward_verdict(flat, verdict):
     >>> feedforward_verdict(True, None)
     'usable as a feedforward: yes (flat)'
     >>> v = phase_verdict(np.array([[2500.0]]), ["p_coil"], {"p_coil": "coil"})
-    >>> feedforward_verdict(False, v)
-    'usable as a feedforward: only as a stable non-causal inverse (non-minimum phase: zero at +2.5e+03 1/s carried by the coil)'
+    >>> print(feedforward_verdict(False, v))  # doctest: +NORMALIZE_WHITESPACE
+    usable as a feedforward: only as a stable non-causal inverse
+    (non-minimum phase: zero at +2.5e+03 1/s carried by the coil)
     """
     if flat:
         return "usable as a feedforward: yes (flat)"

@@ -37,6 +37,7 @@ INVERTIBLE = {
     "lever_mass": (["u"], ["v"]),
     "dc_motor_field": (["i_f"], ["w"]),
     "base_motion": (["F"], ["Fs"]),
+    "boost_converter": (["d"], ["v"]),
 }
 #: Examples with nothing to invert (why).
 NOT_INVERTED = {"not_invertible": "structurally not invertible", "rc_ladder": "no detector",
