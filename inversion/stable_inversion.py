@@ -46,7 +46,7 @@ import warnings
 import numpy as np
 import scipy.linalg
 
-from bondgraph.exceptions import InversionError
+from bondgraph.exceptions import BondGraphError, InversionError
 
 from .signal_values import signal_values
 from .zero_dynamics import MARGINAL_TOLERANCE, NumericZeroDynamics
@@ -212,8 +212,16 @@ def warn_if_diverging(inverse, trajectories, time, parameters, z0):
     The zero dynamics are linearised at the initial state ``z0`` (at the
     initial equilibrium when *z0* is not given or the rates are not finite
     there); an eigenvalue with a positive real part makes the causal
-    integration diverge.
+    integration diverge.  A diagnostic only: when the linearisation cannot
+    be computed, nothing is said (the evaluation reports its own errors).
     """
+    try:
+        _warn_if_diverging(inverse, trajectories, time, parameters, z0)
+    except (BondGraphError, ArithmeticError, NameError, TypeError, ValueError):
+        return
+
+
+def _warn_if_diverging(inverse, trajectories, time, parameters, z0):
     zd = NumericZeroDynamics(inverse, parameters)
     names = zd.names()
     first, _ = _ends(trajectories, time)
@@ -237,4 +245,4 @@ def warn_if_diverging(inverse, trajectories, time, parameters, z0):
         warnings.warn(
             f"inverse of {inverse.graph.name!r}: the zero dynamics are non-minimum phase (eigenvalue "
             f"{worst.real:+.3g} 1/s): integrated causally they diverge; evaluate with zero_dynamics='stable' "
-            "for the bounded non-causal inverse", DivergenceWarning, stacklevel=3)
+            "for the bounded non-causal inverse", DivergenceWarning, stacklevel=4)

@@ -121,3 +121,13 @@ def test_stable_inversion_refusals():
         inv.evaluate({"v": move}, np.linspace(0.0, 2.0, 21), zero_dynamics="stable")
     with pytest.raises(InversionError, match="zero_dynamics must be"):
         inv.evaluate({"v": move}, np.linspace(0.0, 2.0, 21), zero_dynamics="backward")
+
+
+def test_stable_inversion_with_a_known_supply():
+    inv = inversion.invert(boost(known_supply=True), ["d"], ["v"])
+    move = rest_to_rest(0.0, 1e-3, 20.0, 30.0, smoothness=3)
+    time = np.linspace(-2.5e-3, 3e-3, 551)
+    ev = inv.evaluate({"v": move, "Vin": 15.0}, time, zero_dynamics="stable")
+    assert ev["d"][0] == pytest.approx(1 - 15.0 / 20.0, rel=1e-4)   # the two equilibria, by hand
+    assert ev["d"][-1] == pytest.approx(1 - 15.0 / 30.0, rel=1e-6)
+    assert ev["p_coil"][-1] == pytest.approx(1e-3 * 30.0**2 / (10.0 * 15.0), rel=1e-6)
