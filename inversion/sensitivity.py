@@ -43,7 +43,7 @@ from bondgraph.numeric_checks import BoundedRhs, finite_vector, substitute_param
 from .signal_values import plain, signal_symbols, signal_values
 from .zero_dynamics import SparseJacobian
 
-__all__ = ["partial_derivatives", "input_sensitivities", "rank_parameters"]
+__all__ = ["partial_derivatives", "input_sensitivities", "rank_parameters", "describe_ranking"]
 
 
 def _parameter_symbols(inverse, names):
@@ -226,3 +226,25 @@ def rank_parameters(evaluation, parameters):
             relative = float(np.sqrt(np.mean(np.square(float(parameters[p]) * values))))
             ranking.append((u, p, relative / scale if scale > 0 else float("inf")))
     return sorted(ranking, key=lambda item: -item[2])
+
+
+def describe_ranking(ranking, *, top=5):
+    """The ranking of :func:`rank_parameters` as lines for people.
+
+    Examples
+    --------
+    >>> print(describe_ranking([("u", "a", 0.5), ("u", "b", 0.1)]))
+    parameters the feedforward depends on most (relative sensitivity along the run):
+      u: a 0.5 (1 % error in a moves u by 0.5 %), b 0.1
+    """
+    lines = ["parameters the feedforward depends on most (relative sensitivity along the run):"]
+    by_input = {}
+    for u, p, value in ranking:
+        by_input.setdefault(u, []).append((p, value))
+    for u, items in by_input.items():
+        items = items[:top]
+        first, value = items[0]
+        parts = [f"{first} {value:.3g} (1 % error in {first} moves {u} by {value:.3g} %)"]
+        parts += [f"{p} {v:.3g}" for p, v in items[1:]]
+        lines.append(f"  {u}: " + ", ".join(parts))
+    return "\n".join(lines)

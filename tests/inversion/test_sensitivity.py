@@ -14,7 +14,7 @@ import sympy
 import inversion
 from bondgraph import load
 from bondgraph.exceptions import InversionError
-from inversion.sensitivity import partial_derivatives, rank_parameters
+from inversion.sensitivity import describe_ranking, partial_derivatives, rank_parameters
 from inversion.trajectories import rest_to_rest
 
 from .test_operating_point import buckling, tanks, three_tanks
@@ -78,6 +78,7 @@ def test_ranking_and_refusals():
     ranking = rank_parameters(ev, inv.graph.parameters)
     assert [r[1] for r in ranking][0] == "a"      # u = (A2 h2' + h2/R2)/(a sqrt(...)): exactly -1 in a
     assert ranking[0][2] == pytest.approx(1.0, rel=1e-9)
+    assert describe_ranking(ranking).splitlines()[1].startswith("  u: a 1 (1 % error in a moves u by 1 %)")
     with pytest.raises(InversionError, match="'nope'|nope is not a parameter"):
         inv.evaluate(trajectories, time, z0=z0, sensitivities=["nope"])
     with pytest.raises(InversionError, match="list of parameter names"):
