@@ -510,12 +510,21 @@ def _extend(children):
 trees = st.recursive(leaves, _extend, max_leaves=10)
 
 
+def _nesting(expr):
+    """Depth of the expression tree (atoms are 0)."""
+    return 0 if not expr.args else 1 + max(_nesting(a) for a in expr.args)
+
+
 def _build(tree):
     if not isinstance(tree, tuple):
         return tree
     fn, *args = tree
     value = fn(*(_build(arg) for arg in args))
-    # Keep numbers moderate: sympy itself takes minutes on sinh(sinh(1e6)).
+    # Keep numbers moderate: sympy itself takes minutes on sinh(sinh(1e6)), and
+    # its evalf of a constant nested five deep in pow/log/trig can run for
+    # tens of minutes: bound the work by the nesting before evaluating.
+    if value.is_number and _nesting(value) > 4:
+        reject()
     if value.is_number and not abs(complex(value.evalf(5))) < 1e6:
         reject()
     return value
