@@ -28,6 +28,7 @@ from bondgraph.equations import state_equations
 from bondgraph.exceptions import BondGraphError, InversionError
 
 from .flatness import lie_analysis
+from .inverse import differentiability, name_list
 from .paths import CausalGraph
 
 __all__ = ["StructuralReport", "analyze"]
@@ -48,6 +49,13 @@ class StructuralReport:
     zero_dynamics_dimension : int or None
     zero_dynamics_storage : list of str
         Storage elements carrying the zero dynamics.
+    orders : dict str -> int
+        How many times each output must be differentiable: what the inverse
+        model really needs (its inputs, states and zero dynamics) when it
+        was derived, the path orders otherwise.
+    known_inputs : list of str
+        The signals of the model that are not inverted (loads,
+        disturbances): their trajectories are given to the inverse.
     pairings : list of dict
         Every one-to-one pairing of inputs with outputs, with whether a
         disjoint path set realises it and its total order.
@@ -90,9 +98,23 @@ class StructuralReport:
             "actuators": dict(self.actuators),
             "conditions": ({k: f"{sympy.sstr(v)} != 0" for k, v in self.inverse.conditions.items()}
                            if self.inverse else {}),
+            "orders": dict(self.orders),
+            "known_inputs": self.known_inputs_description(),
             "notes": self.notes,
         }
         return d
+
+    def known_inputs_description(self):
+        """Each known input (a signal of the model not inverted) and the derivatives of it needed.
+
+        From the inverse model when it was derived
+        (:meth:`InverseModel.known_inputs_description`: ``order``,
+        ``derivatives``, ``arguments``); otherwise the known inputs with
+        ``order`` None (not known without the inverse).
+        """
+        if self.inverse is not None:
+            return self.inverse.known_inputs_description()
+        return {name: {"order": None, "derivatives": None, "arguments": None} for name in self.known_inputs}
 
     def to_json(self, **kwargs):
         return json.dumps(self.as_dict(), **kwargs)
@@ -119,8 +141,13 @@ class StructuralReport:
                              f"zero dynamics of dimension {self.zero_dynamics_dimension} (carried by {carriers})")
             for name, k in zip(self.outputs, [self.orders.get(o) for o in self.outputs]):
                 if k is not None:
-                    lines.append(f"  {name} must be {k} time(s) differentiable")
-        else:
+                    lines.append(f"  {differentiability(name, k)}")
+        if self.inverse is not None:
+            for name, k in self.inverse.known_input_orders.items():
+                lines.append(f"  {differentiability(name, k, known=True)} (not inverted: its trajectory is given)")
+        elif self.known_inputs:
+            lines.append(f"  known inputs (not inverted): {', '.join(self.known_inputs)}")
+        if not self.invertible:
             lines.append(f"  structurally invertible: no — {self.reason}")
         if len(self.pairings) > 1:
             lines.append("  pairings:")
@@ -191,7 +218,7 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
     -------
     StructuralReport
     """
-    inputs, outputs = list(inputs), list(outputs)
+    inputs, outputs = name_list(inputs, "inputs", "analyze"), name_list(outputs, "outputs", "analyze")
     model = CausalModel.of(bg)  # the one forward causality of this analysis
     cg = CausalGraph(model, expression_outputs=expression_outputs)
     actuators = {}
@@ -285,7 +312,17 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
                     carriers.append(owners.get(st, st))
             if off:
                 notes.append("zero dynamics estimated as the states off the chosen paths: " + ", ".join(off))
+    inverted = set(inputs)
+    for name in inputs:
+        try:
+            signal = cg.input_signal(name)
+        except BondGraphError:  # not an input: already said in the actuators
+            continue
+        if signal is not None:
+            inverted.add(signal.name)
+    known_inputs = [name for name in bg.input_names() if name not in inverted]
     return StructuralReport(
+        known_inputs=known_inputs,
         model=bg.name, n_states=n, states=states, inputs=inputs, outputs=outputs,
         pair_paths=pair_paths, path_set=ps, invertible=invertible, total_order=total,
         flat=flat, zero_dynamics_dimension=zdim, zero_dynamics_storage=carriers,

@@ -87,14 +87,14 @@ def _state_values(inverse, eqs):
     return values
 
 
-def _forward_flag(eqs, inverse, outputs, lengths, where):
-    """``[h, L_f h, ..., L_f^r h]`` per output; only the last may depend on the inputs."""
+def _forward_flag(eqs, inverse, outputs, lengths, where, inputs):
+    """``[h, L_f h, ..., L_f^r h]`` per output; only the last may depend on the *inputs*."""
     flag = {}
     for name in inverse.outputs:
         current = outputs[name]
         seq = [current]
         for _ in range(1, lengths[name]):
-            for u in eqs.inputs:
+            for u in inputs:
                 if current.has(u) and sympy.simplify(sympy.diff(current, u)) != 0:
                     raise InversionError(
                         f"{where}: derivative {len(seq) - 1} of output '{name}' already depends on "
@@ -107,6 +107,45 @@ def _forward_flag(eqs, inverse, outputs, lengths, where):
     return flag
 
 
+def _split_known_inputs(inverse, eqs, parameters, where):
+    """The constant values of the known inputs in *parameters*, and the model's own parameters.
+
+    Returns ``(values, model_parameters)``: ``values`` maps each known-input
+    symbol the forward model takes to its constant; an error names a known
+    input without a value.
+    """
+    given = dict(parameters or {})
+    known = [u for u in eqs.inputs if u.name not in inverse.inputs]
+    values, missing = {}, []
+    for u in known:
+        if u.name not in given:
+            missing.append(u.name)
+            continue
+        value = given.pop(u.name)
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise InversionError(f"{where}: known input '{u.name}' must be given a constant number "
+                                 f"(got {str(value)[:80]!r})") from None
+        if not np.isfinite(number):
+            raise InversionError(f"{where}: known input '{u.name}' must be finite (got {value!r})")
+        values[u] = number
+    if missing:
+        raise InversionError(
+            f"{where}: the model {inverse.graph.name!r} takes the known input(s) "
+            f"{', '.join(missing)}, not inverted: give each a constant value in parameters "
+            f"(e.g. parameters={{{missing[0]!r}: 0.0}}); a flat system of python-control cannot take "
+            "a time-varying known input")
+    return values, given
+
+
+def _held_constant(expr, inverse, values):
+    """*expr* with each known input ``d(t)`` the symbol ``d`` and its derivatives 0."""
+    functions = {inverse.known_inputs[u.name]: u for u in values if u.name in inverse.known_inputs}
+    derivs = {d: sympy.S.Zero for d in expr.atoms(sympy.Derivative) if d.expr in functions}
+    return expr.xreplace(derivs).xreplace(functions)
+
+
 def to_flatsys(inverse, *, parameters=None, output_expressions=None):
     """A flat inverse model as a ``control.flatsys.FlatSystem``.
 
@@ -116,8 +155,14 @@ def to_flatsys(inverse, *, parameters=None, output_expressions=None):
         A flat inverse (``inverse.is_flat``) that determines every input
         signal of the forward model.
     parameters : mapping name -> number, optional
-        Overrides of the model's parameter values; the values become the
-        system's ``params`` (python-control may override them per call).
+        Overrides of the model's parameter values, and the constant value
+        of every known input (:attr:`InverseModel.known_inputs`: a source
+        or signal of the model that is not inverted, such as a load or a
+        supply pressure).  A known input is held at its value: the flat
+        system's inputs are the inverted ones only, its derivatives are 0
+        in the flat maps, and its value is one of the system's ``params``
+        (python-control may override them per call, known inputs
+        included).
     output_expressions : mapping output name -> expression, optional
         The forward-model expression (text or sympy, of the states, inputs,
         parameters and detector signals) of each inverse output that is not
@@ -135,8 +180,10 @@ def to_flatsys(inverse, *, parameters=None, output_expressions=None):
     ------
     InversionError
         The inverse has zero dynamics (the states are named), leaves a
-        forward input or state undetermined, or its flag would need input
-        derivatives.
+        forward state undetermined, a known input has no constant value
+        in *parameters* (a time-varying known input would make the flat
+        system time-varying, which ``control.flatsys`` does not represent),
+        or its flag would need input derivatives.
     EquationError, ModelError
         As :func:`bondgraph.to_control`.
 
@@ -167,11 +214,13 @@ def to_flatsys(inverse, *, parameters=None, output_expressions=None):
             f"it has zero dynamics in {zd} (the outputs do not fix these states)"
         )
     eqs = explicit_equations(inverse.graph, where)
-    undetermined = [u.name for u in eqs.inputs if u.name not in inverse.inputs]
+    undetermined = [u.name for u in eqs.inputs if u.name not in inverse.inputs and u.name not in inverse.known_inputs]
     if undetermined:
         raise InversionError(
             f"{where}: the inverse of {name!r} does not determine the input(s) {', '.join(undetermined)}"
         )
+    held, parameters = _split_known_inputs(inverse, eqs, parameters, where)
+    inverted = [u for u in eqs.inputs if u not in held]
     given = dict(output_expressions or {})
     unknown = sorted(set(given) - set(inverse.outputs))
     if unknown:
@@ -186,20 +235,21 @@ def to_flatsys(inverse, *, parameters=None, output_expressions=None):
     outputs = selected_outputs(eqs, {o: given.get(o, sympy.Symbol(o)) for o in inverse.outputs}, where)
     base = to_control(eqs, parameters=parameters, outputs=outputs)
 
-    state_exprs = _state_values(inverse, eqs)
-    input_exprs = [inverse.inputs[u.name] for u in eqs.inputs]
+    state_exprs = [_held_constant(e, inverse, held) for e in _state_values(inverse, eqs)]
+    input_exprs = [_held_constant(inverse.inputs[u.name], inverse, held) for u in inverted]
     flags, substitution = _flag_symbols(inverse, state_exprs + input_exprs)
     reverse_exprs = [_in_flag(e, inverse, flags, substitution) for e in state_exprs + input_exprs]
     lengths = {n: len(z) for n, z in flags.items()}
-    forward_seq = _forward_flag(eqs, inverse, outputs, lengths, where)
+    forward_seq = _forward_flag(eqs, inverse, outputs, lengths, where, inverted)
     forward_exprs = [e for n in inverse.outputs for e in forward_seq[n]]
 
     flag_symbols = [z for n in inverse.outputs for z in flags[n]]
-    known = set(flag_symbols) | set(eqs.states) | set(eqs.inputs)
+    known = set(flag_symbols) | set(eqs.states) | set(inverted)
     used = set()
     for e in reverse_exprs + forward_exprs:
         used |= e.free_symbols
     pvalues = bound_parameters(inverse.graph, used, parameters, where)
+    pvalues.update({u.name: v for u, v in held.items()})
     psyms = [sympy.Symbol(p) for p in pvalues]
     leftover = sorted(map(str, used - known - set(psyms)))
     if leftover:
@@ -207,7 +257,7 @@ def to_flatsys(inverse, *, parameters=None, output_expressions=None):
 
     reverse_f = vector_function(reverse_exprs, flag_symbols + psyms,
                                 f"the reverse flat map of {name!r}")
-    forward_f = vector_function(forward_exprs, list(eqs.states) + list(eqs.inputs) + psyms,
+    forward_f = vector_function(forward_exprs, list(eqs.states) + list(inverted) + psyms,
                                 f"the forward flat map of {name!r}")
     n_states = len(eqs.states)
     pitems = list(pvalues.items())
@@ -234,8 +284,24 @@ def to_flatsys(inverse, *, parameters=None, output_expressions=None):
         values = reverse_f(*entries, *parameter_list(params))
         return values[:n_states], values[n_states:]
 
+    updfcn, outfcn = base.updfcn, base.outfcn
+    if held:
+        # the forward model takes the known inputs as inputs: held at their values (from params)
+        slots = [(u in held, u.name, held.get(u)) for u in eqs.inputs]
+
+        def full_inputs(u, params):
+            given = iter(np.asarray(u, dtype=float).ravel().tolist() if u is not None else [0.0] * len(inverted))
+            params = params or {}
+            return [params.get(label, value) if is_held else next(given) for is_held, label, value in slots]
+
+        def updfcn(time, x, u, params=None):
+            return base.updfcn(time, x, full_inputs(u, params), params)
+
+        def outfcn(time, x, u, params=None):
+            return base.outfcn(time, x, full_inputs(u, params), params)
+
     return control.flatsys.FlatSystem(
-        forward, reverse, base.updfcn, base.outfcn,
-        states=base.state_labels, inputs=base.input_labels, outputs=base.output_labels,
+        forward, reverse, updfcn, outfcn,
+        states=base.state_labels, inputs=[u.name for u in inverted], outputs=base.output_labels,
         params={**base.params, **pvalues}, name=f"{name}_flat",
     )

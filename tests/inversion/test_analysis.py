@@ -87,7 +87,7 @@ def test_str_summarises_the_zero_dynamics(reports):
     text = str(reports["two_tanks_h1"])
     assert "structurally invertible: yes" in text
     assert "zero dynamics of dimension 1 (carried by C2)" in text
-    assert "h1 must be 1 time(s) differentiable" in text
+    assert "h1 must be differentiable 1 time" in text
 
 
 def test_str_summarises_flatness(reports):

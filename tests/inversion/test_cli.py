@@ -71,7 +71,7 @@ def test_report_text(capsys):
     assert status == 0 and err == ""
     assert "structurally invertible: yes" in out
     assert "zero dynamics of dimension 1 (carried by C2)" in out
-    assert "h1 must be 1 time(s) differentiable" in out
+    assert "h1 must be differentiable 1 time" in out
 
 
 def test_report_json(capsys):

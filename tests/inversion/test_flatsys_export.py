@@ -283,11 +283,13 @@ def test_non_flat_inverse_names_its_zero_dynamics():
         to_flatsys(inverse)
 
 
-def test_input_left_undetermined_is_named():
+def test_known_input_without_a_value_is_named():
     inverse = inversion.invert(cart(extra_source=True), inputs=["F"], outputs=["x"])
     assert inverse.is_flat
-    with pytest.raises(InversionError, match="does not determine the input.*u2"):
+    with pytest.raises(InversionError, match="known input.*u2.*constant value in parameters"):
         to_flatsys(inverse)
+    with pytest.raises(InversionError, match="known input 'u2' must be given a constant number"):
+        to_flatsys(inverse, parameters={"u2": "fast"})
 
 
 def test_not_an_inverse_model_is_refused():
