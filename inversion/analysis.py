@@ -28,7 +28,7 @@ from bondgraph.equations import state_equations
 from bondgraph.exceptions import BondGraphError, InversionError
 
 from .flatness import lie_analysis
-from .inverse import differentiability, name_list
+from .inverse import differentiability, name_list, name_mapping
 from .paths import CausalGraph
 
 __all__ = ["StructuralReport", "analyze"]
@@ -219,6 +219,7 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
     StructuralReport
     """
     inputs, outputs = name_list(inputs, "inputs", "analyze"), name_list(outputs, "outputs", "analyze")
+    expression_outputs = name_mapping(expression_outputs, "expression_outputs", "analyze") or None
     model = CausalModel.of(bg)  # the one forward causality of this analysis
     cg = CausalGraph(model, expression_outputs=expression_outputs)
     actuators = {}

@@ -58,7 +58,7 @@ from sympy.printing.c import C99CodePrinter
 from sympy.printing.codeprinter import PrintMethodNotImplementedError
 
 from bondgraph.elements import t as _time_symbol
-from bondgraph.exceptions import CodegenError, ModelError
+from bondgraph.exceptions import CodegenError, InversionError, ModelError
 from bondgraph.files import write_atomic
 
 from .naming import NameTable, NameTablePrinter
@@ -514,7 +514,7 @@ def _stem(prefix, default):
 def _parameter_values(inverse, overrides):
     try:
         given = inverse.parameter_values(overrides)
-    except ModelError as exc:
+    except (ModelError, InversionError) as exc:
         raise CodegenError(f"parameter_values: {exc}") from None
     return {sympy.Symbol(name): given.get(sympy.Symbol(name)) for name in inverse.graph.parameters}
 

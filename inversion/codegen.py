@@ -840,6 +840,9 @@ def inverse_to_source(inverse, path=None, *, parameters=None, bind_parameters=Tr
     >>> print(inverse_to_source(inversion.invert(bg, ["F"], ["v"])).splitlines()[0])
     \"\"\"Inverse model of 'x\\"\\"\\"'.
     """
+    from .inverse import name_mapping
+
+    units = name_mapping(units, "units", "inverse_to_source", error=CodegenError) or None
     writer, _, _, _, title = _inverse_module(inverse, parameters, bind_parameters, units, check_finite)
     text = writer.source(title)
     if path is not None:

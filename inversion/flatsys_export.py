@@ -41,7 +41,7 @@ from bondgraph.elements import t
 from bondgraph.exceptions import InversionError
 
 from .flatness import lie_derivative
-from .inverse import InverseModel, derivative_order
+from .inverse import InverseModel, derivative_order, name_mapping
 
 __all__ = ["to_flatsys"]
 
@@ -206,6 +206,8 @@ def to_flatsys(inverse, *, parameters=None, output_expressions=None):
     where = "to_flatsys"
     if not isinstance(inverse, InverseModel):
         raise InversionError(f"{where}: expected an InverseModel (got {type(inverse).__name__})")
+    parameters = name_mapping(parameters, "parameters", where)
+    output_expressions = name_mapping(output_expressions, "output_expressions", where)
     name = inverse.graph.name
     if not inverse.is_flat:
         zd = ", ".join(map(str, inverse.zero_dynamics))

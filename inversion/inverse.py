@@ -38,7 +38,7 @@ from bondgraph.relations import ports_of, solve_one
 from .bicausal import bicausal_assignment, output_function
 from .paths import CausalGraph
 
-__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list",
+__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list", "name_mapping",
            "differentiability"]
 
 
@@ -397,8 +397,8 @@ class InverseModel:
         return expr.xreplace(first).xreplace({f: rep[f] for f in rep if not isinstance(f, sympy.Derivative)})
 
     def parameter_values(self, parameters=None):
-        """Numeric parameter values: the model's defaults overridden by *parameters*."""
-        return self.graph.numeric_parameters(parameters)
+        """Numeric parameter values: the model's defaults overridden by *parameters* (a mapping)."""
+        return self.graph.numeric_parameters(name_mapping(parameters, "parameters", f"inverse of {self.graph.name!r}"))
 
     def evaluate(self, trajectories, time, *, parameters=None, z0=None, rtol=1e-9, atol=1e-12):
         """Evaluate the inverse model along desired trajectories.
@@ -426,9 +426,15 @@ class InverseModel:
 
         self.check_fresh()
         time = time_grid(time, "evaluate: time")
-        if not hasattr(trajectories, "keys") or isinstance(trajectories, (str, bytes)):
-            raise TrajectoryError("evaluate: trajectories must be a mapping signal -> trajectory "
-                                  f"(got {type(trajectories).__name__})")
+        trajectories = name_mapping(trajectories, "trajectories", "evaluate", error=TrajectoryError)
+        for name, traj in trajectories.items():
+            if not callable(traj):
+                try:
+                    float(traj)
+                except (TypeError, ValueError):
+                    raise TrajectoryError(f"evaluate: the trajectory of '{name}' must be a trajectory or a "
+                                          f"number (got {str(traj)[:80]!r})") from None
+        z0 = name_mapping(z0, "z0", "evaluate")
         missing = [o for o in self.outputs if o not in trajectories]
         if missing:
             raise TrajectoryError(f"no trajectory given for output(s) {', '.join(missing)}")
@@ -796,6 +802,43 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
                         path_set=ps, notes=notes, causal_model=model,
                         conditions={k: functions_of_t(v) for k, v in conditions.items()},
                         known_inputs=known)
+
+
+def name_mapping(value, argument, where, *, error=InversionError):
+    """*value* as a dict keyed by names; a string or anything but a mapping is refused.
+
+    Parameters
+    ----------
+    value : mapping str -> object or None
+        None gives an empty dict.
+    argument, where : str
+        The argument's name and the function taking it, for the message.
+    error : type
+        The project exception raised.
+
+    Examples
+    --------
+    >>> name_mapping({"m": 2.0}, "parameters", "evaluate"), name_mapping(None, "parameters", "evaluate")
+    ({'m': 2.0}, {})
+    >>> name_mapping("m=2", "parameters", "evaluate")
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.InversionError: evaluate: parameters must be a mapping name -> value (got the string 'm=2')
+    """
+    if value is None:
+        return {}
+    if isinstance(value, (str, bytes)):
+        text = value.decode("utf-8", "replace") if isinstance(value, bytes) else value
+        raise error(f"{where}: {argument} must be a mapping name -> value (got the string {text[:80]!r})")
+    if not hasattr(value, "keys") or not hasattr(value, "__getitem__"):
+        raise error(f"{where}: {argument} must be a mapping name -> value (got {type(value).__name__})")
+    out = {}
+    for key in value.keys():
+        if not isinstance(key, str):
+            raise error(f"{where}: {argument} must be keyed by names (strings); got the key "
+                        f"{str(key)[:80]!r} ({type(key).__name__})")
+        out[key] = value[key]
+    return out
 
 
 def name_list(names, argument, where):
