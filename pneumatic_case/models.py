@@ -81,10 +81,27 @@ def _defaults(params, names):
     return values
 
 
-def _mechanics(bg, *, friction_input):
+#: Constants of the models that may be known inputs instead (signals whose
+#: trajectories are given to the inverse): the external force, the supply pressure.
+KNOWN_INPUT_CHOICES = ("F_ext", "P_S")
+
+
+def _known_inputs(known_inputs, servo):
+    chosen = set(known_inputs)
+    unknown = sorted(chosen - set(KNOWN_INPUT_CHOICES))
+    if unknown or isinstance(known_inputs, str):
+        raise ValueError(f"known_inputs must be a collection of {', '.join(KNOWN_INPUT_CHOICES)} "
+                         f"(got {known_inputs!r})")
+    if "P_S" in chosen and servo != "valve":
+        raise ValueError("known_inputs: P_S is a signal of the model only with servo='valve' "
+                         "(the other servo models have no supply element)")
+    return chosen
+
+
+def _mechanics(bg, *, friction_input, external_force_input=False):
     """Load: 1-junction with I:M, R:b, Se:F_ext (and MSe:F_f), position detector y."""
     bg.add(OneJunction("load"), I("M", parameter="M"), R("viscous", parameter="b"),
-           Se("atmosphere", value="F_ext"), Dq("y"))
+           Se("atmosphere", value="F_ext", inputs=["F_ext"] if external_force_input else []), Dq("y"))
     bg.connect("load", "M")
     bg.connect("load", "viscous")
     bg.connect("load", "atmosphere")
@@ -104,7 +121,7 @@ def _connect_piston(bg, side, chamber):
         bg.connect("piston_N", chamber, head_port="vol")
 
 
-def control_model(params=None, *, servo="flow", name="cylinder_control"):
+def control_model(params=None, *, servo="flow", name="cylinder_control", known_inputs=()):
     """The polytropic control model as a pseudo-bond graph.
 
     Parameters
@@ -119,6 +136,11 @@ def control_model(params=None, *, servo="flow", name="cylinder_control"):
         modulated resistor ``servo_X`` (MR) between ``Se:P_S`` and the chamber,
         its law (16) in the chamber pressure ``P_S - e``; inputs ``u_P``, ``u_N``.
     name : str
+    known_inputs : collection of {"F_ext", "P_S"}, optional
+        Constants made signals of the model (known inputs of its inverses,
+        their trajectories given, not parameters): the external force
+        ``F_ext`` (Se:atmosphere) and, with ``servo="valve"``, the supply
+        pressure ``P_S`` (Se:supply_P and Se:supply_N).
 
     Returns
     -------
@@ -136,12 +158,14 @@ def control_model(params=None, *, servo="flow", name="cylinder_control"):
     >>> bg.input_names()
     ['u_P', 'u_N']
     """
+    known = _known_inputs(known_inputs, servo)
     values = _defaults(params, ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b"))
     p = params if params is not None else CylinderParameters()
-    values["F_ext"] = float(p.F_ext)
+    if "F_ext" not in known:
+        values["F_ext"] = float(p.F_ext)
     bg = BondGraph(name, parameters=values)
     bg.description = "electropneumatic cylinder, polytropic control model (12), (13), (17)"
-    _mechanics(bg, friction_input=False)
+    _mechanics(bg, friction_input=False, external_force_input="F_ext" in known)
     # every port of a C field takes power in: f_vol is the volume flow INTO
     # the chamber (-dV/dt), whichever way the bond to the piston is drawn
     for side, V in (("P", _V_P), ("N", _V_N)):
@@ -168,10 +192,11 @@ def control_model(params=None, *, servo="flow", name="cylinder_control"):
             # the chamber pressure P = P_S - e
             for fn in (f"phi_{side}", f"psi_{side}"):
                 bg.add_function(fn)
-            if "P_S" not in bg.parameters:
+            if "P_S" not in bg.parameters and "P_S" not in known:
                 bg.add_parameter("P_S", float(p.P_S))
             law = f"f = phi_{side}(P_S - e) + psi_{side}(P_S - e)*u_{side}"
-            bg.add(Se(f"supply_{side}", value="P_S", inputs=[]), OneJunction(f"valve_{side}"),
+            bg.add(Se(f"supply_{side}", value="P_S", inputs=["P_S"] if "P_S" in known else []),
+                   OneJunction(f"valve_{side}"),
                    MR(f"servo_{side}", law=law, inputs=[f"u_{side}"]), ZeroJunction(f"J{side}"),
                    De(f"pressure_{side}"),
                    TF(f"piston_{side}", parameter=f"1/S_{side}" if side == "P" else f"S_{side}"))
