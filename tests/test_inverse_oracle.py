@@ -916,3 +916,107 @@ def test_the_checks_see_a_wrong_model():
         assert_close(InverseTransfer(wrong, ["F"]).transfer(s), 1 / oracle.transfer(s, ["F"], ["v"]), "inverse")
     with pytest.raises(AssertionError, match="G"):
         assert_close(StateSpace(other, ["F"], ["v"]).transfer(s), oracle.transfer(s, ["F"], ["v"]), "G")
+
+
+# ------------------------------------------------------------------ known inputs (sources not inverted)
+
+
+class KnownInputTransfer:
+    """An inverse with known inputs as two transfer blocks: ``U = H_y(s) Y + H_d(s) D``.
+
+    The atoms are found through the inverse's own functions of ``t``
+    (``inv.output_functions``, ``inv.known_inputs``) and their
+    ``Derivative``s, never by name; the zero-dynamics states are the keys
+    of ``inv.zero_dynamics``.  A plain symbol of a known input left in an
+    expression is no atom: :func:`linear_map` then fails (not homogeneous).
+    """
+
+    def __init__(self, inv, inputs, known):
+        values = parameter_values(inv.graph)
+        signals = [inv.output_functions[o] for o in inv.outputs] + [inv.known_inputs[d] for d in known]
+        zs = list(inv.zero_dynamics)
+        exprs = [inv.inputs[u] for u in inputs] + [inv.zero_dynamics[z] for z in zs]
+        atoms = {(j, 0): f for j, f in enumerate(signals)}
+        for e in exprs:
+            for d in e.atoms(sympy.Derivative):
+                assert d.expr in signals, f"derivative of {d.expr}: not an output or a known input"
+                atoms[(signals.index(d.expr), time_derivative_order(d))] = d
+        keys = list(atoms)
+        matrix = linear_map(exprs, [atoms[k] for k in keys] + zs, values, f"inverse of {inv.graph.name!r}")
+        n_u, n_s, n_z = len(inputs), len(signals), len(zs)
+        self.n_y, self.n_z = len(inv.outputs), n_z
+        self.Cz, self.Az = matrix[:n_u, len(keys):], matrix[n_u:, len(keys):]
+        self.D = collections.defaultdict(lambda: np.zeros((n_u, n_s), dtype=complex))
+        self.B = collections.defaultdict(lambda: np.zeros((n_z, n_s), dtype=complex))
+        for col, (j, k) in enumerate(keys):
+            self.D[k][:, j] += matrix[:n_u, col]
+            self.B[k][:, j] += matrix[n_u:, col]
+        self.order = {j: max(k for jj, k in keys if jj == j) for j in range(n_s)}
+
+    def transfer(self, s):
+        """``[H_y(s) | H_d(s)]``: columns the outputs, then the known inputs."""
+        D = sum(s**k * Dk for k, Dk in self.D.items())
+        if not self.n_z:
+            return D
+        B = sum(s**k * Bk for k, Bk in self.B.items())
+        return self.Cz @ np.linalg.solve(s * np.eye(self.n_z) - self.Az, B) + D
+
+
+def assert_known_input_inverse_agrees(inv, inputs, known, seed=0):
+    """``u = G_yu^-1 (y - G_yd d)``: both blocks of the inverse against the oracle."""
+    oracle = linear_formulation(inv.graph)
+    inverse = KnownInputTransfer(inv, list(inputs), list(known))
+    for s in frequencies(seed):
+        G_yu = oracle.transfer(s, inputs, inv.outputs)
+        G_yd = oracle.transfer(s, known, inv.outputs)
+        H = inverse.transfer(s)
+        H_y, H_d = H[:, :inverse.n_y], H[:, inverse.n_y:]
+        want_y = np.linalg.inv(G_yu)
+        where = f"inverse of {inv.graph.name!r} ({inputs} from {inv.outputs}, known {known}) at s = {s:.3g}"
+        assert_close(H_y, want_y, where + ": outputs block")
+        # the known-input block, relative to the size of the outputs block (it may vanish)
+        want_d = -want_y @ G_yd
+        scale = max(np.abs(want_y).max(), np.abs(want_d).max())
+        assert np.all(np.abs(H_d - want_d) <= RTOL * scale), f"{where}: known-input block\n {H_d}\n {want_d}"
+    return inverse
+
+
+def test_inverses_with_a_known_input_are_the_oracle_transfer_block():
+    outcomes = collections.Counter()
+
+    @property_settings(20)
+    @given(drawn=linear_models(max_storage=8, n_sources=(2, 2), n_detectors=(1, 2)))
+    def run(drawn):
+        bg = drawn.bg
+        note_model(bg)
+        compared = False
+        for u, y, inv in inverse_cases(drawn, 1):
+            if inv is None or isinstance(inv, InversionError):
+                continue
+            known = [x for x in drawn.sources if x not in u]
+            assert set(inv.known_inputs) == set(known), (inv.known_inputs, known)
+            for expr in list(inv.expressions().values()) + list(inv.zero_dynamics.values()):
+                assert not expr.free_symbols & {sympy.Symbol(d) for d in known}, expr
+            inverse = assert_known_input_inverse_agrees(inv, u, known, seed=len(bg.bonds))
+            compared = True
+            outcomes["compared"] += 1
+            order = inv.known_input_orders[known[0]]
+            outcomes["known input used"] += order >= 0
+            outcomes["known input derivatives needed"] += order >= 1
+            outcomes["with zero dynamics"] += bool(inv.zero_dynamics)
+            # the order reported is the highest derivative anything of the inverse contains
+            func = inv.known_inputs[known[0]]
+            everything = list(inv.expressions().values()) + list(inv.zero_dynamics.values())
+            found = [time_derivative_order(d) for e in everything for d in e.atoms(sympy.Derivative)
+                     if d.expr == func]
+            assert order == max(found + [0 if any(e.has(func) for e in everything) else -1])
+            assert inverse.order[1] <= max(order, 0)
+        outcomes["models"] += 1
+        outcomes["models with an inverse"] += compared
+        assume(compared)
+
+    run()
+    assert outcomes["compared"] >= 20, outcomes
+    assert outcomes["known input used"] >= 0.5 * outcomes["compared"], outcomes
+    assert outcomes["known input derivatives needed"] >= 3, outcomes
+    assert outcomes["with zero dynamics"] >= 3, outcomes
