@@ -158,6 +158,16 @@ def _with_output(text):
     return old, new, expr
 
 
+def _signals(inverse):
+    """``F from Fs (order 2), known input v_b (order 1)``: what the generated code computes and takes."""
+    text = (f"{', '.join(inverse.inputs)} from "
+            f"{', '.join(f'{o} (order {k})' for o, k in inverse.orders.items())}")
+    known = [f"{d} (order {k})" for d, k in inverse.known_input_orders.items() if k >= 0]
+    if known:
+        text += f", known input{'s' if len(known) > 1 else ''} {', '.join(known)}"
+    return text
+
+
 def _codegen(args, out):
     from .codegen import inverse_to_source
     from .inverse import invert
@@ -195,8 +205,7 @@ def _codegen(args, out):
     else:
         zero_dynamics = (f"; zero dynamics of {', '.join(map(str, inverse.zero_dynamics))} beside it"
                          if inverse.zero_dynamics else "")
-        out.write(f"wrote {target}: inverse of {bg.name!r}, {', '.join(inverse.inputs)} from "
-                  f"{', '.join(f'{o} (order {k})' for o, k in inverse.orders.items())}{zero_dynamics}\n")
+        out.write(f"wrote {target}: inverse of {bg.name!r}, {_signals(inverse)}{zero_dynamics}\n")
     return _STATUS_OK
 
 
@@ -218,8 +227,7 @@ def _codegen_c(args, bg, inverse, parameters, out):
         raise _UsageError(f"--lang c: -o {args.output!r} is a file, not a directory")
     os.makedirs(args.output, exist_ok=True)
     header, source = module.write(args.output)
-    out.write(f"wrote {header} and {source}: inverse of {bg.name!r}, {', '.join(inverse.inputs)} from "
-              f"{', '.join(f'{o} (order {k})' for o, k in inverse.orders.items())}\n")
+    out.write(f"wrote {header} and {source}: inverse of {bg.name!r}, {_signals(inverse)}\n")
     return _STATUS_OK
 
 

@@ -293,3 +293,12 @@ def test_a_string_where_names_are_expected_is_refused(call, message):
     inv = inversion.invert(bg, ["F"], ["Fs"])
     with pytest.raises((InversionError, CodegenError, TrajectoryError), match=message):
         call(bg, inv)
+
+
+def test_cli_codegen_says_which_known_inputs_the_code_takes(tmp_path, capsys):
+    from inversion.cli import main
+
+    target = tmp_path / "inverse.py"
+    assert main(["codegen", str(EXAMPLE), "--inputs", "F", "--outputs", "Fs", "-o", str(target)]) == 0
+    assert "F from Fs (order 2), known input v_b (order 1)" in capsys.readouterr().out
+    assert "ARGUMENTS = ('Fs', 'Fs_d1', 'Fs_d2', 'v_b', 'v_b_d1')" in target.read_text()
