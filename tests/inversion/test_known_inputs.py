@@ -302,3 +302,28 @@ def test_cli_codegen_says_which_known_inputs_the_code_takes(tmp_path, capsys):
     assert main(["codegen", str(EXAMPLE), "--inputs", "F", "--outputs", "Fs", "-o", str(target)]) == 0
     assert "F from Fs (order 2), known input v_b (order 1)" in capsys.readouterr().out
     assert "ARGUMENTS = ('Fs', 'Fs_d1', 'Fs_d2', 'v_b', 'v_b_d1')" in target.read_text()
+
+
+def test_the_readme_worked_example_is_what_the_code_prints(capsys):
+    from inversion.cli import main
+
+    readme = (EXAMPLE.parents[1] / "README.md").read_text()
+    section = readme.split("## Known inputs and disturbances", 1)[1].split("\n## ", 1)[0]
+    flat = " ".join(section.split())
+    inv = inversion.invert(base_motion(), inputs=["F"], outputs=["Fs"])
+    assert f"#   {inv.inputs['F']}" in section
+    assert f"{inv.known_inputs}, {inv.known_input_orders}" in section
+    f = inv.to_numpy()
+    assert f"# {f.arguments}" in section
+    assert f"# {float(f(1.0, 2.0, 3.0, 0.5, 4.0)['F']):g} =" in section
+    ev = inv.evaluate({"Fs": rest_to_rest(0, 1, 0, 2, smoothness=2), "v_b": 0.5}, np.linspace(0.0, 1.0, 5))
+    assert "# [" + ", ".join(f"{x:.3f}".rstrip("0").rstrip(".") if x else "0" for x in ev["F"]) + "]" in section
+    prototype = inversion.inverse_to_c(inv).prototypes["inverse"]
+    assert f"`{prototype[:-1]}" in flat
+    assert main(["report", str(EXAMPLE), "--inputs", "F", "--outputs", "Fs"]) == 0
+    for line in capsys.readouterr().out.splitlines():
+        if "differentiable" in line:
+            assert f"#   {line.strip()}" in section
+    assert main(["report", str(EXAMPLE), "--inputs", "F", "--outputs", "Fs", "--json"]) == 0
+    known = json.loads(capsys.readouterr().out)["known_inputs"]
+    assert f'"known_inputs": {json.dumps(known)}' in section
