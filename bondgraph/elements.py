@@ -702,34 +702,65 @@ class DeDf(Element):
     In an inverse model it stands where an input source was; ``original`` is
     that source, whose law is inverted to recover the input signal.
 
+    Parameters
+    ----------
+    name : str
+    original : Source, optional
+    signal : str, optional
+        The input signal of *original* to determine: the source's law, at
+        the port values the inversion imposes, is solved for it in the
+        derivation (so that every other element the signal drives uses the
+        value found).
+
     Examples
     --------
     >>> DeDf("servo").signals
     ('e_servo', 'f_servo')
+    >>> valve = MSf("servo", value="k*u", inputs=["u"])
+    >>> DeDf("servo", original=valve, signal="u").signals
+    ('e_servo', 'f_servo', 'u')
     """
 
     kind = "DeDf"
-    _internal_arguments = ("original",)
+    _internal_arguments = ("original", "signal")
 
     def fixed_strokes(self, bonds):
         return [("e", bonds[0], True), ("f", bonds[0], True)]
 
-    def __init__(self, name, *, original=None):
+    def __init__(self, name, *, original=None, signal=None):
         super().__init__(name)
         self.original = original
+        if signal is not None and (original is None or signal not in original.inputs):
+            raise ModelError(f"element '{name}': {signal!r} is not an input signal of the source it stands for")
+        self.signal = signal
         # the convention of the element it stands for (a source's: power out)
         self.power_in = original.power_in if original is not None else True
 
+    def signal_equation(self, ports):
+        """The source's law at the port as an expression that vanishes, and None (no port variable left)."""
+        (p,) = ports
+        source = self.original
+        return source.value.xreplace(source._local_map(ports)) - p.variable(source.imposes), None
+
     def relations(self, ports):
-        from .relations import Relation
+        from .relations import Relation, solve_one
 
         (p,) = ports
-        return [Relation(sympy.Symbol(f"e_{self.name}"), p.effort, "alg", self.name),
-                Relation(sympy.Symbol(f"f_{self.name}"), p.flow, "alg", self.name)]
+        out = [Relation(sympy.Symbol(f"e_{self.name}"), p.effort, "alg", self.name),
+               Relation(sympy.Symbol(f"f_{self.name}"), p.flow, "alg", self.name)]
+        if self.signal is not None:
+            u = sympy.Symbol(self.signal)
+            if self.original.value == u:
+                value = p.variable(self.original.imposes)
+            else:
+                residual, _ = self.signal_equation(ports)
+                value = solve_one(residual, u, f"element '{self.name}' ({self.original.kind}) law inverted for {u}")
+            out.append(Relation(u, value, "alg", self.name))
+        return out
 
     @property
     def signals(self):
-        return (f"e_{self.name}", f"f_{self.name}")
+        return (f"e_{self.name}", f"f_{self.name}") + ((self.signal,) if self.signal is not None else ())
 
     def local_names(self):
         return set()

@@ -25,7 +25,7 @@ import sympy
 
 from bondgraph.causal_model import CausalModel
 from bondgraph.equations import state_equations
-from bondgraph.exceptions import BondGraphError, InversionError
+from bondgraph.exceptions import BondGraphError, InversionError, NotInvertibleError
 
 from .flatness import lie_analysis
 from .paths import CausalGraph
@@ -274,6 +274,9 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
                                  s in [str(z) for z in inverse.zero_dynamics]
                                  for s in bg.element(name).states)]
                 orders = inverse.orders
+            except NotInvertibleError as exc:
+                # not invertible beyond the structure (a signal cancelling from its relation)
+                invertible, flat, total, zdim, orders, reason = False, False, None, None, {}, str(exc)
             except (InversionError, BondGraphError) as exc:
                 notes.append(f"inverse model not derived: {exc}")
         if not carriers and zdim:

@@ -22,10 +22,11 @@ Examples
 import sympy
 
 from bondgraph.causality import assign_causality
-from bondgraph.elements import DeDf, Detector, RField, SeSf, SignalDetector, Source, t
-from bondgraph.exceptions import CausalConflict, NotInvertibleError
+from bondgraph.elements import MGY, MR, MTF, DeDf, Detector, Junction, RField, SeSf, SignalDetector, Source, t
+from bondgraph.exceptions import CausalConflict, InversionError, LawInversionError, NotInvertibleError
+from bondgraph.relations import Dt
 
-__all__ = ["BicausalModel", "output_function", "bicausal_assignment"]
+__all__ = ["BicausalModel", "output_function", "bicausal_assignment", "signal_slopes"]
 
 
 def output_function(name):
@@ -50,14 +51,20 @@ class BicausalModel:
     pairing : dict output -> input
     bicausal_bonds : dict bond -> (effort_to, flow_to)
         The strokes propagated along the paths.
+    sources : dict input name -> Element
+        The actuator each path leaves its input by (the element whose law
+        is solved for the signal; one of several when a signal is shared).
+    signals : dict element name -> sympy.Symbol or None
+        The signal each of those actuators determines.
     """
 
-    def __init__(self, graph, causality, pairing, bicausal_bonds, sources):
+    def __init__(self, graph, causality, pairing, bicausal_bonds, sources, signals=None):
         self.graph = graph
         self.causality = causality
         self.pairing = pairing
         self.bicausal_bonds = bicausal_bonds
         self.sources = sources
+        self.signals = dict(signals or {})
 
 
 def _sesf_for(detector):
@@ -68,6 +75,24 @@ def _sesf_for(detector):
     if detector.detects == "effort":
         return SeSf(detector.name, effort=value, flow=0, signal=y, power_in=True)
     return SeSf(detector.name, effort=0, flow=value, signal=y, power_in=True)
+
+
+def _actuator_on(causal_graph, path):
+    """The element a path leaves its input by, and the input's signal.
+
+    A signal shared by several elements is solved from the law of the one
+    the path goes through, whichever name the input was given by; the others
+    keep their laws and use the value found.
+    """
+    signal = causal_graph.input_signal(path.input)
+    start = path.nodes[1] if signal is not None and path.nodes[0] == signal and len(path.nodes) > 1 else path.nodes[0]
+    element = causal_graph.bg.element(causal_graph.owner[start])
+    if not isinstance(element, (Source, MR, MTF, MGY)):
+        raise InversionError(
+            f"input '{path.input}': its path leaves by {element.kind} '{element.name}', "
+            "whose law cannot be solved for the signal"
+        )
+    return element, signal
 
 
 def _free_fields_on_paths(bg, bicausal):
@@ -109,15 +134,16 @@ def bicausal_assignment(causal_graph, path_set):
             + (f": all paths share {', '.join(path_set.bottleneck_elements)}" if path_set.bottleneck_elements else "")
         )
     bg = causal_graph.bg.copy()
-    sources = {}
+    sources, signals = {}, {}
     for path in path_set.paths:
-        element = causal_graph.input_element(path.input)
+        element, signal = _actuator_on(causal_graph, path)
         sources[path.input] = element
+        signals[element.name] = signal
         if isinstance(element, Source):
-            bg.replace(element.name, DeDf(element.name, original=element))
+            bg.replace(element.name, DeDf(element.name, original=element,
+                                          signal=None if signal is None else signal.name))
         else:  # a modulated element: its signal becomes the unknown
-            signal = causal_graph.input_signal(path.input).name
-            bg.replace(element.name, SignalDetector(element.name, original=element, signal=signal))
+            bg.replace(element.name, SignalDetector(element.name, original=element, signal=signal.name))
         det = bg.element(path.output) if path.output in bg.elements else None
         if not isinstance(det, Detector):
             raise NotInvertibleError(
@@ -152,4 +178,100 @@ def bicausal_assignment(causal_graph, path_set):
     except CausalConflict as exc:
         raise NotInvertibleError(f"the bicausal assignment is ill-posed: {exc}") from None
     pairing = {p.output: p.input for p in path_set.paths}
-    return BicausalModel(bg, ca, pairing, bicausal, sources)
+    return BicausalModel(bg, ca, pairing, bicausal, sources, signals)
+
+
+def signal_slopes(bicausal_model, causal_model):
+    """The derivative, in each determined signal, of the whole relation it is solved from.
+
+    A signal is solved from the law of the actuator its path leaves by.
+    When the variables of that law depend on the signal again (the signal
+    drives other elements: two valves on one spool, a ganged potentiometer,
+    through an algebraic loop or through the rates of states whose
+    derivatives the law needs), the relation is the law with all of that put
+    in, the signal kept as an unknown: its derivative in the signal is what
+    must not vanish for the inverse to exist, not the slope of one law.
+
+    Parameters
+    ----------
+    bicausal_model : BicausalModel
+    causal_model : CausalModel
+        The causal model of its assignment.
+
+    Returns
+    -------
+    dict signal name -> sympy.Expr
+        The slope (in the graph's element order): in terms of the actuator's
+        port variables when nothing feeds back, else of the states, outputs
+        and their derivatives.
+
+    Raises
+    ------
+    NotInvertibleError
+        The signal cancels from the relation: its slope is identically 0.
+    LawInversionError
+        An algebraic loop through the signal cannot be solved for it uniquely.
+    InversionError
+        The relation with the signal kept unknown cannot be derived.
+
+    Examples
+    --------
+    >>> from bondgraph import BondGraph, Se, I, MR, OneJunction, Df
+    >>> from bondgraph.causal_model import CausalModel
+    >>> from inversion.paths import CausalGraph
+    >>> bg = BondGraph("brakes"); bg.add(Se("F", value="1", inputs=[]), OneJunction("J"), I("m"),
+    ...     MR("b1", parameter="r*u", inputs=["u"]), MR("b2", parameter="r*u", inputs=["u"]), Df("v"))
+    >>> for x, y in [("F", "J"), ("J", "m"), ("J", "b1"), ("J", "b2"), ("J", "v")]: _ = bg.connect(x, y)
+    >>> cg = CausalGraph(bg); bi = bicausal_assignment(cg, cg.disjoint_paths(["u"], ["v"]))
+    >>> signal_slopes(bi, CausalModel(bi.causality))     # both brakes: 2 r v, not one brake's r v
+    {'u': 2*r*v(t)}
+    """
+    import networkx as nx
+    from bondgraph.relations import ports_of
+
+    from .flatness import _is_zero
+
+    derivation = causal_model.derivation
+    unresolved = {eq.lhs for eq in derivation.unresolved}
+    out = {}
+    for element in bicausal_model.graph:
+        if not isinstance(element, (DeDf, SignalDetector)) or element.signal is None:
+            continue
+        u = sympy.Symbol(element.signal)
+        residual, _ = element.signal_equation(ports_of(bicausal_model.causality, element.name))
+        deps = causal_model.dependencies
+        feeds_back = u in deps and bool(nx.descendants(deps, u) & residual.free_symbols)
+        laws = [element.name]
+        if feeds_back:
+            laws += [r.element for r in causal_model.relations
+                     if r.target != u and u in r.expr.free_symbols and r.element not in laws]
+            slope = _whole_relation_slope(u, residual, causal_model, element.name)
+        else:
+            slope = sympy.diff(residual, u)
+        probe = slope.xreplace({d: sympy.Dummy() for d in slope.atoms(Dt)})
+        if _is_zero(probe, []):
+            raise NotInvertibleError(
+                f"signal '{u}' cancels from the relation it is solved from (the laws of {', '.join(laws)}): "
+                f"its coefficient there is identically 0"
+            )
+        if u in unresolved:
+            raise LawInversionError(
+                f"signal '{u}': the relation it is solved from (the laws of {', '.join(laws)}) "
+                "cannot be solved for it uniquely"
+            )
+        out[element.signal] = slope
+    return out
+
+
+def _whole_relation_slope(u, residual, causal_model, actuator):
+    """d/du of the actuator's law with every variable derived in causal order, *u* kept unknown."""
+    from bondgraph.derivation import derive
+
+    rels = [r for r in causal_model.relations if r.target != u]
+    inputs = list(causal_model.inputs) + ([u] if u not in causal_model.inputs else [])
+    where = f"the relation of signal '{u}' (element '{actuator}')"
+    free = derive(rels, inputs=inputs, where=where)
+    if free.rates is None or free.unresolved:
+        raise InversionError(f"{where} cannot be derived with the signal unknown: " + "; ".join(free.notes))
+    whole = free.expand(residual.xreplace(free.values))
+    return sympy.diff(whole, u)

@@ -23,7 +23,7 @@ import numpy as np
 import sympy
 
 from bondgraph.causal_model import CausalModel
-from bondgraph.elements import DeDf, SignalDetector, t, to_expression
+from bondgraph.elements import DeDf, t, to_expression
 from bondgraph.exceptions import (
     EquationError,
     InversionError,
@@ -33,9 +33,9 @@ from bondgraph.exceptions import (
     TrajectoryError,
 )
 from bondgraph.numeric_checks import substitute_parameters
-from bondgraph.relations import ports_of, solve_one
+from bondgraph.relations import solve_one
 
-from .bicausal import bicausal_assignment, output_function
+from .bicausal import bicausal_assignment, output_function, signal_slopes
 from .paths import CausalGraph
 
 __all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order"]
@@ -603,6 +603,7 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     where = f"inverse of {bg.name!r}"
     model = CausalModel(bi.causality)
     derivation = model.derivation
+    slopes = signal_slopes(bi, model)  # refuses a signal that cancels, before any loop left implicit
     if derivation.unresolved:
         raise InversionError(f"{where}: algebraic loop left implicit: {derivation.unresolved}")
     if derivation.rates is None:
@@ -611,38 +612,17 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     variables = {k: derivation.expand(v) for k, v in derivation.values.items()}
     funcs = {o: output_function(o) for o in outputs}
     inputs_out, ports, conditions = {}, {}, {}
-
-    def record(u, value, residual, at):
-        # affine in the signal: the inverse exists where the law's slope in u is not 0
-        inputs_out[u.name] = value
-        slope = sympy.diff(residual, u)
-        if not slope.has(u) and not slope.is_number:
-            conditions[u.name] = slope.xreplace(at)
-
-    signal_of = {cg.input_element(p.input).name: cg.input_signal(p.input) for p in ps.paths}
     for element in bi.graph:
-        if isinstance(element, DeDf):  # a source: its law, at the port values, gives its signal
-            eff = variables[sympy.Symbol(f"e_{element.name}")]
-            flo = variables[sympy.Symbol(f"f_{element.name}")]
-            ports[element.name] = {"effort": eff, "flow": flo}
-            source, u = element.original, signal_of.get(element.name)
-            if u is None:
-                raise NotInvertibleError(f"source '{source.name}' has no input signal to determine")
-            if len(source.inputs) > 1:
-                raise LawInversionError(
-                    f"source '{source.name}' has several input signals ({', '.join(source.inputs)}): "
-                    "its law cannot be inverted for all of them"
-                )
-            imposed = eff if source.imposes == "effort" else flo
-            conj = sympy.Symbol("f" if source.imposes == "effort" else "e")
-            residual = source.value.xreplace({conj: flo if source.imposes == "effort" else eff}) - imposed
-            value = imposed if source.value == u else solve_one(
-                residual, u, f"element '{source.name}' ({source.kind}) law inverted for {u}")
-            record(u, value, residual, {})
-        elif isinstance(element, SignalDetector):  # a modulated element: solved for its signal in the derivation
-            u = sympy.Symbol(element.signal)
-            residual, _ = element.signal_equation(ports_of(bi.causality, element.name))
-            record(u, variables[u], residual, variables)
+        if isinstance(element, DeDf):  # what the source must deliver at its bond
+            ports[element.name] = {"effort": variables[sympy.Symbol(f"e_{element.name}")],
+                                   "flow": variables[sympy.Symbol(f"f_{element.name}")]}
+            if element.signal is None:
+                raise NotInvertibleError(f"source '{element.name}' has no input signal to determine")
+    for name, slope in slopes.items():  # each signal, solved in the derivation from its actuator's law
+        inputs_out[name] = variables[sympy.Symbol(name)]
+        if not slope.has(sympy.Symbol(name)) and not slope.is_number:
+            # affine in the signal: the inverse exists where the slope of the whole relation is not 0
+            conditions[name] = slope.xreplace(variables)
     states = {}
     for sym in model.dependent_states:
         if sym in variables:

@@ -158,58 +158,75 @@ class CausalGraph:
         return bond.effort if element.imposes == "effort" else bond.flow
 
     def input_signal(self, name):
-        """The input signal (a symbol) an input name stands for, or None for a source without one."""
-        element = self._input_element(name)
-        if name != element.name:
-            return sympy.Symbol(name)
-        if len(element.inputs) == 1:
-            return sympy.Symbol(element.inputs[0])
-        return None
+        """The input signal (a symbol) an input name stands for, or None for a source without one.
 
-    def _input_element(self, name):
-        modulated = (MR, MTF, MGY)
+        The name of a modulated element or source with one input signal
+        stands for that signal, whichever other elements it drives.
+        """
         if name in self.bg.elements:
-            element = self.bg.element(name)
-            if isinstance(element, Source):
-                return element
-            if isinstance(element, modulated) and len(element.inputs) == 1:
-                return element
-            if isinstance(element, modulated):
-                raise InversionError(
-                    f"input '{name}': {element.kind} '{name}' has {len(element.inputs)} input signals "
-                    f"({', '.join(element.inputs) or 'none'}): name the signal instead"
-                )
+            element = self._checked_actuator(self.bg.element(name), name)
+            return sympy.Symbol(element.inputs[0]) if len(element.inputs) == 1 else None
+        self.input_elements(name)  # checks the name
+        return sympy.Symbol(name)
+
+    @staticmethod
+    def _checked_actuator(element, name):
+        modulated = (MR, MTF, MGY)
+        if isinstance(element, Source):
+            return element
+        if isinstance(element, modulated) and len(element.inputs) == 1:
+            return element
+        if isinstance(element, modulated):
             raise InversionError(
-                f"input '{name}' is a {element.kind}, not a source (Se, Sf, MSe, MSf), a modulated "
-                "element (MR, MTF, MGY) or an input signal"
+                f"input '{name}': {element.kind} '{element.name}' has {len(element.inputs)} input signals "
+                f"({', '.join(element.inputs) or 'none'}): name the signal instead"
             )
+        raise InversionError(
+            f"input '{name}' is a {element.kind}, not a source (Se, Sf, MSe, MSf), a modulated "
+            "element (MR, MTF, MGY) or an input signal"
+        )
+
+    def input_elements(self, name):
+        """Every actuator an input drives: the elements its signal enters (one for most inputs).
+
+        A signal shared by several elements (a valve pair on one spool, a
+        ganged potentiometer) is one input whichever of its names is given:
+        the signal's or any element's it modulates.
+
+        Returns
+        -------
+        list of Element
+        """
+        if name in self.bg.elements:
+            element = self._checked_actuator(self.bg.element(name), name)
+            if len(element.inputs) != 1:
+                return [element]
+            name = element.inputs[0]
         owners = [e for e in self.bg if name in e.inputs]
-        if len(owners) == 1:
-            element = owners[0]
-            if not isinstance(element, (Source,) + modulated):
+        if not owners:
+            raise InversionError(f"no source or input signal named '{name}'")
+        for element in owners:
+            if not isinstance(element, (Source, MR, MTF, MGY)):
                 raise InversionError(
                     f"input signal '{name}' belongs to {element.kind} '{element.name}', which cannot be inverted for it"
                 )
-            return element
-        if not owners:
-            raise InversionError(f"no source or input signal named '{name}'")
-        raise InversionError(
-            f"input signal '{name}' drives several elements ({', '.join(e.name for e in owners)}): "
-            "name the element instead"
-        )
+        return owners
+
+    def _input_element(self, name):
+        return self.input_elements(name)[0]
 
     def input_element(self, name):
-        """The actuator element (a source or an MR) behind an input name."""
+        """The actuator element behind an input name (the first, when its signal drives several)."""
         return self._input_element(name)
 
     def actuator(self, name):
         """What kind of actuator an input is, in words (for reports)."""
-        element = self._input_element(name)
+        elements = self.input_elements(name)
         signal = self.input_signal(name)
         kinds = {"Se": "effort source", "Sf": "flow source", "MSe": "modulated effort source",
                  "MSf": "modulated flow source", "MR": "modulated resistor",
                  "MTF": "modulated transformer", "MGY": "modulated gyrator"}
-        text = f"{kinds.get(element.kind, element.kind)} {element.kind} '{element.name}'"
+        text = " and ".join(f"{kinds.get(e.kind, e.kind)} {e.kind} '{e.name}'" for e in elements)
         if signal is not None:
             text += f", signal '{signal}'"
         return text
@@ -279,7 +296,12 @@ class CausalGraph:
             flow.add_edge(("in", v), ("out", v), capacity=1, weight=0)
         for a, b, d in g.edges(data=True):
             flow.add_edge(("out", a), ("in", b), capacity=1, weight=int(d["order"]))
-        in_nodes = {self.input_node(i): i for i in inputs}
+        in_nodes = {}
+        for i in inputs:
+            node = self.input_node(i)
+            if node in in_nodes:
+                raise InversionError(f"inputs '{in_nodes[node]}' and '{i}' are the same signal '{node}'")
+            in_nodes[node] = i
         out_nodes = {self.output_node(o): o for o in outputs}
         for v in in_nodes:
             flow.add_edge(src, ("in", v), capacity=1, weight=0)

@@ -120,17 +120,6 @@ def test_a_law_with_two_roots_in_the_signal_is_refused_naming_the_element():
         inversion.invert(bg, inputs=["u"], outputs=["v"])
 
 
-def test_a_signal_shared_by_two_elements_must_be_named_by_element():
-    bg = BondGraph("two", parameters={"m": 1.0, "r": 1.0})
-    bg.add(Se("F", value="1", inputs=[]), OneJunction("J"), I("m", parameter="m"),
-           MR("b1", parameter="r*u", inputs=["u"]), MR("b2", parameter="r*u", inputs=["u"]), Df("v"))
-    bg.connect("F", "J")
-    for other in ("m", "b1", "b2", "v"):
-        bg.connect("J", other)
-    with pytest.raises(InversionError, match="several elements"):
-        inversion.invert(bg, inputs=["u"], outputs=["v"])
-
-
 def test_reading_an_mr_without_inputs_reports_the_unknown_signal():
     text = (EXAMPLES / "tanks_valve.toml").read_text().replace('inputs = ["u"]', "inputs = []")
     with pytest.raises(Exception, match="u"):
