@@ -563,6 +563,7 @@ class _Reader:
         self.context = context if context is not None else _Context(None)
         self.problems = []  # (place, text)
         self.units = {}
+        self.failed_instances = set()
         self._functions_cache = None
 
     # -- problems ---------------------------------------------------------
@@ -678,6 +679,8 @@ class _Reader:
         out, names = [], set()
         for index, table in enumerate(components, 1):
             name = table.get("name") if isinstance(table, dict) else None
+            if isinstance(name, str):
+                self.failed_instances.add(name)
             place = self._component_place(index, name=name)
             if not isinstance(table, dict):
                 self.problem(place, f"must be a table, written [[component]] (got {_toml_type(table)})")
@@ -725,6 +728,8 @@ class _Reader:
             entry = _Instance(index, name, key, table[key], overrides)
             entry.part = self._read_part(entry, self._component_place(index, key, name))
             out.append(entry)
+            if entry.part is not None:
+                self.failed_instances.discard(name)
         return out
 
     def _read_part(self, entry, place):
@@ -790,6 +795,7 @@ class _Reader:
         try:
             instance = bg.add_instance(entry.name, entry.part, parameters=entry.overrides)
         except ModelError as error:
+            self.failed_instances.add(entry.name)
             message = str(error)
             if not isinstance(error, ComponentError):
                 message = f"instance '{entry.name}': {message}"
@@ -1274,6 +1280,8 @@ class _Reader:
                     ok = False
             if not ok:
                 continue
+            if any(table[key].partition(".")[0] in self.failed_instances for key in ("from", "to")):
+                continue  # an instance that failed to build was reported already
             try:
                 ends = [resolve_end(bg, table[key], what=f"'{key}'") for key in ("from", "to")]
             except ModelError as error:

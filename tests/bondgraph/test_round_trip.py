@@ -17,6 +17,7 @@ import pytest
 from hypothesis import HealthCheck, Phase, given, note, settings
 from hypothesis import strategies as st
 
+import bondgraph.io
 import inversion
 from bondgraph import BondGraph, RField, assign_causality, make_element, state_equations
 from bondgraph.elements import MR, R
@@ -181,3 +182,46 @@ def test_two_port_ports_are_written_and_read_back(kind, port_of_inward_bond):
     again = loads(text)
     assert [b.head_port for b in again.bonds.values()] == [b.head_port for b in bg.bonds.values()]
     assert state_equations(again).as_dict() == state_equations(bg).as_dict()
+
+
+@st.composite
+def composite_models(draw):
+    """A decorated random model used as a component, once or twice, inside an outer model."""
+    part, sources, detectors = draw(decorated_models())
+    junction = draw(st.sampled_from([e.name for e in part if e.kind in ("0", "1")]))
+    part.add_port("a", junction)
+    bg = BondGraph("outer", parameters={"g_out": 1.75, "R_out": 0.8})
+    bg.add(make_element("R", "R_out"))
+    names = ["x"] + (["y"] if draw(st.booleans()) else [])
+    for instance in names:
+        overrides = {}
+        numeric = [p for p, v in part.parameters.items() if v is not None]
+        if numeric and draw(st.booleans()):
+            key = draw(st.sampled_from(numeric))
+            overrides[key] = draw(st.sampled_from([0.75, 1.25, "2*g_out", "g_out + R_out"]))
+        bg.add_instance(instance, part, parameters=overrides)
+    bg.connect("x.a", "R_out")
+    if "y" in names:
+        bg.connect("y.a", "x.a") if draw(st.booleans()) else bg.connect("x.a", "y.a")
+    return bg, [f"x__{s}" for s in sources], [f"x__{d}" for d in detectors]
+
+
+def test_save_and_load_keep_the_physics_of_random_composite_models(tmp_path):
+    counts = collections.Counter()
+
+    @settings(SETTINGS, max_examples=15)
+    @given(case=composite_models())
+    def run(case):
+        bg, sources, detectors = case
+        folder = tmp_path / f"case{counts['models']}"
+        folder.mkdir()
+        bondgraph.io.save(bg, folder / "outer.toml")
+        note((folder / "outer.toml").read_text())
+        again = bondgraph.io.load(folder / "outer.toml")
+        assert sorted(again.instances) == sorted(bg.instances)
+        assert dumps(again, flat=True) == dumps(bg, flat=True)
+        assert_same_physics(bg, again, sources, detectors, counts)
+        counts["models"] += 1
+
+    run()
+    assert counts["models"] >= 10 and counts["equations"] >= 1, counts
