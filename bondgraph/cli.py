@@ -2,7 +2,8 @@
 
 ::
 
-    python -m bondgraph check MODEL [--json]
+    python -m bondgraph check MODEL [--json] [--units]
+    python -m bondgraph library
     python -m bondgraph equations MODEL [--latex | --json]
     python -m bondgraph draw MODEL -o FILE.dot|.svg|.png|.pdf [--no-causality]
 
@@ -89,6 +90,16 @@ def format_check(ca):
 
 def _check(args, out):
     bg = _load_model(args.model)
+    if getattr(args, "units", False):
+        from .units import check_units
+
+        problems = check_units(bg)
+        if args.json:
+            out.write(json.dumps({"model": bg.name, "units": problems, "ok": not problems}, indent=2) + "\n")
+        else:
+            out.write(f"model {bg.name!r}: units of {len(bg.units)} parameter(s) given\n")
+            out.write("".join(f"  {p}\n" for p in problems) or "  every law is dimensionally consistent\n")
+        return _STATUS_CONFLICTS if problems else _STATUS_OK
     ca = assign_causality(bg, on_conflict="report")
     if args.json:
         data = {"model": bg.name}
@@ -127,6 +138,13 @@ def _draw(args, out):
     return _STATUS_OK
 
 
+def _library(args, out):
+    from .library import listing
+
+    out.write(listing() + "\n")
+    return _STATUS_OK
+
+
 def build_parser():
     """The :mod:`argparse` parser of the ``bondgraph`` command."""
     parser = CommandParser(
@@ -151,7 +169,19 @@ def build_parser():
                        help="print a JSON object: states (storage elements in integral causality), "
                             "state_variables, derivative (storage elements in derivative "
                             "causality), dependent_states, algebraic_loops, conflicts, ...")
+    check.add_argument("--units", action="store_true",
+                       help="check instead that every law is dimensionally consistent with the "
+                            "units of the parameters (needs pint: the [units] extra); exit status 1 "
+                            "names the laws that are not")
     check.set_defaults(run=_check)
+
+    library = commands.add_parser(
+        "library",
+        help="list the parts of the component library",
+        description="List every part of bondgraph.library with a one-line description, its ports "
+                    "and its parameters with their defaults and units.",
+    )
+    library.set_defaults(run=_library)
 
     equations = commands.add_parser(
         "equations",
