@@ -13,7 +13,7 @@ Examples
 True
 >>> part = load("mechanical/spring_damper")
 >>> part.ports, part.parameters
-({'a': 'J'}, {'k': 1000.0, 'b': 10.0})
+({'a': 'Z', 'b': 'Z'}, {'k': 1000.0, 'b': 10.0})
 >>> part.units
 {'k': 'N/m', 'b': 'N*s/m'}
 """
