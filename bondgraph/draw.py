@@ -57,7 +57,7 @@ import shutil
 import subprocess
 
 from .causality import CausalAssignment
-from .elements import Junction, RField, Storage
+from .elements import Junction, RField, Storage, TwoPort
 from .files import write_atomic
 from .exceptions import BondGraphError, CausalityError
 
@@ -151,10 +151,29 @@ def _stroke_ends(bond, effort_to, flow_to):
     return names["head"], names["tail"]
 
 
-def _node_label(element, show_variables):
+def _modulus_text(element):
+    """The modulus of a TF/GY (MTF/MGY) as written in laws, with path names dotted; else None."""
+    if not isinstance(element, TwoPort) or element.parameter is None:
+        return None
+    from .components import path_of
+    from .expressions import expression_to_text
+
+    try:
+        return path_of(expression_to_text(element.parameter))
+    except BondGraphError:
+        return None
+
+
+def _shown_name(element, owner):
+    """The element's name inside its instance (the cluster says which instance)."""
+    return element.name[len(owner):] if owner and element.name.startswith(owner) else element.name
+
+
+def _node_label(element, show_variables, owner=""):
     if isinstance(element, Junction):
         return element.kind
-    label = f"{element.kind}:{element.name}"
+    modulus = _modulus_text(element)
+    label = f"{element.kind}:{modulus if modulus is not None else _shown_name(element, owner)}"
     if show_variables and element.states:
         label += "\n" + ", ".join(element.states)
     return label
@@ -228,16 +247,39 @@ def to_dot(bg, causality=None, *, rankdir="LR", show_variables=False):
     }
     lines.append(f"  edge [{_attributes(edge_defaults)}];")
 
+    owners, clusters = _clusters(bg)
+    ports = {}
+    for instance in bg.instances.values():
+        for port, element in instance.ports.items():
+            ports.setdefault(element, []).append(f"{instance.name}.{port}")
+    nodes = {}
     for element in bg:
-        attrs = {"label": _node_label(element, show_variables)}
+        owner = owners.get(element.name, "")
+        attrs = {"label": _node_label(element, show_variables, owner)}
         if isinstance(element, Junction):
-            attrs["xlabel"] = element.name
+            attrs["xlabel"] = _shown_name(element, owner)
             attrs["tooltip"] = f"{element.kind}-junction {element.name}"
         else:
             attrs["tooltip"] = f"{element.kind} {element.name}"
+            modulus = _modulus_text(element)
+            if modulus is not None and modulus != element.name:
+                attrs["xlabel"] = _shown_name(element, owner)
+        if element.name in ports:
+            attrs["xlabel"] = f"{attrs.get('xlabel', _shown_name(element, owner))} ({', '.join(ports[element.name])})"
+            attrs["tooltip"] += f"; port {', '.join(ports[element.name])}"
         if element.name in in_conflict:
             attrs["fontcolor"] = _CONFLICT_COLOUR
-        lines.append(f"  {_quote(element.name)} [{_attributes(attrs)}];")
+        nodes[element.name] = f"{_quote(element.name)} [{_attributes(attrs)}];"
+    lines += _cluster_lines(nodes, clusters, owners, "", "  ")
+    # modulating signals: a detector's signal into the element it modulates
+    sources = bg.signal_sources()
+    for element in bg:
+        for signal in element.inputs:
+            detector = sources.get(signal)
+            if detector is not None and detector.name != element.name:
+                attrs = {"dir": "forward", "arrowhead": "normal", "arrowtail": "none",
+                         "style": "dashed", "tooltip": f"signal {signal}"}
+                lines.append(f"  {_quote(detector.name)} -> {_quote(element.name)} [{_attributes(attrs)}];")
 
     for bond in bg.bonds.values():
         label = bond.name
@@ -265,6 +307,40 @@ def to_dot(bg, causality=None, *, rankdir="LR", show_variables=False):
         lines.append(f"  {_quote(bond.tail)} -> {_quote(bond.head)} [{_attributes(attrs)}];")
     lines.append("}")
     return "\n".join(lines) + "\n"
+
+
+def _clusters(bg):
+    """Flat element -> prefix of its innermost instance, and the tree of instances.
+
+    The tree maps a prefix (``""`` for the model) to the instances directly
+    inside it: ``(prefix of the instance, label)``.
+    """
+    from .components import SEPARATOR
+
+    owners, tree = {}, {"": []}
+
+    def visit(graph, prefix):
+        for instance in graph.instances.values():
+            inner = f"{prefix}{instance.name}{SEPARATOR}"
+            tree.setdefault(prefix, []).append((inner, f"{instance.name}: {instance.part.name}"))
+            tree.setdefault(inner, [])
+            for name in instance.part.graph:
+                owners[f"{inner}{name}"] = inner
+            visit(instance.part, inner)
+
+    visit(bg, "")
+    return owners, tree
+
+
+def _cluster_lines(nodes, tree, owners, prefix, indent):
+    """Node lines of the elements owned by *prefix*, with a cluster per instance inside it."""
+    lines = [indent + line for name, line in nodes.items() if owners.get(name, "") == prefix]
+    for inner, label in tree.get(prefix, []):
+        lines.append(f"{indent}subgraph {_quote('cluster_' + inner.rstrip('_'))} {{")
+        lines.append(f"{indent}  label={_quote(label)}; style=\"rounded\"; fontname=\"Helvetica\";")
+        lines += _cluster_lines(nodes, tree, owners, inner, indent + "  ")
+        lines.append(f"{indent}}}")
+    return lines
 
 
 def _dot_program():
