@@ -43,5 +43,5 @@ def test_moduli_are_shown_and_signals_drawn_as_arrows():
     bg.add(Se("V"), OneJunction("Je"), GY("motor", parameter="Km"), OneJunction("Jm"), I("J"),
            ZeroJunction("Z"), De("P"), MR("valve", law="f = u*P*sqrt(e)", inputs=["P"]))
     text = to_dot(bg)
-    assert '"motor" [label="GY:Km", xlabel="motor"' in text
+    assert '"motor" [label="GY:Km", tooltip="GY motor", xlabel="motor"]' in text
     assert '"P" -> "valve" [dir="forward", arrowhead="normal", arrowtail="none", style="dashed"' in text
