@@ -100,6 +100,7 @@ class Instance:
         self.bonds = {}
         self.parameter_names = {}
         self.ports = {}
+        self.port_domains = {}
 
     def __repr__(self):
         return f"<Instance {self.name!r} of {self.part.name!r}: ports {', '.join(self.ports) or 'none'}>"
@@ -332,10 +333,11 @@ def add_instance(bg, name, part, parameters=None, *, source=None):
                          flow_to=prefix + bond.flow_to if bond.flow_to else None)
         instance.bonds[new.name] = new
     instance.ports = {port: prefix + inner for port, inner in part.ports.items()}
-    units = getattr(part, "units", {})
-    for key, unit in units.items():
-        if prefix + key in bg.parameters:
-            bg.units[prefix + key] = unit
+    instance.port_domains = dict(part.port_domains)
+    for key, unit in part.units.items():
+        target = mapping.get(sympy.Symbol(key))
+        if isinstance(target, sympy.Symbol):
+            bg.units[target.name] = unit
     bg.instances[name] = instance
     return instance
 
@@ -380,6 +382,7 @@ class _Layout:
         self.first = {}             # first flat element of an instance -> LayoutEntry
         self.without_elements = []  # LayoutEntry of instances without elements
         self.inner_parameters = set()
+        self.inner_names = set()     # every global name an instance brought (units stay with it)
         self.inner_bonds = set()
         self.ports = {}             # flat element -> "instance.port"
 
@@ -438,6 +441,7 @@ def composite_layout(bg, sources=None):
                 overrides[key] = value
         entry = LayoutEntry(instance.name, source[0], source[1], overrides)
         layout.inner_parameters.update(instance.parameter_names)
+        layout.inner_names |= flat_names(instance.name, instance.part)
         layout.inner_bonds.update(instance.bonds)
         for name in instance.elements:
             layout.owner[name] = instance.name

@@ -152,12 +152,17 @@ class BondGraph:
         self._version = 0
         #: port name -> inner element name (see :meth:`add_port`)
         self.ports = {}
+        #: port name -> domain name (``"electrical"``, ...: see :data:`bondgraph.units.DOMAINS`)
+        self.port_domains = {}
         #: instance name -> :class:`~bondgraph.components.Instance` (see :meth:`add_instance`)
         self.instances = {}
         #: parameter (or signal) name -> unit text, e.g. ``{"M": "kg"}`` (see :meth:`set_unit`)
         self.units = {}
         for key, value in dict(parameters or {}).items():
-            self.add_parameter(key, value)
+            if isinstance(value, dict):  # {"value": 2.3, "unit": "kg"}, as in model files
+                self._add_parameter_table(key, value)
+            else:
+                self.add_parameter(key, value)
         for fname in functions:
             self.add_function(fname)
 
@@ -199,13 +204,18 @@ class BondGraph:
 
             raise StaleResultError(f"model {self.name!r} changed after {what}: compute them again")
 
-    def add_parameter(self, name, value=None):
-        """Declare a parameter with an optional numeric default.
+    def add_parameter(self, name, value=None, *, unit=None):
+        """Declare a parameter with an optional numeric default and unit.
+
+        ``BondGraph(parameters={"M": {"value": 2.3, "unit": "kg"}})`` does
+        the same, as the model file's ``M = {value = 2.3, unit = "kg"}``.
 
         Examples
         --------
         >>> bg = BondGraph(); bg.add_parameter("k", 1.2); bg.parameters
         {'k': 1.2}
+        >>> bg.add_parameter("M", 2.3, unit="kg"); bg.units
+        {'M': 'kg'}
         """
         if (not isinstance(name, str) or not name.isascii() or not name.isidentifier()
                 or name.startswith("__")):
@@ -228,6 +238,15 @@ class BondGraph:
                                  "None means no default value)")
         self.parameters[name] = value
         self._changed()
+        if unit is not None:
+            self.set_unit(name, unit)
+
+    def _add_parameter_table(self, name, table):
+        wrong = sorted(set(table) - {"value", "unit"})
+        if wrong:
+            raise ModelError(f"parameter '{name}': unknown key(s) {', '.join(map(repr, wrong))} "
+                             "(a parameter table has 'value' and 'unit')")
+        self.add_parameter(name, table.get("value"), unit=table.get("unit"))
 
     def add_function(self, name):
         """Declare an undefined function that laws may call.
@@ -427,6 +446,7 @@ class BondGraph:
         new = BondGraph(self.name, parameters=dict(self.parameters), functions=set(self.functions))
         new.description = self.description
         new.ports = dict(self.ports)
+        new.port_domains = dict(self.port_domains)
         new.instances = dict(self.instances)
         new.units = dict(self.units)
         new._counter = self._counter
@@ -443,7 +463,7 @@ class BondGraph:
         return new
 
     # --------------------------------------------------------- components
-    def add_port(self, name, element):
+    def add_port(self, name, element, *, domain=None):
         """Declare a port: outer bonds attach to *element* when this model is a component.
 
         Parameters
@@ -455,6 +475,12 @@ class BondGraph:
             The inner element it names (usually a junction), or
             ``"<instance>.<port>"`` to pass on a port of an inner instance.
             Several ports may name one element.
+        domain : str, optional
+            The energy domain of the bonds at the port (a key of
+            :data:`bondgraph.units.DOMAINS`: ``"electrical"``,
+            ``"translation"``, ``"rotation"``, ``"hydraulic"``,
+            ``"pneumatic"``, ``"thermal"``): their efforts and flows then have
+            the domain's units in ``check --units``.
 
         Examples
         --------
@@ -475,6 +501,13 @@ class BondGraph:
         if not isinstance(target, str) or target not in self.graph:
             raise ComponentError(f"model '{self.name}': port '{name}' names no element "
                                  f"{element!r:.100}")
+        if domain is not None:
+            from .units import DOMAINS
+
+            if domain not in DOMAINS:
+                raise ComponentError(f"model '{self.name}': port '{name}': unknown domain "
+                                     f"{domain!r:.60} (domains: {', '.join(DOMAINS)})")
+            self.port_domains[name] = domain
         self.ports[name] = target
         self._changed()
 

@@ -112,9 +112,10 @@ MAX_NUMBER_DIGITS = 100
 #: them are kept in the error's ``problems`` attribute).
 _MAX_SHOWN = 20
 
-_TOP_KEYS = ("name", "description", "functions", "parameters", "element", "component", "port", "bond")
+_TOP_KEYS = ("name", "description", "functions", "parameters", "units", "element", "component", "port",
+             "bond")
 _COMPONENT_KEYS = ("name", "file", "library", "parameters")
-_PORT_KEYS = ("name", "element")
+_PORT_KEYS = ("name", "element", "domain")
 _BOND_KEYS = ("from", "to", "name", "from_port", "to_port", "effort_to", "flow_to")
 
 #: Keys an element table may hold besides ``name`` and ``type``, by type: the
@@ -656,6 +657,7 @@ class _Reader:
             elif item.part is not None:
                 self._instantiate(bg, item)
         self._ports(bg, ports)
+        self._signal_units(bg, data.get("units", {}))
         self._bonds(bg, bonds, seen)
         self.raise_problems()
         from .components import part_problems
@@ -804,6 +806,32 @@ class _Reader:
             return
         instance.source = source
 
+    def _signal_units(self, bg, table):
+        """The ``[units]`` table: units of signals, inputs and states (parameters have theirs inline)."""
+        from .units import check_unit_text
+
+        line = self.lines.top.get("units") or self.lines.section("units")
+        if not isinstance(table, dict):
+            self.problem(f"line {line}" if line else "",
+                         f"'units' must be a table, written [units] (got {_toml_type(table)})")
+            return
+        names = set()
+        for element in bg:
+            names.update(element.inputs, element.signals, element.states)
+        for name, unit in table.items():
+            line = self.lines.section("units", name)
+            place = f"line {line}, unit of {quote(name)}" if line else f"unit of {quote(name)}"
+            if name in bg.parameters:
+                self.problem(place, f"'{name}' is a parameter: give its unit in [parameters] "
+                                    f"({name} = {{value = ..., unit = ...}})")
+            elif name not in names:
+                self.problem(place, "no signal, input or state of the model has this name")
+            else:
+                try:
+                    bg.units[name] = check_unit_text(unit, "unit")
+                except ModelError as error:
+                    self.problem(place, str(error))
+
     def _ports(self, bg, ports):
         for index, table in enumerate(ports, 1):
             line = self.lines.table("port", index - 1)
@@ -819,13 +847,13 @@ class _Reader:
                 elif not isinstance(value, str):
                     self.problem(place, f"'{key}' must be a string (got {_toml_type(value)})")
                     bad = True
-            missing = [key for key in _PORT_KEYS if key not in table]
+            missing = [key for key in ("name", "element") if key not in table]
             for key in missing:
                 self.problem(place, f"missing key '{key}'")
             if bad or missing:
                 continue
             try:
-                bg.add_port(table["name"], table["element"])
+                bg.add_port(table["name"], table["element"], domain=table.get("domain"))
             except ModelError as error:
                 self.problem(place, re.sub(r"^model '[^']*': ", "", str(error)))
 
@@ -1386,6 +1414,11 @@ def dumps(bg, *, flat=False, _sources=None):
             if unit is not None:
                 number = f"{{value = {number}, unit = {_toml_string(unit)}}}"
             out.append(f"{_toml_key(name)} = {number}")
+    inner = set() if layout is None else layout.inner_names
+    signal_units = {name: unit for name, unit in bg.units.items()
+                    if name not in bg.parameters and name not in inner}
+    if signal_units:
+        out += ["", "[units]"] + [f"{_toml_key(n)} = {_toml_string(u)}" for n, u in signal_units.items()]
     for element in bg:
         if layout is None or element.name not in layout.owner:
             out += [""] + _element_lines(element)
@@ -1396,6 +1429,8 @@ def dumps(bg, *, flat=False, _sources=None):
     for port, element in bg.ports.items():
         target = element if layout is None else layout.end(element, f"port '{port}'")
         out += ["", "[[port]]", f"name = {_toml_string(port)}", f"element = {_toml_string(target)}"]
+        if port in bg.port_domains:
+            out.append(f"domain = {_toml_string(bg.port_domains[port])}")
     for bond in bg.bonds.values():
         if layout is not None and bond.name in layout.inner_bonds:
             continue

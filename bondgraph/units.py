@@ -15,7 +15,20 @@ import re
 
 from .exceptions import ModelError
 
-__all__ = ["MAX_UNIT_LENGTH", "check_unit_text"]
+__all__ = ["MAX_UNIT_LENGTH", "DOMAINS", "check_unit_text"]
+
+#: Units of the effort and the flow of each energy domain (pseudo bond graphs
+#: for pneumatic and thermal: mass flow and heat flow, whose products with the
+#: effort are not powers).  A port declared with a domain gives its bonds
+#: these units in the dimensional check.
+DOMAINS = {
+    "electrical": ("V", "A"),
+    "translation": ("N", "m/s"),
+    "rotation": ("N*m", "rad/s"),
+    "hydraulic": ("Pa", "m^3/s"),
+    "pneumatic": ("Pa", "kg/s"),
+    "thermal": ("K", "W"),
+}
 
 #: Longest unit text accepted.
 MAX_UNIT_LENGTH = 60
@@ -334,7 +347,7 @@ def check_units(bg):
         return ({name: Fraction(1)}, {})
 
     laws = []
-    for label, build in _laws(bg):
+    for label, build in _laws(bg) + _port_anchors(bg):
         law = _Law(label)
         build(law, names)
         laws.append(law)
@@ -365,6 +378,25 @@ def check_units(bg):
         difference = _dimension_text(first[1] if rest is None or rest[0] == index else rest[1])
         out.append(f"{text} is not dimensionally consistent with the other laws "
                    f"(its two sides differ by {difference})")
+    return out
+
+
+def _port_anchors(bg):
+    """The efforts and flows at ports declared with a domain, as laws fixing their units."""
+    out = []
+    declared = [(f"port '{port}'", bg.ports[port], domain) for port, domain in bg.port_domains.items()]
+    for instance in bg.instances.values():
+        declared += [(f"port '{instance.name}.{port}'", instance.ports[port], domain)
+                     for port, domain in instance.port_domains.items()]
+    for label, element, domain in declared:
+        effort, flow = (dimension_of_unit(unit) for unit in DOMAINS[domain])
+
+        def anchor(law, names, element=element, effort=effort, flow=flow):
+            for bond in bg.bonds_of(element):
+                law.equal(names(f"e_{bond.name}"), ({}, effort))
+                law.equal(names(f"f_{bond.name}"), ({}, flow))
+        out.append((f"{label} ({domain}: effort {DOMAINS[domain][0]}, flow {DOMAINS[domain][1]})",
+                    anchor))
     return out
 
 

@@ -103,7 +103,7 @@ def test_part_is_documented_with_ports_and_units(name):
     described = library.describe(name)
     assert described["description"] and part.ports
     assert "port" in part.description.lower()  # the sign convention at the ports is stated
-    assert set(part.units) == set(part.parameters)  # every parameter has a unit
+    assert set(part.parameters) <= set(part.units)  # every parameter has a unit
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
@@ -142,3 +142,28 @@ def test_a_wrong_unit_is_named_by_the_check(tmp_path, capsys):
     save(bg, tmp_path / "m.toml", flat=True)
     assert main(["check", "--units", str(tmp_path / "m.toml")]) == 1
     assert "element 'x__damper' (R) law e = f*x__b is not dimensionally consistent" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", sorted(n for n in CASES if library.load(n).parameters))
+def test_the_dimensional_check_sees_a_wrong_unit_of_every_parameter(name):
+    # every parameter's unit is fixed by the domains of the ports and the units of the inputs:
+    # a unit off by a second makes some law inconsistent, and the check names one using it
+    pytest.importorskip("pint")
+    from bondgraph.units import check_units
+
+    for parameter, unit in library.load(name).units.items():
+        bg = harness(name)
+        bg.units[f"x__{parameter}"] = f"({unit})*s"
+        problems = check_units(bg)
+        assert problems, (name, parameter)
+        assert all("is not dimensionally consistent" in p for p in problems)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_part_round_trips_with_ports_domains_and_units(name):
+    from bondgraph.io import dumps, loads
+
+    part = library.load(name)
+    again = loads(dumps(part))
+    assert (again.ports, again.port_domains, again.units) == (part.ports, part.port_domains, part.units)
+    assert dumps(again) == dumps(part)
