@@ -112,9 +112,10 @@ MAX_NUMBER_DIGITS = 100
 #: them are kept in the error's ``problems`` attribute).
 _MAX_SHOWN = 20
 
-_TOP_KEYS = ("name", "description", "functions", "parameters", "element", "component", "port", "bond")
+_TOP_KEYS = ("name", "description", "functions", "parameters", "units", "element", "component", "port",
+             "bond")
 _COMPONENT_KEYS = ("name", "file", "library", "parameters")
-_PORT_KEYS = ("name", "element")
+_PORT_KEYS = ("name", "element", "domain")
 _BOND_KEYS = ("from", "to", "name", "from_port", "to_port", "effort_to", "flow_to")
 
 #: Keys an element table may hold besides ``name`` and ``type``, by type: the
@@ -563,6 +564,7 @@ class _Reader:
         self.context = context if context is not None else _Context(None)
         self.problems = []  # (place, text)
         self.units = {}
+        self.failed_instances = set()
         self._functions_cache = None
 
     # -- problems ---------------------------------------------------------
@@ -655,6 +657,7 @@ class _Reader:
             elif item.part is not None:
                 self._instantiate(bg, item)
         self._ports(bg, ports)
+        self._signal_units(bg, data.get("units", {}))
         self._bonds(bg, bonds, seen)
         self.raise_problems()
         from .components import part_problems
@@ -678,6 +681,8 @@ class _Reader:
         out, names = [], set()
         for index, table in enumerate(components, 1):
             name = table.get("name") if isinstance(table, dict) else None
+            if isinstance(name, str):
+                self.failed_instances.add(name)
             place = self._component_place(index, name=name)
             if not isinstance(table, dict):
                 self.problem(place, f"must be a table, written [[component]] (got {_toml_type(table)})")
@@ -725,6 +730,8 @@ class _Reader:
             entry = _Instance(index, name, key, table[key], overrides)
             entry.part = self._read_part(entry, self._component_place(index, key, name))
             out.append(entry)
+            if entry.part is not None:
+                self.failed_instances.discard(name)
         return out
 
     def _read_part(self, entry, place):
@@ -790,6 +797,7 @@ class _Reader:
         try:
             instance = bg.add_instance(entry.name, entry.part, parameters=entry.overrides)
         except ModelError as error:
+            self.failed_instances.add(entry.name)
             message = str(error)
             if not isinstance(error, ComponentError):
                 message = f"instance '{entry.name}': {message}"
@@ -797,6 +805,32 @@ class _Reader:
                          if self.lines.table("component", entry.index - 1) else "", message)
             return
         instance.source = source
+
+    def _signal_units(self, bg, table):
+        """The ``[units]`` table: units of signals, inputs and states (parameters have theirs inline)."""
+        from .units import check_unit_text
+
+        line = self.lines.top.get("units") or self.lines.section("units")
+        if not isinstance(table, dict):
+            self.problem(f"line {line}" if line else "",
+                         f"'units' must be a table, written [units] (got {_toml_type(table)})")
+            return
+        names = set()
+        for element in bg:
+            names.update(element.inputs, element.signals, element.states)
+        for name, unit in table.items():
+            line = self.lines.section("units", name)
+            place = f"line {line}, unit of {quote(name)}" if line else f"unit of {quote(name)}"
+            if name in bg.parameters:
+                self.problem(place, f"'{name}' is a parameter: give its unit in [parameters] "
+                                    f"({name} = {{value = ..., unit = ...}})")
+            elif name not in names:
+                self.problem(place, "no signal, input or state of the model has this name")
+            else:
+                try:
+                    bg.units[name] = check_unit_text(unit, "unit")
+                except ModelError as error:
+                    self.problem(place, str(error))
 
     def _ports(self, bg, ports):
         for index, table in enumerate(ports, 1):
@@ -813,13 +847,13 @@ class _Reader:
                 elif not isinstance(value, str):
                     self.problem(place, f"'{key}' must be a string (got {_toml_type(value)})")
                     bad = True
-            missing = [key for key in _PORT_KEYS if key not in table]
+            missing = [key for key in ("name", "element") if key not in table]
             for key in missing:
                 self.problem(place, f"missing key '{key}'")
             if bad or missing:
                 continue
             try:
-                bg.add_port(table["name"], table["element"])
+                bg.add_port(table["name"], table["element"], domain=table.get("domain"))
             except ModelError as error:
                 self.problem(place, re.sub(r"^model '[^']*': ", "", str(error)))
 
@@ -1274,6 +1308,8 @@ class _Reader:
                     ok = False
             if not ok:
                 continue
+            if any(table[key].partition(".")[0] in self.failed_instances for key in ("from", "to")):
+                continue  # an instance that failed to build was reported already
             try:
                 ends = [resolve_end(bg, table[key], what=f"'{key}'") for key in ("from", "to")]
             except ModelError as error:
@@ -1378,6 +1414,11 @@ def dumps(bg, *, flat=False, _sources=None):
             if unit is not None:
                 number = f"{{value = {number}, unit = {_toml_string(unit)}}}"
             out.append(f"{_toml_key(name)} = {number}")
+    inner = set() if layout is None else layout.inner_names
+    signal_units = {name: unit for name, unit in bg.units.items()
+                    if name not in bg.parameters and name not in inner}
+    if signal_units:
+        out += ["", "[units]"] + [f"{_toml_key(n)} = {_toml_string(u)}" for n, u in signal_units.items()]
     for element in bg:
         if layout is None or element.name not in layout.owner:
             out += [""] + _element_lines(element)
@@ -1388,6 +1429,8 @@ def dumps(bg, *, flat=False, _sources=None):
     for port, element in bg.ports.items():
         target = element if layout is None else layout.end(element, f"port '{port}'")
         out += ["", "[[port]]", f"name = {_toml_string(port)}", f"element = {_toml_string(target)}"]
+        if port in bg.port_domains:
+            out.append(f"domain = {_toml_string(bg.port_domains[port])}")
     for bond in bg.bonds.values():
         if layout is not None and bond.name in layout.inner_bonds:
             continue
