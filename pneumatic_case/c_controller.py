@@ -475,8 +475,9 @@ def _run(args, out):
     from .scenarios import figure7, figure8
 
     scenario = {"fig7": figure7, "fig8": figure8}[args.scenario]()
-    if not (args.duration > 0 and np.isfinite(args.duration)):
-        raise ModelError(f"--duration must be > 0 (got {args.duration!r})")
+    from .simulation import check_duration
+
+    check_duration(args.duration, what="--duration")  # finite, > 0, a run that fits in memory
     # before the runs: the directory and both files it receives (no link followed, nothing special replaced)
     check_output_path(args.out, directory=True, files=[f"{DEFAULT_PREFIX}.h", f"{DEFAULT_PREFIX}.c"],
                       what="--out")

@@ -37,6 +37,7 @@ import math
 import numpy as np
 
 from bondgraph.exceptions import ModelError
+from bondgraph.resources import MAX_SEED, check_count, check_memory, check_seed
 
 from .parameters import CylinderParameters
 from .sweeps import run_sweep
@@ -45,6 +46,7 @@ __all__ = [
     "FACTOR_RANGES",
     "LAWS",
     "robustness_run",
+    "check_study_arguments",
     "one_at_a_time",
     "monte_carlo",
     "RobustnessStudy",
@@ -82,6 +84,57 @@ def _check_factors(factors):
         if name not in FACTOR_RANGES:
             raise ModelError(f"unknown perturbation {name!r} (known: {', '.join(FACTOR_RANGES)})")
     return factors
+
+
+#: Memory a Monte Carlo run holds per law until the study ends (its draw, task and result row), bytes:
+#: the estimate that bounds ``runs`` before anything is drawn.
+BYTES_PER_RUN = 16_000
+
+
+def _laws(laws):
+    """The laws of a study: a sequence of names among :data:`LAWS` (default both); never a bare string."""
+    if laws is None:
+        return LAWS
+    if isinstance(laws, str) or not hasattr(laws, "__iter__"):
+        raise ModelError(f"laws must be a sequence of law names among {', '.join(LAWS)} (got {laws!r:.60})")
+    laws = tuple(laws)
+    unknown = [law for law in laws if law not in LAWS]
+    if unknown or not laws:
+        raise ModelError(f"laws: unknown law {unknown[0]!r} (known: {', '.join(LAWS)})" if unknown
+                         else "laws: give at least one law")
+    return laws
+
+
+def check_study_arguments(runs=None, seed=0, duration=None, laws=()):
+    """The counts of a study, checked before any run: ``runs``, ``seed`` (and every plant seed), ``duration``.
+
+    ``runs`` is bounded by memory (:data:`BYTES_PER_RUN` per run and law, at most half the memory
+    available), ``seed`` and the last plant's seed ``seed + runs - 1`` by numpy's ``0 <= seed < 2**64``,
+    ``duration`` by :func:`pneumatic_case.simulation.check_duration`.
+
+    Returns
+    -------
+    tuple
+        ``(runs, seed, duration)``, checked.
+
+    Examples
+    --------
+    >>> check_study_arguments(runs=10**12, laws=LAWS)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.ModelError: runs = 1000000000000 would need about ... of memory; ...
+    """
+    seed = check_seed(seed)
+    if runs is not None:
+        runs = check_count(runs, "runs", minimum=0)
+        check_memory(runs * max(1, len(laws)) * BYTES_PER_RUN, f"runs = {runs}")
+        if runs and seed + runs - 1 > MAX_SEED:
+            raise ModelError(f"seed + runs - 1 (the last plant's seed) must be at most 2**64 - 1 (got {seed + runs - 1})")
+    if duration is not None:
+        from .simulation import check_duration
+
+        duration = check_duration(duration)
+    return runs, seed, duration
 
 
 def _simulate(scenario, law, factors, seed, duration):
@@ -172,9 +225,10 @@ def one_at_a_time(*, perturbations=None, laws=None, scenario_names=("fig7", "fig
     >>> [(r["parameter"], r["factor"], r["law"]) for r in rows]
     [(None, 1.0, 'improved'), ('M', 2.0, 'improved')]
     """
+    _, seed, duration = check_study_arguments(seed=seed, duration=duration)
     if perturbations is None:
         perturbations = {name: spec[1] for name, spec in FACTOR_RANGES.items()}
-    laws = tuple(laws) if laws is not None else LAWS
+    laws = _laws(laws)
     points = [(None, 1.0)] + [(name, float(f)) for name, values in perturbations.items() for f in values]
     for name, _ in points[1:]:
         _check_factors({name: 1.0})
@@ -225,9 +279,9 @@ def monte_carlo(runs=50, *, laws=None, scenario_name="fig8", duration=None, seed
     >>> rows[0]["draw"], sorted(rows[0]["factors"]) == sorted(FACTOR_RANGES)
     (0, True)
     """
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
-        raise ModelError(f"runs must be a positive integer (got {runs!r})")
-    laws = tuple(laws) if laws is not None else LAWS
+    laws = _laws(laws)
+    runs = check_count(runs, "runs", minimum=1)
+    runs, seed, duration = check_study_arguments(runs, seed, duration, laws)
     draws = _draws(runs, seed)
     tasks, index = [], []
     for i, factors in enumerate(draws):
@@ -422,7 +476,8 @@ def robustness_study(*, runs=50, perturbations=None, laws=None, duration=None, s
     def report(label):
         return None if progress is None else (lambda done, total: progress(label, done, total))
 
-    laws = tuple(laws) if laws is not None else LAWS
+    laws = _laws(laws)
+    runs, seed, duration = check_study_arguments(runs, seed, duration, laws)  # all of it before the first study runs
     oat = one_at_a_time(perturbations=perturbations, laws=laws, scenario_names=one_at_a_time_scenarios,
                         duration=duration, seed=seed, executor=executor, workers=workers,
                         progress=report("one at a time"))

@@ -21,12 +21,12 @@ Examples
 
 import collections
 import functools
-import math
 import time as _time
 
 import numpy as np
 
 from bondgraph.exceptions import ModelError
+from bondgraph.resources import check_memory, check_real, check_seed
 
 from .controller import LAWS, FlatnessController
 from .inversion_study import inverse_model
@@ -34,7 +34,7 @@ from .parameters import CylinderParameters
 from .plant import Plant, PlantParameters
 from .sensors import MeasurementChain
 
-__all__ = ["SimulationRun", "simulate", "initial_pressures", "metrics", "plant_for", "INITIAL_OFFSET"]
+__all__ = ["SimulationRun", "simulate", "check_duration", "initial_pressures", "metrics", "plant_for", "INITIAL_OFFSET"]
 
 #: Default initial offset from the desired state (``start_on_desired=False``): position (m) and
 #: relative stiffness; the load starts at rest, the gas at the wall temperature ``T_cyl``.
@@ -139,6 +139,30 @@ def _controller(controller, scenario, params, gains, feedback):
     return controller, type(controller).__name__
 
 
+#: Arrays of one value per controller sample a run holds (its record, the desired trajectory, the
+#: time): the memory estimate made before a run allocates anything.
+ARRAYS_PER_SAMPLE = 40
+
+
+def check_duration(duration, params=None, *, what="duration"):
+    """A simulated duration (s): a finite number > 0 whose run fits in memory (estimated first).
+
+    Examples
+    --------
+    >>> check_duration(2.0)
+    2.0
+    >>> check_duration(1e12)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.ModelError: duration = 1e+12 s (1e+15 samples of 0.001 s) would need about ... of memory; ...
+    """
+    T = check_real(duration, what, positive=True)
+    Ts = (params if params is not None else CylinderParameters()).Ts
+    n = T / Ts + 1
+    check_memory(n * 8 * ARRAYS_PER_SAMPLE, f"{what} = {T:g} s ({n:.3g} samples of {Ts:g} s)")
+    return T
+
+
 def simulate(scenario, *, params=None, plant_params=None, plant=None, controller="improved", start_on_desired=False,
              initial_offset=None, seed=0, duration=None, feedback=True, substeps=2, gains=None, progress=None):
     """Run a scenario against the plant.
@@ -202,9 +226,8 @@ def simulate(scenario, *, params=None, plant_params=None, plant=None, controller
         plant = plant_for(plant_params)
     if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
         raise ModelError(f"simulate: substeps must be an integer >= 1 (got {substeps!r})")
-    T = scenario.duration if duration is None else duration
-    if not (math.isfinite(T) and T > 0):
-        raise ModelError(f"simulate: duration must be > 0 (got {duration!r})")
+    T = check_duration(scenario.duration if duration is None else duration, p, what="simulate: duration")
+    seed = check_seed(seed, "simulate: seed")
     n = int(round(T / p.Ts)) + 1
     t = np.arange(n) * p.Ts
     h = p.Ts / substeps

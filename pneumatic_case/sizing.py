@@ -61,6 +61,7 @@ import math
 import numpy as np
 
 from bondgraph.exceptions import ModelError
+from bondgraph.resources import check_count, check_memory
 from inversion.trajectories import rest_to_rest_coefficients
 
 from .feasibility import _numeric_parameters
@@ -111,6 +112,19 @@ def _positive_sequence(name, values):
     return array
 
 
+#: Arrays of one value per trajectory sample a sizing task holds at once (signals, inverse results,
+#: pressures, flows, capacities and voltages of both chambers): the memory estimate made before allocating.
+ARRAYS_PER_SAMPLE = 40
+
+
+def _check_samples(samples, n_durations):
+    """*samples* per move: an integer >= 2 whose arrays fit in memory (estimated before allocating)."""
+    samples = check_count(samples, "samples", minimum=2)
+    check_memory(n_durations * 2 * samples * 8 * ARRAYS_PER_SAMPLE,
+                 f"samples = {samples} per move for {n_durations} move duration(s)")
+    return samples
+
+
 def move_signals(durations, *, y_low=-0.15, y_high=0.15, samples=SAMPLES_PER_MOVE, smoothness=3):
     """Position and derivatives along the move and back, for many durations at once.
 
@@ -138,8 +152,7 @@ def move_signals(durations, *, y_low=-0.15, y_high=0.15, samples=SAMPLES_PER_MOV
     ((2, 10), 0.0, 2.0)
     """
     T = _positive_sequence("durations", durations)[:, None]
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
-        raise ModelError(f"samples must be an integer >= 2 (got {samples!r})")
+    samples = _check_samples(samples, T.shape[0])
     s = np.linspace(0.0, 1.0, samples)
     poly = np.polynomial.Polynomial(rest_to_rest_coefficients(smoothness))
     shape = [poly(s)] + [poly.deriv(k)(s) for k in (1, 2, 3)]
@@ -512,7 +525,8 @@ def sizing_study(cylinders=ISO_CYLINDERS, durations=DEFAULT_DURATIONS, capacitie
              for b, r in cylinders]
     if not tasks:
         raise ModelError("cylinders must list at least one (bore, rod) pair")
-    rows = run_sweep(_size_task, [task + (float(stiffness), base, int(samples)) for task in tasks],
+    samples = _check_samples(samples, len(tasks[0][2]))  # here, before any task starts
+    rows = run_sweep(_size_task, [task + (float(stiffness), base, samples) for task in tasks],
                      executor=executor, workers=workers)
     return SizingStudy(rows, stiffness)
 

@@ -34,6 +34,7 @@ import time
 
 from bondgraph.commands import CommandParser, run_command
 from bondgraph.files import check_distinct_outputs, check_output_path, write_atomic
+from bondgraph.resources import check_count, check_real, check_seed, check_workers
 
 __all__ = ["COMMANDS", "main", "build_parser"]
 
@@ -44,28 +45,38 @@ COMMANDS = ("sizing", "robustness")
 FRONTIER_POINTS = ((0.032, 0.012, 12e-3), (0.032, 0.012, 5e-3), (0.040, 0.016, 12e-3))
 
 
-def _positive_int(text):
-    from bondgraph.commands import UsageError
+def _option_type(check, name):
+    """An argparse type: ``check(text)``, its refusal passed on as the option's message."""
+    import argparse
 
+    def parse(text):
+        try:
+            return check(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    parse.__name__ = name
+    return parse
+
+
+def _integer(text):
     try:
-        value = int(text)
+        return int(text)
     except ValueError:
-        raise UsageError(f"expected a positive integer (got {text!r})") from None
-    if value < 1:
-        raise UsageError(f"expected a positive integer (got {text!r})")
-    return value
+        raise ValueError(f"expected an integer (got {text!r})") from None
 
 
-def _positive_float(text):
-    from bondgraph.commands import UsageError
-
+def _number(text):
     try:
-        value = float(text)
+        return float(text)
     except ValueError:
-        raise UsageError(f"expected a positive number (got {text!r})") from None
-    if not value > 0 or value == float("inf"):
-        raise UsageError(f"expected a positive finite number (got {text!r})")
-    return value
+        raise ValueError(f"expected a number (got {text!r})") from None
+
+
+_positive_int = _option_type(lambda text: check_count(_integer(text), "the value", minimum=1), "positive integer")
+_workers = _option_type(lambda text: check_workers(_integer(text), "the number of workers"), "workers")
+_seed = _option_type(lambda text: check_seed(_integer(text), "the seed"), "seed")
+_positive_float = _option_type(lambda text: check_real(_number(text), "the value", positive=True), "positive number")
 
 
 def build_parser():
@@ -83,7 +94,7 @@ def build_parser():
                            usage=f"python -m pneumatic_case {name} [options]")
         p.add_argument("--out", default="out", help="directory of the figures (default: out/)")
         p.add_argument("--json", default=None, help="write the results table to this file")
-        p.add_argument("--workers", type=_positive_int, default=None,
+        p.add_argument("--workers", type=_workers, default=None,
                        help="worker processes (default: one per core; 1 runs in this process)")
         p.add_argument("--quick", action="store_true", help="a reduced study (tests)")
         if name == "sizing":
@@ -93,7 +104,8 @@ def build_parser():
             p.add_argument("--runs", type=_positive_int, default=None,
                            help="Monte Carlo plants, each run with both laws (default 50: 100 closed-loop "
                                 "runs; 5 with --quick)")
-            p.add_argument("--seed", type=int, default=0, help="seed of the Monte Carlo draws (default 0)")
+            p.add_argument("--seed", type=_seed, default=0,
+                           help="seed of the Monte Carlo draws, 0 to 2**64 - 1 (default 0)")
     return parser
 
 
@@ -181,7 +193,7 @@ def _sizing(args, out, err):
 
 def _robustness(args, out, err):
     from .figures import save_figure
-    from .robustness import FACTOR_RANGES, LAWS, robustness_study
+    from .robustness import FACTOR_RANGES, LAWS, check_study_arguments, robustness_study
     from .study_figures import monte_carlo_figure, robustness_figure
     from .sweeps import sweep_executor
 
@@ -193,6 +205,7 @@ def _robustness(args, out, err):
     else:
         perturbations, scenarios, duration = None, ("fig7", "fig8"), None
     laws = LAWS
+    check_study_arguments(runs, args.seed, duration, laws)  # before the pool starts
     with sweep_executor(workers=args.workers) as pool:
         _stage(err, f"robustness: laws {', '.join(laws)}; one at a time on {', '.join(scenarios)}, "
                     f"then {runs} random plants on fig8", start)

@@ -34,10 +34,10 @@ Examples
 """
 
 import contextlib
-import os
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 
 from bondgraph.exceptions import BondGraphError
+from bondgraph.resources import check_workers, cores
 
 __all__ = ["SweepError", "run_sweep", "default_workers", "sweep_executor"]
 
@@ -54,10 +54,7 @@ def default_workers():
     >>> default_workers() >= 1
     True
     """
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
+    return cores()
 
 
 def _check_task_function(function):
@@ -101,7 +98,7 @@ def run_sweep(function, arguments, *, executor=None, workers=None, progress=None
     SweepError
         If *function* is not a top-level callable, an argument is not a
         tuple, *executor* is not an Executor or *workers* is not a positive
-        integer.  An exception raised by a task propagates unchanged.
+        integer of at most :func:`bondgraph.resources.max_workers` (4 per core).  An exception raised by a task propagates unchanged.
 
     Examples
     --------
@@ -123,8 +120,7 @@ def run_sweep(function, arguments, *, executor=None, workers=None, progress=None
         return _collect([executor.submit(function, *args) for args in tasks], progress)
     if workers is None:
         workers = default_workers()
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise SweepError(f"workers must be a positive integer (got {workers!r})")
+    workers = check_workers(workers, error=SweepError)  # at most 4 per core: never a fork bomb
     if workers == 1 or len(tasks) <= 1:
         results = []
         for args in tasks:
@@ -164,8 +160,7 @@ def sweep_executor(executor=None, workers=None):
         return
     if workers is None:
         workers = default_workers()
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise SweepError(f"workers must be a positive integer (got {workers!r})")
+    workers = check_workers(workers, error=SweepError)  # at most 4 per core: never a fork bomb
     if workers == 1:
         yield None
         return
