@@ -440,6 +440,9 @@ def assign_causality(bg, *, fixed=None, bicausal=None, on_conflict="raise", vali
     ...
     bondgraph.exceptions.CausalConflict: causal conflict at junction 'J': u1, u2 all impose its effort (only one may) [while assigning the fixed causalities]
     """
+    from .arguments import require_graph
+
+    require_graph(bg, "assign_causality: bg")
     if on_conflict not in ("raise", "report"):
         raise CausalityError(f"on_conflict must be 'raise' or 'report' (got {on_conflict!r})")
     if validate:

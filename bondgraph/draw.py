@@ -212,6 +212,9 @@ def to_dot(bg, causality=None, *, rankdir="LR", show_variables=False):
       "J" -> "C1" [label="b2", arrowhead="lvee", arrowtail="none", tooltip="b2: J -> C1"];
     }
     """
+    from .arguments import require_graph
+
+    require_graph(bg, "to_dot: bg")
     if rankdir not in _RANKDIRS:
         raise DrawingError(f"rankdir must be one of {', '.join(_RANKDIRS)} (got {rankdir!r})")
     causality = _check_causality(bg, causality)
@@ -360,6 +363,14 @@ def render(bg, path, causality=None, format=None, *, rankdir="LR", show_variable
     >>> open(out).read().startswith('digraph "src"')
     True
     """
+    from .arguments import require_graph, require_path
+
+    require_graph(bg, "render: bg")
+    from .files import OutputPathError
+    from .resources import check_real
+
+    path = require_path(path, "render: path", error=OutputPathError)
+    timeout = check_real(timeout, "render: timeout", positive=True, error=DrawingError)
     fmt = _format_of(path, format)
     text = to_dot(bg, causality, rankdir=rankdir, show_variables=show_variables)
     data = text.encode("utf-8") if fmt == "dot" else _run_dot(text, fmt, timeout)

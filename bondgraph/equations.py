@@ -321,7 +321,9 @@ class StateEquations:
             if t_eval[0] < t_span[0] or t_eval[-1] > t_span[1]:
                 raise ModelError(f"t_eval: the times must lie within t_span {t_span}")
         ufuncs = []
-        given = dict(inputs or {})
+        from .arguments import require_mapping
+
+        given = require_mapping(inputs, "simulate: inputs")
         unknown = set(given) - {u.name for u in self.inputs}
         if unknown:
             raise ModelError(f"unknown input(s): {', '.join(sorted(unknown))}")
@@ -404,7 +406,13 @@ def state_equations(model, *, parameters=None):
     elif isinstance(model, CausalAssignment):
         cm = CausalModel(model)
     else:
+        from .arguments import require_graph
+
+        require_graph(model, "state_equations: model")
         cm = CausalModel(assign_causality(model))
+    if parameters is not None:  # never used: refused rather than silently ignored
+        raise ModelError("state_equations: parameters= is not used (the equations are symbolic); give values "
+                         "to StateEquations.rhs_function, simulate or to_control")
     ca = cm.causality
     bg = cm.graph
     derivation = cm.derivation

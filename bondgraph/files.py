@@ -41,6 +41,7 @@ import os
 import secrets
 import stat
 
+from .arguments import require_path
 from .exceptions import BondGraphError
 
 __all__ = ["OutputPathError", "check_output_path", "check_distinct_outputs", "read_regular_file", "write_atomic"]
@@ -139,9 +140,7 @@ def check_output_path(path, *, inputs=(), directory=False, files=(), what="outpu
     ...
     bondgraph.files.OutputPathError: -o '...model.toml' is the input file '...model.toml': refusing to overwrite it
     """
-    text = os.fsdecode(os.fspath(path)) if path is not None else ""
-    if not text:
-        raise OutputPathError(f"{what}: the output path is empty")
+    text = require_path(path, what, error=OutputPathError)
     inputs = [os.fspath(source) for source in inputs]
     names = [_plain_name(name, what) for name in files]
     if not directory:
@@ -315,10 +314,10 @@ def write_atomic(path, data, *, write=None):
     if isinstance(data, str):
         data = data.encode("utf-8")
     write = _write_all if write is None else write
-    text = os.fsdecode(os.fspath(path))
+    text = require_path(path, "output", error=OutputPathError)
     target = os.path.abspath(text)
     directory, base = os.path.split(target)
-    if not text or not base:
+    if not base:
         raise OutputPathError(f"output {text!r}: not a file name")
     existing = _lstat(target)
     _refuse_special(text, existing, "output")

@@ -140,7 +140,10 @@ class BondGraph:
     """
 
     def __init__(self, name="model", *, parameters=None, functions=()):
-        self.name = name
+        from .arguments import require_instance, require_mapping
+
+        self.name = require_instance(name, str, "BondGraph: name", expected="a string")
+        parameters = require_mapping(parameters, "BondGraph: parameters")
         self.graph = nx.MultiDiGraph()
         self._bonds = {}
         self._adjacent = {}
@@ -156,7 +159,7 @@ class BondGraph:
         self.instances = {}
         #: parameter (or signal) name -> unit text, e.g. ``{"M": "kg"}`` (see :meth:`set_unit`)
         self.units = {}
-        for key, value in dict(parameters or {}).items():
+        for key, value in parameters.items():
             self.add_parameter(key, value)
         for fname in functions:
             self.add_function(fname)
@@ -765,7 +768,9 @@ class BondGraph:
         """
         import math
 
-        given = dict(overrides or {})
+        from .arguments import require_mapping
+
+        given = require_mapping(overrides, "parameters")
         unknown = sorted(set(given) - set(self.parameters))
         if unknown:
             raise ModelError(f"unknown parameter(s): {', '.join(unknown)}")

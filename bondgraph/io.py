@@ -62,7 +62,8 @@ import tomllib
 import sympy
 
 from .elements import ELEMENT_TYPES, RField, Storage, TwoPort
-from .files import read_regular_file, write_atomic
+from .arguments import require_graph, require_path
+from .files import OutputPathError, read_regular_file, write_atomic
 from .exceptions import ExpressionError, ModelError, ModelFileError, ValidationError
 from .expressions import (
     KNOWN_CONSTANTS,
@@ -176,7 +177,7 @@ def load(path, *, _context=None):
     >>> bg.name, bg.state_names()
     ('tank', ['q_tank'])
     """
-    path = os.fspath(path)
+    path = os.fspath(require_path(path, "load: path", error=ModelFileError))
     source = os.fsdecode(path)
     size = os.stat(path).st_size
     if size > MAX_FILE_SIZE:
@@ -1360,6 +1361,7 @@ def dumps(bg, *, flat=False, _sources=None):
     name = "b1"
     <BLANKLINE>
     """
+    require_graph(bg, "dumps: bg")
     from .components import composite_layout
 
     layout = None if flat or not bg.instances else composite_layout(bg, _sources)
@@ -1556,6 +1558,8 @@ def save(bg, path, *, flat=False):
     ...     print(sorted(load(path).elements))
     ['R1', 'u']
     """
+    require_graph(bg, "save: bg")
+    path = require_path(path, "save: path", error=OutputPathError)
     folder = os.path.dirname(os.path.abspath(os.fspath(path)))
     text = dumps(bg, flat=True) if flat else _composite_text(bg, folder, {}, os.fspath(path))
     write_atomic(path, text, write=lambda handle, data: _write(handle, data))

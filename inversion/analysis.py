@@ -217,6 +217,14 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
     -------
     StructuralReport
     """
+    from bondgraph.arguments import require_flag, require_mapping
+
+    for flag, value in (("lie", lie), ("derive_inverse", derive_inverse)):
+        require_flag(value, f"analyze: {flag}", error=InversionError)
+    expression_outputs = require_mapping(expression_outputs, "analyze: expression_outputs", error=InversionError) or None
+    from bondgraph.arguments import require_graph
+
+    require_graph(bg, "analyze: bg", error=InversionError)
     inputs, outputs = list(inputs), list(outputs)
     model = CausalModel.of(bg)  # the one forward causality of this analysis
     cg = CausalGraph(model, expression_outputs=expression_outputs)

@@ -308,7 +308,9 @@ class CModule:
 
     def write(self, directory):
         """Write ``<stem>.h`` and ``<stem>.c`` into *directory* (atomically); return both paths."""
-        directory = os.fspath(directory)
+        from bondgraph.arguments import require_path
+
+        directory = require_path(directory, "CModule.write: directory", error=CodegenError)
         if not os.path.isdir(directory):
             raise CodegenError(f"C output directory {directory!r} does not exist or is not a directory")
         header = os.path.join(directory, f"{self.stem}.h")
@@ -592,6 +594,13 @@ def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scal
     >>> [label for label, _ in module.functions["inverse"].results.fields]
     ['Q', 'Q.effort', 'Q.flow', 'q_tank']
     """
+    from bondgraph.arguments import require_flag, require_instance
+
+    from .inverse import InverseModel
+
+    require_instance(inverse, InverseModel, "inverse_to_c: inverse", expected="an InverseModel (from inversion.invert)",
+                     error=CodegenError)
+    include_forward = require_flag(include_forward, "inverse_to_c: include_forward", error=CodegenError)
     stem = _stem(prefix, inverse.graph.name)
     values = _parameter_values(inverse, parameter_values)
     gen = _Generator(stem, f"inverse model of {inverse.graph.name!r}", parameters_mode=parameters,

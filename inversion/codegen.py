@@ -810,6 +810,10 @@ def inverse_to_numpy(inverse, *, parameters=None, bind_parameters=True, check_fi
     >>> f.arguments, float(f(1.0, 3.0)["F"]), f.zero_dynamics
     (['v', 'v_d1'], 6.5, None)
     """
+    from bondgraph.arguments import require_flag
+
+    for flag, value in (("bind_parameters", bind_parameters), ("check_finite", check_finite)):
+        require_flag(value, f"inverse_to_numpy: {flag}", error=CodegenError)
     writer, func, zd, arguments, title = _inverse_module(inverse, parameters, bind_parameters, None, check_finite)
     source, namespace = writer.compile(title)
     f = _guarded(namespace[func], source)
@@ -840,6 +844,14 @@ def inverse_to_source(inverse, path=None, *, parameters=None, bind_parameters=Tr
     >>> print(inverse_to_source(inversion.invert(bg, ["F"], ["v"])).splitlines()[0])
     \"\"\"Inverse model of 'x\\"\\"\\"'.
     """
+    from bondgraph.arguments import require_flag, require_instance
+
+    from .inverse import InverseModel
+
+    require_instance(inverse, InverseModel, "inverse_to_source: inverse", expected="an InverseModel (from inversion.invert)",
+                     error=CodegenError)
+    for flag, value in (("bind_parameters", bind_parameters), ("check_finite", check_finite)):
+        require_flag(value, f"inverse_to_source: {flag}", error=CodegenError)
     writer, _, _, _, title = _inverse_module(inverse, parameters, bind_parameters, units, check_finite)
     text = writer.source(title)
     if path is not None:

@@ -450,7 +450,12 @@ class InverseModel:
             if callable(traj):
                 columns[sym] = np.broadcast_to(np.asarray(traj(time, derivative=k), dtype=float), time.shape)
             else:
-                columns[sym] = np.full(time.shape, float(traj) if k == 0 else 0.0)
+                try:
+                    value = float(traj)
+                except (TypeError, ValueError):
+                    raise TrajectoryError(f"trajectory of {name!r}: expected a Trajectory, a callable "
+                                          f"f(t, derivative=k) or a number (got {type(traj).__name__})") from None
+                columns[sym] = np.full(time.shape, value if k == 0 else 0.0)
         pvals = self.parameter_values(parameters)
         zsyms = list(self.zero_dynamics)
         zvals = {}
@@ -730,6 +735,9 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     LawInversionError
         A constitutive law the bicausal graph needs inverted cannot be.
     """
+    from bondgraph.arguments import require_graph
+
+    require_graph(bg, "invert: bg", error=InversionError)
     inputs, outputs = name_list(inputs, "inputs", "invert"), name_list(outputs, "outputs", "invert")
     if len(inputs) != len(outputs):
         raise NotInvertibleError(

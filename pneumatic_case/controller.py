@@ -204,6 +204,13 @@ class FlatnessController:
         self.route = route
         if law not in LAWS:
             raise ModelError(f"FlatnessController law must be one of {', '.join(LAWS)} (got {law!r})")
+        from bondgraph.arguments import require_instance
+
+        from .scenarios import Scenario
+
+        require_instance(scenario, Scenario, "FlatnessController: scenario", expected="a Scenario")
+        if params is not None:
+            require_instance(params, CylinderParameters, "FlatnessController: params", expected="a CylinderParameters")
         self.scenario = scenario
         self.law = law
         self.params = p = params if params is not None else CylinderParameters()

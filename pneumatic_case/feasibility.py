@@ -244,6 +244,11 @@ def feasibility(scenario, params=None, valve_model=None, *, step=1e-3):
     >>> worst.bound, round(worst.limit / 1e5, 1), worst.excess > 1e6
     ('high', 7.0, True)
     """
+    from bondgraph.arguments import require_instance
+
+    from .scenarios import Scenario
+
+    require_instance(scenario, Scenario, "feasibility: scenario", expected="a Scenario")
     p = params if params is not None else CylinderParameters()
     valve = valve_model if valve_model is not None else fit_polynomial_model(p)
     t = scenario.times(step)

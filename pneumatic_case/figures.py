@@ -69,7 +69,13 @@ def save_figure(fig, path, *, dpi=110):
     str
         The path written.
     """
-    path = os.fspath(path)
+    from matplotlib.figure import Figure
+
+    from bondgraph.arguments import require_instance, require_path
+    from bondgraph.files import OutputPathError
+
+    require_instance(fig, Figure, "save_figure: fig", expected="a matplotlib Figure")
+    path = require_path(path, "save_figure: path", error=OutputPathError)
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)
     write_atomic(path, buffer.getvalue())  # the project's output policy (bondgraph.files)
@@ -298,6 +304,11 @@ def write_figures(out_dir, *, params=None, valve_model=None, feasibility_results
     dict of str to str
         Figure key to the path written.
     """
+    from bondgraph.arguments import require_path
+    from bondgraph.files import OutputPathError, check_output_path
+
+    out_dir = require_path(out_dir, "write_figures: out_dir", error=OutputPathError)
+    check_output_path(out_dir, directory=True, files=figure_files(closed_runs or {}), what="write_figures: out_dir")
     os.makedirs(out_dir, exist_ok=True)
     closed_runs = dict(closed_runs or {})
     open_runs = dict(open_runs or {})

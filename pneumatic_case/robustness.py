@@ -125,6 +125,16 @@ def _laws(laws):
     return laws
 
 
+def _check_perturbations(perturbations):
+    """A mapping of perturbation names to sequences of values (``{"M": (0.5, 2.0)}``)."""
+    from bondgraph.arguments import require_mapping
+
+    for name, values in require_mapping(perturbations, "perturbations", allow_none=False).items():
+        if isinstance(values, str) or not hasattr(values, "__iter__"):
+            raise ModelError(f"perturbations[{name!r}] must be a sequence of values, e.g. (0.5, 2.0) "
+                             f"(got {values!r:.60})")
+
+
 def check_study_arguments(runs=None, seed=0, duration=None, laws=()):
     """The counts of a study, checked before any run: ``runs``, ``seed`` (and every plant seed), ``duration``.
 
@@ -297,6 +307,10 @@ def one_at_a_time(*, perturbations=None, laws=None, scenario_names=("fig7", "fig
     if perturbations is None:
         perturbations = {name: spec[1] for name, spec in [*FACTOR_RANGES.items(), *ERROR_RANGES.items()]}
     laws = _laws(laws)
+    _check_perturbations(perturbations)
+    if isinstance(scenario_names, str) or not hasattr(scenario_names, "__iter__"):
+        raise ModelError(f"scenario_names must be a sequence of scenario names such as ('fig7', 'fig8') "
+                         f"(got {scenario_names!r:.60})")
     points = [(None, 1.0)] + [(name, float(f)) for name, values in perturbations.items() for f in values]
     for name, _ in points[1:]:
         _check_factors({name: 1.0})

@@ -128,7 +128,13 @@ class Scenario:
         >>> signals['dK'].tolist(), signals['v'].round(6).tolist()
         ([4000.0, 0.0], [0.0, 0.65625])
         """
-        t = np.asarray(t, dtype=float)
+        try:
+            t = np.asarray(t, dtype=float)
+        except (TypeError, ValueError):
+            raise TrajectoryError(f"Scenario.evaluate: t must be a time or an array of times "
+                                  f"(got {type(t).__name__})") from None
+        if not np.all(np.isfinite(t)):
+            raise TrajectoryError("Scenario.evaluate: every time must be finite")
         y = self.y.derivatives(t, 3)
         K = self.K.derivatives(t, 1)
         return {"t": t, "y": y[0], "v": y[1], "a": y[2], "j": y[3], "K": K[0], "dK": K[1]}

@@ -140,6 +140,22 @@ def _controller(controller, scenario, params, gains, feedback, valve_model=None)
     return controller, type(controller).__name__
 
 
+def _check_run_arguments(scenario, params, feedback, progress, initial_offset):
+    """The kinds of :func:`simulate`'s arguments, checked before anything is built."""
+    from bondgraph.arguments import require_flag, require_instance, require_mapping
+
+    from .scenarios import Scenario
+
+    require_instance(scenario, Scenario, "simulate: scenario", expected="a Scenario (e.g. scenarios.figure7())")
+    if params is not None:
+        require_instance(params, CylinderParameters, "simulate: params", expected="a CylinderParameters")
+    require_flag(feedback, "simulate: feedback")
+    if progress is not None and not callable(progress):
+        raise ModelError(f"simulate: progress must be a callable f(fraction) (got {type(progress).__name__})")
+    if initial_offset is not None:
+        require_mapping(initial_offset, "simulate: initial_offset")
+
+
 #: Arrays of one value per controller sample a run holds (its record, the desired trajectory, the
 #: time): the memory estimate made before a run allocates anything.
 ARRAYS_PER_SAMPLE = 40
@@ -219,6 +235,7 @@ def simulate(scenario, *, params=None, plant_params=None, plant=None, controller
         For an unknown controller, conflicting ``plant``/``plant_params``,
         or a valve delay that is not a multiple of the integration step.
     """
+    _check_run_arguments(scenario, params, feedback, progress, initial_offset)
     p = params if params is not None else CylinderParameters()
     if plant is not None:
         if plant_params is not None and plant_params != plant.params:

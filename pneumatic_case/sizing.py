@@ -61,7 +61,7 @@ import math
 import numpy as np
 
 from bondgraph.exceptions import ModelError
-from bondgraph.resources import check_count, check_memory
+from bondgraph.resources import check_count, check_memory, check_real
 from inversion.trajectories import rest_to_rest_coefficients
 
 from .feasibility import _numeric_parameters
@@ -115,6 +115,21 @@ def _positive_sequence(name, values):
 #: Arrays of one value per trajectory sample a sizing task holds at once (signals, inverse results,
 #: pressures, flows, capacities and voltages of both chambers): the memory estimate made before allocating.
 ARRAYS_PER_SAMPLE = 40
+
+
+def _diameters(pair, what):
+    """``(bore, rod)`` as two positive finite floats (m)."""
+    try:
+        bore, rod = pair
+    except (TypeError, ValueError):
+        raise ModelError(f"{what} must be a (bore, rod) pair of diameters in m (got {pair!r:.60})") from None
+    return (check_real(bore, f"{what}: bore", positive=True), check_real(rod, f"{what}: rod", minimum=0.0))
+
+
+def _check_base(base):
+    if base is not None and not isinstance(base, CylinderParameters):
+        raise ModelError(f"base must be a CylinderParameters (got {type(base).__name__})")
+    return base
 
 
 def _check_samples(samples, n_durations):
@@ -319,7 +334,9 @@ def size_cylinder(bore, rod, durations, capacities=DEFAULT_CAPACITIES, *, stiffn
     >>> bool(row.pressure_ok[0]), row.limited_by
     (False, ('pressure',))
     """
-    base = base if base is not None else CylinderParameters()
+    bore, rod = _diameters((bore, rod), "size_cylinder: (bore, rod)")
+    base = _check_base(base) if base is not None else CylinderParameters()
+    stiffness = check_real(stiffness, "stiffness", positive=True)
     params = CylinderParameters.from_bore(float(bore), float(rod), **{
         k: v for k, v in base.as_dict().items() if k not in ("bore", "rod_diameter", "S_P", "S_N")})
     T = _positive_sequence("durations", durations)
@@ -521,12 +538,19 @@ def sizing_study(cylinders=ISO_CYLINDERS, durations=DEFAULT_DURATIONS, capacitie
     >>> [entry["best"] for entry in study.fastest_moves()]
     [{'bore': 0.032, 'duration': 1.0}, {'bore': 0.032, 'duration': 1.0}]
     """
-    tasks = [(float(b), float(r), tuple(float(T) for T in durations), tuple(float(q) for q in capacities))
-             for b, r in cylinders]
-    if not tasks:
+    # every argument checked here, before any task starts
+    if isinstance(cylinders, str) or not hasattr(cylinders, "__iter__"):
+        raise ModelError(f"cylinders must be a sequence of (bore, rod) pairs (got {type(cylinders).__name__})")
+    pairs = [_diameters(pair, f"cylinders[{i}]") for i, pair in enumerate(cylinders)]
+    if not pairs:
         raise ModelError("cylinders must list at least one (bore, rod) pair")
-    samples = _check_samples(samples, len(tasks[0][2]))  # here, before any task starts
-    rows = run_sweep(_size_task, [task + (float(stiffness), base, samples) for task in tasks],
+    T = tuple(float(v) for v in _positive_sequence("durations", durations))
+    Q = tuple(float(v) for v in _positive_sequence("capacities", capacities))
+    stiffness = check_real(stiffness, "stiffness", positive=True)
+    _check_base(base)
+    samples = _check_samples(samples, len(T))
+    tasks = [(b, r, T, Q) for b, r in pairs]
+    rows = run_sweep(_size_task, [task + (stiffness, base, samples) for task in tasks],
                      executor=executor, workers=workers)
     return SizingStudy(rows, stiffness)
 

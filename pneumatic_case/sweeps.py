@@ -110,6 +110,10 @@ def run_sweep(function, arguments, *, executor=None, workers=None, progress=None
     pneumatic_case.sweeps.SweepError: sweep task 0: arguments must be a tuple (got int)
     """
     _check_task_function(function)
+    if isinstance(arguments, (str, bytes)) or not hasattr(arguments, "__iter__"):
+        raise SweepError(f"arguments must be an iterable of argument tuples (got {type(arguments).__name__})")
+    if progress is not None and not callable(progress):
+        raise SweepError(f"progress must be a callable f(done, total) (got {type(progress).__name__})")
     tasks = list(arguments)
     for index, args in enumerate(tasks):
         if not isinstance(args, tuple):
