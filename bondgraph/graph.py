@@ -140,7 +140,10 @@ class BondGraph:
     """
 
     def __init__(self, name="model", *, parameters=None, functions=()):
-        self.name = name
+        from .arguments import require_instance, require_mapping
+
+        self.name = require_instance(name, str, "BondGraph: name", expected="a string")
+        parameters = require_mapping(parameters, "BondGraph: parameters")
         self.graph = nx.MultiDiGraph()
         self._bonds = {}
         self._adjacent = {}
@@ -158,7 +161,7 @@ class BondGraph:
         self.instances = {}
         #: parameter (or signal) name -> unit text, e.g. ``{"M": "kg"}`` (see :meth:`set_unit`)
         self.units = {}
-        for key, value in dict(parameters or {}).items():
+        for key, value in parameters.items():
             if isinstance(value, dict):  # {"value": 2.3, "unit": "kg"}, as in model files
                 self._add_parameter_table(key, value)
             else:
@@ -798,7 +801,9 @@ class BondGraph:
         """
         import math
 
-        given = dict(overrides or {})
+        from .arguments import require_mapping
+
+        given = require_mapping(overrides, "parameters")
         unknown = sorted(set(given) - set(self.parameters))
         if unknown:
             raise ModelError(f"unknown parameter(s): {', '.join(unknown)}")

@@ -244,6 +244,11 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
     -------
     StructuralReport
     """
+    from bondgraph.arguments import require_flag, require_graph
+
+    require_graph(bg, "analyze: bg", error=InversionError)
+    for flag, value in (("lie", lie), ("derive_inverse", derive_inverse)):
+        require_flag(value, f"analyze: {flag}", error=InversionError)
     inputs, outputs = name_list(inputs, "inputs", "analyze"), name_list(outputs, "outputs", "analyze")
     expression_outputs = name_mapping(expression_outputs, "expression_outputs", "analyze") or None
     model = CausalModel.of(bg)  # the one forward causality of this analysis
