@@ -61,7 +61,8 @@ from bondgraph.elements import t as _time_symbol
 from bondgraph.exceptions import CodegenError, ModelError
 from bondgraph.files import write_atomic
 
-from .naming import NameTable, NameTablePrinter
+from .constants import check_constant, double_parts
+from .naming import C_HEADER_STEMS, NameTable, NameTablePrinter
 
 __all__ = [
     "STRICT_FLAGS",
@@ -112,7 +113,10 @@ class CPrinter(NameTablePrinter, C99CodePrinter):
     Small integer powers become products (``x*x*x``: no ``pow`` call, the
     same rounding as the numpy generator), number symbols are printed as
     literals (``M_PI`` is not C99), large integers as doubles, and a function
-    C has no name for raises :class:`CodegenError` naming it.
+    C has no name for raises :class:`CodegenError` naming it.  A constant
+    beyond the range of a double multiplying something is printed in scaled
+    form, ``ldexp(m*(rest), k)`` (:mod:`inversion.constants`); one standing
+    alone is refused.
 
     Parameters
     ----------
@@ -139,6 +143,7 @@ class CPrinter(NameTablePrinter, C99CodePrinter):
     def code(self, expr, what="expression"):
         """C text of *expr*; *what* names it in errors."""
         expr = sympy.sympify(expr)
+        self._what = what
         try:
             return self._print(expr)
         except PrintMethodNotImplementedError as exc:
@@ -169,7 +174,20 @@ class CPrinter(NameTablePrinter, C99CodePrinter):
 
     def _print_Integer(self, expr):
         value = int(expr)
-        return str(value) if abs(value) < 2**31 else repr(float(value))
+        return str(value) if abs(value) < 2**31 else self._print_Number(expr)
+
+    def _print_Number(self, expr):
+        parts = check_constant(expr, getattr(self, "_what", "expression"))
+        return repr(float(expr)) if parts is None else f"ldexp({parts[0]!r}, {parts[1]})"
+
+    _print_Rational = _print_Float = _print_Number
+
+    def _print_Mul(self, expr):
+        coeff, rest = expr.as_coeff_Mul()
+        parts = double_parts(coeff) if coeff.is_Number and rest is not sympy.S.One else None
+        if parts is None:
+            return super()._print_Mul(expr)
+        return f"ldexp({parts[0]!r}*({self._print(rest)}), {parts[1]})"
 
     def _print_NumberSymbol(self, expr):
         return repr(float(expr))
@@ -208,11 +226,11 @@ def c_statements(targets, exprs, printer, table, *, indent="    ", what="result"
                               order="none")
     lines = []
     for sym, expr in subs:
-        text = printer.code(expr, what)
+        text = printer.code(expr, f"{what} ({', '.join(targets)})")
         printer.texts[sym] = table.fresh("x")
         lines.append(f"{indent}const double {printer.texts[sym]} = {text};")
     for target, expr in zip(targets, reduced):
-        lines.append(f"{indent}{target} = {printer.code(expr, what)};")
+        lines.append(f"{indent}{target} = {printer.code(expr, f'{what}, {target}')};")
     return lines
 
 
@@ -310,6 +328,7 @@ class CModule:
         directory = os.fspath(directory)
         if not os.path.isdir(directory):
             raise CodegenError(f"C output directory {directory!r} does not exist or is not a directory")
+        _check_stem(self.stem)
         header = os.path.join(directory, f"{self.stem}.h")
         source = os.path.join(directory, f"{self.stem}.c")
         write_atomic(header, self.header)
@@ -506,10 +525,17 @@ def _literal(value, name):
 MAX_PREFIX_LENGTH = 22
 
 
+def _check_stem(stem):
+    if stem.casefold() in C_HEADER_STEMS:
+        raise CodegenError(f"prefix {stem!r} would write {stem}.h, the name of a standard C header "
+                           f"(it would shadow <{stem.casefold()}.h>): choose another prefix")
+
+
 def _stem(prefix, default):
     if prefix is not None:
         if not (isinstance(prefix, str) and prefix.isidentifier() and prefix.isascii()):
             raise CodegenError(f"prefix must be an ASCII identifier (got {prefix!r})")
+        _check_stem(prefix)
         if len(prefix) > MAX_PREFIX_LENGTH:
             raise CodegenError(f"prefix {prefix!r} is longer than {MAX_PREFIX_LENGTH} characters")
         hint = prefix

@@ -57,6 +57,7 @@ from bondgraph.exceptions import CodegenError
 from bondgraph.expressions import PYTHON_COMPILER_LOCK
 from bondgraph.files import write_atomic
 
+from .constants import check_constant, double_parts
 from .naming import NameTable, NameTablePrinter
 
 __all__ = [
@@ -185,11 +186,25 @@ class _ProductPowers:
             return f"{self._module_format(self._math_module + '.sqrt')}({self._print(base)})"
         return super()._print_Pow(expr, rational=rational)
 
-    def _print_Rational(self, expr):
-        return repr(float(expr))
-
     def _print_Integer(self, expr):
-        return f"{int(expr)}.0" if abs(int(expr)) < 10**15 else repr(float(expr))
+        return f"{int(expr)}.0" if abs(int(expr)) < 10**15 else self._print_Number(expr)
+
+    def _print_Number(self, expr):
+        # a constant beyond the doubles: refused alone, scaled by ldexp in a product (inversion.constants)
+        parts = check_constant(expr, getattr(self, "_where", "generated code"))
+        if parts is None:
+            return repr(float(expr))
+        return f"{self._module_format(self._math_module + '.ldexp')}({parts[0]!r}, {parts[1]})"
+
+    _print_Rational = _print_Float = _print_Number
+
+    def _print_Mul(self, expr):
+        coeff, rest = expr.as_coeff_Mul()
+        parts = double_parts(coeff) if coeff.is_Number and rest is not sympy.S.One else None
+        if parts is None:
+            return super()._print_Mul(expr)
+        ldexp = self._module_format(self._math_module + ".ldexp")
+        return f"{ldexp}({parts[0]!r}*({self._print(rest)}), {parts[1]})"
 
     def _print_ComplexInfinity(self, expr):
         raise CodegenError("generated code: a result is infinite (complex infinity: a division by zero, "
@@ -426,6 +441,7 @@ class _ModuleWriter:
         return arg_names, calls, call_names, statements, reduced
 
     def _print(self, printer, expr, where):
+        printer._where = where
         try:
             return printer.doprint(expr)
         except PrintMethodNotImplementedError as exc:

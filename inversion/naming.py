@@ -38,7 +38,8 @@ import sympy
 
 from bondgraph.exceptions import CodegenError
 
-__all__ = ["NameTable", "NameTablePrinter", "PYTHON_RESERVED", "C_RESERVED", "MAX_IDENTIFIER_LENGTH"]
+__all__ = ["NameTable", "NameTablePrinter", "PYTHON_RESERVED", "C_RESERVED", "C_MATH_FUNCTIONS", "C_HEADER_STEMS",
+           "MAX_IDENTIFIER_LENGTH", "is_c_reserved"]
 
 #: Longest identifier derived from a hint (C99 guarantees 63 significant
 #: characters for internal identifiers); a uniqueness suffix may follow.
@@ -61,41 +62,92 @@ void volatile while bool true false alignas alignof asm catch class constexpr co
 delete dynamic_cast explicit export friend mutable namespace new noexcept nullptr operator private
 protected public reinterpret_cast static_assert static_cast template this thread_local throw try
 typeid typename using virtual wchar_t char16_t char32_t and and_eq bitand bitor compl not not_eq
-or or_eq xor xor_eq complex imaginary noreturn main
+or or_eq xor xor_eq complex imaginary noreturn main typeof typeof_unqual char8_t concept requires
+co_await co_return co_yield consteval constinit import module elifdef elifndef embed pragma
 """
-_C_MATH = """
-acos asin atan atan2 ceil cos cosh exp fabs floor fmod frexp ldexp log log10 modf pow sin sinh sqrt
-tan tanh acosh asinh atanh cbrt copysign erf erfc exp2 expm1 fdim fma fmax fmin hypot ilogb lgamma
-llrint llround log1p log2 logb lrint lround nan nearbyint nextafter nexttoward remainder remquo rint
-round scalbln scalbn tgamma trunc j0 j1 jn y0 y1 yn gamma signgam
-HUGE_VAL HUGE_VALF HUGE_VALL INFINITY NAN math_errhandling MATH_ERRNO MATH_ERREXCEPT fpclassify
-isfinite isinf isnan isnormal signbit isgreater isgreaterequal isless islessequal islessgreater
-isunordered float_t double_t
+#: Functions of <math.h> (C99, C11, C23 and the POSIX / GNU extensions of
+#: common C libraries), without their type suffixes: each is reserved with
+#: every suffix a C library declares (``sinf``, ``sinl``, ``sinf128``,
+#: ``sinf32x``, ``sind64``...), see :func:`is_c_reserved`.
+C_MATH_FUNCTIONS = frozenset("""
+acos asin atan atan2 cos sin tan acosh asinh atanh cosh sinh tanh exp exp2 expm1 exp10 pow10 frexp
+ilogb llogb ldexp log log10 log1p log2 logb logp1 log2p1 log10p1 exp2m1 exp10m1 modf scalbn scalbln
+cbrt fabs hypot pow sqrt rsqrt compoundn pown powr rootn erf erfc lgamma lgamma_r tgamma gamma gamma_r
+ceil floor nearbyint rint lrint llrint round lround llround trunc roundeven fromfp ufromfp fromfpx
+ufromfpx fmod remainder remquo copysign nan nextafter nexttoward nextup nextdown fdim fmax fmin
+fmaximum fminimum fmaximum_mag fminimum_mag fmaximum_num fminimum_num fmaximum_mag_num
+fminimum_mag_num fmaxmag fminmag fma canonicalize totalorder totalordermag getpayload setpayload
+setpayloadsig quantize samequantum quantum llquantexp encodedec decodedec encodebin decodebin
+acospi asinpi atanpi atan2pi cospi sinpi tanpi sincos drem finite significand scalb isinf isnan
+j0 j1 jn y0 y1 yn signgam matherr fpclassify isfinite isnormal signbit iscanonical issignaling
+issubnormal iszero isgreater isgreaterequal isless islessequal islessgreater isunordered iseqsig
+""".split())
+_C_MATH_MACROS = """
+HUGE_VAL HUGE_VALF HUGE_VALL INFINITY NAN SNAN SNANF SNANL math_errhandling MATH_ERRNO MATH_ERREXCEPT
+float_t double_t _Float32 _Float64 _Float128 _Float32x _Float64x DEC_INFINITY DEC_NAN MAXFLOAT
+X_TLOSS DOMAIN SING OVERFLOW UNDERFLOW TLOSS PLOSS HUGE exception
 """
 _C_LIBRARY = """
-size_t ptrdiff_t NULL offsetof max_align_t errno assert static_assert
+size_t ptrdiff_t NULL offsetof max_align_t nullptr_t unreachable errno assert static_assert
 int8_t int16_t int32_t int64_t uint8_t uint16_t uint32_t uint64_t intptr_t uintptr_t intmax_t
 uintmax_t SIZE_MAX PTRDIFF_MAX PTRDIFF_MIN SIG_ATOMIC_MAX SIG_ATOMIC_MIN WCHAR_MAX WCHAR_MIN
 WINT_MAX WINT_MIN CHAR_BIT CHAR_MAX CHAR_MIN SCHAR_MAX SCHAR_MIN UCHAR_MAX SHRT_MAX SHRT_MIN
 USHRT_MAX INT_MAX INT_MIN UINT_MAX LONG_MAX LONG_MIN ULONG_MAX LLONG_MAX LLONG_MIN ULLONG_MAX
 MB_LEN_MAX EOF FILE fpos_t stdin stdout stderr printf fprintf sprintf snprintf puts fputs
 malloc calloc realloc free abort exit atexit abs labs llabs div ldiv lldiv qsort bsearch rand srand
-memcpy memmove memset memcmp strlen strcpy strncpy strcmp strncmp strcat setjmp longjmp jmp_buf
-va_list va_start va_end va_arg va_copy signal raise sig_atomic_t time clock clock_t time_t
-CLOCKS_PER_SEC BUFSIZ FILENAME_MAX RAND_MAX EXIT_SUCCESS EXIT_FAILURE I complex_I _Complex_I
+setjmp longjmp jmp_buf va_list va_start va_end va_arg va_copy signal raise sig_atomic_t time clock
+clock_t time_t CLOCKS_PER_SEC BUFSIZ FILENAME_MAX RAND_MAX EXIT_SUCCESS EXIT_FAILURE I complex_I
+_Complex_I imaginary_I DECIMAL_DIG alignas alignof noreturn bool true false __bool_true_false_are_defined
 """
-#: C names a user-derived identifier never takes: C99/C11 and C++ keywords,
-#: the identifiers and macros of math.h, stdint.h, stddef.h, stdlib.h,
-#: stdio.h, string.h, limits.h and friends.  Names matching the reserved
-#: patterns of the C standard library (``E[0-9A-Z]...``, ``DBL_...``,
-#: ``..._t``, ``Py...`` of Python.h) are refused too, by pattern.
-C_RESERVED = frozenset((_C_KEYWORDS + _C_MATH + _C_LIBRARY).split())
+#: C names a user-derived identifier never takes: C99/C11/C23 and C++
+#: keywords, every function of <math.h> with its type suffixes, the macros
+#: of <math.h>, <stddef.h> and <float.h>, and the common names of
+#: <stdint.h>, <stdlib.h>, <stdio.h>, <limits.h> and friends.  The names the
+#: C standard reserves by pattern (``is[a-z]``, ``to[a-z]``, ``str[a-z]``,
+#: ``mem[a-z]``, ``wcs[a-z]``, ``E[0-9A-Z]``, ``FE_``, ``FP_``, ``DBL_``,
+#: ``..._t``, ``__``...) are refused too, by :func:`is_c_reserved`.
+C_RESERVED = frozenset((_C_KEYWORDS + _C_MATH_MACROS + _C_LIBRARY).split()) | C_MATH_FUNCTIONS
+
+#: Standard C headers (C89 to C23) and the common POSIX ones: no generated
+#: file is named like one (``math.h`` would shadow ``<math.h>``), compared
+#: without case (case-insensitive file systems).
+C_HEADER_STEMS = frozenset("""
+assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal stdalign
+stdarg stdatomic stdbit stdbool stdckdint stddef stdint stdio stdlib stdnoreturn string tgmath
+threads time uchar wchar wctype unistd fcntl pthread dirent dlfcn strings syslog termios poll sched
+semaphore spawn regex glob fnmatch libgen netdb pwd grp utime utmp wordexp iconv langinfo monetary
+nl_types search aio cpio tar mqueue ndbm ftw fmtmsg ulimit alloca malloc memory features endian
+""".split())
 
 _C_RESERVED_PATTERN = re.compile(
-    r"(E[0-9A-Z]|PRI[a-zX]|SCN[a-zX]|SIG[A-Z_]|LC_[A-Z]|FLT_|DBL_|LDBL_|FP_|M_|Py|PY|"
-    r"U?INT\w*_(MAX|MIN|C)$|bgi_)"
+    r"(E[0-9A-Z]|PRI[a-zX]|SCN[a-zX]|SIG[A-Z_]|LC_[A-Z]|FLT_|DBL_|LDBL_|DEC\d|FP_|FE_|M_|MATH_|"
+    r"HUGE_VAL|SNAN|TIME_|ATOMIC_|atomic_|memory_order|cnd_|mtx_|thrd_|tss_|once_flag|cr_|Py|PY|"
+    r"(is|to|str|mem|wcs|wmem)[a-z]|U?INT\w*_(MAX|MIN|C|WIDTH)$|bgi_|_)"
     r"|.*(_t$|__)"
 )
+#: A type suffix of a <math.h> function: float, long double, the _FloatN,
+#: _FloatNx and _DecimalN types.
+_C_MATH_SUFFIX = re.compile(r"(f|l|f\d+x?|d\d+)$")
+#: C23's narrowing operations (``fadd``, ``daddl``, ``f32mulf64``...).
+_C_NARROWING = re.compile(r"(f|d|f\d+x?|d\d+)(add|sub|mul|div|fma|sqrt)(f\d+x?|d\d+|l)?$")
+
+
+def is_c_reserved(ident):
+    """Whether *ident* may not be a user-derived C identifier (see :data:`C_RESERVED`).
+
+    Examples
+    --------
+    >>> [is_c_reserved(n) for n in ("sinf", "fabsl", "nanf128", "isalpha", "strtod", "EDOM", "speed")]
+    [True, True, True, True, True, True, False]
+    """
+    if ident in C_RESERVED or _C_RESERVED_PATTERN.match(ident) or _C_NARROWING.match(ident):
+        return True
+    if ident.casefold() in C_HEADER_STEMS:
+        return True
+    base = _C_MATH_SUFFIX.sub("", ident[:-2] if ident.endswith("_r") else ident)
+    return base in C_MATH_FUNCTIONS
+
+
 _NOT_IDENT = re.compile(r"[^0-9A-Za-z_]")
 _STYLES = {"python": ("_", PYTHON_RESERVED), "c": ("bgi_", C_RESERVED)}
 
@@ -229,7 +281,7 @@ class NameTable:
     def _is_reserved(self, ident):
         if ident in self._reserved or ident.startswith(self._prefix):
             return True
-        return self.style == "c" and _C_RESERVED_PATTERN.match(ident) is not None
+        return self.style == "c" and is_c_reserved(ident)
 
     def _unique(self, ident, private=False):
         # the suffix never doubles an underscore (C reserves names with "__")
