@@ -96,6 +96,11 @@ def _check_name(name, what="element"):
             f"{what} name {shown} is not valid: use ASCII letters, digits and '_', "
             "starting with a letter"
         )
+    from .expressions import reserved_name_problem
+
+    problem = reserved_name_problem(name, what)
+    if problem is not None:
+        raise ModelError(problem)
     return name
 
 

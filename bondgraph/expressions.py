@@ -50,7 +50,8 @@ __all__ = [
     "free_names",
 ]
 # also public (tests/bondgraph/test_expressions.py pins __all__ above):
-# check_expression_size, quote and the limits MAX_*
+# check_expression_size, quote, the limits MAX_*, and the reserved names RESERVED_NAMES,
+# RESERVED_FUNCTION_NAMES with reserved_name_problem
 
 KNOWN_FUNCTIONS = {
     "sin": sympy.sin, "cos": sympy.cos, "tan": sympy.tan,
@@ -68,6 +69,42 @@ KNOWN_FUNCTIONS = {
 
 KNOWN_CONSTANTS = {"pi": sympy.pi, "E": sympy.E}
 """Constants usable in expression text unless ``names`` defines the same name."""
+
+RESERVED_NAMES = {"t": "the time symbol of every model"}
+"""Names a model may give to nothing it names (element, signal, state, port,
+parameter, function, output): the toolkit reads each as what it says here."""
+
+RESERVED_FUNCTION_NAMES = {**{name: "a built-in function of expressions" for name in KNOWN_FUNCTIONS},
+                           "Dt": "the toolkit's time-derivative operator",
+                           "Derivative": "the toolkit's time-derivative operator"}
+"""Names a model may not give to one of its functions."""
+
+
+def reserved_name_problem(name, what):
+    """Why *name* may not name a model's *what*, or None (one rule for every user name).
+
+    Parameters
+    ----------
+    name : str
+    what : str
+        What is named: ``"element"``, ``"input"``, ``"state"``, ``"port"``,
+        ``"parameter"``, ``"function"``...
+
+    Examples
+    --------
+    >>> reserved_name_problem("t", "input")
+    "input name 't' is the time symbol of every model: choose another name"
+    >>> reserved_name_problem("sqrt", "function")
+    "function name 'sqrt' is a built-in function of expressions: choose another name"
+    >>> reserved_name_problem("sqrt", "parameter") is None
+    True
+    """
+    meaning = RESERVED_NAMES.get(name)
+    if meaning is None and what == "function":
+        meaning = RESERVED_FUNCTION_NAMES.get(name)
+    if meaning is None:
+        return None
+    return f"{what} name {name!r} is {meaning}: choose another name"
 
 #: Exact rationals are limited to this many bits (about 1e154): sympy's exact
 #: arithmetic on huge numbers (roots, factoring, evalf) can take minutes.

@@ -32,6 +32,15 @@ from .exceptions import ModelError, ValidationError
 __all__ = ["Bond", "BondGraph"]
 
 
+def _check_reserved(name, what):
+    """Refuse a reserved name (:func:`bondgraph.expressions.reserved_name_problem`: one rule for every name)."""
+    from .expressions import reserved_name_problem
+
+    problem = reserved_name_problem(name, what)
+    if problem is not None:
+        raise ModelError(problem)
+
+
 def _check_name_argument(argument, value):
     """Refuse a connect() argument that is not a name (ports may be integers, ends are required)."""
     if isinstance(value, str) or (value is None and argument not in ("tail", "head")):
@@ -204,8 +213,7 @@ class BondGraph:
         if (not isinstance(name, str) or not name.isascii() or not name.isidentifier()
                 or name.startswith("__")):
             raise ModelError(f"parameter name {name!r:.100} is not valid (an ASCII identifier)")
-        if name == "t":
-            raise ModelError("parameter name 't' is the time symbol of every model: choose another name")
+        _check_reserved(name, "parameter")
         if value is not None:
             if isinstance(value, (bool, str, bytes)):
                 raise ModelError(f"parameter '{name}': value must be a number or None "
@@ -234,6 +242,7 @@ class BondGraph:
         if (not isinstance(name, str) or not name.isascii() or not name.isidentifier()
                 or name.startswith("__")):
             raise ModelError(f"function name {name!r:.100} is not valid (an ASCII identifier)")
+        _check_reserved(name, "function")
         self.functions.add(name)
         self._changed()
 

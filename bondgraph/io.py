@@ -72,6 +72,7 @@ from .expressions import (
     parse_equation,
     parse_expression,
     quote,
+    reserved_name_problem,
 )
 from .graph import BondGraph
 
@@ -638,8 +639,8 @@ class _Reader:
             if not _valid_name(item):
                 self.problem(place, f"function name {quote(item)} is not valid: use letters, digits "
                                     "and '_', starting with a letter")
-            elif item in KNOWN_FUNCTIONS:
-                self.problem(place, f"function '{item}' is built in; do not declare it")
+            elif reserved_name_problem(item, "function"):
+                self.problem(place, reserved_name_problem(item, "function"))
             elif item not in names:
                 names.append(item)
         return names
@@ -657,8 +658,8 @@ class _Reader:
             if not _valid_name(name):
                 self.problem(place, "not a valid name: use letters, digits and '_', starting with a letter")
                 continue
-            if name == "t":
-                self.problem(place, "'t' is the time and cannot be a parameter")
+            if reserved_name_problem(name, "parameter"):
+                self.problem(place, reserved_name_problem(name, "parameter"))
                 continue
             if name in KNOWN_FUNCTIONS or name in self.functions:
                 self.problem(place, f"'{name}' is the name of a function")

@@ -534,7 +534,7 @@ def test_single_brackets_instead_of_array_of_tables():
 
 
 def test_declaring_a_built_in_function_is_an_error():
-    with pytest.raises(ModelFileError, match="function 'sin' is built in"):
+    with pytest.raises(ModelFileError, match="function name 'sin' is a built-in function"):
         loads('functions = ["sin"]\n' + RC, source="model.toml")
 
 
