@@ -75,6 +75,7 @@ def explicit_equations(model, where):
     []
     """
     if isinstance(model, StateEquations):
+        model.check_fresh()  # equations of a model changed since would give the old system
         eqs = model
     elif isinstance(model, BondGraph):
         eqs = state_equations(model)
@@ -187,12 +188,59 @@ def selected_outputs(eqs, outputs, where):
     return chosen
 
 
-def vector_function(exprs, args, where):
+def model_functions(exprs, functions, where):
+    """The model functions *exprs* call, matched with the callables of *functions*.
+
+    Returns a dict function class -> callable.  A call with no callable, a
+    callable for no function of the model, something not callable, or a
+    derivative of a model function (no callable computes it) is a
+    :class:`ModelError` naming them, before any work.
+
+    Examples
+    --------
+    >>> phi = sympy.Function("phi"); x = sympy.Symbol("x")
+    >>> list(model_functions([phi(x) + 1], {"phi": abs}, "demo").values()) == [abs]
+    True
+    >>> model_functions([phi(x)], None, "demo")
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.ModelError: demo: the laws call the model function(s) phi: give each as a Python callable, functions={'phi': ...}
+    """
+    from sympy.core.function import AppliedUndef
+
+    called = {}
+    for expr in exprs:
+        for derivative in expr.atoms(sympy.Derivative):
+            if derivative.expr.atoms(AppliedUndef):
+                raise ModelError(f"{where}: the equations need the derivative {derivative} of a model function: "
+                                 "no callable computes it")
+        for call in expr.atoms(AppliedUndef):
+            called[call.func.__name__] = call.func
+    given = {} if functions is None else functions
+    if not hasattr(given, "items"):
+        raise ModelError(f"{where}: functions must be a mapping name -> callable (got {type(given).__name__})")
+    missing = sorted(set(called) - set(given))
+    if missing:
+        raise ModelError(f"{where}: the laws call the model function(s) {', '.join(missing)}: give each as a "
+                         f"Python callable, functions={{{missing[0]!r}: ...}}")
+    unknown = sorted(map(str, set(given) - set(called)))
+    if unknown:
+        raise ModelError(f"{where}: functions names {', '.join(unknown)}, which the equations do not call "
+                         f"(they call: {', '.join(sorted(called)) or 'none'})")
+    for name, value in given.items():
+        if not callable(value):
+            raise ModelError(f"{where}: functions[{name!r}] must be callable (got {type(value).__name__})")
+    return {called[name]: given[name] for name in called}
+
+
+def vector_function(exprs, args, where, functions=None):
     """A fast scalar function of *args* returning a float array of *exprs*.
 
-    Arguments are dummified, so no model name reaches the generated source.
-    Math errors (a square root of a negative number, a division by zero)
-    become :class:`EquationError` naming *where*.
+    Arguments are dummified, so no model name reaches the generated source;
+    the model functions *exprs* call are the callables of *functions*
+    (function class -> callable, see :func:`model_functions`), under
+    private names.  Math errors (a square root of a negative number, a
+    division by zero) become :class:`EquationError` naming *where*.
 
     Examples
     --------
@@ -202,7 +250,13 @@ def vector_function(exprs, args, where):
     """
     if not exprs:
         return lambda *a: np.zeros(0)
-    func = sympy.lambdify(args, list(exprs), modules="math", cse=True, dummify=True)
+    exprs = list(exprs)
+    namespace = {}
+    if functions:
+        private = {func: sympy.Function(f"_bg_function_{k}") for k, func in enumerate(functions)}
+        namespace = {private[func].__name__: callable_ for func, callable_ in functions.items()}
+        exprs = [e.replace(lambda x: x.func in private, lambda x: private[x.func](*x.args)) for e in exprs]
+    func = sympy.lambdify(args, exprs, modules=[namespace, "math"], cse=True, dummify=True)
 
     def evaluate(*values):
         try:
@@ -223,7 +277,13 @@ def _prepared(model, outputs, parameters, where):
     return eqs, chosen, bound_parameters(eqs.graph, used, parameters, where)
 
 
-def to_control(model, *, parameters=None, outputs=None):
+def _model_calls(exprs):
+    from sympy.core.function import AppliedUndef
+
+    return sorted({call.func.__name__ for e in exprs for call in e.atoms(AppliedUndef)})
+
+
+def to_control(model, *, parameters=None, outputs=None, functions=None):
     """The forward model as a ``control.NonlinearIOSystem`` with named signals.
 
     Parameters
@@ -239,6 +299,9 @@ def to_control(model, *, parameters=None, outputs=None):
         detector).  A list picks detectors or states by name; a mapping gives
         new outputs as expressions (text or sympy) of the states, inputs,
         parameters and detector signals.
+    functions : mapping name -> callable, optional
+        The model's declared functions the laws call, as Python callables of
+        floats (as for the code generators); every one called must be given.
 
     Returns
     -------
@@ -251,7 +314,10 @@ def to_control(model, *, parameters=None, outputs=None):
     EquationError
         The equations are implicit, or need input derivatives.
     ModelError
-        Unknown or missing parameters, unknown output names.
+        Unknown or missing parameters, unknown output names, a model
+        function called without a callable.
+    StaleResultError
+        *model* is the equations of a model changed since.
     OptionalDependencyError
         python-control is not installed.
 
@@ -271,11 +337,12 @@ def to_control(model, *, parameters=None, outputs=None):
     control = import_control()
     where = "to_control"
     eqs, chosen, defaults = _prepared(model, outputs, parameters, where)
+    callables = model_functions(list(eqs.rhs) + list(chosen.values()), functions, where)
     psyms = [sympy.Symbol(n) for n in defaults]
     args = [t] + list(eqs.states) + list(eqs.inputs) + psyms
     name = eqs.graph.name
-    rhs = vector_function(eqs.rhs, args, f"the state equations of {name!r}")
-    out = vector_function(list(chosen.values()), args, f"the outputs of {name!r}")
+    rhs = vector_function(eqs.rhs, args, f"the state equations of {name!r}", callables)
+    out = vector_function(list(chosen.values()), args, f"the outputs of {name!r}", callables)
     pitems = list(defaults.items())
     pdefaults = list(defaults.values())
     n_inputs, n_states = len(eqs.inputs), len(eqs.states)
@@ -335,22 +402,145 @@ def _operating_point(symbols, values, what, where):
     return out
 
 
-def _numeric_jacobian(exprs, variables, point, rows, what, where):
-    """``d exprs_i / d variables_j`` at *point*, as floats (a project error if not finite)."""
+#: Functions with a kink (a point where they are not differentiable).
+_NON_SMOOTH = (sympy.Abs, sympy.sign, sympy.Heaviside, sympy.floor, sympy.ceiling, sympy.Min, sympy.Max)
+
+
+def _number(expr):
+    """A float for a numeric sympy expression, or None."""
+    try:
+        value = complex(expr.evalf())
+    except (TypeError, ValueError, ArithmeticError):
+        return None
+    return value.real if math.isfinite(value.real) and abs(value.imag) <= 1e-12 * (1 + abs(value.real)) else None
+
+
+def _kink(expr, point):
+    """The first non-smooth term of *expr* at its kink at *point* (``(term, why)``), or None.
+
+    ``abs``, ``sign`` and ``Heaviside`` where their argument is 0, ``Min``
+    and ``Max`` where two arguments are equal, ``floor`` and ``ceiling`` at
+    an integer.
+    """
+    for term in sorted(expr.atoms(*_NON_SMOOTH), key=sympy.default_sort_key):
+        values = [_number(a.xreplace(point)) for a in term.args[:1 if not isinstance(term, (sympy.Min, sympy.Max))
+                                                                 else None]]
+        if any(v is None for v in values):
+            continue
+        if isinstance(term, (sympy.Min, sympy.Max)):
+            if len(set(values)) < len(values):
+                return term, "two of its arguments are equal"
+        elif isinstance(term, (sympy.floor, sympy.ceiling)):
+            if values[0] == int(values[0]):
+                return term, f"its argument is the integer {int(values[0])}"
+        elif values[0] == 0:
+            return term, "its argument is 0"
+    return None
+
+
+def _laws_using(graph, term):
+    """The laws of *graph* that call the function of *term* (for the message)."""
+    found = []
+    for element in graph:
+        for law in element.expressions().values():
+            if isinstance(law, sympy.Basic) and law.atoms(type(term)):
+                found.append(f"of '{element.name}': {law}")
+    return found
+
+
+def _derivative(expr, var):
+    """``d expr / d var`` for real variables, non-smooth terms included (``d|u| = sign(u) du``)."""
+    result = sympy.diff(expr, var)
+
+    def rule(derivative):
+        inner = derivative.expr
+        if len(derivative.variables) != 1 or not isinstance(inner, (sympy.Abs, sympy.sign, sympy.Heaviside,
+                                                                    sympy.floor, sympy.ceiling)):
+            return derivative
+        (arg,) = inner.args[:1]
+        darg = _derivative(arg, var)
+        if isinstance(inner, sympy.Abs):
+            return sympy.sign(arg) * darg
+        if isinstance(inner, sympy.sign):
+            return 2 * sympy.DiracDelta(arg) * darg
+        if isinstance(inner, sympy.Heaviside):
+            return sympy.DiracDelta(arg) * darg
+        return sympy.S.Zero  # floor, ceiling: flat between their jumps
+
+    return result.replace(lambda e: isinstance(e, sympy.Derivative), rule)
+
+
+def _side_values(expr, var, at, step):
+    """*expr* evaluated at *step* left and right of *at* along *var* (None where not a number)."""
+    x = float(at[var])
+    return [_number(expr.xreplace({**at, var: sympy.Float(x + side * step)})) for side in (-1, 1)]
+
+
+def _derivative_across_kink(expr, entry, var, at):
+    """The derivative *entry* at a kink of *expr* if it exists there, else None.
+
+    It exists when *expr* is continuous at the point and the derivatives
+    just left and right of it (two step sizes) agree: ``e*abs(e)`` at 0,
+    not ``abs(e)`` nor ``sign(e)*sqrt(abs(e))`` (whose slope grows without
+    bound).
+    """
+    wide = 1e-6 * (1.0 + abs(float(at[var])))
+    near = wide / 1000
+    slopes = _side_values(entry, var, at, wide) + _side_values(entry, var, at, near)
+    values = _side_values(expr, var, at, near)
+    if None in slopes or None in values:
+        return None
+    scale = 1.0 + max(abs(v) for v in slopes)
+    if max(slopes) - min(slopes) > 1e-3 * scale or abs(values[1] - values[0]) > 10 * near * scale:
+        return None
+    here = _number(entry.xreplace(at))
+    close = here is not None and abs(here - slopes[2]) <= 1e-3 * scale and abs(here - slopes[3]) <= 1e-3 * scale
+    return here if close else (slopes[2] + slopes[3]) / 2
+
+
+def _numeric_jacobian(exprs, variables, point, rows, what, where, graph=None):
+    """``d exprs_i / d variables_j`` at *point*, as floats (a project error if not finite).
+
+    The variables are real (``d|x|/dx = sign(x)``).  Where a non-smooth
+    term (``abs``, ``sign``, ``Min``...) is at its kink, the entry is the
+    common value of the derivatives just left and right of the point if
+    they agree and the expression is continuous there (``e*abs(e)`` at 0);
+    otherwise there is no jacobian, and the error names the term, the laws
+    that use it and the point.
+    """
+    real = {s: sympy.Dummy(s.name, real=True) for s in point}
+    back = {v: k for k, v in real.items()}
+    at = {real[s]: v for s, v in point.items()}
+    shown = ", ".join(f"{s}={float(v):g}" for s, v in point.items() if s in set(variables) or s.name in rows)
     values = np.zeros((len(exprs), len(variables)))
     for i, expr in enumerate(exprs):
+        expr = expr.xreplace(real)
+        kink = _kink(expr, at)
         for j, var in enumerate(variables):
-            entry = sympy.diff(expr, var).xreplace(point)
+            rvar = real.get(var, var)
             try:
-                number = complex(entry.evalf())
-            except (TypeError, ValueError):
-                number = complex("nan")
-            if not (math.isfinite(number.real) and abs(number.imag) <= 1e-12 * (1 + abs(number.real))):
+                entry = _derivative(expr, rvar)
+            except (TypeError, ValueError) as exc:
+                raise EquationError(f"{where}: d{rows[i]}/d{var} in {what} cannot be computed: {exc}") from None
+            if kink is not None and rvar in at:
+                number = _derivative_across_kink(expr, entry, rvar, at)
+                if number is None:
+                    term, why = kink
+                    laws = _laws_using(graph, term) if graph is not None else []
+                    source = f" (the law {'; '.join(laws[:3])})" if laws else ""
+                    raise EquationError(
+                        f"{where}: d{rows[i]}/d{var} in {what}: {term.xreplace(back)} is not differentiable "
+                        f"at the operating point ({why}){source}; linearise at a point off the kink"
+                        f"{' (the point: ' + shown + ')' if shown else ''}")
+                values[i, j] = number
+                continue
+            number = _number(entry.xreplace(at))
+            if number is None:
                 raise EquationError(
                     f"{where}: d{rows[i]}/d{var} in {what} is not a finite real number at the "
-                    f"operating point ({entry})"
+                    f"operating point ({entry.xreplace(at).xreplace(back)})"
                 )
-            values[i, j] = number.real
+            values[i, j] = number
     return values
 
 
@@ -381,8 +571,14 @@ def linearize(model, x0=None, u0=None, *, parameters=None, outputs=None, time=0.
     Raises
     ------
     EquationError
-        Implicit equations, input derivatives, or a jacobian entry that is
-        not finite at the point (named).
+        Implicit equations, input derivatives, a jacobian entry that is
+        not finite at the point (named), or a point at the kink of a
+        non-smooth law (``abs``, ``sign``, ``Min``...: the law and the
+        point are named).
+    ModelError
+        The laws call a model function (no symbolic derivative).
+    StaleResultError
+        *model* is the equations of a model changed since.
 
     Examples
     --------
@@ -398,6 +594,11 @@ def linearize(model, x0=None, u0=None, *, parameters=None, outputs=None, time=0.
     control = import_control()
     where = "linearize"
     eqs, chosen, values = _prepared(model, outputs, parameters, where)
+    calls = _model_calls(list(eqs.rhs) + list(chosen.values()))
+    if calls:
+        raise ModelError(f"{where}: the laws call the model function(s) {', '.join(calls)}, which have no "
+                         "symbolic derivative: linearise a model whose laws are written out, or simulate "
+                         "to_control(model, functions=...)")
     try:
         moment = float(time)
     except (TypeError, ValueError):
@@ -409,9 +610,9 @@ def linearize(model, x0=None, u0=None, *, parameters=None, outputs=None, time=0.
     snames = [s.name for s in eqs.states]
     onames = list(chosen)
     houts = list(chosen.values())
-    A = _numeric_jacobian(eqs.rhs, eqs.states, point, snames, "A", where)
-    B = _numeric_jacobian(eqs.rhs, eqs.inputs, point, snames, "B", where)
-    C = _numeric_jacobian(houts, eqs.states, point, onames, "C", where)
-    D = _numeric_jacobian(houts, eqs.inputs, point, onames, "D", where)
+    A = _numeric_jacobian(eqs.rhs, eqs.states, point, snames, "A", where, eqs.graph)
+    B = _numeric_jacobian(eqs.rhs, eqs.inputs, point, snames, "B", where, eqs.graph)
+    C = _numeric_jacobian(houts, eqs.states, point, onames, "C", where, eqs.graph)
+    D = _numeric_jacobian(houts, eqs.inputs, point, onames, "D", where, eqs.graph)
     return control.ss(A, B, C, D, states=snames, inputs=[u.name for u in eqs.inputs], outputs=onames,
                       name=f"{eqs.graph.name}_linearized", dt=0)

@@ -606,6 +606,9 @@ def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scal
     >>> [label for label, _ in module.functions["inverse"].results.fields]
     ['Q', 'Q.effort', 'Q.flow', 'q_tank']
     """
+    from .codegen import checked_inverse
+
+    checked_inverse(inverse, "inverse_to_c")
     stem = _stem(prefix, inverse.graph.name)
     values = _parameter_values(inverse, parameter_values)
     gen = _Generator(stem, f"inverse model of {inverse.graph.name!r}", parameters_mode=parameters,

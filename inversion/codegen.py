@@ -767,7 +767,24 @@ def _inverse_doc(inverse):
     return "\n".join(lines)
 
 
+def checked_inverse(inverse, where):
+    """*inverse* if it is an inverse model of its graph as it is now (every generator checks first).
+
+    Raises
+    ------
+    CodegenError
+        Not an inverse model.
+    StaleResultError
+        The model changed after it was inverted.
+    """
+    if not callable(getattr(inverse, "check_fresh", None)) or not hasattr(inverse, "derivative_symbols"):
+        raise CodegenError(f"{where}: expected an InverseModel (got {type(inverse).__name__})")
+    inverse.check_fresh()
+    return inverse
+
+
 def _inverse_module(inverse, parameters, bind_parameters, units, check_finite):
+    checked_inverse(inverse, "inverse code generation")
     exprs, rates, args = _inverse_parts(inverse, parameters, bind_parameters)
     writer = _ModuleWriter()
     name = str(inverse.graph.name)

@@ -159,6 +159,7 @@ def to_flatsys(inverse, *, parameters=None, output_expressions=None):
     where = "to_flatsys"
     if not isinstance(inverse, InverseModel):
         raise InversionError(f"{where}: expected an InverseModel (got {type(inverse).__name__})")
+    inverse.check_fresh()  # a model changed since would give the old system
     name = inverse.graph.name
     if not inverse.is_flat:
         zd = ", ".join(map(str, inverse.zero_dynamics))

@@ -101,3 +101,46 @@ def test_labels_are_consistent_across_results():
     assert inv.zero_dynamics_labels == ["q_spring"]
     with pytest.raises(ModelError, match="no state named 'x'"):
         eqs.find_state("x")
+
+
+# ------------------------------------------------------------------ every consumer of a result (issue 20, s5)
+
+
+def _consumers():
+    import bondgraph
+    from inversion.ccodegen import inverse_to_c
+    from inversion.codegen import inverse_to_numpy, inverse_to_source
+
+    def flat():
+        return inversion.to_flatsys
+
+    return {
+        "linearize(eqs)": ("eqs", lambda eqs, inv: bondgraph.linearize(eqs)),
+        "to_control(eqs)": ("eqs", lambda eqs, inv: bondgraph.to_control(eqs)),
+        "to_flatsys(inv)": ("inv", lambda eqs, inv: flat()(inv)),
+        "inverse_to_numpy(inv)": ("inv", lambda eqs, inv: inverse_to_numpy(inv)),
+        "inverse_to_source(inv)": ("inv", lambda eqs, inv: inverse_to_source(inv)),
+        "inverse_to_c(inv)": ("inv", lambda eqs, inv: inverse_to_c(inv)),
+    }
+
+
+def flat_msd():
+    """The mass-damper without the spring: flat for output v (order 1, no zero dynamics)."""
+    bg = BondGraph("md", parameters={"m": 1.0, "b": 0.5})
+    bg.add(Se("F"), OneJunction("J"), I("mass", parameter="m"), R("damper", parameter="b"), Df("v"))
+    bg.connect("F", "J")
+    for name in ("mass", "damper", "v"):
+        bg.connect("J", name)
+    return bg
+
+
+@pytest.mark.parametrize("consumer", sorted(_consumers()))
+def test_every_consumer_refuses_a_result_of_a_changed_model(consumer):
+    pytest.importorskip("control")
+    kind, use = _consumers()[consumer]
+    bg = flat_msd()
+    eqs, inv = state_equations(bg), inversion.invert(bg, inputs=["F"], outputs=["v"])
+    use(eqs, inv)  # fresh: accepted
+    bg.replace("damper", R("damper", parameter="k_new"))
+    with pytest.raises(StaleResultError, match="state equations were derived" if kind == "eqs" else "inverted"):
+        use(eqs, inv)
