@@ -79,7 +79,7 @@ PAPER_OUTCOME = (
 
 #: The job's extra criterion: the controller clips its commands at +-10 V, so "inputs within +-10 V"
 #: is met by construction; the paper's bound means no saturation, judged after the initial convergence.
-SATURATION_CRITERION = ("tracking_input_range_V", "inputs not saturated (after the start)", "inside", (-10.0, 10.0),
+SATURATION_CRITERION = ("tracking_input_range_V", "inputs not saturated (t > t0)", "inside", (-10.0, 10.0),
                         1.0, "V")
 
 #: The criteria of the job's results table.
@@ -330,9 +330,7 @@ def results_table(metrics_by_scenario, *, criteria=PAPER_OUTCOME):
     (False, True)
     """
     names = list(metrics_by_scenario)
-    header = ["criterion", "paper (section 7)"]
-    for name in names:
-        header += [name, "met"]
+    header = ["criterion", "paper (section 7)", *names]
     rows = []
     verdicts = {name: {} for name in names}
     for key, label, kind, bound, scale, unit in criteria:
@@ -341,7 +339,7 @@ def results_table(metrics_by_scenario, *, criteria=PAPER_OUTCOME):
             value = metrics_by_scenario[name].get(key)
             met = _criterion_met(kind, bound, value)
             verdicts[name][key] = met
-            row += [_format_value(kind, value, scale, unit), {True: "met", False: "NOT MET", None: "n/a"}[met]]
+            row.append(f"{_format_value(kind, value, scale, unit)} {({True: 'met', False: 'NOT MET', None: 'n/a'}[met])}")
         rows.append(row)
     widths = [max(len(str(r[i])) for r in [header] + rows) for i in range(len(header))]
     lines = ["  " + "  ".join(str(c).ljust(w) for c, w in zip(header, widths)).rstrip(),
@@ -611,7 +609,7 @@ def _run(args, out, err):
     if args.json:
         check_output_path(args.json, what="--json")
     os.makedirs(args.out, exist_ok=True)  # fail early if the figures cannot be written
-    progress = _Progress(err, 8)
+    progress = _Progress(err, 9)
 
     def emit(text=""):
         out.write(text + "\n")
@@ -683,66 +681,90 @@ def _run(args, out, err):
              "the inverse exists all along")
     emit(f"  (structure, Lie degrees with the voltages as inputs: {voltage_time:.2f} s)")
 
-    progress.stage("the plant and the controllers: every assumed value")
+    progress.stage("the plants and the controllers: every assumed value, the drawn plant")
+    from .robustness import HEADLINE_SEED, draw_lines, draw_plant, measured_valve_model, perturbed_plant
+
     t0 = time.perf_counter()
     plant_params = PlantParameters(cylinder=params)
     plant = plant_for(plant_params)
     plant_time = time.perf_counter() - t0
+    draw = dict(draw_plant(np.random.default_rng(HEADLINE_SEED)))
+    drawn_params = perturbed_plant(draw, params)
+    plants = {"nominal": (plant, plant_params), "drawn": (plant_for(drawn_params), drawn_params)}
+    # the controller's valve model (16): fitted to bench flow measurements of each plant's own valve
+    valve_models = {key: measured_valve_model(pp, 0) for key, (_, pp) in plants.items()}
     heading("5. Assumptions: plant, controllers, initial state, metrics")
     for line in assumption_lines(params, plant_params):
         emit(line)
+    emit(_wrap(f"The headline plant ('drawn') departs from the nominal one by a draw (seed {HEADLINE_SEED}) from "
+               "the stated tolerances (pneumatic_case.robustness.FACTOR_RANGES, ERROR_RANGES: the Monte Carlo's); "
+               "the controller keeps the nominal model, its valve model fitted to bench flow measurements "
+               "(1 % + 0.02 g/s noise) of the plant's valve:"))
+    for line in draw_lines(draw):
+        emit("    " + line)
 
-    progress.stage("simulations (fair plant: improved law, the paper's law, open loop)")
-    runs = {law: {} for law in CONTROLLERS}
+    progress.stage("simulations (nominal and drawn plants: improved law, the paper's law; open loop)")
+    every = {key: {law: {} for law in CONTROLLERS} for key in plants}
     one_step = {}
     opened = {}
     for name, sc in scenarios.items():
-        for law in CONTROLLERS:
-            callback = progress.percent(f"{name} {law}")
-            runs[law][name] = simulate(sc, params=params, plant=plant, controller=law, progress=callback)
-            callback.done()
-        callback = progress.percent(f"{name} open loop")
-        opened[name] = simulate(sc, params=params, plant=plant, feedback=False, progress=callback)
+        for key, (bench, _) in plants.items():
+            for law in CONTROLLERS:
+                callback = progress.percent(f"{name} {law}, {key} plant")
+                every[key][law][name] = simulate(sc, params=params, plant=bench, controller=law, progress=callback,
+                                                 valve_model=valve_models[key])
+                callback.done()
+        callback = progress.percent(f"{name} open loop, drawn plant")
+        opened[name] = simulate(sc, params=params, plant=plants["drawn"][0], feedback=False, progress=callback,
+                                valve_model=valve_models["drawn"])
         callback.done()
         # the improved law again, decoupled in the voltages directly (the one-step inverse)
-        callback = progress.percent(f"{name} improved, one-step route")
+        callback = progress.percent(f"{name} improved, one-step route, nominal plant")
         one_step[name] = simulate(sc, params=params, plant=plant, progress=callback,
-                                  controller=FlatnessController(sc, params, law="improved", route="voltages"))
+                                  controller=FlatnessController(sc, params, law="improved", route="voltages",
+                                                                valve_model=valve_models["nominal"]))
         callback.done()
+    runs = every["drawn"]
     closed = runs["improved"]
-    run_metrics = {law: {name: metrics(run) for name, run in by.items()} for law, by in runs.items()}
+    every_metrics = {key: {law: {name: metrics(run) for name, run in by.items()} for law, by in laws.items()}
+                     for key, laws in every.items()}
+    run_metrics = every_metrics["drawn"]
     closed_metrics = run_metrics["improved"]
     open_metrics = {name: metrics(run) for name, run in opened.items()}
 
-    heading(f"6. Closed loop vs the paper's published outcome ({horizon:g} s scenarios, fair plant)")
+    heading(f"6. Closed loop vs the paper's published outcome ({horizon:g} s scenarios)")
     if args.quick:
         emit(f"  (--quick: only the first {horizon:g} s of each scenario; steady state is the rest before the move)")
-    emit(_wrap("Plant: Karnopp stick-slip friction, sensor noise and quantisation, valve dynamics and delay, start "
-               "off the desired state (see 5). Max errors from t = {:g} s (the convergence from the initial offset "
-               "before it is listed below). The controller clips its commands at +-10 V, so the paper's 'inputs "
-               "within +-10 V' holds by construction; the last row asks for no saturation after the start."
-               .format(next(iter(closed_metrics.values()))["tracking_from_s"])))
-    table, verdicts = results_table({f"{name} {law}": run_metrics[law][name] for name in scenarios for law in CONTROLLERS},
-                                    criteria=JOB_CRITERIA)
-    emit(table)
-    for column, v in verdicts.items():
-        missed = [label for key, label, *_ in JOB_CRITERIA if v[key] is False]
-        emit(f"  {column}: " + ("every published bound met" if not missed else "NOT MET: " + ", ".join(missed)))
-    for name in scenarios:
-        for law in CONTROLLERS:
-            m = run_metrics[law][name]
-            emit(f"  {name} {law}: inputs saturated {100 * m['input_saturation_fraction']:.1f} % of the time; "
-                 f"initial convergence (t < {m['tracking_from_s']:g} s) max |e_y| "
-                 f"{1e3 * (m['initial_max_position_error_m'] or 0.0):.2f} mm, max |e_K| "
-                 f"{m['initial_max_stiffness_error_N_per_m'] or 0.0:.0f} N/m")
+    t_window = next(iter(closed_metrics.values()))["tracking_from_s"]
+    emit(_wrap("Both plants: Karnopp stick-slip friction, sensor noise and quantisation, valve dynamics and delay, "
+               f"start off the desired state (see 5); the drawn plant adds the draw above. Max errors over "
+               f"t >= t0 = {t_window:g} s (the first {t_window:g} s are the convergence from the initial offset; "
+               "the full-run maxima are listed below each table). The controller clips its commands at +-10 V, so "
+               "the paper's 'inputs within +-10 V' holds by construction; the last row asks for no saturation "
+               "after t0. The same criteria judge the robustness study's runs."))
+    verdicts = {}
+    for key, label in (("nominal", "nominal plant"), ("drawn", f"drawn plant (seed {HEADLINE_SEED}): the headline")):
+        for name in scenarios:
+            emit(f"  {name}, {label}:")
+            table, verdict = results_table({f"{law} law": every_metrics[key][law][name] for law in CONTROLLERS},
+                                           criteria=JOB_CRITERIA)
+            emit(table)
+            for law in CONTROLLERS:
+                verdicts[(key, name, law)] = v = verdict[f"{law} law"]
+                m = every_metrics[key][law][name]
+                missed = [crit for k, crit, *_ in JOB_CRITERIA if v[k] is False]
+                emit(_wrap(f"{law}: " + ("every published bound met" if not missed else "NOT MET: " + ", ".join(missed))
+                           + f"; saturated {100 * m['input_saturation_fraction']:.1f} % of the samples; full run "
+                             f"(t >= 0) max |e_y| {1e3 * m['full_run_max_position_error_m']:.2f} mm, max |e_K| "
+                             f"{m['full_run_max_stiffness_error_N_per_m']:.1f} N/m", indent="    "))
 
     for name in scenarios:
-        a, b = runs["improved"][name].signals, one_step[name].signals
+        a, b = every["nominal"]["improved"][name].signals, one_step[name].signals
         du = max(float(np.max(np.abs(a["u_P"] - b["u_P"]))), float(np.max(np.abs(a["u_N"] - b["u_N"]))))
         mb = metrics(one_step[name])
-        emit(f"  {name} improved, one-step route (law decoupled in the voltages, servovalves as MR): max |u "
-             f"difference| {du:.1e} V against the two-step route; max |e_y| "
-             f"{1e3 * mb['max_position_error_m']:.2f} mm, max |e_K| {mb['max_stiffness_error_N_per_m']:.1f} N/m")
+        emit(_wrap(f"{name} improved, nominal plant, one-step route (law decoupled in the voltages, servovalves "
+                   f"as MR): max |u difference| {du:.1e} V against the two-step route; max |e_y| "
+                   f"{1e3 * mb['max_position_error_m']:.2f} mm, max |e_K| {mb['max_stiffness_error_N_per_m']:.1f} N/m"))
 
     progress.stage("measured explanations (first-release plant, fig8)")
     explanations = explanation_runs(scenarios, params, duration=0.4 if args.quick else None)
@@ -752,15 +774,15 @@ def _run(args, out, err):
     for line in explanation_lines(explanations):
         emit(line)
 
-    heading("8. Open-loop inverse (feedforward only) vs closed loop (improved law)")
+    heading("8. Open-loop inverse (feedforward only) vs closed loop (improved law), drawn plant")
     for name in scenarios:
         o, c = opened[name].signals, closed[name].signals
-        emit(f"  {name}: open loop max |e_y| {1e3 * open_metrics[name]['max_position_error_m']:.2f} mm "
+        emit(_wrap(f"{name}: open loop max |e_y| {1e3 * open_metrics[name]['max_position_error_m']:.2f} mm "
              f"(final {1e3 * o['e_y'][-1]:+.2f} mm), max |e_K| {open_metrics[name]['max_stiffness_error_N_per_m']:.1f} N/m "
              f"(final {o['e_K'][-1]:+.1f} N/m); closed loop max |e_y| "
              f"{1e3 * closed_metrics[name]['max_position_error_m']:.2f} mm (final {1e3 * c['e_y'][-1]:+.2f} mm), "
              f"max |e_K| {closed_metrics[name]['max_stiffness_error_N_per_m']:.1f} N/m "
-             f"(final {c['e_K'][-1]:+.1f} N/m)")
+             f"(final {c['e_K'][-1]:+.1f} N/m)"))
     emit("  Without feedback the inverse alone drifts: the control model omits dry friction and the heat "
          "exchange,\n  and model (16) differs from the valve's characteristic; the feedback rejects these.")
 
@@ -768,14 +790,15 @@ def _run(args, out, err):
     emit(f"  plant built in {plant_time:.2f} s (once, shared by every run)")
     for law in CONTROLLERS:
         for name, run in runs[law].items():
-            emit(f"  {name} {law}: {run.t[-1] - run.t[0]:.2f} s simulated in {run.wall_time:.2f} s, "
+            emit(f"  {name} {law} (drawn plant): {run.t[-1] - run.t[0]:.2f} s simulated in {run.wall_time:.2f} s, "
                  f"real-time factor {run.real_time_factor:.2f}")
     for name, run in opened.items():
         emit(f"  {name} open loop: {run.t[-1] - run.t[0]:.2f} s simulated in {run.wall_time:.2f} s, "
              f"real-time factor {run.real_time_factor:.2f}")
 
     progress.stage(f"figures to {args.out}" + (f" and metrics to {args.json}" if args.json else ""))
-    written = write_figures(args.out, params=params, valve_model=valve, feasibility_results=list(feasible.values()),
+    written = write_figures(args.out, params=params, valve_model=valve_models["nominal"],
+                            feasibility_results=list(feasible.values()),
                             closed_runs=closed, open_runs=opened, reference_runs=runs["paper"])
     emit()
     emit("Figures: " + ", ".join(written.values()))
@@ -784,18 +807,22 @@ def _run(args, out, err):
         data["extra"] = {
             name: {
                 "controller": "improved",
+                "plant": f"drawn (seed {HEADLINE_SEED})",
                 "real_time_factor": closed[name].real_time_factor,
                 "wall_time_s": closed[name].wall_time,
                 "open_loop_real_time_factor": opened[name].real_time_factor,
                 "open_loop": {key: open_metrics[name][key] for key in METRIC_KEYS},
                 "paper_law": dict(run_metrics["paper"][name]),
                 "improved_law": dict(closed_metrics[name]),
-                "paper_outcome_met": verdicts[f"{name} improved"],
-                "paper_law_outcome_met": verdicts[f"{name} paper"],
+                "paper_outcome_met": verdicts[("drawn", name, "improved")],
+                "paper_law_outcome_met": verdicts[("drawn", name, "paper")],
+                "nominal_plant": {law: dict(every_metrics["nominal"][law][name]) for law in CONTROLLERS},
+                "nominal_plant_outcome_met": {law: verdicts[("nominal", name, law)] for law in CONTROLLERS},
                 "feasible": feasible[name].feasible,
             }
             for name in scenarios
         }
+        data["extra"]["drawn_plant"] = {"seed": HEADLINE_SEED, "draw": draw}
         data["extra"]["gains"] = {law: runs[law][next(iter(scenarios))].gains for law in CONTROLLERS}
         data["extra"]["explanations"] = [{"label": label, "lambda_K": lk, **m} for label, lk, m in explanations]
         data["extra"]["plant_build_s"] = plant_time

@@ -48,6 +48,8 @@ __all__ = [
     "perturbed_plant",
     "measured_valve_model",
     "draw_plant",
+    "draw_lines",
+    "HEADLINE_SEED",
     "robustness_run",
     "one_at_a_time",
     "monte_carlo",
@@ -282,6 +284,35 @@ def draw_plant(rng):
         draw.append((name, (float(rng.uniform(lo, hi)), float(rng.uniform(lo, hi))) if pair
                      else float(rng.uniform(lo, hi))))
     return tuple(draw)
+
+
+#: Seed of the main job's headline plant (one draw of :func:`draw_plant`).
+HEADLINE_SEED = 2003
+
+
+def _error_text(name, value):
+    unit = ERROR_RANGES[name][3]
+    scale, shown = {"Pa": (1e-3, "kPa"), "m": (1e3, "mm"), "V": (1.0, "V"), "": (100.0, "%")}[unit]
+    values = value if isinstance(value, (tuple, list)) else (value,)
+    text = " / ".join(f"{v * scale:+.3g}" for v in values)
+    return f"{text} {shown}" + (" (P / N)" if len(values) == 2 else "")
+
+
+def draw_lines(draw):
+    """The draw of a plant as short lines, ``name: value (description)``, at most 100 columns.
+
+    Examples
+    --------
+    >>> draw_lines({"M": 1.25, "position_offset": 1e-3})
+    ['M x1.25 (load mass)', 'position_offset +1 mm (position sensor zero offset)']
+    """
+    lines = []
+    for name, value in dict(draw).items():
+        if name in FACTOR_RANGES:
+            lines.append(f"{name} x{value:.3g} ({FACTOR_RANGES[name][0]})")
+        else:
+            lines.append(f"{name} {_error_text(name, value)} ({ERROR_RANGES[name][0]})")
+    return lines
 
 
 def _draws(runs, seed):

@@ -317,7 +317,9 @@ def metrics(run, *, settle=0.3, transient=None, u_max=10.0):
         ``tracking_saturation_fraction`` (the same from ``tracking_from_s``
         on), ``tracking_from_s`` (start of the max-error window),
         ``initial_max_position_error_m``, ``initial_max_stiffness_error_N_per_m``
-        (over the first ``tracking_from_s``; None when it is 0).
+        (over the first ``tracking_from_s``; None when it is 0),
+        ``full_run_max_position_error_m``, ``full_run_max_stiffness_error_N_per_m``
+        (over the whole run, ``t >= 0``).
     """
     t = run.t
     s = run.signals
@@ -358,4 +360,6 @@ def metrics(run, *, settle=0.3, transient=None, u_max=10.0):
         "tracking_from_s": float(transient),
         "initial_max_position_error_m": float(np.max(np.abs(s["e_y"][early]))) if early.any() else None,
         "initial_max_stiffness_error_N_per_m": float(np.max(np.abs(s["e_K"][early]))) if early.any() else None,
+        "full_run_max_position_error_m": float(np.max(np.abs(s["e_y"]))),
+        "full_run_max_stiffness_error_N_per_m": float(np.max(np.abs(s["e_K"]))),
     }

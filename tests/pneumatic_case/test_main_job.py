@@ -84,7 +84,8 @@ def test_main_job_reports(job):
 
 
 def test_main_job_shows_progress(job):
-    assert "[1/8]" in job["stderr"] and "[8/8]" in job["stderr"] and "100%" in job["stderr"]
+    assert "[1/9]" in job["stderr"] and "[9/9]" in job["stderr"] and "100%" in job["stderr"]
+    assert "/8]" not in job["stderr"] and "[10/" not in job["stderr"]
 
 
 def test_main_usage_error_exits_two(capsys):
