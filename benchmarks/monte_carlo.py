@@ -22,7 +22,7 @@ import time
 __all__ = ["benchmark", "main"]
 
 
-def benchmark(*, runs=50, laws=("paper", "improved"), workers=2, seed=0):
+def benchmark(*, runs=50, laws=("paper", "improved"), workers=2, seed=0, calibrated=True):
     """Time the Monte Carlo.
 
     Returns
@@ -34,7 +34,7 @@ def benchmark(*, runs=50, laws=("paper", "improved"), workers=2, seed=0):
         process and its finished workers: the work itself, whatever the
         load), ``cpu_s_per_run``, ``all_bounds_met`` (fraction per law).
     """
-    from pneumatic_case.robustness import RobustnessStudy, monte_carlo
+    from pneumatic_case.robustness import RobustnessStudy, _failures, monte_carlo
 
     def cpu():
         own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -43,14 +43,17 @@ def benchmark(*, runs=50, laws=("paper", "improved"), workers=2, seed=0):
     load_before = os.getloadavg()[0]
     cpu_before = cpu()
     start = time.perf_counter()
-    rows = monte_carlo(runs, laws=laws, seed=seed, workers=workers)
+    rows = monte_carlo(runs, laws=laws, seed=seed, workers=workers, calibrated=calibrated)
     wall = time.perf_counter() - start
     cpu_s = cpu() - cpu_before
     summary = RobustnessStudy([], rows, laws).monte_carlo_summary()
     return {"closed_loop_runs": len(rows), "plants": runs, "laws": list(laws), "workers": workers, "wall_s": wall,
             "runs_per_s": len(rows) / wall, "load_average": [load_before, os.getloadavg()[0]],
             "cpu_s": cpu_s, "cpu_s_per_run": cpu_s / len(rows),
-            "all_bounds_met": {law: s["fraction_all_met"] for law, s in summary.items()}}
+            "all_bounds_met": {law: s["fraction_all_met"] for law, s in summary.items()},
+            "calibrated": bool(calibrated), "summary": summary,
+            "failures": [{"draw": r["draw"], "law": r["law"], "missed": _failures(r)} for r in rows if not r["all_met"]],
+            "rows": rows}
 
 
 def main(argv=None):
@@ -60,11 +63,13 @@ def main(argv=None):
     parser.add_argument("--laws", default="paper,improved", help="comma-separated laws (default: paper,improved)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    parser.add_argument("--uncalibrated", action="store_true",
+                        help="the nominal model without the bench's calibration (default: calibrated)")
     args = parser.parse_args(argv)
     if args.runs < 1 or args.workers < 1:
         parser.error("--runs and --workers must be >= 1")
     laws = tuple(name.strip() for name in args.laws.split(",") if name.strip())
-    r = benchmark(runs=args.runs, laws=laws, workers=args.workers)
+    r = benchmark(runs=args.runs, laws=laws, workers=args.workers, calibrated=not args.uncalibrated)
     verdict = "under" if r["wall_s"] < 120.0 else "OVER"
     print(f"{r['closed_loop_runs']} closed-loop runs (5 s of figure 8 each; {r['plants']} plants x laws "
           f"{', '.join(r['laws'])}) on {r['workers']} workers: {r['wall_s']:.1f} s wall, {verdict} the 2 min target "
@@ -72,11 +77,14 @@ def main(argv=None):
     print(f"  CPU time {r['cpu_s']:.1f} s ({r['cpu_s_per_run']:.2f} s a run): {r['cpu_s'] / r['workers']:.1f} s of "
           f"wall time on {r['workers']} idle cores")
     for law, share in r["all_bounds_met"].items():
-        print(f"  {law}: every bound met in {100 * share:.0f} % of the runs")
+        print(f"  {law}: every bound met in {100 * share:.0f} % of the runs"
+              + (" (calibrated)" if r["calibrated"] else " (uncalibrated)"))
+    for failure in r["failures"]:
+        print(f"    plant {failure['draw']} {failure['law']}: {'; '.join(failure['missed'])}")
     if args.json:
         from bondgraph.files import write_atomic
 
-        write_atomic(args.json, json.dumps(r, indent=2) + "\n")
+        write_atomic(args.json, json.dumps(r, indent=2, default=list) + "\n")
         print(f"results written to {args.json}")
     return 0
 

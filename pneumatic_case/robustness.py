@@ -39,6 +39,7 @@ import numpy as np
 from bondgraph.exceptions import ModelError
 
 from .parameters import CylinderParameters
+from .calibration import measured_valve_model  # noqa: F401  (re-exported: the Monte Carlo's valve map)
 from .sweeps import run_sweep
 
 __all__ = [
@@ -134,37 +135,20 @@ def perturbed_plant(factors, nominal=None):
     return plant.with_errors(**{k: v for k, v in factors.items() if k in ERROR_RANGES})
 
 
-def measured_valve_model(plant_params, seed):
-    """The controller's valve model (16), fitted to bench flow measurements of the plant's own valve.
-
-    The flows come from the plant's valve (its dead band, null offset,
-    asymmetry) with the flow meter's noise
-    (:func:`~pneumatic_case.servovalve.bench_flow_measurements`, seeded):
-    the model is not the plant's law.
-
-    Examples
-    --------
-    >>> from pneumatic_case.plant import PlantParameters
-    >>> model = measured_valve_model(PlantParameters(), 0)
-    >>> model.pressure_range
-    (100000.0, 700000.0)
-    """
-    from .servovalve import bench_flow_measurements, fit_polynomial_model
-
-    cylinder = plant_params.cylinder
-    return fit_polynomial_model(cylinder, measured=bench_flow_measurements(cylinder, seed=seed))
-
-
-def _simulate(scenario, law, factors, seed, duration):
+def _simulate(scenario, law, factors, seed, duration, calibrated=True):
+    from .calibration import deployed_controller
     from .simulation import simulate
 
     nominal = CylinderParameters()
     plant_params = perturbed_plant(factors, nominal)
-    return simulate(scenario, params=nominal, plant_params=plant_params, controller=law, seed=seed,
-                    duration=duration, valve_model=measured_valve_model(plant_params, seed))
+    controller, calibration = deployed_controller(scenario, law, plant_params, seed, calibrated=calibrated,
+                                                  nominal=nominal)
+    run = simulate(scenario, params=controller.params, plant_params=plant_params, controller=controller, seed=seed,
+                   duration=duration)
+    return run, calibration
 
 
-def robustness_run(scenario_name, law, factors, seed, duration=None):
+def robustness_run(scenario_name, law, factors, seed, duration=None, calibrated=True):
     """One closed-loop run against a perturbed plant, judged against the paper's bounds (a sweep task).
 
     Parameters
@@ -177,11 +161,17 @@ def robustness_run(scenario_name, law, factors, seed, duration=None):
         Seed of the plant's random parts (sensor noise), when it has any.
     duration : float, optional
         Shorter horizon than the scenario's (tests, quick runs).
+    calibrated : bool, optional
+        True (default): the deployed controller, built from the bench's
+        calibration and identification of this plant
+        (:func:`pneumatic_case.calibration.deployed_controller`); False: the
+        nominal model (the valve map still measured).
 
     Returns
     -------
     dict
-        ``scenario, law, factors, seed``, the :func:`~pneumatic_case.simulation.metrics`
+        ``scenario, law, factors, seed, calibrated, calibration`` (the
+        identified values, or None), the :func:`~pneumatic_case.simulation.metrics`
         under ``metrics``, ``met`` (criterion -> True/False/None),
         ``all_met``, ``saturated_fraction`` (samples with an input at the
         limit), the errors of the initial convergence left out of the
@@ -197,13 +187,14 @@ def robustness_run(scenario_name, law, factors, seed, duration=None):
     if scenario_name not in known:
         raise ModelError(f"unknown scenario {scenario_name!r} (known: {', '.join(known)})")
     factor_map = _check_factors(factors)
-    run = _simulate(known[scenario_name], law, factor_map, int(seed), duration)
+    run, calibration = _simulate(known[scenario_name], law, factor_map, int(seed), duration, bool(calibrated))
     m = metrics(run)
     _, verdicts = results_table({scenario_name: m}, criteria=JOB_CRITERIA)
     met = verdicts[scenario_name]
     ratios = [m[key] / bound for key, _, kind, bound, _, _ in PAPER_OUTCOME
               if kind in ("<", "<=") and m.get(key) is not None]
     return {"scenario": scenario_name, "law": law, "factors": dict(factor_map), "seed": int(seed),
+            "calibrated": bool(calibrated), "calibration": None if calibration is None else calibration.as_dict(),
             "metrics": {k: m[k] for k in METRICS}, "met": met,
             "all_met": all(v is not False for v in met.values()),
             "saturated_fraction": m["input_saturation_fraction"],
@@ -213,7 +204,7 @@ def robustness_run(scenario_name, law, factors, seed, duration=None):
 
 
 def one_at_a_time(*, perturbations=None, laws=None, scenario_names=("fig7", "fig8"), duration=None, seed=0,
-                  executor=None, workers=None, progress=None):
+                  executor=None, workers=None, progress=None, calibrated=True):
     """Each factor changed alone on the plant: one row per (factor, value, law, scenario).
 
     Parameters
@@ -253,7 +244,7 @@ def one_at_a_time(*, perturbations=None, laws=None, scenario_names=("fig7", "fig
         factors = () if name is None else ((name, factor),)
         for law in laws:
             for scenario_name in scenario_names:
-                tasks.append((scenario_name, law, factors, int(seed), duration))
+                tasks.append((scenario_name, law, factors, int(seed), duration, bool(calibrated)))
                 labels.append((name, factor))
     rows = run_sweep(robustness_run, tasks, executor=executor, workers=workers, progress=progress)
     return [dict(row, parameter=name, factor=factor) for row, (name, factor) in zip(rows, labels)]
@@ -321,7 +312,7 @@ def _draws(runs, seed):
 
 
 def monte_carlo(runs=50, *, laws=None, scenario_name="fig8", duration=None, seed=0, executor=None, workers=None,
-                progress=None):
+                progress=None, calibrated=True):
     """Every factor drawn at once (log-uniform in :data:`FACTOR_RANGES`' ranges), seeded.
 
     The same draws are used for every law, so the laws are compared on the
@@ -354,7 +345,7 @@ def monte_carlo(runs=50, *, laws=None, scenario_name="fig8", duration=None, seed
     tasks, index = [], []
     for i, factors in enumerate(draws):
         for law in laws:
-            tasks.append((scenario_name, law, factors, int(seed) + i, duration))
+            tasks.append((scenario_name, law, factors, int(seed) + i, duration, bool(calibrated)))
             index.append(i)
     rows = run_sweep(robustness_run, tasks, executor=executor, workers=workers, progress=progress)
     return [dict(row, draw=i) for row, i in zip(rows, index)]
@@ -535,7 +526,7 @@ class RobustnessStudy:
 
 
 def robustness_study(*, runs=50, perturbations=None, laws=None, duration=None, seed=0, executor=None,
-                     workers=None, one_at_a_time_scenarios=("fig7", "fig8"), progress=None):
+                     workers=None, one_at_a_time_scenarios=("fig7", "fig8"), progress=None, calibrated=True):
     """Both studies, one after the other, through the same executor.
 
     Parameters
@@ -565,7 +556,7 @@ def robustness_study(*, runs=50, perturbations=None, laws=None, duration=None, s
     laws = tuple(laws) if laws is not None else LAWS
     oat = one_at_a_time(perturbations=perturbations, laws=laws, scenario_names=one_at_a_time_scenarios,
                         duration=duration, seed=seed, executor=executor, workers=workers,
-                        progress=report("one at a time"))
+                        progress=report("one at a time"), calibrated=calibrated)
     mc = (monte_carlo(runs, laws=laws, duration=duration, seed=seed, executor=executor, workers=workers,
-                      progress=report("Monte Carlo")) if runs else [])
+                      progress=report("Monte Carlo"), calibrated=calibrated) if runs else [])
     return RobustnessStudy(oat, mc, laws)
