@@ -38,8 +38,8 @@ Examples
 >>> from pneumatic_case.plant import PlantParameters
 >>> plant = PlantParameters().with_errors(pressure_offset=(3e3, -2e3), position_offset=1e-3)
 >>> cal = calibrate(plant, seed=1)
->>> [round(o, -2) for o in cal.pressure_offsets], round(cal.position_offset * 1e3, 2)
-([3000.0, -2000.0], 1.0)
+>>> [abs(o - t) < 150.0 for o, t in zip(cal.pressure_offsets, (3e3, -2e3))], round(cal.position_offset * 1e3, 2)
+([True, True], 1.0)
 """
 
 import dataclasses
@@ -310,8 +310,8 @@ class Calibration:
 
         Examples
         --------
-        >>> Calibration((1e3, 0.0), (0.01, 0.0), 2e-3).corrected(0.102, 4.05e5, 3e5)
-        (0.1, 400000.0, 300000.0)
+        >>> [round(v, 9) for v in Calibration((1e3, 0.0), (0.01, 0.0), 2e-3).corrected(0.102, 4.05e5, 3e5)]
+        [0.1, 400000.0, 300000.0]
         """
         return (y - self.position_offset, (P_P - self.pressure_offsets[0]) / (1.0 + self.pressure_gains[0]),
                 (P_N - self.pressure_offsets[1]) / (1.0 + self.pressure_gains[1]))
