@@ -28,6 +28,7 @@ from .derivation import expand_time_derivatives, substitute_in_order
 from .elements import Detector, t
 from .exceptions import EquationError, ModelError
 from .relations import Dt
+from .signal_table import SignalTable
 
 __all__ = [
     "StateEquations",
@@ -341,14 +342,17 @@ class StateEquations:
             vals = h(sol.t[i], sol.y[:, i], uvals[:, i] if ufuncs else None)
             for k in outs:
                 outs[k][i] = vals[k]
-        return SimulationResult(sol.t, sol.y, [s.name for s in self.states], outs, uvals,
-                                [u.name for u in self.inputs])
+        result = SimulationResult(sol.t, sol.y, [s.name for s in self.states], outs, uvals,
+                                  [u.name for u in self.inputs])
+        result.units = dict(self.graph.units)
+        return result
 
 
-class SimulationResult:
+class SimulationResult(SignalTable):
     """Time, states, outputs and inputs of a simulation, with label access.
 
-    ``result["q_C1"]`` gives a state, an output or an input by name.
+    ``result["q_C1"]`` gives a state, an output or an input by name;
+    ``plot()`` and ``to_pandas()`` come from :class:`~bondgraph.signal_table.SignalTable`.
     """
 
     def __init__(self, time, states, state_names, outputs, inputs, input_names):
@@ -359,6 +363,14 @@ class SimulationResult:
         self.u = inputs
         self.input_names = input_names
 
+    def signal_columns(self):
+        """States, then outputs, then inputs: name -> array."""
+        columns = {name: self.x[i] for i, name in enumerate(self.state_names)}
+        columns.update(self.outputs)
+        columns.update({name: self.u[i] for i, name in enumerate(self.input_names)
+                        if name not in columns})
+        return columns
+
     def __getitem__(self, name):
         if name in self.state_names:
             return self.x[self.state_names.index(name)]
@@ -366,7 +378,7 @@ class SimulationResult:
             return self.outputs[name]
         if name in self.input_names:
             return self.u[self.input_names.index(name)]
-        raise KeyError(name)
+        return self.signal_columns()[self._resolve(name)]
 
     def __repr__(self):
         return f"<SimulationResult {self.t.size} samples: {', '.join(self.state_names)}>"

@@ -72,13 +72,13 @@ KNOWN_CONSTANTS = {"pi": sympy.pi, "E": sympy.E}
 #: Exact rationals are limited to this many bits (about 1e154): sympy's exact
 #: arithmetic on huge numbers (roots, factoring, evalf) can take minutes.
 _MAX_NUMBER_BITS = 512
-#: Largest |x| accepted in exp(x) (and sinh, cosh, numeric powers) for numeric x:
+#: Largest abs(x) accepted in exp(x) (and sinh, cosh, numeric powers) for numeric x:
 #: towers such as pi**(pi**(pi**10)) make sympy's evalf, hence sign or Max, hang.
 _MAX_GROWTH = 10_000
 _SNIPPET_LENGTH = 40
 
 #: A numeric exponent of an expression of variables is a rational p/q (a
-#: decimal counts as the fraction it writes, 1.5 = 3/2) with |p| and q at
+#: decimal counts as the fraction it writes, 1.5 = 3/2) with abs(p) and q at
 #: most this: ``(f + 1)**(10**9)`` or ``f**1.234567891`` would make law
 #: inversion and simplification expand or factor huge polynomials.
 MAX_EXPONENT = 100

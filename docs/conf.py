@@ -49,5 +49,6 @@ nb_execution_show_tb = True
 
 html_theme = "alabaster"
 html_static_path = []
+templates_path = ["_templates"]
 html_title = "bondgraph-inversion"
 suppress_warnings = ["myst.header"]

@@ -28,6 +28,7 @@ from bondgraph.equations import state_equations
 from bondgraph.exceptions import BondGraphError, InversionError
 
 from .flatness import lie_analysis
+from .notation import format_expression
 from .paths import CausalGraph
 
 __all__ = ["StructuralReport", "analyze"]
@@ -147,13 +148,13 @@ class StructuralReport:
         if self.inverse is not None:
             lines.append("  inverse model:")
             for k, v in self.inverse.inputs.items():
-                lines.append(f"    {k} = {v}")
+                lines.append(f"    {k} = {format_expression(v)}")
                 if k in self.inverse.conditions:
-                    lines.append(f"      (exists where {self.inverse.conditions[k]} != 0)")
+                    lines.append(f"      (exists where {format_expression(self.inverse.conditions[k])} != 0)")
             if self.inverse.zero_dynamics:
                 lines.append("  zero dynamics:")
                 for z, rate in self.inverse.zero_dynamics.items():
-                    lines.append(f"    d{z}/dt = {rate}")
+                    lines.append(f"    d{z}/dt = {format_expression(rate)}")
         for n in self.notes:
             lines.append(f"  note: {n}")
         for point in [p for p in [getattr(self, "operating_point", None)] if p is not None] + list(
@@ -161,6 +162,30 @@ class StructuralReport:
             lines.extend("  " + line for line in str(point).splitlines())
         lines.append(self.feedforward)
         return "\n".join(lines)
+
+
+    def _repr_html_(self):
+        """Notebook display: a summary table, then the full text (see :func:`__str__`)."""
+        import html
+
+        rows = [("model", self.model), ("inputs", ", ".join(self.inputs)), ("outputs", ", ".join(self.outputs)),
+                ("states", self.n_states), ("structurally invertible", "yes" if self.invertible else "no")]
+        if self.invertible:
+            rows += [("orders", ", ".join(f"{k}: {v}" for k, v in (self.orders or {}).items())),
+                     ("total order", self.total_order), ("flat", "yes" if self.flat else "no"),
+                     ("zero dynamics dimension", self.zero_dynamics_dimension)]
+        else:
+            rows.append(("reason", self.reason))
+        body = "".join(f"<tr><th style='text-align:left'>{html.escape(str(k))}</th>"
+                       f"<td style='text-align:left'>{html.escape(str(v))}</td></tr>" for k, v in rows)
+        return (f"<table>{body}</table><details><summary>full report</summary>"
+                f"<pre>{html.escape(str(self))}</pre></details>")
+
+    def _repr_latex_(self):
+        """The inverse model's equations in LaTeX (the text report when there is none)."""
+        if self.inverse is None:
+            return None
+        return self.inverse._repr_latex_()
 
 
 def _paired_paths(cg, pairing):

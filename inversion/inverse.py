@@ -34,8 +34,10 @@ from bondgraph.exceptions import (
 )
 from bondgraph.numeric_checks import substitute_parameters
 from bondgraph.relations import ports_of, solve_one
+from bondgraph.signal_table import SignalTable
 
 from .bicausal import bicausal_assignment, output_function
+from .notation import format_expression, latex_expression
 from .paths import CausalGraph
 
 __all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list",
@@ -484,7 +486,9 @@ class InverseModel:
             results[label] = vals
         for z in zsyms:
             results[str(z)] = zvals[z]
-        return InverseEvaluation(time, results)
+        evaluation = InverseEvaluation(time, results)
+        evaluation.units = dict(self.graph.units)
+        return evaluation
 
     def _integrate_zero_dynamics(self, trajectories, time, dsyms, pvals, z0, rtol, atol):
         from scipy.integrate import solve_ivp
@@ -615,36 +619,67 @@ class InverseModel:
         for name, order in self.known_input_orders.items():
             lines.append(f"  {differentiability(name, order, known=True)}")
         for k, v in self.inputs.items():
-            lines.append(f"  {k} = {v}")
+            lines.append(f"  {k} = {format_expression(v)}")
         for k, v in self.states.items():
-            lines.append(f"  (state) {k} = {v}")
+            lines.append(f"  (state) {k} = {format_expression(v)}")
         if self.zero_dynamics:
             lines.append(f"  zero dynamics ({len(self.zero_dynamics)} states):")
             for k, v in self.zero_dynamics.items():
-                lines.append(f"    d{k}/dt = {v}")
+                lines.append(f"    d{k}/dt = {format_expression(v)}")
         else:
             lines.append("  no zero dynamics: the outputs are flat")
         return "\n".join(lines)
+
+    def _repr_latex_(self):
+        """Notebook display: inputs, fixed states and zero dynamics as aligned equations.
+
+        Derivatives follow :func:`inversion.notation.set_derivative_notation`
+        (dots or primes; sympy's own form by default).
+        """
+        from sympy.printing.latex import latex
+
+        def name(text):
+            return latex(sympy.Symbol(text))
+
+        rows = [f"{name(k)} &= {latex_expression(v)}" for k, v in self.inputs.items()]
+        rows += [f"{name(k)} &= {latex_expression(v)}" for k, v in self.states.items()]
+        rows += [rf"\frac{{d{name(str(k))}}}{{dt}} &= {latex_expression(v)}" for k, v in self.zero_dynamics.items()]
+        return "$\\begin{aligned}" + r" \\ ".join(rows) + "\\end{aligned}$"
+
+    def _repr_html_(self):
+        """Notebook display as HTML: the equations (MathJax) under a one-line summary."""
+        import html
+
+        summary = (f"Inverse model of {html.escape(repr(self.graph.name))}: outputs "
+                   f"{html.escape(', '.join(self.outputs))}; orders "
+                   f"{html.escape(', '.join(f'{k} {v}' for k, v in self.orders.items()))}; "
+                   + ("flat" if self.is_flat else f"{len(self.zero_dynamics)} zero-dynamics state(s)"))
+        return f"<p>{summary}</p>{self._repr_latex_()}"
 
     def __repr__(self):
         return f"<InverseModel {self.graph.name!r}: {', '.join(self.inputs)} from {', '.join(self.outputs)}>"
 
 
-class InverseEvaluation:
+class InverseEvaluation(SignalTable):
     """Values of an inverse model along trajectories, with limit checks.
 
-    ``ev["u"]`` gives an array; :meth:`check_limits` reports excursions.
+    ``ev["u"]`` gives an array (``ev["Q_effort"]`` for ``ev["Q.effort"]``);
+    :meth:`check_limits` reports excursions; ``plot()`` and ``to_pandas()``
+    come from :class:`~bondgraph.signal_table.SignalTable`.
     """
 
     def __init__(self, time, values):
         self.t = time
         self.values = values
 
+    def signal_columns(self):
+        """Every result: name -> array."""
+        return self.values
+
     def __getitem__(self, name):
-        try:
+        if name in self.values:
             return self.values[name]
-        except KeyError:
-            raise KeyError(f"{name!r} (known: {', '.join(self.values)})") from None
+        return self.values[self._resolve(name)]
 
     def keys(self):
         return self.values.keys()
