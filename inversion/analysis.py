@@ -102,6 +102,10 @@ class StructuralReport:
             "known_inputs": self.known_inputs_description(),
             "notes": self.notes,
         }
+        point = getattr(self, "operating_point", None)
+        d["operating_point"] = point.as_dict() if point is not None else None
+        d["other_operating_points"] = [p.as_dict() for p in getattr(self, "other_operating_points", [])]
+        d["feedforward"] = self.feedforward
         return d
 
     def known_inputs_description(self):
@@ -115,6 +119,16 @@ class StructuralReport:
         if self.inverse is not None:
             return self.inverse.known_inputs_description()
         return {name: {"order": None, "derivatives": None, "arguments": None} for name in self.known_inputs}
+
+    @property
+    def feedforward(self):
+        """What the inverse is good for, one line (see :func:`inversion.zero_dynamics.feedforward_verdict`)."""
+        from .zero_dynamics import feedforward_verdict
+
+        if not self.invertible:
+            return "usable as a feedforward: no (not invertible)"
+        point = getattr(self, "operating_point", None)
+        return feedforward_verdict(self.flat, point.verdict if point is not None else None)
 
     def to_json(self, **kwargs):
         return json.dumps(self.as_dict(), **kwargs)
@@ -169,6 +183,10 @@ class StructuralReport:
                     lines.append(f"    d{z}/dt = {rate}")
         for n in self.notes:
             lines.append(f"  note: {n}")
+        for point in [p for p in [getattr(self, "operating_point", None)] if p is not None] + list(
+                getattr(self, "other_operating_points", [])):
+            lines.extend("  " + line for line in str(point).splitlines())
+        lines.append(self.feedforward)
         return "\n".join(lines)
 
 
@@ -197,7 +215,8 @@ def _paired_paths(cg, pairing):
     return best
 
 
-def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_inverse=True):
+def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_inverse=True, at=None,
+            start=None):
     """Analyse whether *outputs* can be tracked with *inputs*.
 
     Parameters
@@ -213,6 +232,13 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
         Also compute relative degrees by Lie derivatives.
     derive_inverse : bool
         Derive the inverse model when possible (outputs all detectors).
+    at : mapping name -> number, optional
+        Constant outputs (known inputs, parameter overrides): the report then
+        holds the operating point there and its minimum-phase verdict (see
+        :mod:`inversion.operating_point`; the first equilibrium in
+        ``operating_point``, the others in ``other_operating_points``).
+    start : mapping, optional
+        A start for the numeric search of the operating point.
 
     Returns
     -------
@@ -322,8 +348,14 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
         if signal is not None:
             inverted.add(signal.name)
     known_inputs = [name for name in bg.input_names() if name not in inverted]
+    points = []
+    if at is not None and inverse is not None:
+        points = inverse.operating_points(at, start=start)
+    elif at is not None:
+        notes.append("no operating point: the inverse model was not derived")
     return StructuralReport(
         known_inputs=known_inputs,
+        operating_point=points[0] if points else None, other_operating_points=points[1:],
         model=bg.name, n_states=n, states=states, inputs=inputs, outputs=outputs,
         pair_paths=pair_paths, path_set=ps, invertible=invertible, total_order=total,
         flat=flat, zero_dynamics_dimension=zdim, zero_dynamics_storage=carriers,
