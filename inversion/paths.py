@@ -31,6 +31,8 @@ from bondgraph.causal_model import CausalModel
 from bondgraph.elements import MGY, MR, MTF, Detector, Source, Storage, to_expression
 from bondgraph.exceptions import InversionError, ModelError
 
+from .arguments import name_list
+
 __all__ = ["CausalPath", "CausalGraph", "PathSet"]
 
 
@@ -263,6 +265,7 @@ class CausalGraph:
 
     def all_pairs(self, inputs, outputs):
         """Least-order path for every (input, output) pair (None where no path)."""
+        inputs, outputs = name_list(inputs, "inputs", "all_pairs"), name_list(outputs, "outputs", "all_pairs")
         return {(i, o): self.shortest_path(i, o) for i in inputs for o in outputs}
 
     def disjoint_paths(self, inputs, outputs):
@@ -272,6 +275,8 @@ class CausalGraph:
         -------
         PathSet
         """
+        inputs = name_list(inputs, "inputs", "disjoint_paths")
+        outputs = name_list(outputs, "outputs", "disjoint_paths")
         g = self.graph
         flow = nx.DiGraph()
         src, snk = ("__S",), ("__T",)
