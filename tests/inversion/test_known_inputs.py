@@ -155,19 +155,37 @@ def test_c_takes_the_base_acceleration_and_agrees_with_the_hand_derivation(argum
         assert function(*row)["F"] == pytest.approx(hand_force_from_spring_force(*row), rel=1e-12)
 
 
-def test_a_parameter_named_like_a_known_input_derivative_gets_another_name():
-    bg = BondGraph("base", parameters={"m": m, "k_s": k_s, "v_b_d1": b})
-    bg.add(Sf("v_b"), Se("F"), ZeroJunction("J0"), OneJunction("Jrel"), ZeroJunction("Js"),
-           C("k", parameter="1/k_s"), De("Fs"), R("b", parameter="v_b_d1"), OneJunction("Jm"),
+def built_base_motion(base="v_b", damping="b"):
+    """base_motion.toml built in code, with the base velocity and the damping parameter renamed."""
+    bg = BondGraph("base", parameters={"m": m, "k_s": k_s, damping: b})
+    bg.add(Sf(base), Se("F"), ZeroJunction("J0"), OneJunction("Jrel"), ZeroJunction("Js"),
+           C("k", parameter="1/k_s"), De("Fs"), R("b", parameter=damping), OneJunction("Jm"),
            I("m", parameter="m"), Df("v"))
-    for a, c in [("v_b", "J0"), ("J0", "Jrel"), ("Jrel", "Js"), ("Js", "k"), ("Js", "Fs"), ("Jrel", "b"),
+    for a, c in [(base, "J0"), ("J0", "Jrel"), ("Jrel", "Js"), ("Js", "k"), ("Js", "Fs"), ("Jrel", "b"),
                  ("J0", "Jm"), ("F", "Jm"), ("Jm", "m"), ("Jm", "v")]:
         bg.connect(a, c)
-    inv = inversion.invert(bg, ["F"], ["Fs"])
+    return bg
+
+
+def test_a_parameter_named_like_a_known_input_derivative_gets_another_name():
+    inv = inversion.invert(built_base_motion(damping="v_b_d1"), ["F"], ["Fs"])
     f = inv.to_numpy(bind_parameters=False)
     assert f.arguments == ["Fs", "Fs_d1", "Fs_d2", "v_b", "v_b_d1", "k_s", "m", "v_b_d1_2"]
     row = random_points(inv, n=1, seed=7)[0]
     assert float(f(*row, k_s, m, b)["F"]) == pytest.approx(hand_force_from_spring_force(*row))
+
+
+@pytest.mark.parametrize("base, arguments", [
+    ("Fs_d1", ["Fs", "Fs_d1", "Fs_d2", "Fs_d1_2", "Fs_d1_d1"]),   # named like an output derivative
+    ("float", ["Fs", "Fs_d1", "Fs_d2", "float_", "float_d1"]),    # a builtin
+])
+def test_a_known_input_named_like_something_else_gets_its_own_argument(base, arguments):
+    inv = inversion.invert(built_base_motion(base=base), ["F"], ["Fs"])
+    f = inv.to_numpy()
+    assert f.arguments == arguments
+    row = random_points(inv, n=1, seed=8)[0]
+    assert float(f(*row)["F"]) == pytest.approx(hand_force_from_spring_force(*row))
+    assert inversion.inverse_to_c(inv).functions["inverse"].arguments[3][1] != "Fs_d1"
 
 
 # ------------------------------------------------------------------ along trajectories
