@@ -3,8 +3,10 @@
 :func:`inverse_to_c` turns an :class:`~inversion.inverse.InverseModel` into a
 C99 header and source (a :class:`CModule`): one function computing every
 result of the inverse (the inputs, the port variables of the input sources
-and the states fixed by the outputs) from the outputs, their derivatives and
-the zero-dynamics states; one computing the zero-dynamics rates when there
+and the states fixed by the outputs) from the outputs, their derivatives, the
+known inputs (the model's signals that are not inverted, with the
+derivatives of them the inverse needs: ``d``, ``d_d1``, ..., listed in the
+header) and the zero-dynamics states; one computing the zero-dynamics rates when there
 are any; optionally the forward state equations (state rates and detector
 outputs).  The expressions are reduced by ``sympy.cse`` and printed by
 sympy's C99 printer; this module writes only the glue:

@@ -828,7 +828,9 @@ def inverse_to_source(inverse, path=None, *, parameters=None, bind_parameters=Tr
 
     The module defines ``inverse_<model>`` (see :func:`inverse_to_numpy`),
     ``zero_dynamics_<model>`` for a model with zero dynamics, and the
-    tuples ``ARGUMENTS`` and ``ZERO_DYNAMICS_STATES``.
+    tuples ``ARGUMENTS`` (the outputs and their derivatives, the known
+    inputs and theirs, the zero-dynamics states: the docstring says which
+    is which) and ``ZERO_DYNAMICS_STATES``.
 
     Examples
     --------
