@@ -345,3 +345,22 @@ def test_the_readme_worked_example_is_what_the_code_prints(capsys):
     assert main(["report", str(EXAMPLE), "--inputs", "F", "--outputs", "Fs", "--json"]) == 0
     known = json.loads(capsys.readouterr().out)["known_inputs"]
     assert f'"known_inputs": {json.dumps(known)}' in section
+
+
+def test_the_forward_model_driven_by_the_inverse_and_the_base_tracks_the_spring_force():
+    """Round trip through simulation: F from the generated inverse, v_b the same trajectory."""
+    bg = base_motion()
+    inv = inversion.invert(bg, ["F"], ["Fs"])
+    f = inv.to_numpy()
+    force = rest_to_rest(0.0, 1.0, 0.0, 2.0, smoothness=3)
+    base = rest_to_rest(0.2, 0.9, 0.3, -0.4, smoothness=2)
+
+    def F(time):
+        return float(f(*[force(time, derivative=k) for k in range(3)],
+                       *[base(time, derivative=k) for k in range(2)])["F"])
+
+    x0 = {"q_k": 0.0, "p_m": m * (0.3 - 0.0 / k_s)}   # the states the inverse fixes at t = 0
+    time = np.linspace(0.0, 1.2, 25)
+    run = bondgraph.state_equations(bg).simulate((0.0, 1.2), x0, inputs={"F": F, "v_b": lambda tt: base(tt)},
+                                                 t_eval=time, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(k_s * run["q_k"], force(time), atol=1e-6)
