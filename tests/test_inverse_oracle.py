@@ -753,8 +753,8 @@ def round_trip(bg, inputs, outputs, states, input_values, *, rtol=1e-9, what="ro
             known[z] = evaluate(dependent[z].xreplace(values), {**{sympy.Symbol(k): v for k, v in states.items()},
                                                                **{sympy.Symbol(k): v[0] for k, v in input_values.items()}})
     for name, derivatives in input_values.items():
-        if name not in inputs:
-            known[sympy.Symbol(name)] = derivatives[0]
+        if name not in inputs:  # a known input: the function d(t) in the inverse
+            known[sympy.Symbol(name)] = known[sympy.Function(name)(t)] = derivatives[0]
             for k in range(1, len(derivatives)):
                 known[sympy.Function(name)(t).diff(t, k)] = derivatives[k]
     for name in inputs:
