@@ -51,7 +51,8 @@ from .elements import ELEMENT_TYPES
 from .exceptions import ExpressionError, ModelError
 
 __all__ = [
-    "SEPARATOR", "MAX_COMPONENT_DEPTH", "MAX_INSTANCES", "ComponentError", "Instance",
+    "SEPARATOR", "MAX_COMPONENT_DEPTH", "MAX_INSTANCES", "MAX_COMPONENT_BYTES",
+    "MAX_COMPONENT_ELEMENTS", "ComponentError", "Instance",
     "add_instance", "flat_name", "path_of", "part_problems",
 ]
 
@@ -61,6 +62,12 @@ SEPARATOR = "__"
 MAX_COMPONENT_DEPTH = 8
 #: Most instances in one flattened model, counting nested ones.
 MAX_INSTANCES = 20_000
+#: Most elements made by flattening while one model file is read, counting
+#: the instances inside parts (each part file is read and flattened once).
+MAX_COMPONENT_ELEMENTS = 40_000
+#: Most bytes of component files read for one model (each file is read once,
+#: and each is also bounded like any model file).
+MAX_COMPONENT_BYTES = 8_000_000
 
 _INSTANCE_RE = re.compile(r"^[A-Za-z](?:[A-Za-z0-9]|_(?!_))*$")
 
@@ -214,26 +221,28 @@ def _override(name, key, value, outer):
     return expr
 
 
-def _renamer(prefix, mapping):
-    names = {str(k): v for k, v in mapping.items()}
+_FILE_KEYS = {}
 
+
+def _copy_element(element, new_name, prefix, mapping, names):
+    """*element* under *new_name* with every global name of its laws renamed.
+
+    *mapping* maps global symbols to their flat symbol or override
+    expression, *names* global names to flat names (one table per instance).
+    """
     def rename_name(text):
-        value = names.get(text)
-        return value.name if isinstance(value, sympy.Symbol) else prefix + text
+        return names.get(text, prefix + text)
 
     def rename(value):
         if isinstance(value, sympy.Basic):
             return value.xreplace(mapping)
         return value
 
-    return rename, rename_name
-
-
-def _copy_element(element, new_name, prefix, mapping):
-    """*element* under *new_name* with every global name of its laws renamed."""
-    rename, rename_name = _renamer(prefix, mapping)
     attributes = dict(element.attributes())
-    keys = type(element).file_keys() or ()
+    cls = type(element)
+    if cls not in _FILE_KEYS:
+        _FILE_KEYS[cls] = cls.file_keys() or ()
+    keys = _FILE_KEYS[cls]
     if ("parameter" in keys and "law" not in attributes
             and isinstance(getattr(element, "parameter", None), sympy.Basic)):
         attributes["parameter"] = element.parameter
@@ -315,7 +324,8 @@ def add_instance(bg, name, part, parameters=None, *, source=None):
     if clash:
         raise ComponentError(f"instance '{name}': name(s) {', '.join(clash[:5])} already used in "
                              f"model '{bg.name}'")
-    copies = [_copy_element(e, prefix + e.name, prefix, mapping) for e in part]
+    names = {str(k): v.name for k, v in mapping.items() if isinstance(v, sympy.Symbol)}
+    copies = [_copy_element(e, prefix + e.name, prefix, mapping, names) for e in part]
     instance = Instance(name, part.copy(), {k: given[k] if isinstance(given[k], sympy.Basic)
                                             else overrides[k] for k in given}, source)
     for fname in sorted(part.functions - bg.functions):

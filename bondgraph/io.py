@@ -547,13 +547,15 @@ class _Context:
     the instances and elements made so far in the whole model.
     """
 
-    def __init__(self, folder, stack=(), cache=None):
+    def __init__(self, folder, stack=(), cache=None, budget=None):
         self.folder = folder
         self.stack = tuple(stack)
         self.cache = {} if cache is None else cache
+        self.budget = {"bytes": 0} if budget is None else budget
+        self.failures = self.budget.setdefault("failures", {})
 
     def entering(self, path):
-        return _Context(os.path.dirname(path), self.stack + (path,), self.cache)
+        return _Context(os.path.dirname(path), self.stack + (path,), self.cache, self.budget)
 
 
 class _Reader:
@@ -565,6 +567,7 @@ class _Reader:
         self.problems = []  # (place, text)
         self.units = {}
         self.failed_instances = set()
+        self.reported = set()  # component files whose refusal this reading has reported
         self._functions_cache = None
 
     # -- problems ---------------------------------------------------------
@@ -774,11 +777,32 @@ class _Reader:
             return None
         entry.path = path
         if path in self.context.cache:
-            return self.context.cache[path]
+            part = self.context.cache[path]
+            if part is None and path not in self.reported:  # refused already: say so once
+                self.reported.add(path)
+                self.problem(place, f"{shown} cannot be used: {self.context.failures[path]}")
+            return part
+        self.context.cache[path] = None  # until it is read successfully
+        self.context.failures[path] = "it was refused (see the first problem)"
+        from .components import MAX_COMPONENT_BYTES
+
+        try:
+            self.context.budget["bytes"] += os.stat(path).st_size
+        except OSError as error:
+            self.problem(place, f"{shown}: {error.strerror or error}")
+            return None
+        if self.context.budget["bytes"] > MAX_COMPONENT_BYTES:
+            self.problem(place, f"{shown}: the component files of this model hold more than "
+                                f"{MAX_COMPONENT_BYTES} bytes in all")
+            return None
         try:
             part = load(path, _context=self.context)
         except ModelFileError as error:
-            self.problem(place, f"in {shown}: {error}")
+            problems = getattr(error, "problems", None) or [str(error)]
+            more = f" (and {len(problems) - 1} more problem(s))" if len(problems) > 1 else ""
+            self.context.failures[path] = problems[0] + more
+            self.reported.add(path)
+            self.problem(place, f"in {shown}: {problems[0]}{more}")
             return None
         except OSError as error:
             self.problem(place, f"{shown}: {error.strerror or error}")
@@ -790,8 +814,18 @@ class _Reader:
         return part
 
     def _instantiate(self, bg, entry):
+        from . import components
         from .components import ComponentError
 
+        made = self.context.budget.get("made", 0) + len(entry.part.graph)
+        self.context.budget["made"] = made
+        if made > components.MAX_COMPONENT_ELEMENTS:
+            line = self.lines.table("component", entry.index - 1)
+            self.failed_instances.add(entry.name)
+            self.problem(f"line {line}" if line else "",
+                         f"instance '{entry.name}': the components of this model make more than "
+                         f"{components.MAX_COMPONENT_ELEMENTS} elements in all")
+            return
         source = (("library", entry.where) if entry.kind == "library"
                   else ("file", entry.where, entry.path))
         try:

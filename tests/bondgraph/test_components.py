@@ -379,3 +379,43 @@ def test_port_errors_name_the_model():
         part.add_port("c", "nothing")
     with pytest.raises(ModelError):
         loads('[[element]]\nname = "Z"\ntype = "0"\n[[port]]\nname = "a"\nelement = "Y"\n')
+
+
+# ------------------------------------------------------------- hostile composites
+
+
+def test_exponential_nesting_is_refused_by_the_size_limit(folder, monkeypatch):
+    # each level uses the one below 20 times: 20**8 elements if nothing stopped it; the limit
+    # on the elements made while reading is lowered so that the test takes no time
+    import bondgraph.components
+
+    monkeypatch.setattr(bondgraph.components, "MAX_COMPONENT_ELEMENTS", 2000)
+    write(folder, "p0.toml", '[[element]]\nname = "Z"\ntype = "0"\n[[element]]\nname = "r"\ntype = "R"\n'
+                             '[[port]]\nname = "a"\nelement = "Z"\n[[bond]]\nfrom = "Z"\nto = "r"\n')
+    for level in range(1, 8):
+        uses = "".join(f'[[component]]\nname = "c{k}"\nfile = "p{level - 1}.toml"\n' for k in range(20))
+        bonds = "".join(f'[[bond]]\nfrom = "Z"\nto = "c{k}.a"\n' for k in range(20))
+        write(folder, f"p{level}.toml", '[[element]]\nname = "Z"\ntype = "0"\n'
+                                        '[[port]]\nname = "a"\nelement = "Z"\n' + uses + bonds)
+    with pytest.raises(ModelFileError, match=r"instance 'c\d+': the components of this model make "
+                                             r"more than 2000 elements in all") as info:
+        load(folder / "p7.toml")
+    assert len(str(info.value)) < 2000  # the nested refusal is summarised, not repeated
+
+
+def test_a_symbolic_link_out_of_the_folder_is_refused(folder, tmp_path_factory):
+    outside = tmp_path_factory.mktemp("outside") / "part.toml"
+    outside.write_text(pathlib.Path(SPRING_DAMPER).read_text())
+    (folder / "link.toml").symlink_to(outside)
+    path = write(folder, "m.toml", USER.format(where='file = "link.toml"', end="sd1.a"))
+    with pytest.raises(ModelFileError, match=r"instance 'sd1': component file 'link.toml' is outside"):
+        load(path)
+
+
+def test_a_fifo_as_component_file_is_refused_without_blocking(folder):
+    import os
+
+    os.mkfifo(folder / "pipe.toml")
+    path = write(folder, "m.toml", USER.format(where='file = "pipe.toml"', end="sd1.a"))
+    with pytest.raises(ModelFileError, match=r"instance 'sd1'.*is a FIFO"):
+        load(path)
