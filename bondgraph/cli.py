@@ -68,6 +68,11 @@ def format_check(ca):
     s = ca.summary()
     bg = ca.graph
     lines = [f"model {bg.name!r}: {len(bg)} elements, {len(bg.bonds)} bonds"]
+    if bg.instances:
+        lines.append("  instances: " + ", ".join(f"{i.name} ({i.part.name})" for i in bg.instances.values()))
+    if bg.units:
+        shown = [f"{name} [{unit}]" for name, unit in bg.units.items()]
+        lines.append(f"  units: {', '.join(shown)}")
     lines.append(f"  states ({len(s['states'])}): {', '.join(s['states']) or 'none'}")
     lines.append(f"  integral causality: {', '.join(s['integral']) or 'none'}")
     lines.append(f"  derivative causality: {', '.join(s['derivative']) or 'none'}")
@@ -109,6 +114,10 @@ def _check(args, out):
         data["state_variables"] = data["states"]
         data["states"] = list(ca.integral)
         data["ok"] = not ca.conflicts
+        if bg.instances:
+            data["instances"] = {i.name: i.part.name for i in bg.instances.values()}
+        if bg.units:
+            data["units"] = dict(bg.units)
         out.write(json.dumps(data, indent=2) + "\n")
     else:
         out.write(format_check(ca) + "\n")

@@ -419,3 +419,21 @@ def test_a_fifo_as_component_file_is_refused_without_blocking(folder):
     path = write(folder, "m.toml", USER.format(where='file = "pipe.toml"', end="sd1.a"))
     with pytest.raises(ModelFileError, match=r"instance 'sd1'.*is a FIFO"):
         load(path)
+
+
+def test_check_reports_instances_and_units(folder, capsys):
+    import json
+
+    from bondgraph.cli import main
+
+    (folder / "chain.toml").write_text(CHAIN_FILE)
+    assert main(["check", str(folder / "chain.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "instances: sd1 (spring_damper), sd2 (spring_damper)" in out
+    assert "sd1__k [N/m]" in out and "q_sd1__spring" in out
+    assert main(["check", "--json", str(folder / "chain.toml")]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["instances"] == {"sd1": "spring_damper", "sd2": "spring_damper"}
+    assert data["units"]["sd2__k"] == "N/m"
+    assert main(["check", "--units", str(folder / "chain.toml")]) == 0
+    assert "every law is dimensionally consistent" in capsys.readouterr().out
