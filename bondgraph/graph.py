@@ -32,6 +32,15 @@ from .exceptions import ModelError, ValidationError
 __all__ = ["Bond", "BondGraph"]
 
 
+def _check_reserved(name, what):
+    """Refuse a reserved name (:func:`bondgraph.expressions.reserved_name_problem`: one rule for every name)."""
+    from .expressions import reserved_name_problem
+
+    problem = reserved_name_problem(name, what)
+    if problem is not None:
+        raise ModelError(problem)
+
+
 def _check_name_argument(argument, value):
     """Refuse a connect() argument that is not a name (ports may be integers, ends are required)."""
     if isinstance(value, str) or (value is None and argument not in ("tail", "head")):
@@ -140,7 +149,10 @@ class BondGraph:
     """
 
     def __init__(self, name="model", *, parameters=None, functions=()):
-        self.name = name
+        from .arguments import require_instance, require_mapping
+
+        self.name = require_instance(name, str, "BondGraph: name", expected="a string")
+        parameters = require_mapping(parameters, "BondGraph: parameters")
         self.graph = nx.MultiDiGraph()
         self._bonds = {}
         self._adjacent = {}
@@ -158,7 +170,7 @@ class BondGraph:
         self.instances = {}
         #: parameter (or signal) name -> unit text, e.g. ``{"M": "kg"}`` (see :meth:`set_unit`)
         self.units = {}
-        for key, value in dict(parameters or {}).items():
+        for key, value in parameters.items():
             if isinstance(value, dict):  # {"value": 2.3, "unit": "kg"}, as in model files
                 self._add_parameter_table(key, value)
             else:
@@ -220,8 +232,7 @@ class BondGraph:
         if (not isinstance(name, str) or not name.isascii() or not name.isidentifier()
                 or name.startswith("__")):
             raise ModelError(f"parameter name {name!r:.100} is not valid (an ASCII identifier)")
-        if name == "t":
-            raise ModelError("parameter name 't' is the time symbol of every model: choose another name")
+        _check_reserved(name, "parameter")
         if value is not None:
             if isinstance(value, (bool, str, bytes)):
                 raise ModelError(f"parameter '{name}': value must be a number or None "
@@ -259,6 +270,7 @@ class BondGraph:
         if (not isinstance(name, str) or not name.isascii() or not name.isidentifier()
                 or name.startswith("__")):
             raise ModelError(f"function name {name!r:.100} is not valid (an ASCII identifier)")
+        _check_reserved(name, "function")
         self.functions.add(name)
         self._changed()
 
@@ -798,7 +810,9 @@ class BondGraph:
         """
         import math
 
-        given = dict(overrides or {})
+        from .arguments import require_mapping
+
+        given = require_mapping(overrides, "parameters")
         unknown = sorted(set(given) - set(self.parameters))
         if unknown:
             raise ModelError(f"unknown parameter(s): {', '.join(unknown)}")

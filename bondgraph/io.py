@@ -62,7 +62,8 @@ import tomllib
 import sympy
 
 from .elements import ELEMENT_TYPES, RField, Storage, TwoPort
-from .files import read_regular_file, write_atomic
+from .arguments import require_graph, require_path
+from .files import OutputPathError, read_regular_file, write_atomic
 from .exceptions import ExpressionError, ModelError, ModelFileError, ValidationError
 from .expressions import (
     KNOWN_CONSTANTS,
@@ -72,6 +73,7 @@ from .expressions import (
     parse_equation,
     parse_expression,
     quote,
+    reserved_name_problem,
 )
 from .graph import BondGraph
 
@@ -177,7 +179,7 @@ def load(path, *, _context=None):
     >>> bg.name, bg.state_names()
     ('tank', ['q_tank'])
     """
-    path = os.fspath(path)
+    path = os.fspath(require_path(path, "load: path", error=ModelFileError))
     source = os.fsdecode(path)
     size = os.stat(path).st_size
     if size > MAX_FILE_SIZE:
@@ -920,8 +922,8 @@ class _Reader:
             if not _valid_name(item):
                 self.problem(place, f"function name {quote(item)} is not valid: use letters, digits "
                                     "and '_', starting with a letter")
-            elif item in KNOWN_FUNCTIONS:
-                self.problem(place, f"function '{item}' is built in; do not declare it")
+            elif reserved_name_problem(item, "function"):
+                self.problem(place, reserved_name_problem(item, "function"))
             elif item not in names:
                 names.append(item)
         return names
@@ -939,8 +941,8 @@ class _Reader:
             if not _valid_name(name):
                 self.problem(place, "not a valid name: use letters, digits and '_', starting with a letter")
                 continue
-            if name == "t":
-                self.problem(place, "'t' is the time and cannot be a parameter")
+            if reserved_name_problem(name, "parameter"):
+                self.problem(place, reserved_name_problem(name, "parameter"))
                 continue
             if name in KNOWN_FUNCTIONS or name in self.functions:
                 self.problem(place, f"'{name}' is the name of a function")
@@ -1430,6 +1432,7 @@ def dumps(bg, *, flat=False, _sources=None):
     name = "b1"
     <BLANKLINE>
     """
+    require_graph(bg, "dumps: bg")
     from .components import composite_layout
 
     layout = None if flat or not bg.instances else composite_layout(bg, _sources)
@@ -1633,6 +1636,8 @@ def save(bg, path, *, flat=False):
     ...     print(sorted(load(path).elements))
     ['R1', 'u']
     """
+    require_graph(bg, "save: bg")
+    path = require_path(path, "save: path", error=OutputPathError)
     folder = os.path.dirname(os.path.abspath(os.fspath(path)))
     text = dumps(bg, flat=True) if flat else _composite_text(bg, folder, {}, os.fspath(path))
     write_atomic(path, text, write=lambda handle, data: _write(handle, data))
