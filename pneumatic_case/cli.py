@@ -594,7 +594,6 @@ def _scenarios(quick):
 
 
 def _run(args, out, err):
-    from .controller import FlatnessController
     from .feasibility import feasibility
     from .figures import write_figures
     from .inversion_study import inverse_model, structural_reports
@@ -698,21 +697,41 @@ def _run(args, out, err):
         emit(line)
     emit(_wrap(f"The headline plant ('drawn') departs from the nominal one by a draw (seed {HEADLINE_SEED}) from "
                "the stated tolerances (pneumatic_case.robustness.FACTOR_RANGES, ERROR_RANGES: the Monte Carlo's); "
-               "the controller keeps the nominal model, its valve model fitted to bench flow measurements "
-               "(1 % + 0.02 g/s noise) of the plant's valve:"))
+               "the controller keeps the nominal model except what the bench's calibration identifies "
+               "(pneumatic_case.calibration: sensor offsets and gains, position zero, dead volumes) and its valve "
+               "model, fitted to bench flow measurements (1 % + 0.02 g/s noise) of the plant's valve:"))
     for line in draw_lines(draw):
         emit("    " + line)
+    from .calibration import calibrate
+
+    identified = calibrate(drawn_params, seed=0, params=params)
+    emit(_wrap("Identified on the drawn plant (true in brackets): pressure offsets " + ", ".join(
+        f"{o / 1e3:+.3f} ({t / 1e3:+.3f}) kPa" for o, t in zip(identified.pressure_offsets,
+                                                            drawn_params.pressure_offsets))
+        + "; gain errors " + ", ".join(f"{100 * g:+.3f} ({100 * t:+.3f}) %" for g, t in zip(
+            identified.pressure_gains, drawn_params.pressure_gain_errors))
+        + f"; position zero {identified.position_offset * 1e3:+.4f} ({drawn_params.position_offset * 1e3:+.4f}) mm"
+        + "; dead volumes " + ", ".join(f"{v * 1e6:.3f} ({t * 1e6:.3f}) cm^3" for v, t in zip(
+            identified.dead_volumes, drawn_params.cylinder.dead_volumes))))
 
     progress.stage("simulations (nominal and drawn plants: improved law, the paper's law; open loop)")
-    every = {key: {law: {} for law in CONTROLLERS} for key in plants}
+    from .calibration import deployed_controller
+
+    # (plant, calibrated): the deployed controller is built from the bench's calibration of its plant
+    setups = {"nominal": ("nominal", True), "drawn": ("drawn", True), "drawn, uncalibrated": ("drawn", False)}
+    every = {key: {law: {} for law in CONTROLLERS} for key in setups}
+    calibrations = {}
     one_step = {}
     opened = {}
     for name, sc in scenarios.items():
-        for key, (bench, _) in plants.items():
+        for key, (plant_key, calibrated) in setups.items():
+            bench, bench_params = plants[plant_key]
             for law in CONTROLLERS:
+                ctrl, calibrations[key] = deployed_controller(sc, law, bench_params, 0, calibrated=calibrated,
+                                                              nominal=params)
                 callback = progress.percent(f"{name} {law}, {key} plant")
-                every[key][law][name] = simulate(sc, params=params, plant=bench, controller=law, progress=callback,
-                                                 valve_model=valve_models[key])
+                every[key][law][name] = simulate(sc, params=ctrl.params, plant=bench, controller=ctrl,
+                                                 progress=callback)
                 callback.done()
         callback = progress.percent(f"{name} open loop, drawn plant")
         opened[name] = simulate(sc, params=params, plant=plants["drawn"][0], feedback=False, progress=callback,
@@ -720,9 +739,8 @@ def _run(args, out, err):
         callback.done()
         # the improved law again, decoupled in the voltages directly (the one-step inverse)
         callback = progress.percent(f"{name} improved, one-step route, nominal plant")
-        one_step[name] = simulate(sc, params=params, plant=plant, progress=callback,
-                                  controller=FlatnessController(sc, params, law="improved", route="voltages",
-                                                                valve_model=valve_models["nominal"]))
+        ctrl, _ = deployed_controller(sc, "improved", plant_params, 0, nominal=params, route="voltages")
+        one_step[name] = simulate(sc, params=ctrl.params, plant=plant, progress=callback, controller=ctrl)
         callback.done()
     runs = every["drawn"]
     closed = runs["improved"]
@@ -743,7 +761,10 @@ def _run(args, out, err):
                "the paper's 'inputs within +-10 V' holds by construction; the last row asks for no saturation "
                "after t0. The same criteria judge the robustness study's runs."))
     verdicts = {}
-    for key, label in (("nominal", "nominal plant"), ("drawn", f"drawn plant (seed {HEADLINE_SEED}): the headline")):
+    for key, label in (("nominal", "nominal plant, calibrated controller"),
+                       ("drawn", f"drawn plant (seed {HEADLINE_SEED}), calibrated controller: the headline"),
+                       ("drawn, uncalibrated", f"drawn plant (seed {HEADLINE_SEED}), controller uncalibrated "
+                                               "(nominal model)")):
         for name in scenarios:
             emit(f"  {name}, {label}:")
             table, verdict = results_table({f"{law} law": every_metrics[key][law][name] for law in CONTROLLERS},
@@ -822,7 +843,11 @@ def _run(args, out, err):
             }
             for name in scenarios
         }
-        data["extra"]["drawn_plant"] = {"seed": HEADLINE_SEED, "draw": draw}
+        data["extra"]["drawn_plant"] = {"seed": HEADLINE_SEED, "draw": draw,
+                                        "calibration": identified.as_dict()}
+        for name in scenarios:
+            data["extra"][name]["drawn_plant_uncalibrated"] = {
+                law: dict(every_metrics["drawn, uncalibrated"][law][name]) for law in CONTROLLERS}
         data["extra"]["gains"] = {law: runs[law][next(iter(scenarios))].gains for law in CONTROLLERS}
         data["extra"]["explanations"] = [{"label": label, "lambda_K": lk, **m} for label, lk, m in explanations]
         data["extra"]["plant_build_s"] = plant_time
