@@ -787,6 +787,17 @@ def _run(args, out, err):
                    f"as MR): max |u difference| {du:.1e} V against the two-step route; max |e_y| "
                    f"{1e3 * mb['max_position_error_m']:.2f} mm, max |e_K| {mb['max_stiffness_error_N_per_m']:.1f} N/m"))
 
+    from .tolerances import tolerance_lines
+
+    heading("6b. Tolerances: how precisely each error must be known for the stiffness bounds")
+    emit(_wrap("At rest the improved law puts its estimates on the set-points; an error alone then leaves this "
+               "steady stiffness error (pneumatic_case.tolerances, exact at the holds y = +-0.15 m, K_d 2000 / "
+               "2500 N/m, worst). Columns: the error that spends the 2 N/m (steady) or the 45 N/m (max) bound "
+               "alone; the stated raw tolerance and the stiffness error it leaves; the residue after the bench's "
+               "calibration and its stiffness error."))
+    for line in tolerance_lines():
+        emit(line)
+
     progress.stage("measured explanations (first-release plant, fig8)")
     explanations = explanation_runs(scenarios, params, duration=0.4 if args.quick else None)
     heading("7. What sets the stiffness error of the paper's law (measured, not guessed)")
