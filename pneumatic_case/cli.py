@@ -571,6 +571,10 @@ def build_parser():
         prog="python -m pneumatic_case",
         description="Electropneumatic cylinder case study: structure, inversion, feasibility, "
                     "closed-loop simulation of the paper's figures 7 and 8, figures and metrics.",
+        epilog="sub-commands (each with its own --help): 'python -m pneumatic_case sizing' (sizing by "
+               "inversion: cylinders x valves x move durations) and 'python -m pneumatic_case robustness' "
+               "(one-at-a-time and Monte Carlo plants); 'python -m pneumatic_case.c_controller' writes the "
+               "controller as C.",
     )
     parser.add_argument("--out", default="out", metavar="DIR",
                         help="directory for the figures (default: out/, created if needed)")

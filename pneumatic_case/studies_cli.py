@@ -4,6 +4,7 @@
 
     python -m pneumatic_case sizing --out DIR --json FILE [--workers N] [--quick] [--stiffness K]
     python -m pneumatic_case robustness --out DIR --json FILE [--workers N] [--quick] [--runs N] [--seed S]
+    ... [--executor process|dask] [--scheduler ADDRESS]
 
 ``sizing`` sweeps the ISO cylinders, the valve capacity and the move
 duration through the inverse model alone (:mod:`pneumatic_case.sizing`),
@@ -78,13 +79,19 @@ def build_parser():
     parser = CommandParser(prog="python -m pneumatic_case", description="Design studies of the case study.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=CommandParser)
     for name, help_text in (("sizing", "sizing by inversion: cylinders x valves x move durations"),
-                            ("robustness", "robustness: plant perturbed, controller nominal")):
+                            ("robustness", "robustness: plant perturbed, controller calibrated on each plant "
+                                           "(nominal model otherwise)")):
         p = sub.add_parser(name, help=help_text, description=help_text,
                            usage=f"python -m pneumatic_case {name} [options]")
         p.add_argument("--out", default="out", help="directory of the figures (default: out/)")
         p.add_argument("--json", default=None, help="write the results table to this file")
         p.add_argument("--workers", type=_positive_int, default=None,
                        help="worker processes (default: one per core; 1 runs in this process)")
+        p.add_argument("--executor", choices=("process", "dask"), default="process",
+                       help="process pool (default) or Dask distributed (a LocalCluster of --workers workers "
+                            "unless --scheduler is given; needs the [distributed] extra)")
+        p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="address of a running Dask scheduler (with --executor dask)")
         p.add_argument("--quick", action="store_true", help="a reduced study (tests)")
         if name == "sizing":
             p.add_argument("--stiffness", type=_positive_float, default=2500.0,
@@ -94,6 +101,8 @@ def build_parser():
                            help="Monte Carlo plants, each run with both laws (default 50: 100 closed-loop "
                                 "runs; 5 with --quick)")
             p.add_argument("--seed", type=int, default=0, help="seed of the Monte Carlo draws (default 0)")
+            p.add_argument("--no-calibration", action="store_true",
+                           help="the controller without the bench's calibration (nominal model, raw readings)")
     return parser
 
 
@@ -118,7 +127,7 @@ def _sizing(args, out, err):
     capacities = DEFAULT_CAPACITIES if not args.quick else tuple(np.round(np.geomspace(2e-3, 40e-3, 8), 6))
     points = FRONTIER_POINTS if not args.quick else FRONTIER_POINTS[:1]
     os.makedirs(args.out, exist_ok=True)
-    with sweep_executor(workers=args.workers) as pool:
+    with sweep_executor(workers=args.workers, kind=args.executor, scheduler=args.scheduler) as pool:
         _stage(err, f"sizing sweep: {len(ISO_CYLINDERS)} cylinders x {len(capacities)} valves x "
                     f"{len(durations)} move durations (inverse model only)", start)
         t0 = time.perf_counter()
@@ -179,7 +188,7 @@ def _robustness(args, out, err):
         perturbations, scenarios, duration = None, ("fig7", "fig8"), None
     laws = LAWS
     os.makedirs(args.out, exist_ok=True)
-    with sweep_executor(workers=args.workers) as pool:
+    with sweep_executor(workers=args.workers, kind=args.executor, scheduler=args.scheduler) as pool:
         _stage(err, f"robustness: laws {', '.join(laws)}; one at a time on {', '.join(scenarios)}, "
                     f"then {runs} random plants on fig8", start)
         shown = {}
@@ -192,7 +201,7 @@ def _robustness(args, out, err):
 
         study = robustness_study(runs=runs, perturbations=perturbations, laws=laws, duration=duration,
                                  seed=args.seed, executor=pool, workers=1, one_at_a_time_scenarios=scenarios,
-                                 progress=progress)
+                                 progress=progress, calibrated=not args.no_calibration)
     print(study, file=out)
     paths = [save_figure(robustness_figure(study), os.path.join(args.out, "robustness_one_at_a_time.png")),
              save_figure(monte_carlo_figure(study), os.path.join(args.out, "robustness_monte_carlo.png"))]

@@ -17,7 +17,9 @@ caller's choice:
       client = Client("scheduler-address:8786")
       rows = run_sweep(task, arguments, executor=client.get_executor())
 
-  (the workers need this package installed; nothing here imports dask).
+  (the workers need this package installed); :func:`dask_executor` makes
+  one, on a scheduler or on a local cluster (the optional extra
+  ``[distributed]``; dask is imported only there).
 
 Everything a task needs travels in its argument tuple (plain numbers,
 strings, tuples), so the same tasks give the same results on any executor:
@@ -39,7 +41,10 @@ from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 
 from bondgraph.exceptions import BondGraphError
 
-__all__ = ["SweepError", "run_sweep", "default_workers", "sweep_executor"]
+__all__ = ["SweepError", "run_sweep", "default_workers", "sweep_executor", "dask_executor", "EXECUTORS"]
+
+#: Executor kinds of the command lines' ``--executor``.
+EXECUTORS = ("process", "dask")
 
 
 class SweepError(BondGraphError, ValueError):
@@ -144,12 +149,14 @@ def _collect(futures, progress):
 
 
 @contextlib.contextmanager
-def sweep_executor(executor=None, workers=None):
+def sweep_executor(executor=None, workers=None, *, kind="process", scheduler=None):
     """One executor for several sweeps: *executor* itself, or a process pool shared by them.
 
-    Yields *executor* when given; otherwise a process pool of *workers*
-    processes (default :func:`default_workers`), shut down on exit, or None
-    (serial, in this process) for ``workers=1``.  Pass what it yields to
+    Yields *executor* when given; with ``kind="dask"`` a Dask executor
+    (:func:`dask_executor`, on *scheduler* or a local cluster of *workers*);
+    otherwise a process pool of *workers* processes (default
+    :func:`default_workers`), shut down on exit, or None (serial, in this
+    process) for ``workers=1``.  Pass what it yields to
     :func:`run_sweep` as ``executor=`` (None falls back to serial with
     ``workers=1``).
 
@@ -162,6 +169,14 @@ def sweep_executor(executor=None, workers=None):
     if executor is not None:
         yield executor
         return
+    if kind not in EXECUTORS:
+        raise SweepError(f"executor kind must be one of {', '.join(EXECUTORS)} (got {kind!r})")
+    if kind == "dask":
+        with dask_executor(scheduler, workers=workers) as pool:
+            yield pool
+        return
+    if scheduler is not None:
+        raise SweepError("a scheduler address needs the dask executor (--executor dask)")
     if workers is None:
         workers = default_workers()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -171,3 +186,56 @@ def sweep_executor(executor=None, workers=None):
         return
     with ProcessPoolExecutor(max_workers=workers) as pool:
         yield pool
+
+
+@contextlib.contextmanager
+def dask_executor(scheduler=None, *, workers=None, processes=True):
+    """A Dask distributed executor: on the scheduler at *scheduler*, or on a new ``LocalCluster``.
+
+    Needs the optional extra ``[distributed]`` (``dask[distributed]``).
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        Address of a running scheduler (``"tcp://host:8786"``); None starts a
+        :class:`dask.distributed.LocalCluster`, closed on exit.
+    workers : int, optional
+        Workers of the local cluster (default :func:`default_workers`).
+    processes : bool, optional
+        Local workers as processes (default) or threads of this process.
+
+    Yields
+    ------
+    concurrent.futures.Executor
+        ``client.get_executor()``, to pass to :func:`run_sweep`.
+
+    Raises
+    ------
+    SweepError
+        When dask.distributed is not installed or the scheduler cannot be reached.
+
+    Examples
+    --------
+    >>> with dask_executor(workers=1, processes=False) as pool:
+    ...     run_sweep(abs, [(-2,), (3,)], executor=pool)
+    [2, 3]
+    """
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise SweepError("--executor dask needs dask.distributed: pip install 'bondgraph-inversion[distributed]'") from None
+    if workers is None:
+        workers = default_workers()
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise SweepError(f"workers must be a positive integer (got {workers!r})")
+    with contextlib.ExitStack() as stack:
+        if scheduler is None:
+            cluster = stack.enter_context(LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
+                                                       dashboard_address=None))
+            client = stack.enter_context(Client(cluster))
+        else:
+            try:
+                client = stack.enter_context(Client(scheduler, timeout=10))
+            except (OSError, TimeoutError, ValueError) as error:
+                raise SweepError(f"cannot reach the Dask scheduler {scheduler!r}: {error}") from None
+        yield client.get_executor()

@@ -177,3 +177,11 @@ def test_feasibility_tiny_valve_exceeds_capacity_and_voltage():
 def test_feasibility_plot_returns_figure():
     fig = feasibility(figure7()).plot()
     assert len(fig.axes) == 3
+
+
+def test_main_help_lists_the_subcommands(capsys):
+    from pneumatic_case.__main__ import _dispatch
+
+    assert _dispatch(["--help"]) == 0
+    text = capsys.readouterr().out
+    assert "python -m pneumatic_case sizing" in text and "python -m pneumatic_case robustness" in text

@@ -102,3 +102,24 @@ def test_progress_counts_every_task(options):
     rows = run_sweep(_countdown, tasks, progress=lambda done, total: seen.append((done, total)), **options)
     assert rows == [_countdown(*task) for task in tasks]
     assert seen == [(1, 3), (2, 3), (3, 3)]
+
+
+def test_a_dask_local_cluster_gives_the_process_pools_table():
+    """The [distributed] extra: a small sweep on a LocalCluster (threads, one worker) = the process pool's."""
+    pytest.importorskip("dask.distributed")
+    from pneumatic_case.sweeps import dask_executor
+
+    with dask_executor(workers=1, processes=False) as pool:
+        on_dask = _study(executor=pool)
+        assert run_sweep(divmod, [(7, 2), (9, 4)], executor=pool) == [(3, 1), (2, 1)]
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        assert on_dask == _study(executor=pool)
+
+
+def test_executor_kinds_are_checked():
+    with pytest.raises(SweepError, match="executor kind"):
+        with sweep_executor(kind="spark"):
+            pass
+    with pytest.raises(SweepError, match="needs the dask executor"):
+        with sweep_executor(workers=1, scheduler="tcp://127.0.0.1:1"):
+            pass
