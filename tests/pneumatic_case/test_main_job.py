@@ -183,5 +183,5 @@ def test_main_help_lists_the_subcommands(capsys):
     from pneumatic_case.__main__ import _dispatch
 
     assert _dispatch(["--help"]) == 0
-    text = capsys.readouterr().out
+    text = " ".join(capsys.readouterr().out.split())  # the help is wrapped to the terminal
     assert "python -m pneumatic_case sizing" in text and "python -m pneumatic_case robustness" in text
