@@ -131,8 +131,9 @@ def valve_fit_figure(params=None, valve_model=None, *, voltages=(-10.0, -5.0, -2
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set_xlabel("chamber pressure P (bar, abs.)")
         ax.grid(True, alpha=0.3)
-    ax_q.legend(fontsize=8, ncol=2, loc="upper right")
-    ax_e.legend(fontsize=8, ncol=2, loc="upper right")
+    # the legends below the panels, off the curves
+    ax_q.legend(fontsize=8, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.14))
+    ax_e.legend(fontsize=8, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.14))
     return fig
 
 
@@ -152,6 +153,14 @@ def feasibility_figure(results):
     plot_feasibility(results, fig=fig)
     fig.suptitle("Feasibility of the desired trajectories (toolkit inverse, before any control)")
     return fig
+
+
+def _last_hold_start(run):
+    """Start of the last hold of the desired trajectory, plus the 0.3 s settling of the metrics."""
+    desired = run.scenario.evaluate(run.t)
+    moving = (np.abs(desired["v"]) > 1e-9) | (np.abs(desired["dK"]) > 1e-9)
+    index = np.flatnonzero(moving)
+    return (float(run.t[index[-1]]) if index.size else 0.0) + 0.3
 
 
 def closed_loop_figure(run, *, params=None, bounds=None, reference=None):
@@ -208,6 +217,28 @@ def closed_loop_figure(run, *, params=None, bounds=None, reference=None):
             for sign in (-1, 1):
                 ax.axhline(sign * bound * unit_scale, color="r", ls=":", lw=1.0,
                            label="paper's bound" if sign > 0 else None)
+    # the scale of the error panels from t0 on (the first 0.3 s, the convergence from the initial offset,
+    # is clipped) and an inset on the last hold, the steady error against its bound
+    window = t >= 0.3 - 1e-12 if t[-1] > 0.6 else np.ones(t.size, bool)
+    last_change = _last_hold_start(run)
+    for ax, key, scale, steady_bound, unit in ((ax_ey, "e_y", 1e3, 1.2, "mm"), (ax_ek, "e_K", 1.0, 2.0, "N/m")):
+        shown = [np.abs(s[key][window]) * scale]
+        if reference is not None:
+            shown.append(np.abs(reference.signals[key][window[:reference.t.size]]) * scale)
+        top = max(float(np.max(v)) for v in shown) * 1.15 or 1.0
+        ax.set_ylim(-top, top)
+        hold = t >= last_change
+        if hold.sum() > 10:
+            inset = ax.inset_axes([0.62, 0.06, 0.36, 0.34])
+            inset.plot(t[hold], s[key][hold] * scale, color=ax.lines[0].get_color(), lw=0.9)
+            for sign in (-1, 1):
+                inset.axhline(sign * steady_bound, color="r", ls=":", lw=0.9)
+            inset.set_ylim(-1.6 * steady_bound, 1.6 * steady_bound)
+            inset.set_title(f"last hold: steady error vs +-{steady_bound:g} {unit}", fontsize=7)
+            inset.tick_params(labelsize=6)
+            inset.grid(True, alpha=0.3)
+        ax.text(0.01, 0.02, "t < 0.3 s clipped" if window.sum() < t.size else "", transform=ax.transAxes,
+                fontsize=7, va="bottom")
     ax_p.plot(t, s["P_P"] / 1e5, color="tab:blue", lw=1.3, label="$P_P$")
     ax_p.plot(t, s["P_N"] / 1e5, color="tab:orange", lw=1.3, label="$P_N$")
     for value, label in ((p.P_E, "$P_E$"), (p.P_S, "$P_S$")):
@@ -224,7 +255,7 @@ def closed_loop_figure(run, *, params=None, bounds=None, reference=None):
     ax_u.set_title(f"Inputs (dotted: $\\pm${p.u_max:g} V)")
     for ax in axes.ravel():
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
+        ax.legend(loc="upper left", fontsize=8, ncol=3, framealpha=0.9)
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     scenario = run.scenario

@@ -16,7 +16,7 @@ Examples
 
 import numpy as np
 
-from .robustness import FACTOR_RANGES
+from .robustness import ERROR_RANGES, FACTOR_RANGES
 
 __all__ = ["sizing_figure", "robustness_figure", "monte_carlo_figure"]
 
@@ -113,7 +113,7 @@ def sizing_figure(study, *, nominal_bore=0.032):
                  "pressures in [1, 7] bar, flows within the valve, |u| <= 10 V through (16); "
                  "dotted: pressure limit", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7.5, loc="lower left")
+    ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # off the curves
 
     k = int(np.argmin(np.abs(study.rows[0].durations - 1.0)))
     T_show = float(study.rows[0].durations[k])
@@ -150,7 +150,7 @@ def robustness_figure(study):
     """
     from matplotlib.ticker import NullLocator
 
-    names = [n for n in FACTOR_RANGES if any(r["parameter"] == n for r in study.one_at_a_time)]
+    names = [n for n in [*FACTOR_RANGES, *ERROR_RANGES] if any(r["parameter"] == n for r in study.one_at_a_time)]
     fig = _new_figure(2.4 * max(len(names), 1) + 1.0, 10.0)
     axes = fig.subplots(len(_ERRORS), max(len(names), 1), squeeze=False)
     nominal = [r for r in study.one_at_a_time if r["parameter"] is None]
@@ -165,24 +165,31 @@ def robustness_figure(study):
                     rows.sort(key=lambda r: r["factor"])
                     if not rows:
                         continue
-                    x = [r["factor"] for r in rows]
+                    x = [(0.0 if r["parameter"] is None else r["factor"]) if name in ERROR_RANGES else r["factor"]
+                         for r in rows]
                     y = [r["metrics"][key] * scale for r in rows]
                     ax.plot(x, y, ms=4, lw=1.2, label=f"{law}, {scenario}", **_LAW_STYLE.get(law, {}),
                             **_SCENARIO_STYLE.get(scenario, {}))
             ax.axhline(bound, color="red", ls="--", lw=1.0)
-            ax.axvline(1.0, color="grey", ls=":", lw=0.8)
-            ax.set_xscale("log")
-            ticks = sorted({1.0} | {r["factor"] for r in study.one_at_a_time if r["parameter"] == name})
-            ax.xaxis.set_minor_locator(NullLocator())
-            ax.set_xticks(ticks, [f"x{f:g}" for f in ticks])
+            if name in ERROR_RANGES:  # an additive error: linear axis, the nominal plant at 0
+                ax.axvline(0.0, color="grey", ls=":", lw=0.8)
+                ticks = sorted({0.0} | {r["factor"] for r in study.one_at_a_time if r["parameter"] == name})
+                unit = ERROR_RANGES[name][3]
+                ax.set_xticks(ticks, [f"{f:g}" for f in ticks])
+                xlabel = f"{name} ({unit})" if unit else f"{name} (relative)"
+            else:
+                ax.axvline(1.0, color="grey", ls=":", lw=0.8)
+                ax.set_xscale("log")
+                ticks = sorted({1.0} | {r["factor"] for r in study.one_at_a_time if r["parameter"] == name})
+                ax.xaxis.set_minor_locator(NullLocator())
+                ax.set_xticks(ticks, [f"x{f:g}" for f in ticks])
+                xlabel = f"factor on {name}"
             ax.set_ylim(bottom=0.0)
             ax.grid(True, alpha=0.3)
             if row_index == 0:
-                ax.set_title(FACTOR_RANGES[name][0], fontsize=9)
-            if row_index == len(_ERRORS) - 1:
-                ax.set_xlabel(f"factor on {name}", fontsize=8)
-            if col == 0:
-                ax.set_ylabel(label, fontsize=8)
+                ax.set_title({**FACTOR_RANGES, **ERROR_RANGES}[name][0], fontsize=9)
+            ax.set_xlabel(xlabel, fontsize=7)
+            ax.set_ylabel(label, fontsize=7)  # every panel labelled
             ax.tick_params(labelsize=7)
     handles, labels = axes[0, 0].get_legend_handles_labels()
     if handles:
@@ -221,6 +228,6 @@ def monte_carlo_figure(study):
         ax.legend(fontsize=8)
         ax.grid(True, alpha=0.3)
     runs = len({r["draw"] for r in study.monte_carlo}) if study.monte_carlo else 0
-    fig.suptitle(f"Monte Carlo: {runs} random plants (every factor at once), controller nominal; "
+    fig.suptitle(f"Monte Carlo: {runs} random plants (every factor and error at once), controller calibrated on each; "
                  "red dashed: the paper's bounds", fontsize=10)
     return fig
