@@ -172,6 +172,7 @@ def _codegen(args, out):
     from .inverse import invert
 
     inputs, outputs = _names(args)
+    _check_language_options(args)
     changes = [_with_output(text) for text in args.with_output]
     parameters = {}
     for text in args.parameter:
@@ -214,17 +215,26 @@ def _codegen(args, out):
     return _STATUS_OK
 
 
+def _check_language_options(args):
+    """Options that belong to the other language, refused before any work (never silently ignored)."""
+    if args.lang == "c":
+        if args.output == "-":
+            raise _UsageError("--lang c: -o must name a directory (it receives a .h and a .c file)")
+        if args.no_check_finite:
+            raise _UsageError("--lang c: the C functions always report non-finite results in their status; "
+                              "--no-check-finite applies to --lang python")
+        return
+    for given, option in ((args.forward, "--forward"), (args.c_arguments != "scalars", "--c-arguments")):
+        if given:
+            raise _UsageError(f"{option} applies to --lang c only")
+
+
 def _codegen_c(args, bg, inverse, parameters, out):
     """``codegen --lang c``: ``<stem>.h`` and ``<stem>.c`` into the directory ``-o``."""
     import os
 
     from .ccodegen import inverse_to_c
 
-    if args.output == "-":
-        raise _UsageError("--lang c: -o must name a directory (it receives a .h and a .c file)")
-    if args.no_check_finite:
-        raise _UsageError("--lang c: the C functions always report non-finite results in their status; "
-                          "--no-check-finite applies to --lang python")
     module = inverse_to_c(inverse, parameters="struct" if args.free_parameters else "compiled",
                           arguments=args.c_arguments, include_forward=args.forward,
                           parameter_values=parameters or None)

@@ -61,7 +61,7 @@ import math
 import numpy as np
 
 from bondgraph.exceptions import ModelError
-from bondgraph.resources import check_count, check_memory, check_real
+from bondgraph.resources import check_count, check_memory, check_real, check_workers
 from inversion.trajectories import rest_to_rest_coefficients
 
 from .feasibility import _numeric_parameters
@@ -549,6 +549,8 @@ def sizing_study(cylinders=ISO_CYLINDERS, durations=DEFAULT_DURATIONS, capacitie
     stiffness = check_real(stiffness, "stiffness", positive=True)
     _check_base(base)
     samples = _check_samples(samples, len(T))
+    if executor is None and workers is not None:
+        check_workers(workers)
     tasks = [(b, r, T, Q) for b, r in pairs]
     rows = run_sweep(_size_task, [task + (stiffness, base, samples) for task in tasks],
                      executor=executor, workers=workers)
