@@ -371,6 +371,10 @@ def derive(rels, *, inputs=(), where="model", derivative_elements=()):
                          + ") solved: the derivatives of the dependent states form a small linear system")
         else:
             notes.append("derivative causality solved: the derivatives it needs form a small linear system")
+    for r in rels:  # a law solved by removing a root holds on one branch (relations.solve_with_condition)
+        if getattr(r, "condition", None) is not None:
+            notes.append(f"the law of '{r.element}' solved for {r.target} holds only where "
+                         f"{r.condition.xreplace(values)}")
     if loops:
         notes.append("algebraic loop(s) solved jointly: " + "; ".join(", ".join(map(str, lp)) for lp in loops))
     for lp in differential:

@@ -829,12 +829,13 @@ class SignalDetector(Element):
         return free[0], other
 
     def relations(self, ports):
-        from .relations import Relation, solve_one
+        from .relations import Relation, solve_one, solve_with_condition
 
         u = sympy.Symbol(self.signal)
         residual, other = self.signal_equation(ports)
         where = f"element '{self.name}' ({self.original.kind}) law inverted for {self.signal}"
-        out = [Relation(u, solve_one(residual, u, where), "alg", self.name)]
+        value, condition = solve_with_condition(residual, u, where)  # the condition: where it holds
+        out = [Relation(u, value, "alg", self.name, condition)]
         if other is not None:
             rest = [r for r in self.original.residuals(ports) if r.has(other)]
             out.append(Relation(other, solve_one(rest[0], other, f"element '{self.name}' ({self.original.kind})"),
@@ -1130,7 +1131,7 @@ class R(Element):
         return [rhs.xreplace(m) - m[sympy.Symbol(lhs)]]
 
     def relations(self, ports):
-        from .relations import inverted_law, solve_one
+        from .relations import inverted_law, solve_with_condition
 
         (p,) = ports
         lhs, rhs = self.law
@@ -1142,8 +1143,12 @@ class R(Element):
         lhs_sym = sympy.Symbol(lhs)
         other = sympy.Symbol("f" if lhs == "e" else "e")
         where = f"element '{self.name}' ({self.kind}) in {argument[0]}-out causality"
-        solved = inverted_law(("R", lhs, rhs), lambda: solve_one(lhs_sym - rhs, other, where))
-        return [p.set(argument, solved.xreplace(m))]
+        solved, condition = inverted_law(("R", lhs, rhs),
+                                         lambda: solve_with_condition(lhs_sym - rhs, other, where))
+        relation = p.set(argument, solved.xreplace(m))
+        # a law solved by removing a root holds on one branch only: the relation says where
+        relation.condition = None if condition is None else condition.xreplace(m)
+        return [relation]
 
 
 class MR(_Modulated, R):

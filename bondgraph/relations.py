@@ -34,7 +34,8 @@ import sympy
 from .exceptions import LawInversionError
 from .expressions import check_expression_size
 
-__all__ = ["Dt", "Relation", "Port", "ports_of", "solve_one", "solve_linear", "inverted_law"]
+__all__ = ["Dt", "Relation", "Port", "ports_of", "solve_one", "solve_with_condition", "solve_linear",
+           "inverted_law"]
 
 
 class Dt(sympy.Function):
@@ -53,6 +54,8 @@ class Relation:
     kind : {"alg", "rate"}
     element : str
         The element that owns the relation.
+    condition : sympy.Boolean or None
+        Where *expr* satisfies the law it was solved from (None: everywhere).
 
     Examples
     --------
@@ -61,13 +64,16 @@ class Relation:
     True
     """
 
-    __slots__ = ("target", "expr", "kind", "element")
+    __slots__ = ("target", "expr", "kind", "element", "condition")
 
-    def __init__(self, target, expr, kind, element):
+    def __init__(self, target, expr, kind, element, condition=None):
         self.target = target
         self.expr = expr if isinstance(expr, sympy.Basic) else sympy.Integer(expr)
         self.kind = kind
         self.element = element
+        #: where ``expr`` is the solution of the element's law (a sympy
+        #: Boolean, or None where it is everywhere): see :func:`solve_with_condition`
+        self.condition = condition
 
     def dependencies(self):
         """Mapping symbol -> order (0, +1 for a rate, -1 inside ``Dt``)."""
@@ -150,24 +156,79 @@ def ports_of(causality, name):
 
 
 def solve_one(equation, unknown, where):
-    """Solve ``equation = 0`` for one unknown; a unique explicit solution is required.
+    """Solve ``equation = 0`` for one unknown; a unique solution valid everywhere is required.
+
+    A solution that satisfies the law only on part of its domain (a square
+    root solved by squaring) is refused here: callers that can carry the
+    condition use :func:`solve_with_condition`.
 
     Examples
     --------
-    >>> e, f, r = sympy.symbols("e f r")
+    >>> e, f, r, u = sympy.symbols("e f r u")
     >>> solve_one(e - r*f, f, "element 'R1'")
     e/r
     >>> solve_one(e - f**2, f, "element 'R2'")
     Traceback (most recent call last):
     ...
     bondgraph.exceptions.LawInversionError: element 'R2': the law cannot be inverted uniquely for f (2 solutions: -sqrt(e), sqrt(e))
+    >>> solve_one(f - sympy.sqrt(u), u, "element 'V'")
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.LawInversionError: element 'V': u = f**2 satisfies the law only where f >= 0
+    """
+    solution, condition = solve_with_condition(equation, unknown, where)
+    if condition is not None:
+        raise LawInversionError(f"{where}: {unknown} = {solution} satisfies the law only where {condition}")
+    return solution
+
+
+def solve_with_condition(equation, unknown, where):
+    """Solve ``equation = 0`` for one unknown: the solution and where it satisfies the law.
+
+    Returns ``(solution, condition)``: *condition* is None when the solution
+    satisfies the law wherever both are defined (a law linear in the
+    unknown, or one whose solution is checked at sample points), else a
+    sympy Boolean.  A law that holds the unknown inside a root (a square
+    root, ``x**(3/2)``...) is solved by isolating the root: ``c0 + c1*T =
+    0`` with ``T = g**(p/q)``, ``q`` even, gives ``T = -c0/c1``, right only
+    where ``c1 != 0`` and ``-c0/c1 >= 0`` (a root is never negative), then
+    ``g = (-c0/c1)**(q/p)`` is solved the same way.  So the orifice law
+    ``f = sqrt(u)*a*sqrt(e)`` gives ``u = f**2/(a**2*e)`` where
+    ``f/(a*sqrt(e)) >= 0``.
+
+    Raises
+    ------
+    LawInversionError
+        No unique solution (``abs`` or an even power of the unknown: two
+        branches), the unknown inside several roots, or a solution that
+        does not satisfy the law.
+
+    Examples
+    --------
+    >>> e, f, a, u = sympy.symbols("e f a u")
+    >>> solve_with_condition(f - sympy.sqrt(u)*a*sympy.sqrt(e), u, "element 'valve'")
+    (f**2/(a**2*e), Ne(a*sqrt(e), 0) & (f/(a*sqrt(e)) >= 0))
+    >>> solve_with_condition(e - a*f, f, "element 'R1'")
+    (e/a, None)
+    >>> solve_with_condition(f - u**sympy.Rational(3, 2), u, "element 'V'")
+    (f**(2/3), f >= 0)
     """
     if not equation.has(unknown):
         raise LawInversionError(f"{where}: the law does not involve {unknown}, it cannot be solved for it")
     a = sympy.diff(equation, unknown)
     if a != 0 and unknown not in a.free_symbols:
         # linear in the unknown: no need for the general solver
-        return -equation.xreplace({unknown: 0}) / a
+        return -equation.xreplace({unknown: 0}) / a, None
+    root = _isolated_root(equation, unknown, where)
+    if root is not None:
+        term, slope, value = root
+        inner, inner_condition = solve_with_condition(term.base - value ** (1 / term.exp), unknown, where)
+        parts = [sympy.Ge(value, 0)]
+        if not (slope.is_number and slope != 0):
+            parts.append(sympy.Ne(-slope if slope.could_extract_minus_sign() else slope, 0))
+        if inner_condition is not None:
+            parts.append(inner_condition)
+        return inner, sympy.And(*parts)
     # a budget before the general solver: it hangs on bombs and odd powers
     check_expression_size(equation, where, max_exponent=5, error=LawInversionError)
     try:
@@ -179,7 +240,60 @@ def solve_one(equation, unknown, where):
             f"{where}: the law cannot be inverted uniquely for {unknown} "
             f"({len(sols)} solutions: {', '.join(map(str, sols)) or 'none'})"
         )
-    return sols[0]
+    (solution,) = sols
+    if not _satisfies(equation, unknown, solution):
+        raise LawInversionError(
+            f"{where}: {unknown} = {solution} does not satisfy the law everywhere, and where it does "
+            f"cannot be stated: write the law solved for {unknown}")
+    return solution, None
+
+
+def _satisfies(equation, unknown, solution):
+    """Whether *solution* substituted back makes *equation* vanish at sample points.
+
+    The points give every other symbol a value in [0.5, 2] (where roots and
+    logarithms are real); a point where either side is not a finite number
+    says nothing.
+    """
+    residual = equation.xreplace({unknown: solution})
+    symbols = sorted(residual.free_symbols, key=sympy.default_sort_key)
+    for k in range(3):
+        point = {s: sympy.Rational(1, 2) + sympy.Rational(3 * ((7 * j + 3 * k) % 11), 22)
+                 for j, s in enumerate(symbols)}
+        try:
+            value = complex(residual.xreplace(point).evalf(30))
+            scale = abs(complex(solution.xreplace(point).evalf(30))) + 1.0
+        except (TypeError, ValueError, ArithmeticError):
+            continue
+        if value != value or abs(value) == float("inf") or scale != scale:
+            continue
+        if abs(value) > 1e-12 * scale:
+            return False
+    return True
+
+
+def _isolated_root(equation, unknown, where):
+    """``(T, c1, -c0/c1)`` when *equation* is ``c0 + c1*T`` with the unknown only in the root ``T``.
+
+    ``T`` is the one outermost power of exponent ``p/q`` (``q`` even)
+    holding the unknown; None when there is none.  The unknown inside
+    several roots, or not only inside the root, is refused: solving could
+    give a solution of another branch.
+    """
+    roots = [p for p in equation.atoms(sympy.Pow) if p.has(unknown) and p.exp.is_Rational
+             and not p.exp.is_Integer and p.exp.q % 2 == 0]
+    outer = [x for x in roots if not any(o != x and o.has(x) for o in roots)]
+    if not outer:
+        return None
+    r = sympy.Dummy("r")
+    reduced = equation.xreplace({outer[0]: r}) if len(outer) == 1 else equation
+    slope = sympy.diff(reduced, r)
+    if len(outer) != 1 or reduced.has(unknown) or slope.has(r) or slope == 0:
+        shown = ", ".join(map(str, sorted(outer, key=sympy.default_sort_key)))
+        raise LawInversionError(f"{where}: the law holds {unknown} inside {shown} (not as c0 + c1*root): "
+                                f"solving it for {unknown} could give a solution of another branch; "
+                                f"write the law solved for {unknown}")
+    return outer[0], slope, -reduced.xreplace({r: 0}) / slope
 
 
 def solve_linear(equations, unknowns, where):

@@ -28,6 +28,7 @@ from bondgraph.equations import state_equations
 from bondgraph.exceptions import BondGraphError, InversionError
 
 from .flatness import lie_analysis
+from .inverse import condition_text
 from .paths import CausalGraph
 
 __all__ = ["StructuralReport", "analyze"]
@@ -88,7 +89,7 @@ class StructuralReport:
             "zero_dynamics": ({str(z): sympy.sstr(r) for z, r in self.inverse.zero_dynamics.items()}
                               if self.inverse else None),
             "actuators": dict(self.actuators),
-            "conditions": ({k: f"{sympy.sstr(v)} != 0" for k, v in self.inverse.conditions.items()}
+            "conditions": ({k: condition_text(v) for k, v in self.inverse.conditions.items()}
                            if self.inverse else {}),
             "notes": self.notes,
         }
@@ -135,7 +136,10 @@ class StructuralReport:
             for k, v in self.inverse.inputs.items():
                 lines.append(f"    {k} = {v}")
                 if k in self.inverse.conditions:
-                    lines.append(f"      (exists where {self.inverse.conditions[k]} != 0)")
+                    lines.append(f"      (exists where {condition_text(self.inverse.conditions[k])})")
+            for k, v in self.inverse.conditions.items():
+                if k not in self.inverse.inputs:
+                    lines.append(f"    (the {k} holds where {condition_text(v)})")
             if self.inverse.zero_dynamics:
                 lines.append("  zero dynamics:")
                 for z, rate in self.inverse.zero_dynamics.items():

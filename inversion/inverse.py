@@ -33,7 +33,7 @@ from bondgraph.exceptions import (
     TrajectoryError,
 )
 from bondgraph.numeric_checks import substitute_parameters
-from bondgraph.relations import ports_of, solve_one
+from bondgraph.relations import ports_of, solve_one, solve_with_condition
 
 from .bicausal import bicausal_assignment, output_function
 from .paths import CausalGraph
@@ -87,7 +87,10 @@ class InverseModel:
                  conditions=None):
         self.graph = graph
         #: input signal -> the coefficient that must not vanish for the inverse
-        #: to exist (laws affine in the signal, such as a servovalve's)
+        #: to exist (laws affine in the signal, such as a servovalve's), or a
+        #: sympy Boolean that must hold (a law solved by removing a root: the
+        #: branch where the solution satisfies it); "law of '<element>' for
+        #: <variable>" -> such a Boolean for a law solved for a variable
         self.conditions = dict(conditions or {})
         self.version = graph.version
         self.bicausal = bicausal
@@ -463,7 +466,7 @@ class InverseModel:
             "states": {k: sympy.sstr(v) for k, v in self.states.items()},
             "zero_dynamics": {str(k): sympy.sstr(v) for k, v in self.zero_dynamics.items()},
             "zero_dynamics_states": [z.name for z in self.zero_dynamics],
-            "conditions": {k: f"{sympy.sstr(v)} != 0" for k, v in self.conditions.items()},
+            "conditions": {k: condition_text(v) for k, v in self.conditions.items()},
             "names": {"symbols": sorted(symbols), "functions": sorted(functions)},
             "flat": self.is_flat,
             "notes": self.notes,
@@ -487,6 +490,29 @@ class InverseModel:
 
     def __repr__(self):
         return f"<InverseModel {self.graph.name!r}: {', '.join(self.inputs)} from {', '.join(self.outputs)}>"
+
+
+def condition_text(condition):
+    """A condition of :attr:`InverseModel.conditions` as text: an expression must not vanish, a Boolean hold.
+
+    Examples
+    --------
+    >>> f, k = sympy.symbols("f k")
+    >>> condition_text(k), condition_text(sympy.And(sympy.Ne(k, 0), f/k >= 0))
+    ('k != 0', 'k != 0 and f/k >= 0')
+    """
+    if isinstance(condition, sympy.And):
+        return " and ".join(condition_text(part) for part in sorted(condition.args, key=_condition_order))
+    if isinstance(condition, sympy.core.relational.Relational):
+        return f"{sympy.sstr(condition.lhs)} {condition.rel_op} {sympy.sstr(condition.rhs)}"
+    if isinstance(condition, sympy.logic.boolalg.Boolean) and not isinstance(condition, sympy.Expr):
+        return sympy.sstr(condition)
+    return f"{sympy.sstr(condition)} != 0"
+
+
+def _condition_order(part):
+    # "x != 0" first: it says where the second part is defined
+    return (not isinstance(part, sympy.Ne), sympy.default_sort_key(part))
 
 
 class InverseEvaluation:
@@ -612,12 +638,18 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     funcs = {o: output_function(o) for o in outputs}
     inputs_out, ports, conditions = {}, {}, {}
 
-    def record(u, value, residual, at):
+    def record(u, value, residual, at, branch=None):
         # affine in the signal: the inverse exists where the law's slope in u is not 0
         inputs_out[u.name] = value
         slope = sympy.diff(residual, u)
         if not slope.has(u) and not slope.is_number:
             conditions[u.name] = slope.xreplace(at)
+        if branch is not None:  # a law solved by removing a root: the solution's branch (issue 20)
+            branch = branch.xreplace(at)
+            conditions[u.name] = branch if u.name not in conditions else sympy.And(
+                sympy.Ne(conditions[u.name], 0), branch)
+
+    branches = {r.target: r for r in model.relations if r.condition is not None}
 
     signal_of = {cg.input_element(p.input).name: cg.input_signal(p.input) for p in ps.paths}
     for element in bi.graph:
@@ -636,13 +668,15 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
             imposed = eff if source.imposes == "effort" else flo
             conj = sympy.Symbol("f" if source.imposes == "effort" else "e")
             residual = source.value.xreplace({conj: flo if source.imposes == "effort" else eff}) - imposed
-            value = imposed if source.value == u else solve_one(
+            value, branch = (imposed, None) if source.value == u else solve_with_condition(
                 residual, u, f"element '{source.name}' ({source.kind}) law inverted for {u}")
-            record(u, value, residual, {})
+            record(u, value, residual, {}, branch)
         elif isinstance(element, SignalDetector):  # a modulated element: solved for its signal in the derivation
             u = sympy.Symbol(element.signal)
             residual, _ = element.signal_equation(ports_of(bi.causality, element.name))
-            record(u, variables[u], residual, variables)
+            record(u, variables[u], residual, variables, getattr(branches.pop(u, None), "condition", None))
+    for target, relation in branches.items():  # laws solved for a variable, on one branch
+        conditions[f"law of '{relation.element}' for {target}"] = relation.condition.xreplace(variables)
     states = {}
     for sym in model.dependent_states:
         if sym in variables:
