@@ -149,7 +149,10 @@ class BondGraph:
     """
 
     def __init__(self, name="model", *, parameters=None, functions=()):
-        self.name = name
+        from .arguments import require_instance, require_mapping
+
+        self.name = require_instance(name, str, "BondGraph: name", expected="a string")
+        parameters = require_mapping(parameters, "BondGraph: parameters")
         self.graph = nx.MultiDiGraph()
         self._bonds = {}
         self._adjacent = {}
@@ -159,8 +162,19 @@ class BondGraph:
         self.functions = set()
         self.description = ""
         self._version = 0
-        for key, value in dict(parameters or {}).items():
-            self.add_parameter(key, value)
+        #: port name -> inner element name (see :meth:`add_port`)
+        self.ports = {}
+        #: port name -> domain name (``"electrical"``, ...: see :data:`bondgraph.units.DOMAINS`)
+        self.port_domains = {}
+        #: instance name -> :class:`~bondgraph.components.Instance` (see :meth:`add_instance`)
+        self.instances = {}
+        #: parameter (or signal) name -> unit text, e.g. ``{"M": "kg"}`` (see :meth:`set_unit`)
+        self.units = {}
+        for key, value in parameters.items():
+            if isinstance(value, dict):  # {"value": 2.3, "unit": "kg"}, as in model files
+                self._add_parameter_table(key, value)
+            else:
+                self.add_parameter(key, value)
         for fname in functions:
             self.add_function(fname)
 
@@ -202,13 +216,18 @@ class BondGraph:
 
             raise StaleResultError(f"model {self.name!r} changed after {what}: compute them again")
 
-    def add_parameter(self, name, value=None):
-        """Declare a parameter with an optional numeric default.
+    def add_parameter(self, name, value=None, *, unit=None):
+        """Declare a parameter with an optional numeric default and unit.
+
+        ``BondGraph(parameters={"M": {"value": 2.3, "unit": "kg"}})`` does
+        the same, as the model file's ``M = {value = 2.3, unit = "kg"}``.
 
         Examples
         --------
         >>> bg = BondGraph(); bg.add_parameter("k", 1.2); bg.parameters
         {'k': 1.2}
+        >>> bg.add_parameter("M", 2.3, unit="kg"); bg.units
+        {'M': 'kg'}
         """
         if (not isinstance(name, str) or not name.isascii() or not name.isidentifier()
                 or name.startswith("__")):
@@ -230,6 +249,15 @@ class BondGraph:
                                  "None means no default value)")
         self.parameters[name] = value
         self._changed()
+        if unit is not None:
+            self.set_unit(name, unit)
+
+    def _add_parameter_table(self, name, table):
+        wrong = sorted(set(table) - {"value", "unit"})
+        if wrong:
+            raise ModelError(f"parameter '{name}': unknown key(s) {', '.join(map(repr, wrong))} "
+                             "(a parameter table has 'value' and 'unit')")
+        self.add_parameter(name, table.get("value"), unit=table.get("unit"))
 
     def add_function(self, name):
         """Declare an undefined function that laws may call.
@@ -305,6 +333,8 @@ class BondGraph:
                                 ("effort_to", effort_to), ("flow_to", flow_to),
                                 ("tail_port", tail_port), ("head_port", head_port)):
             _check_name_argument(argument, value)
+        if "." in f"{tail}{head}{effort_to}{flow_to}":  # "instance.port" ends
+            tail, head, effort_to, flow_to = self._resolve_ports(tail, head, effort_to, flow_to)
         for end in (tail, head):
             if end not in self.graph:
                 raise ModelError(f"cannot connect {tail!r:.100} -> {head!r:.100}: no element named {end!r:.100}")
@@ -427,6 +457,10 @@ class BondGraph:
         """An independent copy (elements are shared: they are immutable in use)."""
         new = BondGraph(self.name, parameters=dict(self.parameters), functions=set(self.functions))
         new.description = self.description
+        new.ports = dict(self.ports)
+        new.port_domains = dict(self.port_domains)
+        new.instances = dict(self.instances)
+        new.units = dict(self.units)
         new._counter = self._counter
         new._made = self._made
         for name in self.graph.nodes:
@@ -439,6 +473,122 @@ class BondGraph:
             new._adjacent[b.head].append(b)
             new.graph.add_edge(b.tail, b.head, key=b.name, bond=b)
         return new
+
+    # --------------------------------------------------------- components
+    def add_port(self, name, element, *, domain=None):
+        """Declare a port: outer bonds attach to *element* when this model is a component.
+
+        Parameters
+        ----------
+        name : str
+            The port name (``"a"``), used as ``"<instance>.<name>"`` by the
+            model that uses this one.
+        element : str
+            The inner element it names (usually a junction), or
+            ``"<instance>.<port>"`` to pass on a port of an inner instance.
+            Several ports may name one element.
+        domain : str, optional
+            The energy domain of the bonds at the port (a key of
+            :data:`bondgraph.units.DOMAINS`: ``"electrical"``,
+            ``"translation"``, ``"rotation"``, ``"hydraulic"``,
+            ``"pneumatic"``, ``"thermal"``): their efforts and flows then have
+            the domain's units in ``check --units``.
+
+        Examples
+        --------
+        >>> from bondgraph import OneJunction, R
+        >>> part = BondGraph("damper"); part.add(OneJunction("J"), R("b"))
+        >>> _ = part.connect("J", "b"); part.add_port("a", "J"); part.ports
+        {'a': 'J'}
+        """
+        from .components import ComponentError, resolve_end
+
+        if not isinstance(name, str) or not name.isascii() or not name.isidentifier() \
+                or name.startswith("_"):
+            raise ComponentError(f"model '{self.name}': port name {name!r:.100} is not valid "
+                                 "(an ASCII identifier)")
+        if name in self.ports:
+            raise ComponentError(f"model '{self.name}': duplicate port name '{name}'")
+        target = resolve_end(self, element, what=f"port '{name}'")
+        if not isinstance(target, str) or target not in self.graph:
+            raise ComponentError(f"model '{self.name}': port '{name}' names no element "
+                                 f"{element!r:.100}")
+        if domain is not None:
+            from .units import DOMAINS
+
+            if domain not in DOMAINS:
+                raise ComponentError(f"model '{self.name}': port '{name}': unknown domain "
+                                     f"{domain!r:.60} (domains: {', '.join(DOMAINS)})")
+            self.port_domains[name] = domain
+        self.ports[name] = target
+        self._changed()
+
+    def add_instance(self, name, component, *, parameters=None):
+        """Add an instance of the bond graph *component*, flattened into this model.
+
+        Parameters
+        ----------
+        name : str
+            The instance name; its elements, states and parameters are named
+            ``<name>__<inner name>`` in this model (``sd1__spring``), and its
+            ports are connected as ``"<name>.<port>"``.
+        component : BondGraph
+            A model with ports (:meth:`add_port`); it is copied, so later
+            changes of it do not reach this model.
+        parameters : mapping, optional
+            Overrides of the component's parameters: a number, or an
+            expression (text or sympy) of this model's parameters.  The others
+            keep the component's defaults, per instance.
+
+        Returns
+        -------
+        Instance
+
+        Raises
+        ------
+        ComponentError
+            Naming the instance: an unknown parameter, a bad override, a name
+            in use, a model used inside itself, nesting or size limits.
+
+        Examples
+        --------
+        >>> from bondgraph import OneJunction, R, Se
+        >>> damper = BondGraph("damper", parameters={"b": 1.0})
+        >>> damper.add(OneJunction("J"), R("r", parameter="b")); _ = damper.connect("J", "r")
+        >>> damper.add_port("a", "J")
+        >>> bg = BondGraph("m", parameters={"b0": 3.0}); _ = bg.add(Se("F"))
+        >>> inst = bg.add_instance("d1", damper, parameters={"b": "2*b0"})
+        >>> _ = bg.connect("F", "d1.a"); bg.element("d1__r").parameter
+        2*b0
+        >>> bg.add_instance("d2", damper, parameters={"c": 1.0})
+        Traceback (most recent call last):
+        ...
+        bondgraph.components.ComponentError: instance 'd2': component 'damper' has no parameter 'c' (parameters: b)
+        """
+        from .components import add_instance
+
+        return add_instance(self, name, component, parameters)
+
+    def set_unit(self, name, unit):
+        """Give the parameter (or signal) *name* a unit, e.g. ``"kg"`` or ``"N*m/rad"``.
+
+        Units are kept by save/load and shown by reports; ``python -m
+        bondgraph check --units`` checks the laws with them (needs pint).
+
+        Examples
+        --------
+        >>> bg = BondGraph(parameters={"M": 2.3}); bg.set_unit("M", "kg"); bg.units
+        {'M': 'kg'}
+        """
+        from .units import check_unit_text
+
+        self.units[name] = check_unit_text(unit, f"model '{self.name}': unit of '{name}'")
+        self._changed()
+
+    def _resolve_ports(self, *ends):
+        from .components import resolve_end
+
+        return tuple(resolve_end(self, end) for end in ends)
 
     # ------------------------------------------------------------- lookup
     @property
@@ -660,7 +810,9 @@ class BondGraph:
         """
         import math
 
-        given = dict(overrides or {})
+        from .arguments import require_mapping
+
+        given = require_mapping(overrides, "parameters")
         unknown = sorted(set(given) - set(self.parameters))
         if unknown:
             raise ModelError(f"unknown parameter(s): {', '.join(unknown)}")

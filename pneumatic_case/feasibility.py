@@ -244,6 +244,11 @@ def feasibility(scenario, params=None, valve_model=None, *, step=1e-3):
     >>> worst.bound, round(worst.limit / 1e5, 1), worst.excess > 1e6
     ('high', 7.0, True)
     """
+    from bondgraph.arguments import require_instance
+
+    from .scenarios import Scenario
+
+    require_instance(scenario, Scenario, "feasibility: scenario", expected="a Scenario")
     p = params if params is not None else CylinderParameters()
     valve = valve_model if valve_model is not None else fit_polynomial_model(p)
     t = scenario.times(step)
@@ -264,7 +269,7 @@ def feasibility(scenario, params=None, valve_model=None, *, step=1e-3):
         signals[f"q_{side}"] = q
         signals[f"q_{side}_max"] = q_hi
         signals[f"q_{side}_min"] = q_lo
-        signals[f"u_{side}"] = np.asarray(valve.voltage(q, P, clip=False), dtype=float)
+        signals[f"u_{side}"] = np.asarray(valve.voltage(q, P, clip=False, guard=False), dtype=float)
 
     scalar_limits = {"y": (-p.l / 2, p.l / 2), "P_P": (p.P_E, p.P_S), "P_N": (p.P_E, p.P_S),
                      "u_P": (-p.u_max, p.u_max), "u_N": (-p.u_max, p.u_max)}
