@@ -42,7 +42,7 @@ from .notation import format_expression, latex_expression
 from .paths import CausalGraph
 
 __all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list", "name_mapping",
-           "differentiability"]
+           "differentiability", "condition_text"]
 
 
 def derivative_order(expr, func):
@@ -129,9 +129,14 @@ class InverseModel:
     orders : dict str -> int
         How many times each output must be differentiable (everything the
         inverse computes, the zero dynamics included).
-    conditions : dict str -> sympy.Expr
+    conditions : dict str -> sympy.Expr or sympy.Boolean
         Input signal -> the coefficient that must not vanish for the
-        inverse to exist (laws affine in the signal).
+        inverse to exist (laws affine in the signal), or a Boolean that must
+        hold (a law solved by isolating a root: the branch where the
+        solution satisfies it, see
+        :func:`bondgraph.relations.solve_with_condition`); ``"law of
+        '<element>' for <variable>"`` -> such a Boolean for a law solved for
+        a variable.  :func:`condition_text` writes either.
     variables : dict sympy.Symbol -> sympy.Expr
         Every variable of the bicausal graph (efforts, flows, signals).
     """
@@ -645,7 +650,7 @@ class InverseModel:
             "states": {k: sympy.sstr(v) for k, v in self.states.items()},
             "zero_dynamics": {str(k): sympy.sstr(v) for k, v in self.zero_dynamics.items()},
             "zero_dynamics_states": [z.name for z in self.zero_dynamics],
-            "conditions": {k: f"{sympy.sstr(v)} != 0" for k, v in self.conditions.items()},
+            "conditions": {k: condition_text(v) for k, v in self.conditions.items()},
             "names": {"symbols": sorted(symbols), "functions": sorted(functions)},
             "flat": self.is_flat,
             "notes": self.notes,
@@ -697,6 +702,31 @@ class InverseModel:
 
     def __repr__(self):
         return f"<InverseModel {self.graph.name!r}: {', '.join(self.inputs)} from {', '.join(self.outputs)}>"
+
+
+def condition_text(condition, show=sympy.sstr):
+    """A condition of :attr:`InverseModel.conditions` as text: an expression must not vanish, a Boolean hold.
+
+    *show* writes the expressions (``sympy.sstr``, or the report's notation).
+
+    Examples
+    --------
+    >>> f, k = sympy.symbols("f k")
+    >>> condition_text(k), condition_text(sympy.And(sympy.Ne(k, 0), f/k >= 0))
+    ('k != 0', 'k != 0 and f/k >= 0')
+    """
+    if isinstance(condition, sympy.And):
+        return " and ".join(condition_text(part, show) for part in sorted(condition.args, key=_condition_order))
+    if isinstance(condition, sympy.core.relational.Relational):
+        return f"{show(condition.lhs)} {condition.rel_op} {show(condition.rhs)}"
+    if isinstance(condition, sympy.logic.boolalg.Boolean) and not isinstance(condition, sympy.Expr):
+        return sympy.sstr(condition)
+    return f"{show(condition)} != 0"
+
+
+def _condition_order(part):
+    # "x != 0" first: it says where the second part is defined
+    return (not isinstance(part, sympy.Ne), sympy.default_sort_key(part))
 
 
 class InverseEvaluation(SignalTable):
@@ -843,6 +873,12 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
         if not slope.has(sympy.Symbol(name)) and not slope.is_number:
             # affine in the signal: the inverse exists where the slope of the whole relation is not 0
             conditions[name] = slope.xreplace(variables)
+    for relation in model.relations:  # a law solved by isolating a root holds on one branch (issue 20)
+        if relation.condition is not None:
+            branch = relation.condition.xreplace(variables)
+            key = relation.target.name if relation.target.name in inputs_out else (
+                f"law of '{relation.element}' for {relation.target}")
+            conditions[key] = branch if key not in conditions else sympy.And(sympy.Ne(conditions[key], 0), branch)
     states = {}
     for sym in model.dependent_states:
         if sym in variables:
