@@ -96,6 +96,11 @@ def _check_name(name, what="element"):
             f"{what} name {shown} is not valid: use ASCII letters, digits and '_', "
             "starting with a letter"
         )
+    from .expressions import reserved_name_problem
+
+    problem = reserved_name_problem(name, what)
+    if problem is not None:
+        raise ModelError(problem)
     return name
 
 
@@ -702,34 +707,67 @@ class DeDf(Element):
     In an inverse model it stands where an input source was; ``original`` is
     that source, whose law is inverted to recover the input signal.
 
+    Parameters
+    ----------
+    name : str
+    original : Source, optional
+    signal : str, optional
+        The input signal of *original* to determine: the source's law, at
+        the port values the inversion imposes, is solved for it in the
+        derivation (so that every other element the signal drives uses the
+        value found).
+
     Examples
     --------
     >>> DeDf("servo").signals
     ('e_servo', 'f_servo')
+    >>> valve = MSf("servo", value="k*u", inputs=["u"])
+    >>> DeDf("servo", original=valve, signal="u").signals
+    ('e_servo', 'f_servo', 'u')
     """
 
     kind = "DeDf"
-    _internal_arguments = ("original",)
+    _internal_arguments = ("original", "signal")
 
     def fixed_strokes(self, bonds):
         return [("e", bonds[0], True), ("f", bonds[0], True)]
 
-    def __init__(self, name, *, original=None):
+    def __init__(self, name, *, original=None, signal=None):
         super().__init__(name)
         self.original = original
+        if signal is not None and (original is None or signal not in original.inputs):
+            raise ModelError(f"element '{name}': {signal!r} is not an input signal of the source it stands for")
+        self.signal = signal
         # the convention of the element it stands for (a source's: power out)
         self.power_in = original.power_in if original is not None else True
 
+    def signal_equation(self, ports):
+        """The source's law at the port as an expression that vanishes, and None (no port variable left)."""
+        (p,) = ports
+        source = self.original
+        return source.value.xreplace(source._local_map(ports)) - p.variable(source.imposes), None
+
     def relations(self, ports):
-        from .relations import Relation
+        from .relations import Relation, solve_with_condition
 
         (p,) = ports
-        return [Relation(sympy.Symbol(f"e_{self.name}"), p.effort, "alg", self.name),
-                Relation(sympy.Symbol(f"f_{self.name}"), p.flow, "alg", self.name)]
+        out = [Relation(sympy.Symbol(f"e_{self.name}"), p.effort, "alg", self.name),
+               Relation(sympy.Symbol(f"f_{self.name}"), p.flow, "alg", self.name)]
+        if self.signal is not None:
+            u = sympy.Symbol(self.signal)
+            condition = None
+            if self.original.value == u:
+                value = p.variable(self.original.imposes)
+            else:
+                residual, _ = self.signal_equation(ports)
+                value, condition = solve_with_condition(
+                    residual, u, f"element '{self.name}' ({self.original.kind}) law inverted for {u}")
+            out.append(Relation(u, value, "alg", self.name, condition))
+        return out
 
     @property
     def signals(self):
-        return (f"e_{self.name}", f"f_{self.name}")
+        return (f"e_{self.name}", f"f_{self.name}") + ((self.signal,) if self.signal is not None else ())
 
     def local_names(self):
         return set()
@@ -824,16 +862,17 @@ class SignalDetector(Element):
         return free[0], other
 
     def relations(self, ports):
-        from .relations import Relation, solve_one
+        from .relations import Relation, solve_with_condition
 
         u = sympy.Symbol(self.signal)
         residual, other = self.signal_equation(ports)
         where = f"element '{self.name}' ({self.original.kind}) law inverted for {self.signal}"
-        out = [Relation(u, solve_one(residual, u, where), "alg", self.name)]
+        value, condition = solve_with_condition(residual, u, where)  # the condition: where it holds
+        out = [Relation(u, value, "alg", self.name, condition)]
         if other is not None:
             rest = [r for r in self.original.residuals(ports) if r.has(other)]
-            out.append(Relation(other, solve_one(rest[0], other, f"element '{self.name}' ({self.original.kind})"),
-                                "alg", self.name))
+            value, condition = solve_with_condition(rest[0], other, f"element '{self.name}' ({self.original.kind})")
+            out.append(Relation(other, value, "alg", self.name, condition))
         return out
 
 
@@ -1125,7 +1164,7 @@ class R(Element):
         return [rhs.xreplace(m) - m[sympy.Symbol(lhs)]]
 
     def relations(self, ports):
-        from .relations import inverted_law, solve_one
+        from .relations import inverted_law, solve_with_condition
 
         (p,) = ports
         lhs, rhs = self.law
@@ -1137,8 +1176,12 @@ class R(Element):
         lhs_sym = sympy.Symbol(lhs)
         other = sympy.Symbol("f" if lhs == "e" else "e")
         where = f"element '{self.name}' ({self.kind}) in {argument[0]}-out causality"
-        solved = inverted_law(("R", lhs, rhs), lambda: solve_one(lhs_sym - rhs, other, where))
-        return [p.set(argument, solved.xreplace(m))]
+        solved, condition = inverted_law(("R", lhs, rhs),
+                                         lambda: solve_with_condition(lhs_sym - rhs, other, where))
+        relation = p.set(argument, solved.xreplace(m))
+        # a law solved by removing a root holds on one branch only: the relation says where
+        relation.condition = None if condition is None else condition.xreplace(m)
+        return [relation]
 
 
 class MR(_Modulated, R):
@@ -1263,7 +1306,7 @@ class RField(Element):
         for the pressure); what is left is solved as one system.
         """
         from .exceptions import CausalityError, LawInversionError
-        from .relations import solve_linear, solve_one
+        from .relations import solve_linear, solve_with_condition
 
         unknown = {}  # local symbol -> (port view, "effort"/"flow")
         for p in ports:
@@ -1276,7 +1319,7 @@ class RField(Element):
             raise CausalityError(f"{where}: {len(self.laws)} laws for {len(unknown)} variables to impose")
         known = {k: v for k, v in m.items() if k not in unknown}
         laws = {lhs: rhs.xreplace(known) - sympy.Symbol(lhs).xreplace(known) for lhs, rhs in self.laws.items()}
-        solved = {}
+        solved, branches = {}, {}
         while laws:
             single = next(((lhs, r) for lhs, r in laws.items()
                            if len(r.free_symbols & (set(unknown) - set(solved))) == 1), None)
@@ -1284,7 +1327,9 @@ class RField(Element):
                 break
             lhs, residual = single
             (sym,) = residual.free_symbols & (set(unknown) - set(solved))
-            solved[sym] = solve_one(residual, sym, f"{where}: its law for {lhs} solved for {sym}")
+            solved[sym], branch = solve_with_condition(residual, sym, f"{where}: its law for {lhs} solved for {sym}")
+            if branch is not None:  # an orifice law solved for a pressure: one branch (issue 20)
+                branches[sym] = branch
             del laws[lhs]
             laws = {k: r.xreplace({sym: solved[sym]}) for k, r in laws.items()}
         left = [sym for sym in unknown if sym not in solved]
@@ -1298,7 +1343,13 @@ class RField(Element):
             solved.update(joint)
         elif left:
             raise LawInversionError(f"{where}: its laws do not fix {', '.join(map(str, left))}")
-        return [p.set(var, solved[sym]) for sym, (p, var) in unknown.items()]
+        out = []
+        for sym, (p, var) in unknown.items():
+            relation = p.set(var, solved[sym])
+            if sym in branches:
+                relation.condition = branches[sym].xreplace(solved)
+            out.append(relation)
+        return out
 
 
 # ---------------------------------------------------------------- storage

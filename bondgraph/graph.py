@@ -32,6 +32,15 @@ from .exceptions import ModelError, ValidationError
 __all__ = ["Bond", "BondGraph"]
 
 
+def _check_reserved(name, what):
+    """Refuse a reserved name (:func:`bondgraph.expressions.reserved_name_problem`: one rule for every name)."""
+    from .expressions import reserved_name_problem
+
+    problem = reserved_name_problem(name, what)
+    if problem is not None:
+        raise ModelError(problem)
+
+
 def _check_name_argument(argument, value):
     """Refuse a connect() argument that is not a name (ports may be integers, ends are required)."""
     if isinstance(value, str) or (value is None and argument not in ("tail", "head")):
@@ -140,7 +149,10 @@ class BondGraph:
     """
 
     def __init__(self, name="model", *, parameters=None, functions=()):
-        self.name = name
+        from .arguments import require_instance, require_mapping
+
+        self.name = require_instance(name, str, "BondGraph: name", expected="a string")
+        parameters = require_mapping(parameters, "BondGraph: parameters")
         self.graph = nx.MultiDiGraph()
         self._bonds = {}
         self._adjacent = {}
@@ -152,12 +164,17 @@ class BondGraph:
         self._version = 0
         #: port name -> inner element name (see :meth:`add_port`)
         self.ports = {}
+        #: port name -> domain name (``"electrical"``, ...: see :data:`bondgraph.units.DOMAINS`)
+        self.port_domains = {}
         #: instance name -> :class:`~bondgraph.components.Instance` (see :meth:`add_instance`)
         self.instances = {}
         #: parameter (or signal) name -> unit text, e.g. ``{"M": "kg"}`` (see :meth:`set_unit`)
         self.units = {}
-        for key, value in dict(parameters or {}).items():
-            self.add_parameter(key, value)
+        for key, value in parameters.items():
+            if isinstance(value, dict):  # {"value": 2.3, "unit": "kg"}, as in model files
+                self._add_parameter_table(key, value)
+            else:
+                self.add_parameter(key, value)
         for fname in functions:
             self.add_function(fname)
 
@@ -199,19 +216,23 @@ class BondGraph:
 
             raise StaleResultError(f"model {self.name!r} changed after {what}: compute them again")
 
-    def add_parameter(self, name, value=None):
-        """Declare a parameter with an optional numeric default.
+    def add_parameter(self, name, value=None, *, unit=None):
+        """Declare a parameter with an optional numeric default and unit.
+
+        ``BondGraph(parameters={"M": {"value": 2.3, "unit": "kg"}})`` does
+        the same, as the model file's ``M = {value = 2.3, unit = "kg"}``.
 
         Examples
         --------
         >>> bg = BondGraph(); bg.add_parameter("k", 1.2); bg.parameters
         {'k': 1.2}
+        >>> bg.add_parameter("M", 2.3, unit="kg"); bg.units
+        {'M': 'kg'}
         """
         if (not isinstance(name, str) or not name.isascii() or not name.isidentifier()
                 or name.startswith("__")):
             raise ModelError(f"parameter name {name!r:.100} is not valid (an ASCII identifier)")
-        if name == "t":
-            raise ModelError("parameter name 't' is the time symbol of every model: choose another name")
+        _check_reserved(name, "parameter")
         if value is not None:
             if isinstance(value, (bool, str, bytes)):
                 raise ModelError(f"parameter '{name}': value must be a number or None "
@@ -228,6 +249,15 @@ class BondGraph:
                                  "None means no default value)")
         self.parameters[name] = value
         self._changed()
+        if unit is not None:
+            self.set_unit(name, unit)
+
+    def _add_parameter_table(self, name, table):
+        wrong = sorted(set(table) - {"value", "unit"})
+        if wrong:
+            raise ModelError(f"parameter '{name}': unknown key(s) {', '.join(map(repr, wrong))} "
+                             "(a parameter table has 'value' and 'unit')")
+        self.add_parameter(name, table.get("value"), unit=table.get("unit"))
 
     def add_function(self, name):
         """Declare an undefined function that laws may call.
@@ -240,6 +270,7 @@ class BondGraph:
         if (not isinstance(name, str) or not name.isascii() or not name.isidentifier()
                 or name.startswith("__")):
             raise ModelError(f"function name {name!r:.100} is not valid (an ASCII identifier)")
+        _check_reserved(name, "function")
         self.functions.add(name)
         self._changed()
 
@@ -427,6 +458,7 @@ class BondGraph:
         new = BondGraph(self.name, parameters=dict(self.parameters), functions=set(self.functions))
         new.description = self.description
         new.ports = dict(self.ports)
+        new.port_domains = dict(self.port_domains)
         new.instances = dict(self.instances)
         new.units = dict(self.units)
         new._counter = self._counter
@@ -443,7 +475,7 @@ class BondGraph:
         return new
 
     # --------------------------------------------------------- components
-    def add_port(self, name, element):
+    def add_port(self, name, element, *, domain=None):
         """Declare a port: outer bonds attach to *element* when this model is a component.
 
         Parameters
@@ -455,6 +487,12 @@ class BondGraph:
             The inner element it names (usually a junction), or
             ``"<instance>.<port>"`` to pass on a port of an inner instance.
             Several ports may name one element.
+        domain : str, optional
+            The energy domain of the bonds at the port (a key of
+            :data:`bondgraph.units.DOMAINS`: ``"electrical"``,
+            ``"translation"``, ``"rotation"``, ``"hydraulic"``,
+            ``"pneumatic"``, ``"thermal"``): their efforts and flows then have
+            the domain's units in ``check --units``.
 
         Examples
         --------
@@ -475,6 +513,13 @@ class BondGraph:
         if not isinstance(target, str) or target not in self.graph:
             raise ComponentError(f"model '{self.name}': port '{name}' names no element "
                                  f"{element!r:.100}")
+        if domain is not None:
+            from .units import DOMAINS
+
+            if domain not in DOMAINS:
+                raise ComponentError(f"model '{self.name}': port '{name}': unknown domain "
+                                     f"{domain!r:.60} (domains: {', '.join(DOMAINS)})")
+            self.port_domains[name] = domain
         self.ports[name] = target
         self._changed()
 
@@ -765,7 +810,9 @@ class BondGraph:
         """
         import math
 
-        given = dict(overrides or {})
+        from .arguments import require_mapping
+
+        given = require_mapping(overrides, "parameters")
         unknown = sorted(set(given) - set(self.parameters))
         if unknown:
             raise ModelError(f"unknown parameter(s): {', '.join(unknown)}")

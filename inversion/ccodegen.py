@@ -3,8 +3,10 @@
 :func:`inverse_to_c` turns an :class:`~inversion.inverse.InverseModel` into a
 C99 header and source (a :class:`CModule`): one function computing every
 result of the inverse (the inputs, the port variables of the input sources
-and the states fixed by the outputs) from the outputs, their derivatives and
-the zero-dynamics states; one computing the zero-dynamics rates when there
+and the states fixed by the outputs) from the outputs, their derivatives, the
+known inputs (the model's signals that are not inverted, with the
+derivatives of them the inverse needs: ``d``, ``d_d1``, ..., listed in the
+header) and the zero-dynamics states; one computing the zero-dynamics rates when there
 are any; optionally the forward state equations (state rates and detector
 outputs).  The expressions are reduced by ``sympy.cse`` and printed by
 sympy's C99 printer; this module writes only the glue:
@@ -58,10 +60,11 @@ from sympy.printing.c import C99CodePrinter
 from sympy.printing.codeprinter import PrintMethodNotImplementedError
 
 from bondgraph.elements import t as _time_symbol
-from bondgraph.exceptions import CodegenError, ModelError
+from bondgraph.exceptions import CodegenError, InversionError, ModelError
 from bondgraph.files import check_output_path, write_atomic
 
-from .naming import NameTable, NameTablePrinter
+from .constants import check_constant, double_parts
+from .naming import C_HEADER_STEMS, NameTable, NameTablePrinter
 
 __all__ = [
     "STRICT_FLAGS",
@@ -113,7 +116,10 @@ class CPrinter(NameTablePrinter, C99CodePrinter):
     Small integer powers become products (``x*x*x``: no ``pow`` call, the
     same rounding as the numpy generator), number symbols are printed as
     literals (``M_PI`` is not C99), large integers as doubles, and a function
-    C has no name for raises :class:`CodegenError` naming it.
+    C has no name for raises :class:`CodegenError` naming it.  A constant
+    beyond the range of a double multiplying something is printed in scaled
+    form, ``ldexp(m*(rest), k)`` (:mod:`inversion.constants`); one standing
+    alone is refused.
 
     Parameters
     ----------
@@ -140,6 +146,7 @@ class CPrinter(NameTablePrinter, C99CodePrinter):
     def code(self, expr, what="expression"):
         """C text of *expr*; *what* names it in errors."""
         expr = sympy.sympify(expr)
+        self._what = what
         try:
             return self._print(expr)
         except PrintMethodNotImplementedError as exc:
@@ -170,7 +177,20 @@ class CPrinter(NameTablePrinter, C99CodePrinter):
 
     def _print_Integer(self, expr):
         value = int(expr)
-        return str(value) if abs(value) < 2**31 else repr(float(value))
+        return str(value) if abs(value) < 2**31 else self._print_Number(expr)
+
+    def _print_Number(self, expr):
+        parts = check_constant(expr, getattr(self, "_what", "expression"))
+        return repr(float(expr)) if parts is None else f"ldexp({parts[0]!r}, {parts[1]})"
+
+    _print_Rational = _print_Float = _print_Number
+
+    def _print_Mul(self, expr):
+        coeff, rest = expr.as_coeff_Mul()
+        parts = double_parts(coeff) if coeff.is_Number and rest is not sympy.S.One else None
+        if parts is None:
+            return super()._print_Mul(expr)
+        return f"ldexp({parts[0]!r}*({self._print(rest)}), {parts[1]})"
 
     def _print_NumberSymbol(self, expr):
         return repr(float(expr))
@@ -209,11 +229,11 @@ def c_statements(targets, exprs, printer, table, *, indent="    ", what="result"
                               order="none")
     lines = []
     for sym, expr in subs:
-        text = printer.code(expr, what)
+        text = printer.code(expr, f"{what} ({', '.join(targets)})")
         printer.texts[sym] = table.fresh("x")
         lines.append(f"{indent}const double {printer.texts[sym]} = {text};")
     for target, expr in zip(targets, reduced):
-        lines.append(f"{indent}{target} = {printer.code(expr, what)};")
+        lines.append(f"{indent}{target} = {printer.code(expr, f'{what}, {target}')};")
     return lines
 
 
@@ -308,9 +328,12 @@ class CModule:
 
     def write(self, directory):
         """Write ``<stem>.h`` and ``<stem>.c`` into *directory* (atomically); return both paths."""
-        directory = os.fspath(directory)
+        from bondgraph.arguments import require_path
+
+        directory = require_path(directory, "CModule.write: directory", error=CodegenError)
         if not os.path.isdir(directory):
             raise CodegenError(f"C output directory {directory!r} does not exist or is not a directory")
+        _check_stem(self.stem)
         header = os.path.join(directory, f"{self.stem}.h")
         source = os.path.join(directory, f"{self.stem}.c")
         # both checked before either is written (no link followed, no device, FIFO or directory replaced)
@@ -503,10 +526,17 @@ def _literal(value, name):
 MAX_PREFIX_LENGTH = 22
 
 
+def _check_stem(stem):
+    if stem.casefold() in C_HEADER_STEMS:
+        raise CodegenError(f"prefix {stem!r} would write {stem}.h, the name of a standard C header "
+                           f"(it would shadow <{stem.casefold()}.h>): choose another prefix")
+
+
 def _stem(prefix, default):
     if prefix is not None:
         if not (isinstance(prefix, str) and prefix.isidentifier() and prefix.isascii()):
             raise CodegenError(f"prefix must be an ASCII identifier (got {prefix!r})")
+        _check_stem(prefix)
         if len(prefix) > MAX_PREFIX_LENGTH:
             raise CodegenError(f"prefix {prefix!r} is longer than {MAX_PREFIX_LENGTH} characters")
         hint = prefix
@@ -532,7 +562,7 @@ def c_file_names(model_name, prefix=None):
 def _parameter_values(inverse, overrides):
     try:
         given = inverse.parameter_values(overrides)
-    except ModelError as exc:
+    except (ModelError, InversionError) as exc:
         raise CodegenError(f"parameter_values: {exc}") from None
     return {sympy.Symbol(name): given.get(sympy.Symbol(name)) for name in inverse.graph.parameters}
 
@@ -592,6 +622,12 @@ def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scal
     >>> [label for label, _ in module.functions["inverse"].results.fields]
     ['Q', 'Q.effort', 'Q.flow', 'q_tank']
     """
+    from bondgraph.arguments import require_flag
+
+    from .codegen import checked_inverse
+
+    checked_inverse(inverse, "inverse_to_c")
+    include_forward = require_flag(include_forward, "inverse_to_c: include_forward", error=CodegenError)
     stem = _stem(prefix, inverse.graph.name)
     values = _parameter_values(inverse, parameter_values)
     gen = _Generator(stem, f"inverse model of {inverse.graph.name!r}", parameters_mode=parameters,

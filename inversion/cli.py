@@ -167,11 +167,22 @@ def _with_output(text):
     return old, new, expr
 
 
+def _signals(inverse):
+    """``F from Fs (order 2), known input v_b (order 1)``: what the generated code computes and takes."""
+    text = (f"{', '.join(inverse.inputs)} from "
+            f"{', '.join(f'{o} (order {k})' for o, k in inverse.orders.items())}")
+    known = [f"{d} (order {k})" for d, k in inverse.known_input_orders.items() if k >= 0]
+    if known:
+        text += f", known input{'s' if len(known) > 1 else ''} {', '.join(known)}"
+    return text
+
+
 def _codegen(args, out):
     from .codegen import inverse_to_source
     from .inverse import invert
 
     inputs, outputs = _names(args)
+    _check_language_options(args)
     changes = [_with_output(text) for text in args.with_output]
     parameters = {}
     for text in args.parameter:
@@ -209,9 +220,22 @@ def _codegen(args, out):
     else:
         zero_dynamics = (f"; zero dynamics of {', '.join(map(str, inverse.zero_dynamics))} beside it"
                          if inverse.zero_dynamics else "")
-        out.write(f"wrote {target}: inverse of {bg.name!r}, {', '.join(inverse.inputs)} from "
-                  f"{', '.join(f'{o} (order {k})' for o, k in inverse.orders.items())}{zero_dynamics}\n")
+        out.write(f"wrote {target}: inverse of {bg.name!r}, {_signals(inverse)}{zero_dynamics}\n")
     return _STATUS_OK
+
+
+def _check_language_options(args):
+    """Options that belong to the other language, refused before any work (never silently ignored)."""
+    if args.lang == "c":
+        if args.output == "-":
+            raise _UsageError("--lang c: -o must name a directory (it receives a .h and a .c file)")
+        if args.no_check_finite:
+            raise _UsageError("--lang c: the C functions always report non-finite results in their status; "
+                              "--no-check-finite applies to --lang python")
+        return
+    for given, option in ((args.forward, "--forward"), (args.c_arguments != "scalars", "--c-arguments")):
+        if given:
+            raise _UsageError(f"{option} applies to --lang c only")
 
 
 def _codegen_c(args, bg, inverse, parameters, out):
@@ -220,11 +244,6 @@ def _codegen_c(args, bg, inverse, parameters, out):
 
     from .ccodegen import inverse_to_c
 
-    if args.output == "-":
-        raise _UsageError("--lang c: -o must name a directory (it receives a .h and a .c file)")
-    if args.no_check_finite:
-        raise _UsageError("--lang c: the C functions always report non-finite results in their status; "
-                          "--no-check-finite applies to --lang python")
     module = inverse_to_c(inverse, parameters="struct" if args.free_parameters else "compiled",
                           arguments=args.c_arguments, include_forward=args.forward,
                           parameter_values=parameters or None)
@@ -232,8 +251,7 @@ def _codegen_c(args, bg, inverse, parameters, out):
         raise _UsageError(f"--lang c: -o {args.output!r} is a file, not a directory")
     os.makedirs(args.output, exist_ok=True)
     header, source = module.write(args.output)
-    out.write(f"wrote {header} and {source}: inverse of {bg.name!r}, {', '.join(inverse.inputs)} from "
-              f"{', '.join(f'{o} (order {k})' for o, k in inverse.orders.items())}\n")
+    out.write(f"wrote {header} and {source}: inverse of {bg.name!r}, {_signals(inverse)}\n")
     return _STATUS_OK
 
 

@@ -57,6 +57,7 @@ from bondgraph.exceptions import CodegenError
 from bondgraph.expressions import PYTHON_COMPILER_LOCK
 from bondgraph.files import write_atomic
 
+from .constants import check_constant, double_parts
 from .naming import NameTable, NameTablePrinter
 
 __all__ = [
@@ -185,11 +186,25 @@ class _ProductPowers:
             return f"{self._module_format(self._math_module + '.sqrt')}({self._print(base)})"
         return super()._print_Pow(expr, rational=rational)
 
-    def _print_Rational(self, expr):
-        return repr(float(expr))
-
     def _print_Integer(self, expr):
-        return f"{int(expr)}.0" if abs(int(expr)) < 10**15 else repr(float(expr))
+        return f"{int(expr)}.0" if abs(int(expr)) < 10**15 else self._print_Number(expr)
+
+    def _print_Number(self, expr):
+        # a constant beyond the doubles: refused alone, scaled by ldexp in a product (inversion.constants)
+        parts = check_constant(expr, getattr(self, "_where", "generated code"))
+        if parts is None:
+            return repr(float(expr))
+        return f"{self._module_format(self._math_module + '.ldexp')}({parts[0]!r}, {parts[1]})"
+
+    _print_Rational = _print_Float = _print_Number
+
+    def _print_Mul(self, expr):
+        coeff, rest = expr.as_coeff_Mul()
+        parts = double_parts(coeff) if coeff.is_Number and rest is not sympy.S.One else None
+        if parts is None:
+            return super()._print_Mul(expr)
+        ldexp = self._module_format(self._math_module + ".ldexp")
+        return f"{ldexp}({parts[0]!r}*({self._print(rest)}), {parts[1]})"
 
     def _print_ComplexInfinity(self, expr):
         raise CodegenError("generated code: a result is infinite (complex infinity: a division by zero, "
@@ -426,6 +441,7 @@ class _ModuleWriter:
         return arg_names, calls, call_names, statements, reduced
 
     def _print(self, printer, expr, where):
+        printer._where = where
         try:
             return printer.doprint(expr)
         except PrintMethodNotImplementedError as exc:
@@ -757,7 +773,24 @@ def _inverse_doc(inverse):
     return "\n".join(lines)
 
 
+def checked_inverse(inverse, where):
+    """*inverse* if it is an inverse model of its graph as it is now (every generator checks first).
+
+    Raises
+    ------
+    CodegenError
+        Not an inverse model.
+    StaleResultError
+        The model changed after it was inverted.
+    """
+    if not callable(getattr(inverse, "check_fresh", None)) or not hasattr(inverse, "derivative_symbols"):
+        raise CodegenError(f"{where}: expected an InverseModel (got {type(inverse).__name__})")
+    inverse.check_fresh()
+    return inverse
+
+
 def _inverse_module(inverse, parameters, bind_parameters, units, check_finite):
+    checked_inverse(inverse, "inverse code generation")
     exprs, rates, args = _inverse_parts(inverse, parameters, bind_parameters)
     writer = _ModuleWriter()
     name = str(inverse.graph.name)
@@ -810,6 +843,10 @@ def inverse_to_numpy(inverse, *, parameters=None, bind_parameters=True, check_fi
     >>> f.arguments, float(f(1.0, 3.0)["F"]), f.zero_dynamics
     (['v', 'v_d1'], 6.5, None)
     """
+    from bondgraph.arguments import require_flag
+
+    for flag, value in (("bind_parameters", bind_parameters), ("check_finite", check_finite)):
+        require_flag(value, f"inverse_to_numpy: {flag}", error=CodegenError)
     writer, func, zd, arguments, title = _inverse_module(inverse, parameters, bind_parameters, None, check_finite)
     source, namespace = writer.compile(title)
     f = _guarded(namespace[func], source)
@@ -828,7 +865,9 @@ def inverse_to_source(inverse, path=None, *, parameters=None, bind_parameters=Tr
 
     The module defines ``inverse_<model>`` (see :func:`inverse_to_numpy`),
     ``zero_dynamics_<model>`` for a model with zero dynamics, and the
-    tuples ``ARGUMENTS`` and ``ZERO_DYNAMICS_STATES``.
+    tuples ``ARGUMENTS`` (the outputs and their derivatives, the known
+    inputs and theirs, the zero-dynamics states: the docstring says which
+    is which) and ``ZERO_DYNAMICS_STATES``.
 
     Examples
     --------
@@ -840,6 +879,17 @@ def inverse_to_source(inverse, path=None, *, parameters=None, bind_parameters=Tr
     >>> print(inverse_to_source(inversion.invert(bg, ["F"], ["v"])).splitlines()[0])
     \"\"\"Inverse model of 'x\\"\\"\\"'.
     """
+    from bondgraph.arguments import require_flag, require_instance
+
+    from .inverse import InverseModel
+
+    require_instance(inverse, InverseModel, "inverse_to_source: inverse", expected="an InverseModel (from inversion.invert)",
+                     error=CodegenError)
+    for flag, value in (("bind_parameters", bind_parameters), ("check_finite", check_finite)):
+        require_flag(value, f"inverse_to_source: {flag}", error=CodegenError)
+    from .inverse import name_mapping
+
+    units = name_mapping(units, "units", "inverse_to_source", error=CodegenError) or None
     writer, _, _, _, title = _inverse_module(inverse, parameters, bind_parameters, units, check_finite)
     text = writer.source(title)
     if path is not None:

@@ -23,7 +23,7 @@ import numpy as np
 import sympy
 
 from bondgraph.causal_model import CausalModel
-from bondgraph.elements import DeDf, SignalDetector, t, to_expression
+from bondgraph.elements import DeDf, t, to_expression
 from bondgraph.exceptions import (
     EquationError,
     InversionError,
@@ -33,13 +33,16 @@ from bondgraph.exceptions import (
     TrajectoryError,
 )
 from bondgraph.numeric_checks import substitute_parameters
-from bondgraph.relations import ports_of, solve_one
+from bondgraph.relations import solve_one
+from bondgraph.signal_table import SignalTable
 
-from .bicausal import bicausal_assignment, output_function
+from .arguments import name_list, name_mapping
+from .bicausal import bicausal_assignment, output_function, signal_slopes
+from .notation import format_expression, latex_expression
 from .paths import CausalGraph
 
-__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list",
-           "differentiability"]
+__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list", "name_mapping",
+           "differentiability", "condition_text"]
 
 
 def derivative_order(expr, func):
@@ -126,9 +129,14 @@ class InverseModel:
     orders : dict str -> int
         How many times each output must be differentiable (everything the
         inverse computes, the zero dynamics included).
-    conditions : dict str -> sympy.Expr
+    conditions : dict str -> sympy.Expr or sympy.Boolean
         Input signal -> the coefficient that must not vanish for the
-        inverse to exist (laws affine in the signal).
+        inverse to exist (laws affine in the signal), or a Boolean that must
+        hold (a law solved by isolating a root: the branch where the
+        solution satisfies it, see
+        :func:`bondgraph.relations.solve_with_condition`); ``"law of
+        '<element>' for <variable>"`` -> such a Boolean for a law solved for
+        a variable.  :func:`condition_text` writes either.
     variables : dict sympy.Symbol -> sympy.Expr
         Every variable of the bicausal graph (efforts, flows, signals).
     """
@@ -397,8 +405,8 @@ class InverseModel:
         return expr.xreplace(first).xreplace({f: rep[f] for f in rep if not isinstance(f, sympy.Derivative)})
 
     def parameter_values(self, parameters=None):
-        """Numeric parameter values: the model's defaults overridden by *parameters*."""
-        return self.graph.numeric_parameters(parameters)
+        """Numeric parameter values: the model's defaults overridden by *parameters* (a mapping)."""
+        return self.graph.numeric_parameters(name_mapping(parameters, "parameters", f"inverse of {self.graph.name!r}"))
 
     def evaluate(self, trajectories, time, *, parameters=None, z0=None, rtol=1e-9, atol=1e-12,
                  zero_dynamics="causal", sensitivities=None):
@@ -437,9 +445,15 @@ class InverseModel:
 
         self.check_fresh()
         time = time_grid(time, "evaluate: time")
-        if not hasattr(trajectories, "keys") or isinstance(trajectories, (str, bytes)):
-            raise TrajectoryError("evaluate: trajectories must be a mapping signal -> trajectory "
-                                  f"(got {type(trajectories).__name__})")
+        trajectories = name_mapping(trajectories, "trajectories", "evaluate", error=TrajectoryError)
+        for name, traj in trajectories.items():
+            if not callable(traj):
+                try:
+                    float(traj)
+                except (TypeError, ValueError):
+                    raise TrajectoryError(f"evaluate: the trajectory of '{name}' must be a trajectory or a "
+                                          f"number (got {str(traj)[:80]!r})") from None
+        z0 = name_mapping(z0, "z0", "evaluate")
         missing = [o for o in self.outputs if o not in trajectories]
         if missing:
             raise TrajectoryError(f"no trajectory given for output(s) {', '.join(missing)}")
@@ -461,7 +475,12 @@ class InverseModel:
             if callable(traj):
                 columns[sym] = np.broadcast_to(np.asarray(traj(time, derivative=k), dtype=float), time.shape)
             else:
-                columns[sym] = np.full(time.shape, float(traj) if k == 0 else 0.0)
+                try:
+                    value = float(traj)
+                except (TypeError, ValueError):
+                    raise TrajectoryError(f"trajectory of {name!r}: expected a Trajectory, a callable "
+                                          f"f(t, derivative=k) or a number (got {type(traj).__name__})") from None
+                columns[sym] = np.full(time.shape, value if k == 0 else 0.0)
         pvals = self.parameter_values(parameters)
         zsyms = list(self.zero_dynamics)
         zvals = {}
@@ -507,6 +526,7 @@ class InverseModel:
         for z in zsyms:
             results[str(z)] = zvals[z]
         evaluation = InverseEvaluation(time, results)
+        evaluation.units = dict(self.graph.units)
         if sensitivities is not None:
             from .sensitivity import input_sensitivities
 
@@ -630,7 +650,7 @@ class InverseModel:
             "states": {k: sympy.sstr(v) for k, v in self.states.items()},
             "zero_dynamics": {str(k): sympy.sstr(v) for k, v in self.zero_dynamics.items()},
             "zero_dynamics_states": [z.name for z in self.zero_dynamics],
-            "conditions": {k: f"{sympy.sstr(v)} != 0" for k, v in self.conditions.items()},
+            "conditions": {k: condition_text(v) for k, v in self.conditions.items()},
             "names": {"symbols": sorted(symbols), "functions": sorted(functions)},
             "flat": self.is_flat,
             "notes": self.notes,
@@ -643,25 +663,78 @@ class InverseModel:
         for name, order in self.known_input_orders.items():
             lines.append(f"  {differentiability(name, order, known=True)}")
         for k, v in self.inputs.items():
-            lines.append(f"  {k} = {v}")
+            lines.append(f"  {k} = {format_expression(v)}")
         for k, v in self.states.items():
-            lines.append(f"  (state) {k} = {v}")
+            lines.append(f"  (state) {k} = {format_expression(v)}")
         if self.zero_dynamics:
             lines.append(f"  zero dynamics ({len(self.zero_dynamics)} states):")
             for k, v in self.zero_dynamics.items():
-                lines.append(f"    d{k}/dt = {v}")
+                lines.append(f"    d{k}/dt = {format_expression(v)}")
         else:
             lines.append("  no zero dynamics: the outputs are flat")
         return "\n".join(lines)
+
+    def _repr_latex_(self):
+        """Notebook display: inputs, fixed states and zero dynamics as aligned equations.
+
+        Derivatives follow :func:`inversion.notation.set_derivative_notation`
+        (dots or primes; sympy's own form by default).
+        """
+        from sympy.printing.latex import latex
+
+        def name(text):
+            return latex(sympy.Symbol(text))
+
+        rows = [f"{name(k)} &= {latex_expression(v)}" for k, v in self.inputs.items()]
+        rows += [f"{name(k)} &= {latex_expression(v)}" for k, v in self.states.items()]
+        rows += [rf"\frac{{d{name(str(k))}}}{{dt}} &= {latex_expression(v)}" for k, v in self.zero_dynamics.items()]
+        return "$\\begin{aligned}" + r" \\ ".join(rows) + "\\end{aligned}$"
+
+    def _repr_html_(self):
+        """Notebook display as HTML: the equations (MathJax) under a one-line summary."""
+        import html
+
+        summary = (f"Inverse model of {html.escape(repr(self.graph.name))}: outputs "
+                   f"{html.escape(', '.join(self.outputs))}; orders "
+                   f"{html.escape(', '.join(f'{k} {v}' for k, v in self.orders.items()))}; "
+                   + ("flat" if self.is_flat else f"{len(self.zero_dynamics)} zero-dynamics state(s)"))
+        return f"<p>{summary}</p>{self._repr_latex_()}"
 
     def __repr__(self):
         return f"<InverseModel {self.graph.name!r}: {', '.join(self.inputs)} from {', '.join(self.outputs)}>"
 
 
-class InverseEvaluation:
+def condition_text(condition, show=sympy.sstr):
+    """A condition of :attr:`InverseModel.conditions` as text: an expression must not vanish, a Boolean hold.
+
+    *show* writes the expressions (``sympy.sstr``, or the report's notation).
+
+    Examples
+    --------
+    >>> f, k = sympy.symbols("f k")
+    >>> condition_text(k), condition_text(sympy.And(sympy.Ne(k, 0), f/k >= 0))
+    ('k != 0', 'k != 0 and f/k >= 0')
+    """
+    if isinstance(condition, sympy.And):
+        return " and ".join(condition_text(part, show) for part in sorted(condition.args, key=_condition_order))
+    if isinstance(condition, sympy.core.relational.Relational):
+        return f"{show(condition.lhs)} {condition.rel_op} {show(condition.rhs)}"
+    if isinstance(condition, sympy.logic.boolalg.Boolean) and not isinstance(condition, sympy.Expr):
+        return sympy.sstr(condition)
+    return f"{show(condition)} != 0"
+
+
+def _condition_order(part):
+    # "x != 0" first: it says where the second part is defined
+    return (not isinstance(part, sympy.Ne), sympy.default_sort_key(part))
+
+
+class InverseEvaluation(SignalTable):
     """Values of an inverse model along trajectories, with limit checks.
 
-    ``ev["u"]`` gives an array; :meth:`check_limits` reports excursions.
+    ``ev["u"]`` gives an array (``ev["Q_effort"]`` for ``ev["Q.effort"]``);
+    :meth:`check_limits` reports excursions; ``plot()`` and ``to_pandas()``
+    come from :class:`~bondgraph.signal_table.SignalTable`.
     """
 
     def __init__(self, time, values):
@@ -670,11 +743,14 @@ class InverseEvaluation:
         #: input -> parameter -> d input / d parameter along t (``evaluate(..., sensitivities=[...])``)
         self.sensitivities = {}
 
+    def signal_columns(self):
+        """Every result: name -> array."""
+        return self.values
+
     def __getitem__(self, name):
-        try:
+        if name in self.values:
             return self.values[name]
-        except KeyError:
-            raise KeyError(f"{name!r} (known: {', '.join(self.values)})") from None
+        return self.values[self._resolve(name)]
 
     def keys(self):
         return self.values.keys()
@@ -760,6 +836,9 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     LawInversionError
         A constitutive law the bicausal graph needs inverted cannot be.
     """
+    from bondgraph.arguments import require_graph
+
+    require_graph(bg, "invert: bg", error=InversionError)
     inputs, outputs = name_list(inputs, "inputs", "invert"), name_list(outputs, "outputs", "invert")
     if len(inputs) != len(outputs):
         raise NotInvertibleError(
@@ -774,6 +853,7 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     where = f"inverse of {bg.name!r}"
     model = CausalModel(bi.causality)
     derivation = model.derivation
+    slopes = signal_slopes(bi, model)  # refuses a signal that cancels, before any loop left implicit
     if derivation.unresolved:
         raise InversionError(f"{where}: algebraic loop left implicit: {derivation.unresolved}")
     if derivation.rates is None:
@@ -782,38 +862,23 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     variables = {k: derivation.expand(v) for k, v in derivation.values.items()}
     funcs = {o: output_function(o) for o in outputs}
     inputs_out, ports, conditions = {}, {}, {}
-
-    def record(u, value, residual, at):
-        # affine in the signal: the inverse exists where the law's slope in u is not 0
-        inputs_out[u.name] = value
-        slope = sympy.diff(residual, u)
-        if not slope.has(u) and not slope.is_number:
-            conditions[u.name] = slope.xreplace(at)
-
-    signal_of = {cg.input_element(p.input).name: cg.input_signal(p.input) for p in ps.paths}
     for element in bi.graph:
-        if isinstance(element, DeDf):  # a source: its law, at the port values, gives its signal
-            eff = variables[sympy.Symbol(f"e_{element.name}")]
-            flo = variables[sympy.Symbol(f"f_{element.name}")]
-            ports[element.name] = {"effort": eff, "flow": flo}
-            source, u = element.original, signal_of.get(element.name)
-            if u is None:
-                raise NotInvertibleError(f"source '{source.name}' has no input signal to determine")
-            if len(source.inputs) > 1:
-                raise LawInversionError(
-                    f"source '{source.name}' has several input signals ({', '.join(source.inputs)}): "
-                    "its law cannot be inverted for all of them"
-                )
-            imposed = eff if source.imposes == "effort" else flo
-            conj = sympy.Symbol("f" if source.imposes == "effort" else "e")
-            residual = source.value.xreplace({conj: flo if source.imposes == "effort" else eff}) - imposed
-            value = imposed if source.value == u else solve_one(
-                residual, u, f"element '{source.name}' ({source.kind}) law inverted for {u}")
-            record(u, value, residual, {})
-        elif isinstance(element, SignalDetector):  # a modulated element: solved for its signal in the derivation
-            u = sympy.Symbol(element.signal)
-            residual, _ = element.signal_equation(ports_of(bi.causality, element.name))
-            record(u, variables[u], residual, variables)
+        if isinstance(element, DeDf):  # what the source must deliver at its bond
+            ports[element.name] = {"effort": variables[sympy.Symbol(f"e_{element.name}")],
+                                   "flow": variables[sympy.Symbol(f"f_{element.name}")]}
+            if element.signal is None:
+                raise NotInvertibleError(f"source '{element.name}' has no input signal to determine")
+    for name, slope in slopes.items():  # each signal, solved in the derivation from its actuator's law
+        inputs_out[name] = variables[sympy.Symbol(name)]
+        if not slope.has(sympy.Symbol(name)) and not slope.is_number:
+            # affine in the signal: the inverse exists where the slope of the whole relation is not 0
+            conditions[name] = slope.xreplace(variables)
+    for relation in model.relations:  # a law solved by isolating a root holds on one branch (issue 20)
+        if relation.condition is not None:
+            branch = relation.condition.xreplace(variables)
+            key = relation.target.name if relation.target.name in inputs_out else (
+                f"law of '{relation.element}' for {relation.target}")
+            conditions[key] = branch if key not in conditions else sympy.And(sympy.Ne(conditions[key], 0), branch)
     states = {}
     for sym in model.dependent_states:
         if sym in variables:
@@ -844,38 +909,3 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
                         path_set=ps, notes=notes, causal_model=model,
                         conditions={k: functions_of_t(v) for k, v in conditions.items()},
                         known_inputs=known)
-
-
-def name_list(names, argument, where):
-    """*names* as a list of names; a single string is refused (it is not a list of names).
-
-    Parameters
-    ----------
-    names : iterable of str
-    argument : str
-        The argument's name, for the error message.
-    where : str
-        The function taking it, for the error message.
-
-    Examples
-    --------
-    >>> name_list(("F",), "inputs", "invert")
-    ['F']
-    >>> name_list("F", "inputs", "invert")
-    Traceback (most recent call last):
-    ...
-    bondgraph.exceptions.InversionError: invert: inputs must be a list of names, not the string 'F' (write ['F'])
-    """
-    if isinstance(names, (str, bytes)):
-        text = names.decode("utf-8", "replace") if isinstance(names, bytes) else names
-        raise InversionError(f"{where}: {argument} must be a list of names, not the string {text[:80]!r} "
-                             f"(write [{text[:80]!r}])")
-    try:
-        out = list(names)
-    except TypeError:
-        raise InversionError(f"{where}: {argument} must be a list of names (got {type(names).__name__})") from None
-    for name in out:
-        if not isinstance(name, str):
-            raise InversionError(f"{where}: {argument} must be names (strings); got {str(name)[:80]!r} "
-                                 f"({type(name).__name__})")
-    return out
