@@ -4,8 +4,10 @@ With every output held at a constant value (all its derivatives zero), every
 known input constant, and the zero dynamics at rest (``f(z) = 0``), the
 inverse model gives the whole equilibrium: the inputs, the states it fixes
 and the zero-dynamics states.  ``f(z) = 0`` is solved symbolically when
-sympy can (within the size budget of
-:func:`bondgraph.expressions.check_expression_size`), numerically otherwise
+sympy can (by linear algebra when the rates are affine in ``z`` with a
+regular matrix, else by ``sympy.solve`` for at most three unknowns within
+the size budget of :func:`bondgraph.expressions.check_expression_size`),
+numerically otherwise
 (``scipy.optimize.root`` from the user's start and a few others); every
 distinct real equilibrium is reported.  A zero-dynamics state that the
 equilibrium leaves free (a pure integrator) takes the value given for it
@@ -47,6 +49,8 @@ __all__ = ["OperatingPoint", "operating_points", "operating_point", "split_assig
 
 #: An equilibrium is accepted when every rate is below this, relative to the rates' scale.
 RESIDUAL_TOLERANCE = 1e-8
+#: Nonlinear rest-point systems in more unknowns than this go to the numeric route.
+MAX_SYMBOLIC_STATES = 3
 #: Starts tried by the numeric route besides the user's.
 _EXTRA_STARTS = 8
 
@@ -201,6 +205,8 @@ def _symbolic_solutions(rates, zsyms, where):
     unknowns = [z for z in zsyms if any(r.has(z) for r in exact)]
     if not unknowns:
         return []  # a nonzero constant rate: no rest point
+    if len(unknowns) > MAX_SYMBOLIC_STATES:
+        return None  # a nonlinear system that large: sympy's elimination may not return
     try:
         solutions = sympy.solve(exact, unknowns, dict=True, check=False)  # checked numerically below
     except (NotImplementedError, ValueError, TypeError, ZeroDivisionError, sympy.PolynomialError):
