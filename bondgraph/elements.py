@@ -283,8 +283,8 @@ class Element(metaclass=_FrozenAfterInit):
             raise ModelError(f"element '{self.name}' is immutable")
         object.__delattr__(self, attr)
 
-    kind = None
-    n_bonds = 1
+    kind: str | None = None
+    n_bonds: int | None = 1
     #: How SCAP propagates strokes through the element: ``"0"``, ``"1"``
     #: (junctions), ``"TF"``, ``"GY"``, ``"R"`` (a bicausal R), ``"field"``
     #: (a multiport storage element) or ``""`` (nothing to propagate).
@@ -357,7 +357,7 @@ class Element(metaclass=_FrozenAfterInit):
         return type(self)(self.name, **self.attributes())
 
     #: constructor arguments a model file cannot hold (objects made by the toolkit)
-    _internal_arguments = ()
+    _internal_arguments: tuple[str, ...] = ()
     #: False for elements only the toolkit builds (they have no file form)
     _in_files = True
 
@@ -889,7 +889,8 @@ class Junction(Element):
         return ()
 
     #: the variable common to every bond and the one that sums to zero
-    common = summed = None
+    common: str | None = None
+    summed: str | None = None
 
     def relations(self, ports):
         # bond signs: +1 for a bond into the junction
@@ -1363,9 +1364,9 @@ class Storage(Element):
         The output variable of each port as an expression of the states.
     """
 
-    input_variable = None  # "f" for C, "e" for I
-    output_variable = None
-    energy_name = None
+    input_variable: str | None = None  # "f" for C, "e" for I
+    output_variable: str | None = None
+    energy_name: str | None = None
 
     def __init__(self, name, *, ports, states, rates, outputs):
         super().__init__(name)
