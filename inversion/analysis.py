@@ -28,7 +28,7 @@ from bondgraph.equations import state_equations
 from bondgraph.exceptions import BondGraphError, InversionError, NotInvertibleError
 
 from .flatness import lie_analysis
-from .inverse import differentiability, name_list, name_mapping
+from .inverse import condition_text, differentiability, name_list, name_mapping
 from .notation import format_expression
 from .paths import CausalGraph
 
@@ -97,7 +97,7 @@ class StructuralReport:
             "zero_dynamics": ({str(z): sympy.sstr(r) for z, r in self.inverse.zero_dynamics.items()}
                               if self.inverse else None),
             "actuators": dict(self.actuators),
-            "conditions": ({k: f"{sympy.sstr(v)} != 0" for k, v in self.inverse.conditions.items()}
+            "conditions": ({k: condition_text(v) for k, v in self.inverse.conditions.items()}
                            if self.inverse else {}),
             "orders": dict(self.orders),
             "known_inputs": self.known_inputs_description(),
@@ -177,7 +177,10 @@ class StructuralReport:
             for k, v in self.inverse.inputs.items():
                 lines.append(f"    {k} = {format_expression(v)}")
                 if k in self.inverse.conditions:
-                    lines.append(f"      (exists where {format_expression(self.inverse.conditions[k])} != 0)")
+                    lines.append(f"      (exists where {condition_text(self.inverse.conditions[k], format_expression)})")
+            for k, v in self.inverse.conditions.items():
+                if k not in self.inverse.inputs:
+                    lines.append(f"    (the {k} holds where {condition_text(v, format_expression)})")
             if self.inverse.zero_dynamics:
                 lines.append("  zero dynamics:")
                 for z, rate in self.inverse.zero_dynamics.items():
