@@ -25,7 +25,7 @@ import sys
 from . import __version__
 from .causality import assign_causality
 from .equations import state_equations
-from .commands import CommandParser, run_command
+from .commands import CommandParser, command_name, run_command
 from .files import check_output_path
 
 __all__ = ["main", "build_parser", "format_check"]
@@ -157,7 +157,7 @@ def _library(args, out):
 def build_parser():
     """The :mod:`argparse` parser of the ``bondgraph`` command."""
     parser = CommandParser(
-        prog="bondgraph",
+        prog=command_name("bondgraph"),
         description="Check bond-graph model files, derive their state equations, draw them.",
         epilog="Exit status: 0 success, 1 causal conflicts found by 'check', "
                "2 usage error, unreadable file or invalid model.",

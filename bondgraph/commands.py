@@ -10,14 +10,44 @@ Examples
 """
 
 import argparse
+import os
 import sys
 
 from .exceptions import BondGraphError
 
-__all__ = ["STATUS_ERROR", "UsageError", "CommandParser", "one_line", "run_command"]
+__all__ = ["STATUS_ERROR", "CONSOLE_SCRIPTS", "UsageError", "CommandParser", "command_name", "one_line",
+           "run_command"]
 
 #: Exit status of every error (bad input, unreadable file, usage).
 STATUS_ERROR = 2
+
+
+#: The console scripts of ``pyproject.toml``: script name -> the module it runs.
+CONSOLE_SCRIPTS = {"bondgraph": "bondgraph", "bondgraph-inversion": "inversion"}
+
+
+def command_name(module, argv0=None):
+    """The command as the user ran it, for usage lines and error hints.
+
+    A console script is named as typed (``bondgraph-inversion``); anything
+    else (``python -m inversion``, a test runner, an embedding program) is
+    ``python -m <module>``.
+
+    Examples
+    --------
+    >>> command_name("inversion", "/venv/bin/bondgraph-inversion")
+    'bondgraph-inversion'
+    >>> command_name("inversion", "/venv/lib/python3.11/site-packages/inversion/__main__.py")
+    'python -m inversion'
+    >>> command_name("pneumatic_case", "bondgraph")
+    'python -m pneumatic_case'
+    """
+    if argv0 is None:
+        argv0 = sys.argv[0] if sys.argv and sys.argv[0] else ""
+    name = os.path.basename(argv0)
+    if CONSOLE_SCRIPTS.get(name) == module:
+        return name
+    return f"python -m {module}"
 
 
 class UsageError(BondGraphError, ValueError):

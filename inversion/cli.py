@@ -36,7 +36,7 @@ import math
 import sys
 
 from bondgraph import __version__
-from bondgraph.commands import CommandParser, UsageError, one_line, run_command
+from bondgraph.commands import CommandParser, UsageError, command_name, one_line, run_command
 from bondgraph.files import check_output_path
 
 __all__ = ["main", "build_parser", "parse_names", "parse_assignment"]
@@ -268,7 +268,7 @@ def _request_arguments(command):
 def build_parser():
     """The :mod:`argparse` parser of the ``python -m inversion`` command."""
     parser = _Parser(
-        prog="python -m inversion",
+        prog=command_name("inversion"),
         description="Structural analysis and bicausal inversion of bond-graph model files.",
         epilog="Exit status: 0 success (a request that is not invertible is a normal answer of "
                "'report'), 2 usage error, unreadable file, invalid model or any other error; "

@@ -530,4 +530,19 @@ def test_main_module_help_in_a_subprocess():
     done = subprocess.run([sys.executable, "-m", "bondgraph", "--help"],
                           capture_output=True, text=True, env=env, timeout=120)
     assert done.returncode == 0
-    assert "usage: bondgraph" in done.stdout
+    assert "usage: python -m bondgraph" in done.stdout
+
+
+@pytest.mark.parametrize("script, module", [("bondgraph", "bondgraph"), ("bondgraph-inversion", "inversion")])
+def test_console_scripts_name_themselves_in_their_usage(script, module):
+    """An installed console script prints its own name, not 'python -m ...' (CI installs the project)."""
+    import shutil
+
+    path = shutil.which(script)
+    if path is None or not os.path.realpath(path).startswith(os.path.realpath(sys.prefix)):
+        pytest.skip(f"the console script {script!r} of this environment is not installed")
+    done = subprocess.run([path, "--help"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0
+    assert done.stdout.startswith(f"usage: {script} ")
+    wrong = subprocess.run([path, "report"], capture_output=True, text=True, timeout=120)
+    assert wrong.returncode == 2 and f"see '{script}" in wrong.stderr
