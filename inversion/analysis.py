@@ -25,10 +25,11 @@ import sympy
 
 from bondgraph.causal_model import CausalModel
 from bondgraph.equations import state_equations
-from bondgraph.exceptions import BondGraphError, InversionError
+from bondgraph.exceptions import BondGraphError, InversionError, NotInvertibleError
 
 from .flatness import lie_analysis
 from .inverse import differentiability, name_list, name_mapping
+from .notation import format_expression
 from .paths import CausalGraph
 
 __all__ = ["StructuralReport", "analyze"]
@@ -108,6 +109,16 @@ class StructuralReport:
         d["feedforward"] = self.feedforward
         return d
 
+    @property
+    def feedforward(self):
+        """What the inverse is good for, one line (see :func:`inversion.zero_dynamics.feedforward_verdict`)."""
+        from .zero_dynamics import feedforward_verdict
+
+        if not self.invertible:
+            return "usable as a feedforward: no (not invertible)"
+        point = getattr(self, "operating_point", None)
+        return feedforward_verdict(self.flat, point.verdict if point is not None else None)
+
     def known_inputs_description(self):
         """Each known input (a signal of the model not inverted) and the derivatives of it needed.
 
@@ -119,16 +130,6 @@ class StructuralReport:
         if self.inverse is not None:
             return self.inverse.known_inputs_description()
         return {name: {"order": None, "derivatives": None, "arguments": None} for name in self.known_inputs}
-
-    @property
-    def feedforward(self):
-        """What the inverse is good for, one line (see :func:`inversion.zero_dynamics.feedforward_verdict`)."""
-        from .zero_dynamics import feedforward_verdict
-
-        if not self.invertible:
-            return "usable as a feedforward: no (not invertible)"
-        point = getattr(self, "operating_point", None)
-        return feedforward_verdict(self.flat, point.verdict if point is not None else None)
 
     def to_json(self, **kwargs):
         return json.dumps(self.as_dict(), **kwargs)
@@ -174,13 +175,13 @@ class StructuralReport:
         if self.inverse is not None:
             lines.append("  inverse model:")
             for k, v in self.inverse.inputs.items():
-                lines.append(f"    {k} = {v}")
+                lines.append(f"    {k} = {format_expression(v)}")
                 if k in self.inverse.conditions:
-                    lines.append(f"      (exists where {self.inverse.conditions[k]} != 0)")
+                    lines.append(f"      (exists where {format_expression(self.inverse.conditions[k])} != 0)")
             if self.inverse.zero_dynamics:
                 lines.append("  zero dynamics:")
                 for z, rate in self.inverse.zero_dynamics.items():
-                    lines.append(f"    d{z}/dt = {rate}")
+                    lines.append(f"    d{z}/dt = {format_expression(rate)}")
         for n in self.notes:
             lines.append(f"  note: {n}")
         for point in [p for p in [getattr(self, "operating_point", None)] if p is not None] + list(
@@ -188,6 +189,30 @@ class StructuralReport:
             lines.extend("  " + line for line in str(point).splitlines())
         lines.append(self.feedforward)
         return "\n".join(lines)
+
+
+    def _repr_html_(self):
+        """Notebook display: a summary table, then the full text (see :func:`__str__`)."""
+        import html
+
+        rows = [("model", self.model), ("inputs", ", ".join(self.inputs)), ("outputs", ", ".join(self.outputs)),
+                ("states", self.n_states), ("structurally invertible", "yes" if self.invertible else "no")]
+        if self.invertible:
+            rows += [("orders", ", ".join(f"{k}: {v}" for k, v in (self.orders or {}).items())),
+                     ("total order", self.total_order), ("flat", "yes" if self.flat else "no"),
+                     ("zero dynamics dimension", self.zero_dynamics_dimension)]
+        else:
+            rows.append(("reason", self.reason))
+        body = "".join(f"<tr><th style='text-align:left'>{html.escape(str(k))}</th>"
+                       f"<td style='text-align:left'>{html.escape(str(v))}</td></tr>" for k, v in rows)
+        return (f"<table>{body}</table><details><summary>full report</summary>"
+                f"<pre>{html.escape(str(self))}</pre></details>")
+
+    def _repr_latex_(self):
+        """The inverse model's equations in LaTeX (the text report when there is none)."""
+        if self.inverse is None:
+            return None
+        return self.inverse._repr_latex_()
 
 
 def _paired_paths(cg, pairing):
@@ -244,6 +269,11 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
     -------
     StructuralReport
     """
+    from bondgraph.arguments import require_flag, require_graph
+
+    require_graph(bg, "analyze: bg", error=InversionError)
+    for flag, value in (("lie", lie), ("derive_inverse", derive_inverse)):
+        require_flag(value, f"analyze: {flag}", error=InversionError)
     inputs, outputs = name_list(inputs, "inputs", "analyze"), name_list(outputs, "outputs", "analyze")
     expression_outputs = name_mapping(expression_outputs, "expression_outputs", "analyze") or None
     model = CausalModel.of(bg)  # the one forward causality of this analysis
@@ -328,6 +358,9 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
                                  s in [str(z) for z in inverse.zero_dynamics]
                                  for s in bg.element(name).states)]
                 orders = inverse.orders
+            except NotInvertibleError as exc:
+                # not invertible beyond the structure (a signal cancelling from its relation)
+                invertible, flat, total, zdim, orders, reason = False, False, None, None, {}, str(exc)
             except (InversionError, BondGraphError) as exc:
                 notes.append(f"inverse model not derived: {exc}")
         if not carriers and zdim:

@@ -206,6 +206,7 @@ def to_flatsys(inverse, *, parameters=None, output_expressions=None):
     where = "to_flatsys"
     if not isinstance(inverse, InverseModel):
         raise InversionError(f"{where}: expected an InverseModel (got {type(inverse).__name__})")
+    inverse.check_fresh()  # a model changed since would give the old system
     parameters = name_mapping(parameters, "parameters", where)
     output_expressions = name_mapping(output_expressions, "output_expressions", where)
     name = inverse.graph.name

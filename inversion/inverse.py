@@ -23,7 +23,7 @@ import numpy as np
 import sympy
 
 from bondgraph.causal_model import CausalModel
-from bondgraph.elements import DeDf, SignalDetector, t, to_expression
+from bondgraph.elements import DeDf, t, to_expression
 from bondgraph.exceptions import (
     EquationError,
     InversionError,
@@ -33,10 +33,12 @@ from bondgraph.exceptions import (
     TrajectoryError,
 )
 from bondgraph.numeric_checks import substitute_parameters
-from bondgraph.relations import ports_of, solve_one
+from bondgraph.relations import solve_one
+from bondgraph.signal_table import SignalTable
 
 from .arguments import name_list, name_mapping
-from .bicausal import bicausal_assignment, output_function
+from .bicausal import bicausal_assignment, output_function, signal_slopes
+from .notation import format_expression, latex_expression
 from .paths import CausalGraph
 
 __all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list", "name_mapping",
@@ -401,7 +403,8 @@ class InverseModel:
         """Numeric parameter values: the model's defaults overridden by *parameters* (a mapping)."""
         return self.graph.numeric_parameters(name_mapping(parameters, "parameters", f"inverse of {self.graph.name!r}"))
 
-    def evaluate(self, trajectories, time, *, parameters=None, z0=None, rtol=1e-9, atol=1e-12):
+    def evaluate(self, trajectories, time, *, parameters=None, z0=None, rtol=1e-9, atol=1e-12,
+                 zero_dynamics="causal", sensitivities=None):
         """Evaluate the inverse model along desired trajectories.
 
         Parameters
@@ -418,6 +421,16 @@ class InverseModel:
             Numeric parameter values (defaults from the model).
         z0 : mapping, optional
             Initial values of the zero-dynamics states.
+        zero_dynamics : {"causal", "stable"}
+            "causal" (default): integrated forward from *z0*; a
+            non-minimum-phase inverse warns that it diverges
+            (:class:`~inversion.stable_inversion.DivergenceWarning`).
+            "stable": the bounded non-causal solution between the
+            equilibria at the ends of *time* (:mod:`inversion.stable_inversion`).
+        sensitivities : list of str, optional
+            Parameters whose sensitivities ``ev.sensitivities[input][parameter]``
+            (d input / d parameter along *time*, z0 held fixed) are also
+            computed (:mod:`inversion.sensitivity`).
 
         Returns
         -------
@@ -457,13 +470,29 @@ class InverseModel:
             if callable(traj):
                 columns[sym] = np.broadcast_to(np.asarray(traj(time, derivative=k), dtype=float), time.shape)
             else:
-                columns[sym] = np.full(time.shape, float(traj) if k == 0 else 0.0)
+                try:
+                    value = float(traj)
+                except (TypeError, ValueError):
+                    raise TrajectoryError(f"trajectory of {name!r}: expected a Trajectory, a callable "
+                                          f"f(t, derivative=k) or a number (got {type(traj).__name__})") from None
+                columns[sym] = np.full(time.shape, value if k == 0 else 0.0)
         pvals = self.parameter_values(parameters)
         zsyms = list(self.zero_dynamics)
         zvals = {}
         if z0 and not zsyms:
             raise InversionError(f"z0 given but the inverse model has no zero dynamics ({', '.join(z0)})")
-        if zsyms:
+        if zero_dynamics not in ("causal", "stable"):
+            raise InversionError(f"zero_dynamics must be 'causal' or 'stable' (got {zero_dynamics!r:.60})")
+        if sensitivities is not None and zero_dynamics == "stable" and zsyms:
+            raise InversionError("sensitivities are computed with z0 held fixed: use zero_dynamics='causal'")
+        if zsyms and zero_dynamics == "stable":
+            from .stable_inversion import stable_zero_dynamics
+
+            zvals = stable_zero_dynamics(self, trajectories, time, parameters=parameters, z0=z0)
+        elif zsyms:
+            from .stable_inversion import warn_if_diverging
+
+            warn_if_diverging(self, trajectories, time, parameters, z0)
             zvals = self._integrate_zero_dynamics(trajectories, time, dsyms, pvals, z0, rtol, atol)
         results = {}
         args = list(columns) + zsyms
@@ -491,7 +520,14 @@ class InverseModel:
             results[label] = vals
         for z in zsyms:
             results[str(z)] = zvals[z]
-        return InverseEvaluation(time, results)
+        evaluation = InverseEvaluation(time, results)
+        evaluation.units = dict(self.graph.units)
+        if sensitivities is not None:
+            from .sensitivity import input_sensitivities
+
+            evaluation.sensitivities = input_sensitivities(self, trajectories, time, sensitivities,
+                                                           parameters=parameters, z0=z0, rtol=rtol, atol=atol)
+        return evaluation
 
     def _integrate_zero_dynamics(self, trajectories, time, dsyms, pvals, z0, rtol, atol):
         from scipy.integrate import solve_ivp
@@ -622,36 +658,69 @@ class InverseModel:
         for name, order in self.known_input_orders.items():
             lines.append(f"  {differentiability(name, order, known=True)}")
         for k, v in self.inputs.items():
-            lines.append(f"  {k} = {v}")
+            lines.append(f"  {k} = {format_expression(v)}")
         for k, v in self.states.items():
-            lines.append(f"  (state) {k} = {v}")
+            lines.append(f"  (state) {k} = {format_expression(v)}")
         if self.zero_dynamics:
             lines.append(f"  zero dynamics ({len(self.zero_dynamics)} states):")
             for k, v in self.zero_dynamics.items():
-                lines.append(f"    d{k}/dt = {v}")
+                lines.append(f"    d{k}/dt = {format_expression(v)}")
         else:
             lines.append("  no zero dynamics: the outputs are flat")
         return "\n".join(lines)
+
+    def _repr_latex_(self):
+        """Notebook display: inputs, fixed states and zero dynamics as aligned equations.
+
+        Derivatives follow :func:`inversion.notation.set_derivative_notation`
+        (dots or primes; sympy's own form by default).
+        """
+        from sympy.printing.latex import latex
+
+        def name(text):
+            return latex(sympy.Symbol(text))
+
+        rows = [f"{name(k)} &= {latex_expression(v)}" for k, v in self.inputs.items()]
+        rows += [f"{name(k)} &= {latex_expression(v)}" for k, v in self.states.items()]
+        rows += [rf"\frac{{d{name(str(k))}}}{{dt}} &= {latex_expression(v)}" for k, v in self.zero_dynamics.items()]
+        return "$\\begin{aligned}" + r" \\ ".join(rows) + "\\end{aligned}$"
+
+    def _repr_html_(self):
+        """Notebook display as HTML: the equations (MathJax) under a one-line summary."""
+        import html
+
+        summary = (f"Inverse model of {html.escape(repr(self.graph.name))}: outputs "
+                   f"{html.escape(', '.join(self.outputs))}; orders "
+                   f"{html.escape(', '.join(f'{k} {v}' for k, v in self.orders.items()))}; "
+                   + ("flat" if self.is_flat else f"{len(self.zero_dynamics)} zero-dynamics state(s)"))
+        return f"<p>{summary}</p>{self._repr_latex_()}"
 
     def __repr__(self):
         return f"<InverseModel {self.graph.name!r}: {', '.join(self.inputs)} from {', '.join(self.outputs)}>"
 
 
-class InverseEvaluation:
+class InverseEvaluation(SignalTable):
     """Values of an inverse model along trajectories, with limit checks.
 
-    ``ev["u"]`` gives an array; :meth:`check_limits` reports excursions.
+    ``ev["u"]`` gives an array (``ev["Q_effort"]`` for ``ev["Q.effort"]``);
+    :meth:`check_limits` reports excursions; ``plot()`` and ``to_pandas()``
+    come from :class:`~bondgraph.signal_table.SignalTable`.
     """
 
     def __init__(self, time, values):
         self.t = time
         self.values = values
+        #: input -> parameter -> d input / d parameter along t (``evaluate(..., sensitivities=[...])``)
+        self.sensitivities = {}
+
+    def signal_columns(self):
+        """Every result: name -> array."""
+        return self.values
 
     def __getitem__(self, name):
-        try:
+        if name in self.values:
             return self.values[name]
-        except KeyError:
-            raise KeyError(f"{name!r} (known: {', '.join(self.values)})") from None
+        return self.values[self._resolve(name)]
 
     def keys(self):
         return self.values.keys()
@@ -737,6 +806,9 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     LawInversionError
         A constitutive law the bicausal graph needs inverted cannot be.
     """
+    from bondgraph.arguments import require_graph
+
+    require_graph(bg, "invert: bg", error=InversionError)
     inputs, outputs = name_list(inputs, "inputs", "invert"), name_list(outputs, "outputs", "invert")
     if len(inputs) != len(outputs):
         raise NotInvertibleError(
@@ -751,6 +823,7 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     where = f"inverse of {bg.name!r}"
     model = CausalModel(bi.causality)
     derivation = model.derivation
+    slopes = signal_slopes(bi, model)  # refuses a signal that cancels, before any loop left implicit
     if derivation.unresolved:
         raise InversionError(f"{where}: algebraic loop left implicit: {derivation.unresolved}")
     if derivation.rates is None:
@@ -759,38 +832,17 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     variables = {k: derivation.expand(v) for k, v in derivation.values.items()}
     funcs = {o: output_function(o) for o in outputs}
     inputs_out, ports, conditions = {}, {}, {}
-
-    def record(u, value, residual, at):
-        # affine in the signal: the inverse exists where the law's slope in u is not 0
-        inputs_out[u.name] = value
-        slope = sympy.diff(residual, u)
-        if not slope.has(u) and not slope.is_number:
-            conditions[u.name] = slope.xreplace(at)
-
-    signal_of = {cg.input_element(p.input).name: cg.input_signal(p.input) for p in ps.paths}
     for element in bi.graph:
-        if isinstance(element, DeDf):  # a source: its law, at the port values, gives its signal
-            eff = variables[sympy.Symbol(f"e_{element.name}")]
-            flo = variables[sympy.Symbol(f"f_{element.name}")]
-            ports[element.name] = {"effort": eff, "flow": flo}
-            source, u = element.original, signal_of.get(element.name)
-            if u is None:
-                raise NotInvertibleError(f"source '{source.name}' has no input signal to determine")
-            if len(source.inputs) > 1:
-                raise LawInversionError(
-                    f"source '{source.name}' has several input signals ({', '.join(source.inputs)}): "
-                    "its law cannot be inverted for all of them"
-                )
-            imposed = eff if source.imposes == "effort" else flo
-            conj = sympy.Symbol("f" if source.imposes == "effort" else "e")
-            residual = source.value.xreplace({conj: flo if source.imposes == "effort" else eff}) - imposed
-            value = imposed if source.value == u else solve_one(
-                residual, u, f"element '{source.name}' ({source.kind}) law inverted for {u}")
-            record(u, value, residual, {})
-        elif isinstance(element, SignalDetector):  # a modulated element: solved for its signal in the derivation
-            u = sympy.Symbol(element.signal)
-            residual, _ = element.signal_equation(ports_of(bi.causality, element.name))
-            record(u, variables[u], residual, variables)
+        if isinstance(element, DeDf):  # what the source must deliver at its bond
+            ports[element.name] = {"effort": variables[sympy.Symbol(f"e_{element.name}")],
+                                   "flow": variables[sympy.Symbol(f"f_{element.name}")]}
+            if element.signal is None:
+                raise NotInvertibleError(f"source '{element.name}' has no input signal to determine")
+    for name, slope in slopes.items():  # each signal, solved in the derivation from its actuator's law
+        inputs_out[name] = variables[sympy.Symbol(name)]
+        if not slope.has(sympy.Symbol(name)) and not slope.is_number:
+            # affine in the signal: the inverse exists where the slope of the whole relation is not 0
+            conditions[name] = slope.xreplace(variables)
     states = {}
     for sym in model.dependent_states:
         if sym in variables:
