@@ -94,7 +94,7 @@ def _known_inputs(known_inputs, servo):
                          f"(got {known_inputs!r})")
     if "P_S" in chosen and servo != "valve":
         raise ValueError("known_inputs: P_S is a signal of the model only with servo='valve' "
-                         "(the other servo models have no supply element)")
+                         "(the other models have no supply element)")
     return chosen
 
 
@@ -216,7 +216,7 @@ def control_model(params=None, *, servo="flow", name="cylinder_control", known_i
     return bg
 
 
-def thermal_model(params=None, *, enthalpy="inputs", name="cylinder_thermal"):
+def thermal_model(params=None, *, enthalpy="inputs", name="cylinder_thermal", known_inputs=()):
     """The thermal plant model (1)-(4) as a pseudo-bond graph.
 
     Parameters
@@ -230,6 +230,9 @@ def thermal_model(params=None, *, enthalpy="inputs", name="cylinder_thermal"):
         tied to the mass flow as if air always came from the supply,
         ``H_X = c_p T_S q_X``, so the inputs are ``q_P``, ``q_N`` only.
     name : str
+    known_inputs : collection of {"F_ext"}, optional
+        The external force as a signal of the model (a known input of its
+        inverses) instead of a parameter.
 
     Returns
     -------
@@ -246,12 +249,14 @@ def thermal_model(params=None, *, enthalpy="inputs", name="cylinder_thermal"):
     p = params if params is not None else CylinderParameters()
     values = _defaults(p, ("S_P", "S_N", "V_Pd", "V_Nd", "l", "r", "T_S", "T_cyl", "M", "b",
                            "K_th", "bore", "rod_diameter"))
-    values["F_ext"] = float(p.F_ext)
+    known = _known_inputs(known_inputs, "thermal")
+    if "F_ext" not in known:
+        values["F_ext"] = float(p.F_ext)
     values["c_v"] = float(p.c_v)
     values["c_p"] = float(p.c_p)
     bg = BondGraph(name, parameters=values)
     bg.description = "electropneumatic cylinder, thermal plant model (1)-(4)"
-    _mechanics(bg, friction_input=(enthalpy == "inputs"))
+    _mechanics(bg, friction_input=(enthalpy == "inputs"), external_force_input="F_ext" in known)
     areas = {
         "P": "(pi*bore*(l/2 + y) + pi*bore**2/2)",
         "N": "(pi*(bore + rod_diameter)*(l/2 - y) + pi*(bore**2 - rod_diameter**2)/2)",

@@ -12,7 +12,7 @@ import sympy
 
 import inversion
 from bondgraph.elements import t
-from pneumatic_case.models import control_model, stiffness_expression
+from pneumatic_case.models import control_model, stiffness_expression, thermal_model
 from pneumatic_case.parameters import CylinderParameters
 
 
@@ -79,3 +79,12 @@ def test_known_inputs_of_the_case_study_are_checked():
     with pytest.raises(ValueError, match="known_inputs must be a collection"):
         control_model(known_inputs="F_ext")
     assert control_model(servo="valve", known_inputs=("P_S",)).input_names() == ["P_S", "u_P", "u_N"]
+
+
+def test_the_thermal_model_takes_the_external_force_as_a_known_input():
+    bg = thermal_model(enthalpy="supply", known_inputs=("F_ext",))
+    assert "F_ext" in bg.input_names() and "F_ext" not in bg.parameters
+    with pytest.raises(ValueError, match="P_S is a signal of the model only with servo='valve'"):
+        thermal_model(known_inputs=("P_S",))
+    report = inversion.analyze(bg, ["q_P", "q_N"], ["y", "pressure_N"], lie=False, derive_inverse=False)
+    assert report.known_inputs == ["F_ext"]
