@@ -446,13 +446,6 @@ class InverseModel:
         self.check_fresh()
         time = time_grid(time, "evaluate: time")
         trajectories = name_mapping(trajectories, "trajectories", "evaluate", error=TrajectoryError)
-        for name, traj in trajectories.items():
-            if not callable(traj):
-                try:
-                    float(traj)
-                except (TypeError, ValueError):
-                    raise TrajectoryError(f"evaluate: the trajectory of '{name}' must be a trajectory or a "
-                                          f"number (got {str(traj)[:80]!r})") from None
         z0 = name_mapping(z0, "z0", "evaluate")
         missing = [o for o in self.outputs if o not in trajectories]
         if missing:

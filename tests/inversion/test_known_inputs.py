@@ -237,7 +237,7 @@ def test_a_missing_known_input_trajectory_is_named():
     inv = inversion.invert(base_motion(), ["F"], ["Fs"])
     with pytest.raises(TrajectoryError, match="no trajectory given for known input.*v_b"):
         inv.evaluate({"Fs": 1.0}, np.linspace(0.0, 1.0, 3))
-    with pytest.raises(TrajectoryError, match="trajectory of 'v_b' must be a trajectory or a number"):
+    with pytest.raises(TrajectoryError, match="trajectory of 'v_b': expected a Trajectory, a callable"):
         inv.evaluate({"Fs": 1.0, "v_b": "fast"}, np.linspace(0.0, 1.0, 3))
 
 
