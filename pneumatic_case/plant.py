@@ -561,9 +561,28 @@ class Plant:
         return [values[n] for n in self.state_names]
 
     # -- integration --------------------------------------------------------------------
-    def step(self, x, u_P, u_N, dt, substeps):
-        """Advance *x* by ``dt`` with constant voltages (*substeps* RK4 steps)."""
+    def step(self, x, u_P, u_N, dt, substeps, force=0.0):
+        """Advance *x* by ``dt`` with constant voltages (*substeps* RK4 steps).
+
+        *force* (N) is an external force on the load besides ``F_ext``, with
+        its sign convention (it pushes towards ``-y``), held over the step.
+        """
         h = dt / substeps
+        if force:
+            plain, ip = self._rhs, self._ip
+
+            def loaded(*args):
+                d = list(plain(*args))
+                d[ip] -= force
+                return d
+
+            self._rhs = loaded
+            try:
+                for _ in range(substeps):
+                    x = self._substep(x, u_P, u_N, h)
+            finally:
+                self._rhs = plain
+            return x
         for _ in range(substeps):
             x = self._substep(x, u_P, u_N, h)
         return x

@@ -142,7 +142,7 @@ def _controller(controller, scenario, params, gains, feedback, valve_model=None)
 
 def simulate(scenario, *, params=None, plant_params=None, plant=None, controller="improved", start_on_desired=False,
              initial_offset=None, seed=0, duration=None, feedback=True, substeps=2, gains=None, progress=None,
-             valve_model=None):
+             valve_model=None, external_force=None):
     """Run a scenario against the plant.
 
     Parameters
@@ -183,6 +183,10 @@ def simulate(scenario, *, params=None, plant_params=None, plant=None, controller
     valve_model : PolynomialValveModel, optional
         The valve model (16) of the controller built here (default: the
         controller's default fit).
+    external_force : callable(t) -> float, optional
+        An external force (N) on the load besides ``F_ext`` (same sign:
+        pushing towards ``-y``), held over each sample: a disturbance the
+        controller does not know.
     progress : callable(fraction), optional
 
     Returns
@@ -261,13 +265,14 @@ def simulate(scenario, *, params=None, plant_params=None, plant=None, controller
         if hysteresis is not None:  # the spools see the commands through the valves' play
             uP, uN = hysteresis[0](uP), hysteresis[1](uN)
         if i < n - 1:
+            force = 0.0 if external_force is None else float(external_force(t[i]))
             if delay_steps:
                 for _ in range(substeps):
                     pending.append((uP, uN))
                     aP, aN = pending.popleft()
-                    x = plant.step(x, aP, aN, h, 1)
+                    x = plant.step(x, aP, aN, h, 1, force)
             else:
-                x = plant.step(x, uP, uN, p.Ts, substeps)
+                x = plant.step(x, uP, uN, p.Ts, substeps, force)
         if progress is not None and i % 250 == 0:
             progress(i / (n - 1) if n > 1 else 1.0)
     wall = _time.perf_counter() - start
