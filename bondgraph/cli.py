@@ -2,7 +2,8 @@
 
 ::
 
-    python -m bondgraph check MODEL [--json]
+    python -m bondgraph check MODEL [--json] [--units]
+    python -m bondgraph library
     python -m bondgraph equations MODEL [--latex | --json]
     python -m bondgraph draw MODEL -o FILE.dot|.svg|.png|.pdf [--no-causality]
 
@@ -67,6 +68,11 @@ def format_check(ca):
     s = ca.summary()
     bg = ca.graph
     lines = [f"model {bg.name!r}: {len(bg)} elements, {len(bg.bonds)} bonds"]
+    if bg.instances:
+        lines.append("  instances: " + ", ".join(f"{i.name} ({i.part.name})" for i in bg.instances.values()))
+    if bg.units:
+        shown = [f"{name} [{unit}]" for name, unit in bg.units.items()]
+        lines.append(f"  units: {', '.join(shown)}")
     lines.append(f"  states ({len(s['states'])}): {', '.join(s['states']) or 'none'}")
     lines.append(f"  integral causality: {', '.join(s['integral']) or 'none'}")
     lines.append(f"  derivative causality: {', '.join(s['derivative']) or 'none'}")
@@ -89,6 +95,16 @@ def format_check(ca):
 
 def _check(args, out):
     bg = _load_model(args.model)
+    if getattr(args, "units", False):
+        from .units import check_units
+
+        problems = check_units(bg)
+        if args.json:
+            out.write(json.dumps({"model": bg.name, "units": problems, "ok": not problems}, indent=2) + "\n")
+        else:
+            out.write(f"model {bg.name!r}: units of {len(bg.units)} parameter(s) given\n")
+            out.write("".join(f"  {p}\n" for p in problems) or "  every law is dimensionally consistent\n")
+        return _STATUS_CONFLICTS if problems else _STATUS_OK
     ca = assign_causality(bg, on_conflict="report")
     if args.json:
         data = {"model": bg.name}
@@ -98,6 +114,10 @@ def _check(args, out):
         data["state_variables"] = data["states"]
         data["states"] = list(ca.integral)
         data["ok"] = not ca.conflicts
+        if bg.instances:
+            data["instances"] = {i.name: i.part.name for i in bg.instances.values()}
+        if bg.units:
+            data["units"] = dict(bg.units)
         out.write(json.dumps(data, indent=2) + "\n")
     else:
         out.write(format_check(ca) + "\n")
@@ -127,6 +147,13 @@ def _draw(args, out):
     return _STATUS_OK
 
 
+def _library(args, out):
+    from .library import listing
+
+    out.write(listing() + "\n")
+    return _STATUS_OK
+
+
 def build_parser():
     """The :mod:`argparse` parser of the ``bondgraph`` command."""
     parser = CommandParser(
@@ -151,7 +178,19 @@ def build_parser():
                        help="print a JSON object: states (storage elements in integral causality), "
                             "state_variables, derivative (storage elements in derivative "
                             "causality), dependent_states, algebraic_loops, conflicts, ...")
+    check.add_argument("--units", action="store_true",
+                       help="check instead that every law is dimensionally consistent with the "
+                            "units of the parameters (needs pint: the [units] extra); exit status 1 "
+                            "names the laws that are not")
     check.set_defaults(run=_check)
+
+    library = commands.add_parser(
+        "library",
+        help="list the parts of the component library",
+        description="List every part of bondgraph.library with a one-line description, its ports "
+                    "and its parameters with their defaults and units.",
+    )
+    library.set_defaults(run=_library)
 
     equations = commands.add_parser(
         "equations",

@@ -3,8 +3,10 @@
 :func:`inverse_to_c` turns an :class:`~inversion.inverse.InverseModel` into a
 C99 header and source (a :class:`CModule`): one function computing every
 result of the inverse (the inputs, the port variables of the input sources
-and the states fixed by the outputs) from the outputs, their derivatives and
-the zero-dynamics states; one computing the zero-dynamics rates when there
+and the states fixed by the outputs) from the outputs, their derivatives, the
+known inputs (the model's signals that are not inverted, with the
+derivatives of them the inverse needs: ``d``, ``d_d1``, ..., listed in the
+header) and the zero-dynamics states; one computing the zero-dynamics rates when there
 are any; optionally the forward state equations (state rates and detector
 outputs).  The expressions are reduced by ``sympy.cse`` and printed by
 sympy's C99 printer; this module writes only the glue:
@@ -58,10 +60,11 @@ from sympy.printing.c import C99CodePrinter
 from sympy.printing.codeprinter import PrintMethodNotImplementedError
 
 from bondgraph.elements import t as _time_symbol
-from bondgraph.exceptions import CodegenError, ModelError
-from bondgraph.files import write_atomic
+from bondgraph.exceptions import CodegenError, InversionError, ModelError
+from bondgraph.files import check_output_path, write_atomic
 
-from .naming import NameTable, NameTablePrinter
+from .constants import check_constant, double_parts
+from .naming import C_HEADER_STEMS, NameTable, NameTablePrinter
 
 __all__ = [
     "STRICT_FLAGS",
@@ -73,6 +76,7 @@ __all__ = [
     "comment_text",
     "c_statements",
     "inverse_to_c",
+    "c_file_names",
     "find_compiler",
     "build_shared_library",
 ]
@@ -112,7 +116,10 @@ class CPrinter(NameTablePrinter, C99CodePrinter):
     Small integer powers become products (``x*x*x``: no ``pow`` call, the
     same rounding as the numpy generator), number symbols are printed as
     literals (``M_PI`` is not C99), large integers as doubles, and a function
-    C has no name for raises :class:`CodegenError` naming it.
+    C has no name for raises :class:`CodegenError` naming it.  A constant
+    beyond the range of a double multiplying something is printed in scaled
+    form, ``ldexp(m*(rest), k)`` (:mod:`inversion.constants`); one standing
+    alone is refused.
 
     Parameters
     ----------
@@ -139,6 +146,7 @@ class CPrinter(NameTablePrinter, C99CodePrinter):
     def code(self, expr, what="expression"):
         """C text of *expr*; *what* names it in errors."""
         expr = sympy.sympify(expr)
+        self._what = what
         try:
             return self._print(expr)
         except PrintMethodNotImplementedError as exc:
@@ -169,7 +177,20 @@ class CPrinter(NameTablePrinter, C99CodePrinter):
 
     def _print_Integer(self, expr):
         value = int(expr)
-        return str(value) if abs(value) < 2**31 else repr(float(value))
+        return str(value) if abs(value) < 2**31 else self._print_Number(expr)
+
+    def _print_Number(self, expr):
+        parts = check_constant(expr, getattr(self, "_what", "expression"))
+        return repr(float(expr)) if parts is None else f"ldexp({parts[0]!r}, {parts[1]})"
+
+    _print_Rational = _print_Float = _print_Number
+
+    def _print_Mul(self, expr):
+        coeff, rest = expr.as_coeff_Mul()
+        parts = double_parts(coeff) if coeff.is_Number and rest is not sympy.S.One else None
+        if parts is None:
+            return super()._print_Mul(expr)
+        return f"ldexp({parts[0]!r}*({self._print(rest)}), {parts[1]})"
 
     def _print_NumberSymbol(self, expr):
         return repr(float(expr))
@@ -208,11 +229,11 @@ def c_statements(targets, exprs, printer, table, *, indent="    ", what="result"
                               order="none")
     lines = []
     for sym, expr in subs:
-        text = printer.code(expr, what)
+        text = printer.code(expr, f"{what} ({', '.join(targets)})")
         printer.texts[sym] = table.fresh("x")
         lines.append(f"{indent}const double {printer.texts[sym]} = {text};")
     for target, expr in zip(targets, reduced):
-        lines.append(f"{indent}{target} = {printer.code(expr, what)};")
+        lines.append(f"{indent}{target} = {printer.code(expr, f'{what}, {target}')};")
     return lines
 
 
@@ -307,11 +328,17 @@ class CModule:
 
     def write(self, directory):
         """Write ``<stem>.h`` and ``<stem>.c`` into *directory* (atomically); return both paths."""
-        directory = os.fspath(directory)
+        from bondgraph.arguments import require_path
+
+        directory = require_path(directory, "CModule.write: directory", error=CodegenError)
         if not os.path.isdir(directory):
             raise CodegenError(f"C output directory {directory!r} does not exist or is not a directory")
+        _check_stem(self.stem)
         header = os.path.join(directory, f"{self.stem}.h")
         source = os.path.join(directory, f"{self.stem}.c")
+        # both checked before either is written (no link followed, no device, FIFO or directory replaced)
+        check_output_path(directory, directory=True, files=[f"{self.stem}.h", f"{self.stem}.c"],
+                          what="C output directory")
         write_atomic(header, self.header)
         write_atomic(source, self.source)
         return header, source
@@ -321,25 +348,18 @@ class CModule:
 
 
 def _plain(inverse, expr, dsyms):
-    """*expr* with each output function and its derivatives replaced by its symbol."""
-    derivatives, functions = {}, {}
-    for (name, k), sym in dsyms.items():
-        f = inverse.output_functions[name]
-        if k:
-            derivatives[sympy.Derivative(f, (_time_symbol, k))] = sym
-        else:
-            functions[f] = sym
-    return sympy.sympify(expr).xreplace(derivatives).xreplace(functions)
+    """*expr* with each output, known input and their derivatives replaced by its symbol."""
+    return inverse.to_plain(sympy.sympify(expr), dsyms)
 
 
 def _ordered_derivative_symbols(inverse):
-    dsyms = inverse.derivative_symbols()
-    keys = sorted(dsyms, key=lambda kv: (inverse.outputs.index(kv[0]), kv[1]))
-    return dsyms, [(key, dsyms[key]) for key in keys]
+    ordered = inverse.ordered_derivative_symbols()
+    return dict(ordered), ordered
 
 
-def _derivative_label(name, k):
-    return f"output {name}" if k == 0 else f"derivative {k} of output {name}"
+def _derivative_label(inverse, name, k):
+    what = f"output {name}" if name in inverse.output_functions else f"known input {name}"
+    return what if k == 0 else f"derivative {k} of {what}"
 
 
 class _Generator:
@@ -506,10 +526,17 @@ def _literal(value, name):
 MAX_PREFIX_LENGTH = 22
 
 
+def _check_stem(stem):
+    if stem.casefold() in C_HEADER_STEMS:
+        raise CodegenError(f"prefix {stem!r} would write {stem}.h, the name of a standard C header "
+                           f"(it would shadow <{stem.casefold()}.h>): choose another prefix")
+
+
 def _stem(prefix, default):
     if prefix is not None:
         if not (isinstance(prefix, str) and prefix.isidentifier() and prefix.isascii()):
             raise CodegenError(f"prefix must be an ASCII identifier (got {prefix!r})")
+        _check_stem(prefix)
         if len(prefix) > MAX_PREFIX_LENGTH:
             raise CodegenError(f"prefix {prefix!r} is longer than {MAX_PREFIX_LENGTH} characters")
         hint = prefix
@@ -518,10 +545,24 @@ def _stem(prefix, default):
     return NameTable(style="c").name("prefix", hint)
 
 
+def c_file_names(model_name, prefix=None):
+    """The files :meth:`CModule.write` writes for a model: ``(<stem>.h, <stem>.c)``.
+
+    Known before any work, so that a command can check its outputs first.
+
+    Examples
+    --------
+    >>> c_file_names("two tanks")
+    ('two_tanks.h', 'two_tanks.c')
+    """
+    stem = _stem(prefix, model_name)
+    return f"{stem}.h", f"{stem}.c"
+
+
 def _parameter_values(inverse, overrides):
     try:
         given = inverse.parameter_values(overrides)
-    except ModelError as exc:
+    except (ModelError, InversionError) as exc:
         raise CodegenError(f"parameter_values: {exc}") from None
     return {sympy.Symbol(name): given.get(sympy.Symbol(name)) for name in inverse.graph.parameters}
 
@@ -542,7 +583,8 @@ def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scal
         fills it with the model's values).
     arguments : {"scalars", "struct"}
         ``double`` arguments (each output and its derivatives in output
-        order, then the zero-dynamics states: the order of
+        order, each known input and the derivatives of it the inverse needs,
+        then the zero-dynamics states: the order of
         :meth:`InverseModel.to_numpy`), or one ``const struct
         <prefix>_inverse_arguments *`` with those fields.
     include_forward : bool
@@ -580,12 +622,18 @@ def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scal
     >>> [label for label, _ in module.functions["inverse"].results.fields]
     ['Q', 'Q.effort', 'Q.flow', 'q_tank']
     """
+    from bondgraph.arguments import require_flag
+
+    from .codegen import checked_inverse
+
+    checked_inverse(inverse, "inverse_to_c")
+    include_forward = require_flag(include_forward, "inverse_to_c: include_forward", error=CodegenError)
     stem = _stem(prefix, inverse.graph.name)
     values = _parameter_values(inverse, parameter_values)
     gen = _Generator(stem, f"inverse model of {inverse.graph.name!r}", parameters_mode=parameters,
                      arguments_mode=arguments, parameter_values=values)
     dsyms, ordered = _ordered_derivative_symbols(inverse)
-    args = [(_derivative_label(name, k), sym) for (name, k), sym in ordered]
+    args = [(_derivative_label(inverse, name, k), sym) for (name, k), sym in ordered]
     args += [(f"zero-dynamics state {z}", z) for z in inverse.zero_dynamics]
     exprs = {label: _plain(inverse, e, dsyms) for label, e in inverse.expressions().items()}
     gen.add("inverse", args, exprs, argument_key="inverse_arguments")
@@ -597,6 +645,12 @@ def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scal
         _add_forward(gen, inverse.graph)
     description = [f"outputs {', '.join(inverse.outputs)}; orders "
                    f"{', '.join(f'{k} {v}' for k, v in inverse.orders.items())}"]
+    known = {name: k for name, k in inverse.known_input_orders.items() if k >= 0}
+    if known:
+        description.append("known inputs (not inverted; arguments after the outputs, with the derivatives "
+                           "needed): " + ", ".join(
+                               f"{name} ({', '.join([name] + [f'{name}_d{j}' for j in range(1, k + 1)])})"
+                               for name, k in known.items()))
     if inverse.zero_dynamics:
         description.append(f"zero dynamics of dimension {len(inverse.zero_dynamics)}: "
                            f"{', '.join(map(str, inverse.zero_dynamics))}")

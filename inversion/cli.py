@@ -3,7 +3,7 @@
 ::
 
     python -m inversion report MODEL --inputs A,B --outputs C,D [--json]
-                               [--output-expr NAME=EXPR ...]
+                               [--output-expr NAME=EXPR ...] [--at NAME=VALUE ...]
     python -m inversion codegen MODEL --inputs A,B --outputs C,D -o FILE.py
                                 [--with-output OLD:NEW=EXPR ...] [--parameter NAME=VALUE ...]
                                 [--free-parameters] [--no-check-finite]
@@ -138,7 +138,16 @@ def _report(args, out):
         expressions[name] = value
     bg = _load_model(args.model)
     parsed = {name: bg.expression(value, f"output '{name}'") for name, value in expressions.items()}
-    report = analyze(bg, inputs, outputs, expression_outputs=parsed)
+    at = {}
+    for text in args.at:
+        try:
+            name, value = parse_assignment(text, "--at")
+            at[name] = float(value)
+        except ValueError as exc:
+            message = str(exc) if str(exc).startswith("--at") else \
+                f"--at: the value of '{name}' must be a number (got {value!r})"
+            raise _UsageError(message) from None
+    report = analyze(bg, inputs, outputs, expression_outputs=parsed, at=at if args.at else None)
     if args.json:
         out.write(json.dumps(report.as_dict(), indent=2) + "\n")
     else:
@@ -158,11 +167,22 @@ def _with_output(text):
     return old, new, expr
 
 
+def _signals(inverse):
+    """``F from Fs (order 2), known input v_b (order 1)``: what the generated code computes and takes."""
+    text = (f"{', '.join(inverse.inputs)} from "
+            f"{', '.join(f'{o} (order {k})' for o, k in inverse.orders.items())}")
+    known = [f"{d} (order {k})" for d, k in inverse.known_input_orders.items() if k >= 0]
+    if known:
+        text += f", known input{'s' if len(known) > 1 else ''} {', '.join(known)}"
+    return text
+
+
 def _codegen(args, out):
     from .codegen import inverse_to_source
     from .inverse import invert
 
     inputs, outputs = _names(args)
+    _check_language_options(args)
     changes = [_with_output(text) for text in args.with_output]
     parameters = {}
     for text in args.parameter:
@@ -178,6 +198,11 @@ def _codegen(args, out):
     if args.output != "-":  # before any work; never onto the model file
         check_output_path(args.output, inputs=[args.model], directory=args.lang == "c", what="-o")
     bg = _load_model(args.model)
+    if args.lang == "c" and args.output != "-":  # each file it receives, before the inversion
+        from .ccodegen import c_file_names
+
+        check_output_path(args.output, inputs=[args.model], directory=True, files=c_file_names(bg.name),
+                          what="-o")
     inverse = invert(bg, inputs, outputs)
     for old, new, expr in changes:
         inverse = inverse.with_output(old, expr, new)
@@ -195,9 +220,22 @@ def _codegen(args, out):
     else:
         zero_dynamics = (f"; zero dynamics of {', '.join(map(str, inverse.zero_dynamics))} beside it"
                          if inverse.zero_dynamics else "")
-        out.write(f"wrote {target}: inverse of {bg.name!r}, {', '.join(inverse.inputs)} from "
-                  f"{', '.join(f'{o} (order {k})' for o, k in inverse.orders.items())}{zero_dynamics}\n")
+        out.write(f"wrote {target}: inverse of {bg.name!r}, {_signals(inverse)}{zero_dynamics}\n")
     return _STATUS_OK
+
+
+def _check_language_options(args):
+    """Options that belong to the other language, refused before any work (never silently ignored)."""
+    if args.lang == "c":
+        if args.output == "-":
+            raise _UsageError("--lang c: -o must name a directory (it receives a .h and a .c file)")
+        if args.no_check_finite:
+            raise _UsageError("--lang c: the C functions always report non-finite results in their status; "
+                              "--no-check-finite applies to --lang python")
+        return
+    for given, option in ((args.forward, "--forward"), (args.c_arguments != "scalars", "--c-arguments")):
+        if given:
+            raise _UsageError(f"{option} applies to --lang c only")
 
 
 def _codegen_c(args, bg, inverse, parameters, out):
@@ -206,11 +244,6 @@ def _codegen_c(args, bg, inverse, parameters, out):
 
     from .ccodegen import inverse_to_c
 
-    if args.output == "-":
-        raise _UsageError("--lang c: -o must name a directory (it receives a .h and a .c file)")
-    if args.no_check_finite:
-        raise _UsageError("--lang c: the C functions always report non-finite results in their status; "
-                          "--no-check-finite applies to --lang python")
     module = inverse_to_c(inverse, parameters="struct" if args.free_parameters else "compiled",
                           arguments=args.c_arguments, include_forward=args.forward,
                           parameter_values=parameters or None)
@@ -218,8 +251,7 @@ def _codegen_c(args, bg, inverse, parameters, out):
         raise _UsageError(f"--lang c: -o {args.output!r} is a file, not a directory")
     os.makedirs(args.output, exist_ok=True)
     header, source = module.write(args.output)
-    out.write(f"wrote {header} and {source}: inverse of {bg.name!r}, {', '.join(inverse.inputs)} from "
-              f"{', '.join(f'{o} (order {k})' for o, k in inverse.orders.items())}\n")
+    out.write(f"wrote {header} and {source}: inverse of {bg.name!r}, {_signals(inverse)}\n")
     return _STATUS_OK
 
 
@@ -264,6 +296,12 @@ def build_parser():
                         help="an output that is a function of the states, signals and parameters "
                              "rather than a detector, e.g. 'K=k*(S_P**2*P_P/V_P + ...)'; NAME "
                              "must be one of --outputs; repeat for several")
+    report.add_argument("--at", action="append", default=[], metavar="NAME=VALUE",
+                        help="an operating point: a constant value for an output, a known input, a "
+                             "parameter (override) or a free zero-dynamics state; repeat for each. "
+                             "The report then gives the equilibrium (inputs, every state), the "
+                             "zero-dynamics eigenvalues and the minimum-phase verdict (JSON key "
+                             "operating_point)")
     report.set_defaults(run=_report)
 
     codegen = commands.add_parser(

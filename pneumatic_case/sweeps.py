@@ -36,10 +36,10 @@ Examples
 """
 
 import contextlib
-import os
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 
 from bondgraph.exceptions import BondGraphError
+from bondgraph.resources import check_workers, cores
 
 __all__ = ["SweepError", "run_sweep", "default_workers", "sweep_executor", "dask_executor", "EXECUTORS"]
 
@@ -59,10 +59,7 @@ def default_workers():
     >>> default_workers() >= 1
     True
     """
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
+    return cores()
 
 
 def _check_task_function(function):
@@ -106,7 +103,7 @@ def run_sweep(function, arguments, *, executor=None, workers=None, progress=None
     SweepError
         If *function* is not a top-level callable, an argument is not a
         tuple, *executor* is not an Executor or *workers* is not a positive
-        integer.  An exception raised by a task propagates unchanged.
+        integer of at most :func:`bondgraph.resources.max_workers` (4 per core).  An exception raised by a task propagates unchanged.
 
     Examples
     --------
@@ -118,6 +115,10 @@ def run_sweep(function, arguments, *, executor=None, workers=None, progress=None
     pneumatic_case.sweeps.SweepError: sweep task 0: arguments must be a tuple (got int)
     """
     _check_task_function(function)
+    if isinstance(arguments, (str, bytes)) or not hasattr(arguments, "__iter__"):
+        raise SweepError(f"arguments must be an iterable of argument tuples (got {type(arguments).__name__})")
+    if progress is not None and not callable(progress):
+        raise SweepError(f"progress must be a callable f(done, total) (got {type(progress).__name__})")
     tasks = list(arguments)
     for index, args in enumerate(tasks):
         if not isinstance(args, tuple):
@@ -128,8 +129,7 @@ def run_sweep(function, arguments, *, executor=None, workers=None, progress=None
         return _collect([executor.submit(function, *args) for args in tasks], progress)
     if workers is None:
         workers = default_workers()
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise SweepError(f"workers must be a positive integer (got {workers!r})")
+    workers = check_workers(workers, error=SweepError)  # at most 4 per core: never a fork bomb
     if workers == 1 or len(tasks) <= 1:
         results = []
         for args in tasks:
@@ -179,8 +179,7 @@ def sweep_executor(executor=None, workers=None, *, kind="process", scheduler=Non
         raise SweepError("a scheduler address needs the dask executor (--executor dask)")
     if workers is None:
         workers = default_workers()
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise SweepError(f"workers must be a positive integer (got {workers!r})")
+    workers = check_workers(workers, error=SweepError)  # at most 4 per core: never a fork bomb
     if workers == 1:
         yield None
         return
