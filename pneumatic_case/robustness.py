@@ -581,8 +581,8 @@ class RobustnessStudy:
         import textwrap
 
         calibrated = any(r.get("calibrated") for r in self.one_at_a_time + self.monte_carlo)
-        lines = ["Robustness (plant perturbed; controller: the nominal model" +
-                 (", calibrated on each plant by the bench procedures):" if calibrated else ", uncalibrated):")]
+        lines = ["Robustness (plant perturbed; controller: the nominal model, " +
+                 ("calibrated on each plant):" if calibrated else "uncalibrated):")]
         lines.append(f"  {'perturbation':<21}{'value':>10}  {'law':<9}{'scenario':<9}bounds")
         indent = " " * 53
         for r in self.bounds_table():
