@@ -475,12 +475,7 @@ class InverseModel:
             if callable(traj):
                 columns[sym] = np.broadcast_to(np.asarray(traj(time, derivative=k), dtype=float), time.shape)
             else:
-                try:
-                    value = float(traj)
-                except (TypeError, ValueError):
-                    raise TrajectoryError(f"trajectory of {name!r}: expected a Trajectory, a callable "
-                                          f"f(t, derivative=k) or a number (got {type(traj).__name__})") from None
-                columns[sym] = np.full(time.shape, value if k == 0 else 0.0)
+                columns[sym] = np.full(time.shape, float(traj) if k == 0 else 0.0)
         pvals = self.parameter_values(parameters)
         zsyms = list(self.zero_dynamics)
         zvals = {}
