@@ -446,6 +446,13 @@ class InverseModel:
         self.check_fresh()
         time = time_grid(time, "evaluate: time")
         trajectories = name_mapping(trajectories, "trajectories", "evaluate", error=TrajectoryError)
+        for name, traj in trajectories.items():  # before any work: a callable or a number
+            if not callable(traj):
+                try:
+                    float(traj)
+                except (TypeError, ValueError):
+                    raise TrajectoryError(f"trajectory of {name!r}: expected a Trajectory, a callable "
+                                          f"f(t, derivative=k) or a number (got {str(traj)[:80]!r})") from None
         z0 = name_mapping(z0, "z0", "evaluate")
         missing = [o for o in self.outputs if o not in trajectories]
         if missing:

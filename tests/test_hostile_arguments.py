@@ -145,7 +145,7 @@ ROWS = [
      ["expression_outputs", "mapping"]),
     ("simulate(inputs='F')", lambda m: m["eqs"].simulate((0, 1), [0, 0], inputs="F"), ["inputs", "mapping"]),
     ("evaluate({'v': 'fast'})", lambda m: m["inverse"].evaluate({"v": "fast"}, np.linspace(0, 1, 3)),
-     ["'v'", "trajectory"]),
+     ["'v'", "Trajectory"]),
     # -- the case study's entry points
     ("simulate('fig7')", lambda m: _simulate(scenario="fig7")(m), ["scenario", "Scenario"]),
     ("simulate(params='x')", _simulate(params="x"), ["params", "CylinderParameters"]),
