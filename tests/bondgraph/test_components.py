@@ -437,3 +437,25 @@ def test_check_reports_instances_and_units(folder, capsys):
     assert data["units"]["sd2__k"] == "N/m"
     assert main(["check", "--units", str(folder / "chain.toml")]) == 0
     assert "every law is dimensionally consistent" in capsys.readouterr().out
+
+
+def test_path_names_are_valid_in_generated_python_and_c():
+    import inversion
+
+    bg = chain_in_python(spring_damper_part())
+    inv = inversion.invert(bg, ["F"], ["v2"])
+    f = inv.to_numpy()
+    assert "q_sd1_spring" in f.arguments  # the C/Python identifier of q_sd1__spring
+    module = inversion.inverse_to_c(inv)
+    assert "double q_sd2_spring" in module.header
+    # the generated function gives the symbolic inverse at a point
+    point = {"v2": 0.3, "v2_d1": -0.2, "v2_d2": 0.7, "q_sd1_spring": 0.01, "q_sd2_spring": -0.02}
+    got = f(**point)
+    values = {sympy.Symbol(k): v for k, v in bg.parameters.items()}
+    t = sympy.Symbol("t")
+    v2 = sympy.Function("v2")(t)
+    expr = inv.inputs["F"].subs({sympy.Derivative(v2, (t, 2)): 0.7}).subs({sympy.Derivative(v2, t): -0.2})
+    expr = expr.subs({v2: 0.3, sympy.Symbol("q_sd1__spring"): 0.01, sympy.Symbol("q_sd2__spring"): -0.02})
+    want = float(expr.subs(values))
+    value = got["F"] if isinstance(got, dict) else got[0]
+    assert np.isclose(float(np.asarray(value)), want, rtol=1e-12)
