@@ -273,7 +273,7 @@ def add_instance(bg, name, part, parameters=None, *, source=None):
         override, a part used inside itself, the depth or size limits, a
         name of the part that clashes with one of the model.
     """
-    from .io import MAX_BONDS, MAX_ELEMENTS
+    from .file_limits import MAX_BONDS, MAX_ELEMENTS
 
     check_instance_name(name)
     from .graph import BondGraph

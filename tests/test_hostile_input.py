@@ -453,7 +453,9 @@ def test_save_never_leaves_a_half_written_file(tmp_path, monkeypatch):
         handle.write(data[: len(data) // 2])
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(bondgraph.io, "_write", half)
+    import bondgraph.writing
+
+    monkeypatch.setattr(bondgraph.writing, "_write", half)
     with pytest.raises(OSError):
         save(bg, target)
     assert target.read_text() == OLD

@@ -307,7 +307,9 @@ def test_lines_that_made_the_old_scanner_backtrack_are_a_syntax_error(text):
     ("MAX_LINES", lambda n: "\n", "lines"),
 ])
 def test_table_and_line_limits_hold_exactly_at_the_limit(monkeypatch, limit, make, fragment):
-    monkeypatch.setattr(bio, limit, 5)
+    import bondgraph.file_limits
+
+    monkeypatch.setattr(bondgraph.file_limits, limit, 5)
     pieces = [make(k).replace("%d", str(k)) for k in range(6)]
     refused_message = refused("".join(pieces))
     assert fragment in refused_message and "5" in refused_message

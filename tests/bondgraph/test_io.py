@@ -348,7 +348,9 @@ def test_failed_save_leaves_old_file_and_no_temporary(tmp_path, monkeypatch):
         handle.write(data[: len(data) // 2])
         raise OSError("disk full")
 
-    monkeypatch.setattr(bio, "_write", write_half_then_fail)
+    import bondgraph.writing
+
+    monkeypatch.setattr(bondgraph.writing, "_write", write_half_then_fail)
     with pytest.raises(OSError, match="disk full"):
         save(loads(RC), path)
     assert path.read_text() == "old contents\n"
@@ -362,7 +364,9 @@ def test_save_fails_before_writing_when_text_cannot_be_made(tmp_path, monkeypatc
     def fail(bg):
         raise ModelFileError("cannot write")
 
-    monkeypatch.setattr(bio, "dumps", fail)
+    import bondgraph.writing
+
+    monkeypatch.setattr(bondgraph.writing, "dumps", fail)
     with pytest.raises(ModelFileError, match="cannot write"):
         save(loads(RC), path)
     assert path.read_text() == "old contents\n"
@@ -539,7 +543,9 @@ def test_declaring_a_built_in_function_is_an_error():
 
 
 def test_file_over_the_size_limit_is_rejected(tmp_path, monkeypatch):
-    monkeypatch.setattr(bio, "MAX_FILE_SIZE", 1000)
+    import bondgraph.file_limits
+
+    monkeypatch.setattr(bondgraph.file_limits, "MAX_FILE_SIZE", 1000)
     path = tmp_path / "big.toml"
     path.write_text(RC + "#" * 1000 + "\n")
     with pytest.raises(ModelFileError, match=r"big\.toml: the file is too large"):
