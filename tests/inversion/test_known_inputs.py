@@ -155,19 +155,37 @@ def test_c_takes_the_base_acceleration_and_agrees_with_the_hand_derivation(argum
         assert function(*row)["F"] == pytest.approx(hand_force_from_spring_force(*row), rel=1e-12)
 
 
-def test_a_parameter_named_like_a_known_input_derivative_gets_another_name():
-    bg = BondGraph("base", parameters={"m": m, "k_s": k_s, "v_b_d1": b})
-    bg.add(Sf("v_b"), Se("F"), ZeroJunction("J0"), OneJunction("Jrel"), ZeroJunction("Js"),
-           C("k", parameter="1/k_s"), De("Fs"), R("b", parameter="v_b_d1"), OneJunction("Jm"),
+def built_base_motion(base="v_b", damping="b"):
+    """base_motion.toml built in code, with the base velocity and the damping parameter renamed."""
+    bg = BondGraph("base", parameters={"m": m, "k_s": k_s, damping: b})
+    bg.add(Sf(base), Se("F"), ZeroJunction("J0"), OneJunction("Jrel"), ZeroJunction("Js"),
+           C("k", parameter="1/k_s"), De("Fs"), R("b", parameter=damping), OneJunction("Jm"),
            I("m", parameter="m"), Df("v"))
-    for a, c in [("v_b", "J0"), ("J0", "Jrel"), ("Jrel", "Js"), ("Js", "k"), ("Js", "Fs"), ("Jrel", "b"),
+    for a, c in [(base, "J0"), ("J0", "Jrel"), ("Jrel", "Js"), ("Js", "k"), ("Js", "Fs"), ("Jrel", "b"),
                  ("J0", "Jm"), ("F", "Jm"), ("Jm", "m"), ("Jm", "v")]:
         bg.connect(a, c)
-    inv = inversion.invert(bg, ["F"], ["Fs"])
+    return bg
+
+
+def test_a_parameter_named_like_a_known_input_derivative_gets_another_name():
+    inv = inversion.invert(built_base_motion(damping="v_b_d1"), ["F"], ["Fs"])
     f = inv.to_numpy(bind_parameters=False)
     assert f.arguments == ["Fs", "Fs_d1", "Fs_d2", "v_b", "v_b_d1", "k_s", "m", "v_b_d1_2"]
     row = random_points(inv, n=1, seed=7)[0]
     assert float(f(*row, k_s, m, b)["F"]) == pytest.approx(hand_force_from_spring_force(*row))
+
+
+@pytest.mark.parametrize("base, arguments", [
+    ("Fs_d1", ["Fs", "Fs_d1", "Fs_d2", "Fs_d1_2", "Fs_d1_d1"]),   # named like an output derivative
+    ("float", ["Fs", "Fs_d1", "Fs_d2", "float_", "float_d1"]),    # a builtin
+])
+def test_a_known_input_named_like_something_else_gets_its_own_argument(base, arguments):
+    inv = inversion.invert(built_base_motion(base=base), ["F"], ["Fs"])
+    f = inv.to_numpy()
+    assert f.arguments == arguments
+    row = random_points(inv, n=1, seed=8)[0]
+    assert float(f(*row)["F"]) == pytest.approx(hand_force_from_spring_force(*row))
+    assert inversion.inverse_to_c(inv).functions["inverse"].arguments[3][1] != "Fs_d1"
 
 
 # ------------------------------------------------------------------ along trajectories
@@ -327,3 +345,22 @@ def test_the_readme_worked_example_is_what_the_code_prints(capsys):
     assert main(["report", str(EXAMPLE), "--inputs", "F", "--outputs", "Fs", "--json"]) == 0
     known = json.loads(capsys.readouterr().out)["known_inputs"]
     assert f'"known_inputs": {json.dumps(known)}' in section
+
+
+def test_the_forward_model_driven_by_the_inverse_and_the_base_tracks_the_spring_force():
+    """Round trip through simulation: F from the generated inverse, v_b the same trajectory."""
+    bg = base_motion()
+    inv = inversion.invert(bg, ["F"], ["Fs"])
+    f = inv.to_numpy()
+    force = rest_to_rest(0.0, 1.0, 0.0, 2.0, smoothness=3)
+    base = rest_to_rest(0.2, 0.9, 0.3, -0.4, smoothness=2)
+
+    def F(time):
+        return float(f(*[force(time, derivative=k) for k in range(3)],
+                       *[base(time, derivative=k) for k in range(2)])["F"])
+
+    x0 = {"q_k": 0.0, "p_m": m * (0.3 - 0.0 / k_s)}   # the states the inverse fixes at t = 0
+    time = np.linspace(0.0, 1.2, 25)
+    run = bondgraph.state_equations(bg).simulate((0.0, 1.2), x0, inputs={"F": F, "v_b": lambda tt: base(tt)},
+                                                 t_eval=time, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(k_s * run["q_k"], force(time), atol=1e-6)
