@@ -35,6 +35,7 @@ import sympy
 from .elements import t
 from .exceptions import EquationError, LawInversionError
 from .relations import Dt, solve_linear
+from .sparse_linear import Residues, solve_sparse_linear
 
 __all__ = ["Derivation", "derive", "substitute_in_order", "expand_time_derivatives", "input_rates"]
 
@@ -53,11 +54,23 @@ def substitute_in_order(rels, *, where="model"):
     values : dict symbol -> expression
         Every algebraic target in terms of the remaining (base) symbols.
     loops : list of list of symbol
-        The groups solved together (algebraic loops).
+        The algebraic loops solved (each group of variables solved together).
+    implicit_loops : list of list of symbol
+        The algebraic loops that could not be solved explicitly (left implicit).
     unresolved : list of sympy.Eq
-        Loop equations that could not be solved explicitly (left implicit).
+        The equations of the loops left implicit (algebraic or through a
+        time derivative).
     differential : list of list of symbol
         Loops that close through a time derivative (left implicit).
+
+    Examples
+    --------
+    >>> from bondgraph.relations import Relation
+    >>> x, y, u = sympy.symbols("x y u")
+    >>> values, loops, implicit, unresolved, differential = substitute_in_order(
+    ...     [Relation(x, u - y, "alg", "R1"), Relation(y, x / 2, "alg", "R2")])
+    >>> values[x], loops, implicit
+    (2*u/3, [[x, y]], [])
     """
     alg = {}
     for rel in rels:
@@ -76,8 +89,10 @@ def substitute_in_order(rels, *, where="model"):
                 graph.add_edge(sym, target)
     values = {}
     loops = []
+    implicit_loops = []
     differential = []
     unresolved = []
+    residues = Residues()
     cond = nx.condensation(graph)
     for comp_id in nx.topological_sort(cond):
         members = cond.nodes[comp_id]["members"]
@@ -99,29 +114,62 @@ def substitute_in_order(rels, *, where="model"):
             for v in members:
                 values[v] = v
             continue
-        loops.append(members)
         solved = _solve_loop({v: alg[v].expr.xreplace(values) for v in members},
-                             f"{where}: algebraic loop through {', '.join(map(str, members))}")
+                             f"{where}: algebraic loop through {name_variables(members)}", residues)
         if solved is None:
+            implicit_loops.append(members)
             unresolved.extend(sympy.Eq(v, alg[v].expr.xreplace(values)) for v in members)
             for v in members:
                 values[v] = v
             continue
+        loops.append(members)
         for v in members:
-            expr = solved[v]
-            values[v] = sympy.together(expr) if expr.is_rational_function() else expr
-    return values, loops, unresolved, differential
+            values[v] = tidy(solved[v], rational_only=True, limit=60)
+    return values, loops, implicit_loops, unresolved, differential
 
 
-def _solve_loop(assignments, where):
-    """Solve the equations ``v = expr_v`` of one algebraic loop by tearing.
+def name_variables(symbols, most=8):
+    """Up to *most* names of *symbols*, then how many more (for messages).
 
-    Variables whose expression does not contain themselves are substituted
-    into the others; what is left (the tear variables, usually one) is
-    solved as a small system, linear when possible; then the eliminated
-    variables are recovered in reverse order.  Returns None when the torn
-    system has no unique explicit solution (the loop stays implicit).
+    Examples
+    --------
+    >>> name_variables(sympy.symbols("a0:12"), most=3)
+    'a0, a1, a2 and 9 more'
     """
+    symbols = list(symbols)
+    text = ", ".join(map(str, symbols[:most]))
+    return text if len(symbols) <= most else f"{text} and {len(symbols) - most} more"
+
+
+def _smaller_than(expr, limit):
+    """Whether the tree of *expr* has fewer than *limit* nodes (stops counting at the limit)."""
+    for count, _ in enumerate(sympy.preorder_traversal(expr)):
+        if count >= limit:
+            return False
+    return True
+
+
+def _solve_loop(assignments, where, residues=None):
+    """Solve the equations ``v = expr_v`` of one algebraic loop.
+
+    A loop affine in its variables (any loop of linear laws, whatever its
+    coefficients) is the linear system it is: solved by sparse exact
+    elimination (:func:`bondgraph.sparse_linear.solve_sparse_linear`), in
+    time and size linear in the loop for chains and stars of relations.
+    Otherwise it is torn: variables whose expression does not contain
+    themselves are substituted into the others; what is left (the tear
+    variables, usually one) is solved as a small system; then the
+    eliminated variables are recovered in reverse order.  Returns None when
+    the system has no unique explicit solution (the loop stays implicit).
+    """
+    members = list(assignments)
+    try:
+        solved = solve_sparse_linear([v - e for v, e in assignments.items()], members, where,
+                                     residues=residues)
+    except LawInversionError:
+        return None
+    if solved is not None:
+        return solved
     eqs = dict(assignments)
     eliminated = []
     changed = True
@@ -213,14 +261,26 @@ def input_rates(inputs):
     return {u: sympy.Derivative(sympy.Function(u.name)(t), t) for u in inputs}
 
 
-def tidy(expr):
-    """A cheap tidy-up: nested fractions over one denominator, no gcd.
+def tidy(expr, *, rational_only=False, limit=400):
+    """A cheap tidy-up of a small expression: nested fractions over one denominator, no gcd.
 
     ``sympy.simplify`` (and even ``cancel``, through multivariate gcds)
     can take minutes on the solution of a coupled derivative system;
-    ``together`` only rewrites, in time linear in the expression.
+    ``together`` only rewrites, in time linear in the expression.  Large
+    expressions (the solutions of large linear systems, whose shared
+    subexpressions are shared objects) are left as they are: rewriting
+    them over one denominator would multiply out what the elimination
+    kept factored.  With *rational_only*, only rational functions are
+    rewritten; *limit* is the size (tree nodes) from which an expression
+    counts as large.
+
+    Examples
+    --------
+    >>> a, b = sympy.symbols("a b")
+    >>> tidy(1/a + 1/b)
+    (a + b)/(a*b)
     """
-    if sympy.count_ops(expr) < 400:
+    if _smaller_than(expr, limit) and (not rational_only or expr.is_rational_function()):
         return sympy.together(expr)
     return expr
 
@@ -286,10 +346,22 @@ def explicit_rates(raw, inputs_rates, where):
     unknowns = [sympy.Dummy(f"D{k}") for k in range(len(atoms))]
     as_unknowns = dict(zip(atoms, unknowns))
     rates_d = {s: e.xreplace(as_unknowns) for s, e in rates.items()}
+    # the rates that need derivatives are unknowns too, so that the system
+    # stays as sparse as the model (a rate used by many derivatives is one
+    # column, not copied into every equation)
+    coupled = [s for s, e in rates_d.items() if e is not rates[s] and e != rates[s]]
+    rate_unknowns = {s: sympy.Dummy(f"rate_{s}") for s in coupled}
     known = dict(inputs_rates)
     known.update(rates_d)
+    known.update(rate_unknowns)
     equations = [u - _total_derivative(d.args[0], known) for d, u in zip(atoms, unknowns)]
-    solution = {u: tidy(v) for u, v in solve_linear(equations, unknowns, where).items()}
+    equations += [rate_unknowns[s] - rates_d[s] for s in coupled]
+    solution = solve_sparse_linear(equations, unknowns + list(rate_unknowns.values()), where)
+    if solution is None:  # not linear in the derivatives: the general solver, on the dense form
+        known.update({s: rates_d[s] for s in coupled})
+        equations = [u - _total_derivative(d.args[0], known) for d, u in zip(atoms, unknowns)]
+        solution = solve_linear(equations, unknowns, where)
+    solution = {u: tidy(v) for u, v in solution.items()}
     return {s: tidy(e.xreplace(solution)) for s, e in rates_d.items()}
 
 
@@ -305,17 +377,21 @@ class Derivation:
         The rates as substituted (``Dt`` terms kept).
     rates : dict state -> expression or None
         The explicit rates; None when they could not be made explicit.
-    loops, unresolved, differential
-        As returned by :func:`substitute_in_order`.
+    loops, implicit_loops, unresolved, differential
+        As returned by :func:`substitute_in_order`: the algebraic loops
+        solved, those left implicit, their equations, the loops through a
+        time derivative.
     notes : list of str
     """
 
-    def __init__(self, *, values, raw_rates, rates, input_rates, loops, unresolved, differential, notes):
+    def __init__(self, *, values, raw_rates, rates, input_rates, loops, unresolved, differential, notes,
+                 implicit_loops=()):
         self.values = values
         self.raw_rates = raw_rates
         self.rates = rates
         self.input_rates = input_rates
         self.loops = loops
+        self.implicit_loops = list(implicit_loops)
         self.unresolved = unresolved
         self.differential = differential
         self.notes = notes
@@ -356,7 +432,7 @@ def derive(rels, *, inputs=(), where="model", derivative_elements=()):
     -------
     Derivation
     """
-    values, loops, unresolved, differential = substitute_in_order(rels, where=where)
+    values, loops, implicit_loops, unresolved, differential = substitute_in_order(rels, where=where)
     raw = {r.target: r.expr.xreplace(values) for r in rels if r.kind == "rate"}
     known_inputs = input_rates(inputs)
     notes = []
@@ -371,10 +447,14 @@ def derive(rels, *, inputs=(), where="model", derivative_elements=()):
                          + ") solved: the derivatives of the dependent states form a small linear system")
         else:
             notes.append("derivative causality solved: the derivatives it needs form a small linear system")
-    if loops:
-        notes.append("algebraic loop(s) solved jointly: " + "; ".join(", ".join(map(str, lp)) for lp in loops))
+    for lp in loops:
+        notes.append(f"algebraic loop solved ({len(lp)} variables solved together): {name_variables(lp)}")
+    for lp in implicit_loops:
+        notes.append(f"algebraic loop left implicit (no unique explicit solution for its {len(lp)} "
+                     f"variables): {name_variables(lp)}")
     for lp in differential:
         notes.append("loop through a time derivative left implicit (a DAE; fix the causality "
-                     "differently to get an ODE): " + ", ".join(map(str, lp)))
+                     "differently to get an ODE): " + name_variables(lp))
     return Derivation(values=values, raw_rates=raw, rates=rates, input_rates=known_inputs, loops=loops,
-                      unresolved=unresolved, differential=differential, notes=notes)
+                      implicit_loops=implicit_loops, unresolved=unresolved, differential=differential,
+                      notes=notes)

@@ -1,0 +1,318 @@
+"""Exact sparse elimination of symbolic linear systems.
+
+Algebraic loops of linear relations and the derivatives coupled by
+derivative causality are linear systems whose matrices are sparse (each
+junction or element touches a few variables).  A dense solve (a symbolic
+determinant, a full LU) makes expressions of exponential size on them; here
+the system is solved by Gaussian elimination in a sparse pivot order
+(fewest entries first, the Markowitz rule restricted to its column), so
+that a chain or a star of relations makes a result of linear size, whose
+shared subexpressions are shared objects.
+
+Exactness is kept (sympy rationals and symbols, nothing numeric in the
+result).  Cancellation is detected without simplifying: every coefficient
+carries its value at a random point modulo a 61-bit prime (the
+Schwartz-Zippel test); an entry whose value there is zero is zero (with
+probability at least 1 - degree / 2**61), and is dropped.  Subexpressions
+that are not rational functions (``sqrt``, ``sin``, ...) are taken as
+independent unknowns by that test.
+
+Examples
+--------
+>>> import sympy
+>>> x, y, a = sympy.symbols("x y a")
+>>> solve_sparse_linear([x + y - a, x - y - 1], [x, y], "example")
+{y: a/2 - 1/2, x: a/2 + 1/2}
+"""
+
+import hashlib
+import heapq
+import random
+
+import sympy
+
+from .exceptions import LawInversionError
+
+__all__ = ["linear_coefficients", "Residues", "solve_sparse_linear"]
+
+#: The modulus of the zero test (a Mersenne prime).
+PRIME = 2**61 - 1
+
+
+class Residues:
+    """Values of expressions at one random point modulo :data:`PRIME`, memoized per subexpression.
+
+    A symbol's value is derived from its name (stable across runs); every
+    other atom that is not a rational function of its arguments gets a
+    fresh random value.  ``None`` stands for a value that does not exist
+    there (a division by zero).
+
+    Examples
+    --------
+    >>> a, b = sympy.symbols("a b")
+    >>> Residues().of((a + b)**2 - a**2 - 2*a*b - b**2)
+    0
+    """
+
+    def __init__(self, seed=20261221):
+        self._memo = {}
+        self._random = random.Random(seed)
+
+    @staticmethod
+    def _symbol(sym):
+        key = f"{sym.name}#{getattr(sym, 'dummy_index', '')}".encode()
+        return int.from_bytes(hashlib.sha256(key).digest()[:8], "big") % PRIME
+
+    def of(self, expr):
+        """The residue of *expr* (an int in [0, PRIME), or None)."""
+        memo = self._memo
+        stack = [expr]
+        while stack:
+            node = stack[-1]
+            if node in memo:
+                stack.pop()
+                continue
+            if node.is_Add or node.is_Mul or (node.is_Pow and node.exp.is_Integer):
+                pending = [a for a in node.args if a not in memo]
+                if pending:
+                    stack.extend(pending)
+                    continue
+            stack.pop()
+            memo[node] = self._evaluate(node)
+        return memo[expr]
+
+    def _evaluate(self, node):
+        memo = self._memo
+        if node.is_Symbol:
+            return self._symbol(node)
+        if node.is_Rational:
+            q = int(node.q) % PRIME
+            return None if q == 0 else int(node.p) * pow(q, -1, PRIME) % PRIME
+        if node.is_Float:
+            return self._evaluate(sympy.Rational(node))
+        if node.is_Add:
+            total = 0
+            for a in node.args:
+                if memo[a] is None:
+                    return None
+                total += memo[a]
+            return total % PRIME
+        if node.is_Mul:
+            product = 1
+            for a in node.args:
+                if memo[a] is None:
+                    return None
+                product = product * memo[a] % PRIME
+            return product
+        if node.is_Pow and node.exp.is_Integer:
+            base = memo[node.base]
+            if base is None or (base == 0 and node.exp < 0):
+                return None
+            return pow(base, int(node.exp), PRIME)
+        return self._random.randrange(1, PRIME)  # not a rational function: an independent unknown
+
+
+def linear_coefficients(exprs, unknowns):
+    """Coefficients and constants of expressions affine in *unknowns*, or None if one is not.
+
+    Parameters
+    ----------
+    exprs : sequence of sympy.Expr
+    unknowns : iterable of sympy.Symbol
+
+    Returns
+    -------
+    list of (dict unknown -> coefficient, constant), or None
+
+    Examples
+    --------
+    >>> x, y, a = sympy.symbols("x y a")
+    >>> linear_coefficients([a*(x + 2*y) + 3], [x, y])
+    [({x: a, y: 2*a}, 3)]
+    >>> linear_coefficients([x*y], [x, y]) is None
+    True
+    """
+    unknowns = set(unknowns)
+    mentions = {}
+
+    def mentions_unknown(node):
+        stack = [node]
+        while stack:
+            n = stack[-1]
+            if n in mentions:
+                stack.pop()
+                continue
+            if n in unknowns:
+                mentions[n] = True
+                stack.pop()
+                continue
+            pending = [a for a in n.args if a not in mentions]
+            if pending:
+                stack.extend(pending)
+                continue
+            stack.pop()
+            mentions[n] = any(mentions[a] for a in n.args)
+        return mentions[node]
+
+    parts = {}
+
+    def split(node):
+        # post-order over the nodes that mention an unknown
+        stack = [node]
+        while stack:
+            n = stack[-1]
+            if n in parts:
+                stack.pop()
+                continue
+            if not mentions_unknown(n):
+                parts[n] = ({}, n)
+                stack.pop()
+                continue
+            if n in unknowns:
+                parts[n] = ({n: sympy.S.One}, sympy.S.Zero)
+                stack.pop()
+                continue
+            if not (n.is_Add or n.is_Mul):
+                return None
+            pending = [a for a in n.args if a not in parts and mentions_unknown(a)]
+            if pending:
+                stack.extend(pending)
+                continue
+            stack.pop()
+            if n.is_Add:
+                terms, constant = {}, []
+                for a in n.args:
+                    if not mentions_unknown(a):
+                        constant.append(a)
+                        continue
+                    coefficients, c = parts[a]
+                    constant.append(c)
+                    for u, k in coefficients.items():
+                        terms.setdefault(u, []).append(k)
+                parts[n] = ({u: sympy.Add(*ks) for u, ks in terms.items()}, sympy.Add(*constant))
+            else:
+                inner = [a for a in n.args if mentions_unknown(a)]
+                if len(inner) != 1:
+                    return None
+                factor = sympy.Mul(*[a for a in n.args if a is not inner[0]])
+                coefficients, c = parts[inner[0]]
+                parts[n] = ({u: factor * k for u, k in coefficients.items()}, factor * c)
+        return parts[node]
+
+    out = []
+    for expr in exprs:
+        if split(expr) is None:
+            return None
+        out.append(parts[expr])
+    return out
+
+
+def solve_sparse_linear(equations, unknowns, where, *, residues=None):
+    """Solve ``equations = 0``, affine in *unknowns*, by sparse exact elimination.
+
+    Parameters
+    ----------
+    equations : sequence of sympy.Expr
+    unknowns : sequence of sympy.Symbol
+    where : str
+        Names the system in error messages.
+    residues : Residues, optional
+        A shared zero test (its memo saves work across calls).
+
+    Returns
+    -------
+    dict unknown -> expression, or None when an equation is not affine in the unknowns
+
+    Raises
+    ------
+    LawInversionError
+        The system is singular (no unique solution).
+
+    Examples
+    --------
+    >>> x, y, z = sympy.symbols("x y z")
+    >>> solve_sparse_linear([x - y, y - z, z - 2], [x, y, z], "chain")
+    {z: 2, y: 2, x: 2}
+    >>> solve_sparse_linear([x - y, 2*y - 2*x], [x, y], "singular")
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.LawInversionError: singular: the equations are singular in x, y
+    """
+    unknowns = list(unknowns)
+    split = linear_coefficients(equations, unknowns)
+    if split is None:
+        return None
+    residues = residues or Residues()
+
+    def singular():
+        return LawInversionError(f"{where}: the equations are singular in {', '.join(map(str, unknowns))}")
+
+    if len(equations) != len(unknowns):
+        raise singular()
+    rows, constants = [], []
+    columns = {u: set() for u in unknowns}
+    for i, (coefficients, constant) in enumerate(split):
+        row = {}
+        for u, k in coefficients.items():
+            r = residues.of(k)
+            if r == 0:
+                continue  # cancels
+            if r is None:
+                raise singular()
+            row[u] = (k, r)
+            columns[u].add(i)
+        rows.append(row)
+        c = residues.of(constant)
+        constants.append((constant, c) if c != 0 else (sympy.S.Zero, 0))
+    order = {u: k for k, u in enumerate(unknowns)}
+    heap = [(len(rows_of), order[u], u) for u, rows_of in columns.items()]
+    heapq.heapify(heap)
+    done = set()
+    pivots = []
+    while heap:
+        # the sparsest column left, its shortest row (a numeric coefficient preferred: no division)
+        count, _, u = heapq.heappop(heap)
+        if u in done or count != len(columns[u]):
+            continue  # a stale entry of the heap
+        if count == 0:
+            raise singular()
+        r = min(columns[u], key=lambda i: (len(rows[i]), not rows[i][u][0].is_Number, i))
+        pivot_row = rows[r]
+        a, a_res = pivot_row.pop(u)
+        inverse = pow(a_res, -1, PRIME)
+        others = list(pivot_row.items())
+        c_expr, c_res = constants[r]
+        touched = {j for j, _ in others}
+        for j in touched:
+            columns[j].discard(r)
+        columns[u].discard(r)
+        for i in list(columns[u]):
+            row = rows[i]
+            b, b_res = row.pop(u)
+            factor = b if a == 1 else -b if a == -1 else b / a
+            f_res = b_res * inverse % PRIME
+            for j, (k, k_res) in others:
+                new_res = ((row[j][1] if j in row else 0) - f_res * k_res) % PRIME
+                if new_res == 0:
+                    if j in row:
+                        del row[j]
+                        columns[j].discard(i)
+                    continue
+                row[j] = ((row[j][0] if j in row else sympy.S.Zero) - factor * k, new_res)
+                columns[j].add(i)
+            if c_res:
+                d_expr, d_res = constants[i]
+                new_res = (d_res - f_res * c_res) % PRIME
+                constants[i] = (d_expr - factor * c_expr, new_res) if new_res else (sympy.S.Zero, 0)
+        columns[u] = set()
+        done.add(u)
+        pivots.append((u, a, others, c_expr))
+        for j in touched:
+            heapq.heappush(heap, (len(columns[j]), order[j], j))
+    if len(pivots) != len(unknowns):
+        raise singular()
+    solution = {}
+    for u, a, others, c_expr in reversed(pivots):
+        value = sympy.Add(c_expr, *[k * solution[j] for j, (k, _) in others])
+        solution[u] = -value if a == 1 else value if a == -1 else -value / a
+    return solution

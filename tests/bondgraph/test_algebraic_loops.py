@@ -1,0 +1,186 @@
+"""Linear algebraic loops and coupled derivatives solved as the sparse linear systems they are.
+
+Checked by routes that share no code with the derivation: the acausal
+linear formulation of :mod:`tests.oracle` (resistive ladders, capacitors on
+one junction) and sympy's dense ``Matrix.LUsolve`` at random numeric points
+(random sparse systems); the work is bounded by the size of the result with
+its shared subexpressions counted once (no clock).
+"""
+
+import random
+
+import numpy as np
+import pytest
+import sympy
+
+from bondgraph import C, BondGraph, De, OneJunction, R, Se, ZeroJunction, state_equations
+from bondgraph.derivation import derive
+from bondgraph.exceptions import LawInversionError
+from bondgraph.relations import Relation
+from bondgraph.sparse_linear import Residues, linear_coefficients, solve_sparse_linear
+
+from ..oracle import linear_formulation
+
+
+def resistive_ladder(n):
+    """``Se u -> 1 S1 (R Rs1) -> 0 P1 (R Rp1) -> 1 S2 ... -> 0 Pn (De y)``: SCAP leaves every R free."""
+    bg = BondGraph(f"resistive_ladder_{n}")
+    bg.add(Se("u"))
+    previous = "u"
+    for k in range(1, n + 1):
+        bg.add(OneJunction(f"S{k}"), R(f"Rs{k}"), ZeroJunction(f"P{k}"), R(f"Rp{k}"))
+        bg.add_parameter(f"Rs{k}", 1.0 + 0.37 * k)
+        bg.add_parameter(f"Rp{k}", 2.0 + 0.61 * k)
+        for a, b in [(previous, f"S{k}"), (f"S{k}", f"Rs{k}"), (f"S{k}", f"P{k}"), (f"P{k}", f"Rp{k}")]:
+            bg.connect(a, b)
+        previous = f"P{k}"
+    bg.add(De("y"))
+    bg.connect(previous, "y")
+    return bg
+
+
+def capacitors_on_one_junction(n):
+    """``Se u -> 1 J (R R0) -> 0 K (C1 ... Cn, De y)``: all but one capacitor in derivative causality."""
+    bg = BondGraph(f"capacitors_{n}", parameters={"R0": 0.7})
+    bg.add(Se("u"), OneJunction("J"), R("R0"), ZeroJunction("K"), De("y"))
+    for a, b in [("u", "J"), ("J", "R0"), ("J", "K"), ("K", "y")]:
+        bg.connect(a, b)
+    for k in range(1, n + 1):
+        bg.add(C(f"C{k}"))
+        bg.add_parameter(f"C{k}", 0.5 + 0.23 * k)
+        bg.connect("K", f"C{k}")
+    return bg
+
+
+def shared_size(exprs):
+    """Distinct subexpressions of *exprs* (each counted once however often it is shared)."""
+    seen, stack = set(), list(exprs)
+    while stack:
+        node = stack.pop()
+        if node in seen:
+            continue
+        seen.add(node)
+        stack.extend(node.args)
+    return len(seen)
+
+
+def numeric(expr, bg):
+    return complex(expr.xreplace({sympy.Symbol(k): sympy.Float(v) for k, v in bg.parameters.items()}))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 6])
+def test_resistive_ladder_gives_the_oracle_gain(n):
+    bg = resistive_ladder(n)
+    eqs = state_equations(bg)
+    assert eqs.explicit and not eqs.states
+    gain = numeric(eqs.outputs["y"].xreplace({sympy.Symbol("u"): sympy.Integer(1)}), bg)
+    assert gain == pytest.approx(complex(linear_formulation(bg).transfer(1.0, ["u"], ["y"])[0, 0]), rel=1e-10)
+    assert any(note.startswith("algebraic loop solved") for note in eqs.notes), eqs.notes
+
+
+def test_ladder_work_is_linear_in_the_cells():
+    """24 cells (an algebraic loop of 190 variables): the result, shared parts once, grows linearly.
+
+    The dense solve this replaces grew about 25-fold per cell (1261 operations at 3 cells, 34224 at 4).
+    """
+    sizes = {}
+    for n in (8, 24):
+        eqs = state_equations(resistive_ladder(n))
+        sizes[n] = shared_size([eqs.outputs["y"]])
+    assert sizes[24] <= 3.5 * sizes[8] + 40, sizes
+    assert sizes[24] <= 12 * 24, sizes
+
+
+@pytest.mark.parametrize("n", [2, 5, 12])
+def test_capacitors_on_one_junction_share_the_current(n):
+    """The independent capacitor charges with C1 / (C1 + ... + Cn) of the resistor's current."""
+    bg = capacitors_on_one_junction(n)
+    eqs = state_equations(bg)
+    assert eqs.explicit and len(eqs.states) == 1
+    (q,) = eqs.states
+    caps = sum(0.5 + 0.23 * k for k in range(1, n + 1))
+    c1 = 0.5 + 0.23
+    rate = eqs.rhs[0].xreplace({sympy.Symbol("u"): 1.0, q: 0.3})
+    assert numeric(rate, bg) == pytest.approx(c1 / caps * (1.0 - 0.3 / c1) / 0.7, rel=1e-12)
+    assert shared_size(eqs.rhs) <= 10 * n + 30
+    # and the oracle agrees on the transfer function u -> y
+    s = 0.4 + 0.9j
+    want = linear_formulation(bg).transfer(s, ["u"], ["y"])[0, 0]
+    got = (numeric(eqs.outputs["y"].xreplace({q: 1.0, sympy.Symbol("u"): 0.0}), bg)
+           * numeric(eqs.rhs[0].xreplace({q: 0.0, sympy.Symbol("u"): 1.0}), bg)
+           / (s - numeric(eqs.rhs[0].xreplace({q: 1.0, sympy.Symbol("u"): 0.0}), bg)))
+    assert got == pytest.approx(complex(want), rel=1e-10)
+
+
+def random_sparse_system(rng, n):
+    """A random sparse system (a diagonal, a chain and a few random entries) in symbols and rationals."""
+    xs = sympy.symbols(f"x0:{n}")
+    ps = sympy.symbols(f"p0:{n}")
+    equations = []
+    for i in range(n):
+        terms = [(ps[i] + rng.randint(1, 3)) * xs[i]]
+        if i + 1 < n:
+            terms.append(sympy.Rational(rng.randint(-5, 5), rng.randint(1, 4)) * xs[i + 1])
+        for _ in range(rng.randint(0, 2)):
+            j = rng.randrange(n)
+            terms.append(rng.choice([ps[j], -ps[j], sympy.Integer(rng.randint(-3, 3))]) * xs[j])
+        terms.append(rng.choice([ps[(i + 1) % n], sympy.Integer(rng.randint(-2, 2))]))
+        equations.append(sympy.Add(*terms))
+    return equations, list(xs), list(ps)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_sparse_solution_matches_a_dense_solve_at_random_points(seed):
+    rng = random.Random(seed)
+    n = rng.randint(3, 9)
+    equations, xs, ps = random_sparse_system(rng, n)
+    solution = solve_sparse_linear(equations, xs, "random system")
+    point = {p: sympy.Rational(rng.randint(1, 50), rng.randint(1, 7)) for p in ps}
+    A, b = sympy.linear_eq_to_matrix([e.xreplace(point) for e in equations], xs)
+    if A.det() == 0:
+        pytest.skip("singular draw")  # the draws are fixed: this never happens for seeds 0-5
+    dense = A.LUsolve(b)
+    for x, want in zip(xs, dense):
+        assert solution[x].xreplace(point) - want == 0
+
+
+def test_cancellation_is_seen_without_simplifying():
+    x, y, a, b = sympy.symbols("x y a b")
+    # the coefficient of y in the second equation is (a + b)**2 - a**2 - 2ab - b**2 = 0
+    zero = (a + b) ** 2 - a**2 - 2 * a * b - b**2
+    with pytest.raises(LawInversionError, match="singular"):
+        solve_sparse_linear([x - 1, zero * y + x], [x, y], "hidden zero")
+    assert Residues().of(zero) == 0 and Residues().of(zero + 1) == 1
+
+
+def test_nonlinear_systems_are_left_to_the_general_solver():
+    x, y = sympy.symbols("x y")
+    assert linear_coefficients([x * y + 1], [x, y]) is None
+    assert solve_sparse_linear([x - sympy.sin(y), y - 1], [x, y], "nonlinear") is None
+
+
+def test_notes_say_which_loops_were_solved_and_which_left_implicit():
+    solved = state_equations(resistive_ladder(2))
+    assert [n for n in solved.notes if "algebraic loop" in n] == [
+        n for n in solved.notes if n.startswith("algebraic loop solved (14 variables")]
+    # one loop solved, one with three branches (no unique explicit solution) left implicit
+    x, y, v, w, u = sympy.symbols("x y v w u")
+    derivation = derive([Relation(x, u - y, "alg", "R1"), Relation(y, x**3 + x, "alg", "R2"),
+                         Relation(v, u - w, "alg", "R3"), Relation(w, 2 * v, "alg", "R4")])
+    assert derivation.loops == [[v, w]] and derivation.implicit_loops == [[x, y]]
+    notes = [n for n in derivation.notes if "algebraic loop" in n]
+    assert notes == ["algebraic loop solved (2 variables solved together): v, w",
+                     "algebraic loop left implicit (no unique explicit solution for its 2 variables): x, y"]
+    assert not derivation.explicit
+
+
+def test_oracle_agrees_on_the_linear_system_directly():
+    """The ladder's loop variables against numpy's solve of the oracle's acausal system."""
+    bg = resistive_ladder(3)
+    eqs = state_equations(bg)
+    oracle = linear_formulation(bg)
+    z = oracle.response(0.0, ["u"])[:, 0]
+    for k, bond in enumerate(oracle.bonds):
+        e = eqs.causal_model.derivation.value(sympy.Symbol(f"e_{bond}"))
+        assert numeric(e.xreplace({sympy.Symbol("u"): sympy.Integer(1)}), bg) == pytest.approx(z[2 * k], rel=1e-10, abs=1e-12)
+    assert np.isfinite(z).all()
