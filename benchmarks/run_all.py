@@ -14,6 +14,7 @@ c_latency.py           2e5 C calls, 5 rounds; ARM cross-compile   2e4 calls, 2 r
 sizing_speed.py        1000 moves through the generated inverse   50 moves
 monte_carlo.py         50 plants x 2 laws, fig8, 2 workers        2 plants
 voltage_inverse.py     derivations (3) and 1e5 samples            1 derivation, 5e3 samples
+algebraic_loops.py     sizes doubling to 5000, 60 s budget each   up to 25, 10 s budget
 bondgraphtools_...py   N = 4 to 32, then doubling within budget  N = 2, 4
 =====================  =========================================  ==============================
 
@@ -78,11 +79,13 @@ BENCHMARKS = {
     "monte_carlo": ("monte_carlo.py", ["--runs", "50", "--workers", "2"], ["--runs", "2", "--workers", "2"]),
     "voltage_inverse": ("voltage_inverse.py", ["--repeat", "3", "--samples", "100000"],
                         ["--repeat", "1", "--samples", "5000"]),
+    "algebraic_loops": ("algebraic_loops.py", ["--max-n", "5000", "--budget", "60"],
+                        ["--max-n", "25", "--budget", "10"]),
     "bondgraphtools_ladder": ("bondgraphtools_ladder.py", ["--sizes", "4,8,16,32"],
                               ["--sizes", "2,4", "--budget", "1"]),
 }
 ORDER = ("case_study", "ladder", "causality_scale", "codegen_speed", "closed_loop_speed", "c_latency",
-         "sizing_speed", "monte_carlo", "voltage_inverse", "bondgraphtools_ladder")
+         "sizing_speed", "monte_carlo", "voltage_inverse", "algebraic_loops", "bondgraphtools_ladder")
 #: The scripts run first, the inline part last: Linux counts the parent's resident set at the
 #: time of the fork in a child's ``ru_maxrss``, so the parent stays small while it starts them.
 RUN_ORDER = ORDER[1:] + ORDER[:1]
@@ -402,6 +405,8 @@ _SECTIONS = {
     "sizing_speed": ("Sizing by inversion: samples per second (`sizing_speed.py`)", lambda d: _section_flat(d)),
     "monte_carlo": ("Closed-loop Monte Carlo (`monte_carlo.py`)", lambda d: _section_flat(d)),
     "voltage_inverse": ("Case study inverted to the valve voltages (`voltage_inverse.py`)",
+                        lambda d: _section_flat(d)),
+    "algebraic_loops": ("Algebraic loops and coupled derivatives as sparse linear systems (`algebraic_loops.py`)",
                         lambda d: _section_flat(d)),
     "bondgraphtools_ladder": ("BondGraphTools 0.4.6 comparison (`bondgraphtools_ladder.py`)", _section_bgt),
 }

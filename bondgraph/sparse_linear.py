@@ -207,6 +207,14 @@ def linear_coefficients(exprs, unknowns):
     return out
 
 
+def _reciprocal(expr):
+    """``1/expr``; a sum is not expanded over (sympy's evaluation asks every term whether it is
+    infinite, which walks the whole depth of a nested expression)."""
+    if expr.is_Add:
+        return sympy.Pow(expr, -1, evaluate=False)
+    return 1 / expr
+
+
 def solve_sparse_linear(equations, unknowns, where, *, residues=None):
     """Solve ``equations = 0``, affine in *unknowns*, by sparse exact elimination.
 
@@ -280,6 +288,7 @@ def solve_sparse_linear(equations, unknowns, where, *, residues=None):
         pivot_row = rows[r]
         a, a_res = pivot_row.pop(u)
         inverse = pow(a_res, -1, PRIME)
+        reciprocal = _reciprocal(a)
         others = list(pivot_row.items())
         c_expr, c_res = constants[r]
         touched = {j for j, _ in others}
@@ -289,7 +298,7 @@ def solve_sparse_linear(equations, unknowns, where, *, residues=None):
         for i in list(columns[u]):
             row = rows[i]
             b, b_res = row.pop(u)
-            factor = b if a == 1 else -b if a == -1 else b / a
+            factor = b if a == 1 else -b if a == -1 else b * reciprocal
             f_res = b_res * inverse % PRIME
             for j, (k, k_res) in others:
                 new_res = ((row[j][1] if j in row else 0) - f_res * k_res) % PRIME
@@ -314,5 +323,5 @@ def solve_sparse_linear(equations, unknowns, where, *, residues=None):
     solution = {}
     for u, a, others, c_expr in reversed(pivots):
         value = sympy.Add(c_expr, *[k * solution[j] for j, (k, _) in others])
-        solution[u] = -value if a == 1 else value if a == -1 else -value / a
+        solution[u] = -value if a == 1 else value if a == -1 else -value * _reciprocal(a)
     return solution
