@@ -273,6 +273,20 @@ class CausalGraph:
         PathSet
         """
         g = self.graph
+        if len(inputs) == 1 and len(outputs) == 1:
+            # one path: the least-order path itself (Bellman-Ford, linear in the graph for
+            # chains), unless a cycle of negative order makes walks unbounded (then the flow)
+            try:
+                nodes = nx.bellman_ford_path(g, self.input_node(inputs[0]), self.output_node(outputs[0]),
+                                             weight="order")
+            except nx.NetworkXNoPath:
+                nodes = None
+            except nx.NetworkXUnbounded:
+                nodes = False
+            if nodes is not False:
+                paths = [self._path_from_nodes(inputs[0], outputs[0], nodes)] if nodes else []
+                if paths:
+                    return PathSet(paths, True)
         flow = nx.DiGraph()
         src, snk = ("__S",), ("__T",)
         for v in g.nodes:
