@@ -14,6 +14,7 @@ c_latency.py           2e5 C calls, 5 rounds; ARM cross-compile   2e4 calls, 2 r
 sizing_speed.py        1000 moves through the generated inverse   50 moves
 monte_carlo.py         50 plants x 2 laws, fig8, 2 workers        2 plants
 voltage_inverse.py     derivations (3) and 1e5 samples            1 derivation, 5e3 samples
+operating_points.py    3 repeats, stable inverses on 2001 points  1 repeat, 201 points
 algebraic_loops.py     sizes doubling to 5000, 60 s budget each   up to 25, 10 s budget
 bondgraphtools_...py   N = 4 to 32, then doubling within budget  N = 2, 4
 =====================  =========================================  ==============================
@@ -79,13 +80,16 @@ BENCHMARKS = {
     "monte_carlo": ("monte_carlo.py", ["--runs", "50", "--workers", "2"], ["--runs", "2", "--workers", "2"]),
     "voltage_inverse": ("voltage_inverse.py", ["--repeat", "3", "--samples", "100000"],
                         ["--repeat", "1", "--samples", "5000"]),
+    "operating_points": ("operating_points.py", ["--repeat", "3", "--samples", "2001"],
+                         ["--repeat", "1", "--samples", "201"]),
     "algebraic_loops": ("algebraic_loops.py", ["--max-n", "5000", "--budget", "60"],
                         ["--max-n", "25", "--budget", "10"]),
     "bondgraphtools_ladder": ("bondgraphtools_ladder.py", ["--sizes", "4,8,16,32"],
                               ["--sizes", "2,4", "--budget", "1"]),
 }
 ORDER = ("case_study", "ladder", "causality_scale", "codegen_speed", "closed_loop_speed", "c_latency",
-         "sizing_speed", "monte_carlo", "voltage_inverse", "algebraic_loops", "bondgraphtools_ladder")
+         "sizing_speed", "monte_carlo", "voltage_inverse", "operating_points", "algebraic_loops",
+         "bondgraphtools_ladder")
 #: The scripts run first, the inline part last: Linux counts the parent's resident set at the
 #: time of the fork in a child's ``ru_maxrss``, so the parent stays small while it starts them.
 RUN_ORDER = ORDER[1:] + ORDER[:1]
@@ -406,6 +410,8 @@ _SECTIONS = {
     "monte_carlo": ("Closed-loop Monte Carlo (`monte_carlo.py`)", lambda d: _section_flat(d)),
     "voltage_inverse": ("Case study inverted to the valve voltages (`voltage_inverse.py`)",
                         lambda d: _section_flat(d)),
+    "operating_points": ("Operating points and stable inverses (`operating_points.py`)",
+                         lambda d: _section_flat(d)),
     "algebraic_loops": ("Algebraic loops and coupled derivatives as sparse linear systems (`algebraic_loops.py`)",
                         lambda d: _section_flat(d)),
     "bondgraphtools_ladder": ("BondGraphTools 0.4.6 comparison (`bondgraphtools_ladder.py`)", _section_bgt),
@@ -459,19 +465,20 @@ def render(results, machine, *, quick):
     return "\n".join(lines) + "\n"
 
 
+def _check_outputs(args):
+    """``--out`` and ``--json`` checked before any benchmark runs (the project's output policy)."""
+    from bondgraph.files import check_distinct_outputs, check_output_path
+
+    outputs = [("--out", args.out)] + ([("--json", args.json)] if args.json else [])
+    for what, path in outputs:
+        check_output_path(path, what=what)
+    check_distinct_outputs(outputs)
+
+
 def _write_atomic(path, text):
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".md", dir=directory)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    from bondgraph.files import write_atomic
+
+    write_atomic(path, text)
 
 
 # ------------------------------------------------------------------ main
@@ -499,6 +506,13 @@ def main(argv=None):
         unknown = [name for name in selected if name not in ORDER]
         if unknown:
             parser.error(f"--only: unknown benchmark(s) {', '.join(unknown)} (known: {', '.join(ORDER)})")
+    from bondgraph.exceptions import BondGraphError
+
+    try:
+        _check_outputs(args)
+    except BondGraphError as exc:  # one line, status 2, as every command of the project
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     out = sys.stdout
     machine = machine_info()
     machine["run_all_rss_at_start_bytes"] = _rss_now()

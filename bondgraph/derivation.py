@@ -447,6 +447,10 @@ def derive(rels, *, inputs=(), where="model", derivative_elements=()):
                          + ") solved: the derivatives of the dependent states form a small linear system")
         else:
             notes.append("derivative causality solved: the derivatives it needs form a small linear system")
+    for r in rels:  # a law solved by removing a root holds on one branch (relations.solve_with_condition)
+        if getattr(r, "condition", None) is not None:
+            notes.append(f"the law of '{r.element}' solved for {r.target} holds only where "
+                         f"{r.condition.xreplace(values)}")
     for lp in loops:
         notes.append(f"algebraic loop solved ({len(lp)} variables solved together): {name_variables(lp)}")
     for lp in implicit_loops:

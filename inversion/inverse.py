@@ -23,7 +23,7 @@ import numpy as np
 import sympy
 
 from bondgraph.causal_model import CausalModel
-from bondgraph.elements import DeDf, SignalDetector, t, to_expression
+from bondgraph.elements import DeDf, t, to_expression
 from bondgraph.exceptions import (
     EquationError,
     InversionError,
@@ -33,12 +33,16 @@ from bondgraph.exceptions import (
     TrajectoryError,
 )
 from bondgraph.numeric_checks import substitute_parameters
-from bondgraph.relations import ports_of, solve_one
+from bondgraph.relations import solve_one
+from bondgraph.signal_table import SignalTable
 
-from .bicausal import bicausal_assignment, output_function
+from .arguments import name_list, name_mapping
+from .bicausal import bicausal_assignment, output_function, signal_slopes
+from .notation import format_expression, latex_expression
 from .paths import CausalGraph
 
-__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order"]
+__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list", "name_mapping",
+           "differentiability", "condition_text"]
 
 
 def derivative_order(expr, func):
@@ -55,6 +59,41 @@ def derivative_order(expr, func):
         if d.expr == func:
             best = max(best, int(sum(c for v, c in d.variable_count if v == t)))
     return best
+
+
+def differentiability(name, order, *, known=False):
+    """How many times signal *name* must be differentiable, in words for people.
+
+    Parameters
+    ----------
+    name : str
+    order : int
+        Highest derivative needed (-1: not needed at all).
+    known : bool
+        *name* is a known input (not an output).
+
+    Examples
+    --------
+    >>> differentiability("y", 3), differentiability("v", 1), differentiability("h", 0)
+    ('y must be differentiable 3 times', 'v must be differentiable 1 time', 'h is used without derivatives')
+    >>> differentiability("d", -1, known=True)
+    'known input d is not needed by the inverse'
+    """
+    label = f"known input {name}" if known else name
+    if order < 0:
+        return f"{label} is not needed by the inverse"
+    if order == 0:
+        return f"{label} is used without derivatives"
+    return f"{label} must be differentiable {order} time{'s' if order > 1 else ''}"
+
+
+def _used_orders(expr, func):
+    """The orders of the derivatives of *func* (0: itself) that appear in *expr*."""
+    derivs = [d for d in expr.atoms(sympy.Derivative) if d.expr == func]
+    used = {int(sum(c for v, c in d.variable_count if v == t)) for d in derivs}
+    if expr.xreplace({d: sympy.Dummy() for d in derivs}).has(func):
+        used.add(0)
+    return used
 
 
 class InverseModel:
@@ -76,15 +115,35 @@ class InverseModel:
         States of the forward model fixed by the outputs (derivative causality).
     zero_dynamics : dict sympy.Symbol -> sympy.Expr
         Rates of the states left in integral causality (empty if flat).
+    known_inputs : dict str -> sympy function of t
+        The *known inputs*: every source signal and modulating signal of
+        the model that is not an inversion input (a load, a disturbance, a
+        base motion, a supply pressure), as the function ``d(t)`` it is in
+        every expression of this model (inputs, port variables, states,
+        zero dynamics, variables, conditions), with ``Derivative(d(t), t)``
+        ... where the inverse needs its derivatives.  Never a plain symbol.
+    known_input_orders : dict str -> int
+        Highest derivative of each known input the inverse needs (inputs,
+        port variables, fixed states and zero dynamics); -1 when the
+        inverse does not depend on it at all.
     orders : dict str -> int
-        How many times each output must be differentiable.
+        How many times each output must be differentiable (everything the
+        inverse computes, the zero dynamics included).
+    conditions : dict str -> sympy.Expr or sympy.Boolean
+        Input signal -> the coefficient that must not vanish for the
+        inverse to exist (laws affine in the signal), or a Boolean that must
+        hold (a law solved by isolating a root: the branch where the
+        solution satisfies it, see
+        :func:`bondgraph.relations.solve_with_condition`); ``"law of
+        '<element>' for <variable>"`` -> such a Boolean for a law solved for
+        a variable.  :func:`condition_text` writes either.
     variables : dict sympy.Symbol -> sympy.Expr
         Every variable of the bicausal graph (efforts, flows, signals).
     """
 
     def __init__(self, *, graph, bicausal, outputs, output_functions, inputs, port_variables,
                  states, zero_dynamics, variables, path_set=None, notes=(), causal_model=None,
-                 conditions=None):
+                 conditions=None, known_inputs=None):
         self.graph = graph
         #: input signal -> the coefficient that must not vanish for the inverse
         #: to exist (laws affine in the signal, such as a servovalve's)
@@ -101,6 +160,7 @@ class InverseModel:
         self.variables = dict(variables)
         self.path_set = path_set
         self.notes = list(notes)
+        self.known_inputs = dict(known_inputs or {})
         self._derivative_symbols = None
 
     def _replace(self, **changes):
@@ -109,7 +169,7 @@ class InverseModel:
                       port_variables=self.port_variables, states=self.states,
                       zero_dynamics=self.zero_dynamics, variables=self.variables,
                       path_set=self.path_set, notes=self.notes, causal_model=self.causal_model,
-                      conditions=self.conditions)
+                      conditions=self.conditions, known_inputs=self.known_inputs)
         fields.update(changes)
         return InverseModel(**fields)
 
@@ -152,13 +212,47 @@ class InverseModel:
         raise InversionError(f"no output named '{name}' (outputs: {', '.join(self.outputs)})")
 
     # ------------------------------------------------------------ derived facts
+    def _all_expressions(self):
+        """Everything the inverse computes: inputs, port variables, fixed states, zero-dynamics rates."""
+        return list(self.expressions().values()) + list(self.zero_dynamics.values())
+
     @property
     def orders(self):
-        """Highest derivative of each output needed by the inputs."""
-        out = {}
-        exprs = list(self.inputs.values()) + [v for pv in self.port_variables.values() for v in pv.values()]
-        for name, func in self.output_functions.items():
-            out[name] = max([derivative_order(e, func) for e in exprs] + [0])
+        """Highest derivative of each output the inverse needs (zero dynamics included)."""
+        exprs = self._all_expressions()
+        return {name: max([derivative_order(e, func) for e in exprs] + [0])
+                for name, func in self.output_functions.items()}
+
+    @property
+    def known_input_orders(self):
+        """Highest derivative of each known input the inverse needs (-1: not needed at all)."""
+        exprs = self._all_expressions()
+        return {name: max([derivative_order(e, func) for e in exprs] + [-1])
+                for name, func in self.known_inputs.items()}
+
+    def signal_function(self, name):
+        """The function of ``t`` standing for output or known input *name* (``y(t)``, ``d(t)``)."""
+        if name in self.output_functions:
+            return self.output_functions[name]
+        if name in self.known_inputs:
+            return self.known_inputs[name]
+        raise InversionError(f"'{name}' is neither an output nor a known input of this inverse model "
+                             f"(outputs: {', '.join(self.outputs)}; known inputs: "
+                             f"{', '.join(self.known_inputs) or 'none'})")
+
+    def signal_orders(self):
+        """The signals the inverse is computed from, in argument order, with their highest derivative.
+
+        The outputs first (each from order 0, even when only its derivatives
+        appear), then the known inputs the inverse depends on: the order of
+        the arguments of the generated code (``y, y_d1, ..., d, d_d1``).
+
+        Returns
+        -------
+        list of (str, int)
+        """
+        out = list(self.orders.items())
+        out += [(name, k) for name, k in self.known_input_orders.items() if k >= 0]
         return out
 
     @property
@@ -212,6 +306,8 @@ class InverseModel:
         subs = {sympy.Symbol(k): v for k, v in self.states.items()}
         for name, func in self.output_functions.items():
             subs.setdefault(sympy.Symbol(name), func)
+        for name, func in self.known_inputs.items():
+            subs.setdefault(sympy.Symbol(name), func)
         for sym, val in self.variables.items():
             subs.setdefault(sym, val)
         h = expression.xreplace(subs)
@@ -262,30 +358,33 @@ class InverseModel:
 
     # ------------------------------------------------------------ numeric
     def derivative_symbols(self):
-        """Symbols standing for each output and its derivatives, keyed ``(output, k)``.
+        """Symbols standing for each signal and its derivatives, keyed ``(signal, k)``.
 
-        They are :class:`sympy.Dummy` symbols (printed ``y``, ``y_d1``, ...):
-        no name in the model, however chosen, can be mistaken for one.  The
-        same objects are returned on every call.
+        The signals are the outputs and the known inputs the inverse depends
+        on (:meth:`signal_orders`, in that order), each from order 0 up to
+        the highest derivative needed.  They are :class:`sympy.Dummy`
+        symbols (printed ``y``, ``y_d1``, ...): no name in the model,
+        however chosen, can be mistaken for one.  The same objects are
+        returned on every call.
         """
         if self._derivative_symbols is None:
-            out = {}
-            for name, order in self.orders.items():
-                zd = max([derivative_order(e, self.output_functions[name])
-                          for e in self.zero_dynamics.values()] + [0])
-                for k in range(max(order, zd) + 1):
-                    out[(name, k)] = sympy.Dummy(name if k == 0 else f"{name}_d{k}")
-            self._derivative_symbols = out
+            self._derivative_symbols = {
+                (name, k): sympy.Dummy(name if k == 0 else f"{name}_d{k}")
+                for name, order in self.signal_orders() for k in range(order + 1)}
         return dict(self._derivative_symbols)
 
+    def ordered_derivative_symbols(self):
+        """``[((signal, k), symbol), ...]`` of :meth:`derivative_symbols` in argument order."""
+        return list(self.derivative_symbols().items())
+
     def to_plain(self, expr, symbols=None):
-        """*expr* with each output and derivative replaced by its symbol of :meth:`derivative_symbols`.
+        """*expr* with each output, known input and derivative replaced by its symbol.
 
         Parameters
         ----------
         expr : sympy.Expr
         symbols : dict, optional
-            ``(output, k) -> symbol`` (default: :meth:`derivative_symbols`).
+            ``(signal, k) -> symbol`` (default: :meth:`derivative_symbols`).
 
         Examples
         --------
@@ -299,30 +398,44 @@ class InverseModel:
         dsyms = self.derivative_symbols() if symbols is None else symbols
         rep = {}
         for (name, k), sym in sorted(dsyms.items(), key=lambda kv: -kv[0][1]):
-            f = self.output_functions[name]
+            f = self.signal_function(name)
             rep[f.diff(t, k) if k else f] = sym
         derivs = [d for d in expr.atoms(sympy.Derivative)]
         first = {d: rep[d] for d in derivs if d in rep}
         return expr.xreplace(first).xreplace({f: rep[f] for f in rep if not isinstance(f, sympy.Derivative)})
 
     def parameter_values(self, parameters=None):
-        """Numeric parameter values: the model's defaults overridden by *parameters*."""
-        return self.graph.numeric_parameters(parameters)
+        """Numeric parameter values: the model's defaults overridden by *parameters* (a mapping)."""
+        return self.graph.numeric_parameters(name_mapping(parameters, "parameters", f"inverse of {self.graph.name!r}"))
 
-    def evaluate(self, trajectories, time, *, parameters=None, z0=None, rtol=1e-9, atol=1e-12):
+    def evaluate(self, trajectories, time, *, parameters=None, z0=None, rtol=1e-9, atol=1e-12,
+                 zero_dynamics="causal", sensitivities=None):
         """Evaluate the inverse model along desired trajectories.
 
         Parameters
         ----------
-        trajectories : mapping output -> trajectory
-            Each trajectory is called ``traj(time, derivative=k)`` and must
-            return the k-th derivative analytically (see
-            :mod:`inversion.trajectories`); a number is a constant output.
+        trajectories : mapping signal -> trajectory
+            One trajectory per output and per known input the inverse
+            depends on (:attr:`known_inputs`), in the same mapping
+            (``{"y": y_traj, "d": d_traj}``).  Each is called
+            ``traj(time, derivative=k)`` and must return the k-th derivative
+            analytically (see :mod:`inversion.trajectories`); a number is a
+            constant.
         time : array
         parameters : mapping, optional
             Numeric parameter values (defaults from the model).
         z0 : mapping, optional
             Initial values of the zero-dynamics states.
+        zero_dynamics : {"causal", "stable"}
+            "causal" (default): integrated forward from *z0*; a
+            non-minimum-phase inverse warns that it diverges
+            (:class:`~inversion.stable_inversion.DivergenceWarning`).
+            "stable": the bounded non-causal solution between the
+            equilibria at the ends of *time* (:mod:`inversion.stable_inversion`).
+        sensitivities : list of str, optional
+            Parameters whose sensitivities ``ev.sensitivities[input][parameter]``
+            (d input / d parameter along *time*, z0 held fixed) are also
+            computed (:mod:`inversion.sensitivity`).
 
         Returns
         -------
@@ -332,9 +445,22 @@ class InverseModel:
 
         self.check_fresh()
         time = time_grid(time, "evaluate: time")
+        trajectories = name_mapping(trajectories, "trajectories", "evaluate", error=TrajectoryError)
+        for name, traj in trajectories.items():  # before any work: a callable or a number
+            if not callable(traj):
+                try:
+                    float(traj)
+                except (TypeError, ValueError):
+                    raise TrajectoryError(f"trajectory of {name!r}: expected a Trajectory, a callable "
+                                          f"f(t, derivative=k) or a number (got {str(traj)[:80]!r})") from None
+        z0 = name_mapping(z0, "z0", "evaluate")
         missing = [o for o in self.outputs if o not in trajectories]
         if missing:
             raise TrajectoryError(f"no trajectory given for output(s) {', '.join(missing)}")
+        missing = [name for name, order in self.known_input_orders.items() if order >= 0 and name not in trajectories]
+        if missing:
+            raise TrajectoryError(f"no trajectory given for known input(s) {', '.join(missing)} (the inverse "
+                                  "depends on them; a number is a constant)")
         dsyms = self.derivative_symbols()
         needed = {}
         for (name, k) in dsyms:
@@ -355,7 +481,18 @@ class InverseModel:
         zvals = {}
         if z0 and not zsyms:
             raise InversionError(f"z0 given but the inverse model has no zero dynamics ({', '.join(z0)})")
-        if zsyms:
+        if zero_dynamics not in ("causal", "stable"):
+            raise InversionError(f"zero_dynamics must be 'causal' or 'stable' (got {zero_dynamics!r:.60})")
+        if sensitivities is not None and zero_dynamics == "stable" and zsyms:
+            raise InversionError("sensitivities are computed with z0 held fixed: use zero_dynamics='causal'")
+        if zsyms and zero_dynamics == "stable":
+            from .stable_inversion import stable_zero_dynamics
+
+            zvals = stable_zero_dynamics(self, trajectories, time, parameters=parameters, z0=z0)
+        elif zsyms:
+            from .stable_inversion import warn_if_diverging
+
+            warn_if_diverging(self, trajectories, time, parameters, z0)
             zvals = self._integrate_zero_dynamics(trajectories, time, dsyms, pvals, z0, rtol, atol)
         results = {}
         args = list(columns) + zsyms
@@ -383,7 +520,14 @@ class InverseModel:
             results[label] = vals
         for z in zsyms:
             results[str(z)] = zvals[z]
-        return InverseEvaluation(time, results)
+        evaluation = InverseEvaluation(time, results)
+        evaluation.units = dict(self.graph.units)
+        if sensitivities is not None:
+            from .sensitivity import input_sensitivities
+
+            evaluation.sensitivities = input_sensitivities(self, trajectories, time, sensitivities,
+                                                           parameters=parameters, z0=z0, rtol=rtol, atol=atol)
+        return evaluation
 
     def _integrate_zero_dynamics(self, trajectories, time, dsyms, pvals, z0, rtol, atol):
         from scipy.integrate import solve_ivp
@@ -423,6 +567,24 @@ class InverseModel:
             raise InversionError(f"zero dynamics integration failed: {sol.message}")
         return {z: sol.y[i] for i, z in enumerate(zsyms)}
 
+    # ------------------------------------------------------------ operating points
+    def operating_point(self, at, *, parameters=None, start=None):
+        """The equilibrium with the outputs held at *at* (see :mod:`inversion.operating_point`).
+
+        *at* maps every output (and known input) to a constant; it may also
+        override parameters.  Returns an :class:`~inversion.operating_point.OperatingPoint`
+        with the inputs, every state and the minimum-phase verdict.
+        """
+        from .operating_point import operating_point
+
+        return operating_point(self, at, parameters=parameters, start=start)
+
+    def operating_points(self, at, *, parameters=None, start=None):
+        """Every equilibrium with the outputs held at *at* (see :meth:`operating_point`)."""
+        from .operating_point import operating_points
+
+        return operating_points(self, at, parameters=parameters, start=start)
+
     # ------------------------------------------------------------ codegen
     def to_numpy(self, **options):
         """A vectorised numpy function of the outputs' derivatives (see :mod:`inversion.codegen`)."""
@@ -439,6 +601,25 @@ class InverseModel:
         return inverse_to_source(self, path, **options)
 
     # ------------------------------------------------------------ display
+    def known_inputs_description(self):
+        """Each known input and the derivatives of it the inverse needs (JSON-ready).
+
+        Returns
+        -------
+        dict str -> dict
+            ``{"order": k, "derivatives": [orders that appear], "arguments":
+            [names in generated code]}``; order -1 and empty lists for a
+            known input the inverse does not depend on.
+        """
+        exprs = self._all_expressions()
+        out = {}
+        for name, func in self.known_inputs.items():
+            order = self.known_input_orders[name]
+            used = sorted(set().union(*[_used_orders(e, func) for e in exprs]))
+            out[name] = {"order": order, "derivatives": used,
+                         "arguments": [name if k == 0 else f"{name}_d{k}" for k in range(order + 1)]}
+        return out
+
     def as_dict(self):
         """JSON-ready dictionary; expressions are sympy-parsable strings.
 
@@ -458,12 +639,13 @@ class InverseModel:
         return {
             "outputs": self.outputs,
             "orders": self.orders,
+            "known_inputs": self.known_inputs_description(),
             "inputs": {k: sympy.sstr(v) for k, v in self.inputs.items()},
             "port_variables": {s: {k: sympy.sstr(v) for k, v in pv.items()} for s, pv in self.port_variables.items()},
             "states": {k: sympy.sstr(v) for k, v in self.states.items()},
             "zero_dynamics": {str(k): sympy.sstr(v) for k, v in self.zero_dynamics.items()},
             "zero_dynamics_states": [z.name for z in self.zero_dynamics],
-            "conditions": {k: f"{sympy.sstr(v)} != 0" for k, v in self.conditions.items()},
+            "conditions": {k: condition_text(v) for k, v in self.conditions.items()},
             "names": {"symbols": sorted(symbols), "functions": sorted(functions)},
             "flat": self.is_flat,
             "notes": self.notes,
@@ -472,38 +654,98 @@ class InverseModel:
     def __str__(self):
         lines = [f"Inverse model of {self.graph.name!r}: outputs {', '.join(self.outputs)}"]
         for name, order in self.orders.items():
-            lines.append(f"  {name} must be {order} time(s) differentiable")
+            lines.append(f"  {differentiability(name, order)}")
+        for name, order in self.known_input_orders.items():
+            lines.append(f"  {differentiability(name, order, known=True)}")
         for k, v in self.inputs.items():
-            lines.append(f"  {k} = {v}")
+            lines.append(f"  {k} = {format_expression(v)}")
         for k, v in self.states.items():
-            lines.append(f"  (state) {k} = {v}")
+            lines.append(f"  (state) {k} = {format_expression(v)}")
         if self.zero_dynamics:
             lines.append(f"  zero dynamics ({len(self.zero_dynamics)} states):")
             for k, v in self.zero_dynamics.items():
-                lines.append(f"    d{k}/dt = {v}")
+                lines.append(f"    d{k}/dt = {format_expression(v)}")
         else:
             lines.append("  no zero dynamics: the outputs are flat")
         return "\n".join(lines)
+
+    def _repr_latex_(self):
+        """Notebook display: inputs, fixed states and zero dynamics as aligned equations.
+
+        Derivatives follow :func:`inversion.notation.set_derivative_notation`
+        (dots or primes; sympy's own form by default).
+        """
+        from sympy.printing.latex import latex
+
+        def name(text):
+            return latex(sympy.Symbol(text))
+
+        rows = [f"{name(k)} &= {latex_expression(v)}" for k, v in self.inputs.items()]
+        rows += [f"{name(k)} &= {latex_expression(v)}" for k, v in self.states.items()]
+        rows += [rf"\frac{{d{name(str(k))}}}{{dt}} &= {latex_expression(v)}" for k, v in self.zero_dynamics.items()]
+        return "$\\begin{aligned}" + r" \\ ".join(rows) + "\\end{aligned}$"
+
+    def _repr_html_(self):
+        """Notebook display as HTML: the equations (MathJax) under a one-line summary."""
+        import html
+
+        summary = (f"Inverse model of {html.escape(repr(self.graph.name))}: outputs "
+                   f"{html.escape(', '.join(self.outputs))}; orders "
+                   f"{html.escape(', '.join(f'{k} {v}' for k, v in self.orders.items()))}; "
+                   + ("flat" if self.is_flat else f"{len(self.zero_dynamics)} zero-dynamics state(s)"))
+        return f"<p>{summary}</p>{self._repr_latex_()}"
 
     def __repr__(self):
         return f"<InverseModel {self.graph.name!r}: {', '.join(self.inputs)} from {', '.join(self.outputs)}>"
 
 
-class InverseEvaluation:
+def condition_text(condition, show=sympy.sstr):
+    """A condition of :attr:`InverseModel.conditions` as text: an expression must not vanish, a Boolean hold.
+
+    *show* writes the expressions (``sympy.sstr``, or the report's notation).
+
+    Examples
+    --------
+    >>> f, k = sympy.symbols("f k")
+    >>> condition_text(k), condition_text(sympy.And(sympy.Ne(k, 0), f/k >= 0))
+    ('k != 0', 'k != 0 and f/k >= 0')
+    """
+    if isinstance(condition, sympy.And):
+        return " and ".join(condition_text(part, show) for part in sorted(condition.args, key=_condition_order))
+    if isinstance(condition, sympy.core.relational.Relational):
+        return f"{show(condition.lhs)} {condition.rel_op} {show(condition.rhs)}"
+    if isinstance(condition, sympy.logic.boolalg.Boolean) and not isinstance(condition, sympy.Expr):
+        return sympy.sstr(condition)
+    return f"{show(condition)} != 0"
+
+
+def _condition_order(part):
+    # "x != 0" first: it says where the second part is defined
+    return (not isinstance(part, sympy.Ne), sympy.default_sort_key(part))
+
+
+class InverseEvaluation(SignalTable):
     """Values of an inverse model along trajectories, with limit checks.
 
-    ``ev["u"]`` gives an array; :meth:`check_limits` reports excursions.
+    ``ev["u"]`` gives an array (``ev["Q_effort"]`` for ``ev["Q.effort"]``);
+    :meth:`check_limits` reports excursions; ``plot()`` and ``to_pandas()``
+    come from :class:`~bondgraph.signal_table.SignalTable`.
     """
 
     def __init__(self, time, values):
         self.t = time
         self.values = values
+        #: input -> parameter -> d input / d parameter along t (``evaluate(..., sensitivities=[...])``)
+        self.sensitivities = {}
+
+    def signal_columns(self):
+        """Every result: name -> array."""
+        return self.values
 
     def __getitem__(self, name):
-        try:
+        if name in self.values:
             return self.values[name]
-        except KeyError:
-            raise KeyError(f"{name!r} (known: {', '.join(self.values)})") from None
+        return self.values[self._resolve(name)]
 
     def keys(self):
         return self.values.keys()
@@ -589,7 +831,10 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     LawInversionError
         A constitutive law the bicausal graph needs inverted cannot be.
     """
-    inputs, outputs = list(inputs), list(outputs)
+    from bondgraph.arguments import require_graph
+
+    require_graph(bg, "invert: bg", error=InversionError)
+    inputs, outputs = name_list(inputs, "inputs", "invert"), name_list(outputs, "outputs", "invert")
     if len(inputs) != len(outputs):
         raise NotInvertibleError(
             f"inversion needs as many inputs as outputs (got {len(inputs)} inputs, {len(outputs)} outputs)"
@@ -603,6 +848,7 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     where = f"inverse of {bg.name!r}"
     model = CausalModel(bi.causality)
     derivation = model.derivation
+    slopes = signal_slopes(bi, model)  # refuses a signal that cancels, before any loop left implicit
     if derivation.unresolved:
         raise InversionError(f"{where}: algebraic loop left implicit: {derivation.unresolved}")
     if derivation.rates is None:
@@ -611,38 +857,23 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     variables = {k: derivation.expand(v) for k, v in derivation.values.items()}
     funcs = {o: output_function(o) for o in outputs}
     inputs_out, ports, conditions = {}, {}, {}
-
-    def record(u, value, residual, at):
-        # affine in the signal: the inverse exists where the law's slope in u is not 0
-        inputs_out[u.name] = value
-        slope = sympy.diff(residual, u)
-        if not slope.has(u) and not slope.is_number:
-            conditions[u.name] = slope.xreplace(at)
-
-    signal_of = {cg.input_element(p.input).name: cg.input_signal(p.input) for p in ps.paths}
     for element in bi.graph:
-        if isinstance(element, DeDf):  # a source: its law, at the port values, gives its signal
-            eff = variables[sympy.Symbol(f"e_{element.name}")]
-            flo = variables[sympy.Symbol(f"f_{element.name}")]
-            ports[element.name] = {"effort": eff, "flow": flo}
-            source, u = element.original, signal_of.get(element.name)
-            if u is None:
-                raise NotInvertibleError(f"source '{source.name}' has no input signal to determine")
-            if len(source.inputs) > 1:
-                raise LawInversionError(
-                    f"source '{source.name}' has several input signals ({', '.join(source.inputs)}): "
-                    "its law cannot be inverted for all of them"
-                )
-            imposed = eff if source.imposes == "effort" else flo
-            conj = sympy.Symbol("f" if source.imposes == "effort" else "e")
-            residual = source.value.xreplace({conj: flo if source.imposes == "effort" else eff}) - imposed
-            value = imposed if source.value == u else solve_one(
-                residual, u, f"element '{source.name}' ({source.kind}) law inverted for {u}")
-            record(u, value, residual, {})
-        elif isinstance(element, SignalDetector):  # a modulated element: solved for its signal in the derivation
-            u = sympy.Symbol(element.signal)
-            residual, _ = element.signal_equation(ports_of(bi.causality, element.name))
-            record(u, variables[u], residual, variables)
+        if isinstance(element, DeDf):  # what the source must deliver at its bond
+            ports[element.name] = {"effort": variables[sympy.Symbol(f"e_{element.name}")],
+                                   "flow": variables[sympy.Symbol(f"f_{element.name}")]}
+            if element.signal is None:
+                raise NotInvertibleError(f"source '{element.name}' has no input signal to determine")
+    for name, slope in slopes.items():  # each signal, solved in the derivation from its actuator's law
+        inputs_out[name] = variables[sympy.Symbol(name)]
+        if not slope.has(sympy.Symbol(name)) and not slope.is_number:
+            # affine in the signal: the inverse exists where the slope of the whole relation is not 0
+            conditions[name] = slope.xreplace(variables)
+    for relation in model.relations:  # a law solved by isolating a root holds on one branch (issue 20)
+        if relation.condition is not None:
+            branch = relation.condition.xreplace(variables)
+            key = relation.target.name if relation.target.name in inputs_out else (
+                f"law of '{relation.element}' for {relation.target}")
+            conditions[key] = branch if key not in conditions else sympy.And(sympy.Ne(conditions[key], 0), branch)
     states = {}
     for sym in model.dependent_states:
         if sym in variables:
@@ -650,6 +881,26 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     notes = []
     if derivation.loops:
         notes.append("algebraic loop(s) solved jointly in the inverse model")
-    return InverseModel(graph=bg, bicausal=bi, outputs=outputs, output_functions=funcs, inputs=inputs_out,
-                        port_variables=ports, states=states, zero_dynamics=rates, variables=variables,
-                        path_set=ps, notes=notes, causal_model=model, conditions=conditions)
+    # the signals the bicausal graph still takes from outside are the known
+    # inputs: one representation, d(t), wherever they appear (the derivation
+    # already wrote their derivatives as Derivative(d(t), t))
+    known = {u.name: sympy.Function(u.name)(t) for u in model.inputs}
+    clash = sorted(set(known) & set(funcs))
+    if clash:
+        raise InversionError(f"{where}: {', '.join(clash)} is both an output and a known input signal")
+    as_functions = {sympy.Symbol(name): f for name, f in known.items()}
+
+    def functions_of_t(expr):
+        return expr.xreplace(as_functions) if as_functions else expr
+
+    if as_functions:
+        notes.append("known inputs (not inverted, functions of t): " + ", ".join(known))
+    return InverseModel(graph=bg, bicausal=bi, outputs=outputs, output_functions=funcs,
+                        inputs={k: functions_of_t(v) for k, v in inputs_out.items()},
+                        port_variables={s: {k: functions_of_t(v) for k, v in pv.items()} for s, pv in ports.items()},
+                        states={k: functions_of_t(v) for k, v in states.items()},
+                        zero_dynamics={z: functions_of_t(r) for z, r in rates.items()},
+                        variables={k: functions_of_t(v) for k, v in variables.items()},
+                        path_set=ps, notes=notes, causal_model=model,
+                        conditions={k: functions_of_t(v) for k, v in conditions.items()},
+                        known_inputs=known)

@@ -4,6 +4,7 @@
 
     python -m pneumatic_case sizing --out DIR --json FILE [--workers N] [--quick] [--stiffness K]
     python -m pneumatic_case robustness --out DIR --json FILE [--workers N] [--quick] [--runs N] [--seed S]
+    ... [--executor process|dask] [--scheduler ADDRESS]
 
 ``sizing`` sweeps the ISO cylinders, the valve capacity and the move
 duration through the inverse model alone (:mod:`pneumatic_case.sizing`),
@@ -33,7 +34,8 @@ import sys
 import time
 
 from bondgraph.commands import CommandParser, run_command
-from bondgraph.files import write_atomic
+from bondgraph.files import check_distinct_outputs, check_output_path, write_atomic
+from bondgraph.resources import check_count, check_real, check_seed, check_workers
 
 __all__ = ["COMMANDS", "main", "build_parser"]
 
@@ -44,28 +46,38 @@ COMMANDS = ("sizing", "robustness")
 FRONTIER_POINTS = ((0.032, 0.012, 12e-3), (0.032, 0.012, 5e-3), (0.040, 0.016, 12e-3))
 
 
-def _positive_int(text):
-    from bondgraph.commands import UsageError
+def _option_type(check, name):
+    """An argparse type: ``check(text)``, its refusal passed on as the option's message."""
+    import argparse
 
+    def parse(text):
+        try:
+            return check(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    parse.__name__ = name
+    return parse
+
+
+def _integer(text):
     try:
-        value = int(text)
+        return int(text)
     except ValueError:
-        raise UsageError(f"expected a positive integer (got {text!r})") from None
-    if value < 1:
-        raise UsageError(f"expected a positive integer (got {text!r})")
-    return value
+        raise ValueError(f"expected an integer (got {text!r})") from None
 
 
-def _positive_float(text):
-    from bondgraph.commands import UsageError
-
+def _number(text):
     try:
-        value = float(text)
+        return float(text)
     except ValueError:
-        raise UsageError(f"expected a positive number (got {text!r})") from None
-    if not value > 0 or value == float("inf"):
-        raise UsageError(f"expected a positive finite number (got {text!r})")
-    return value
+        raise ValueError(f"expected a number (got {text!r})") from None
+
+
+_positive_int = _option_type(lambda text: check_count(_integer(text), "the value", minimum=1), "positive integer")
+_workers = _option_type(lambda text: check_workers(_integer(text), "the number of workers"), "workers")
+_seed = _option_type(lambda text: check_seed(_integer(text), "the seed"), "seed")
+_positive_float = _option_type(lambda text: check_real(_number(text), "the value", positive=True), "positive number")
 
 
 def build_parser():
@@ -78,13 +90,19 @@ def build_parser():
     parser = CommandParser(prog="python -m pneumatic_case", description="Design studies of the case study.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=CommandParser)
     for name, help_text in (("sizing", "sizing by inversion: cylinders x valves x move durations"),
-                            ("robustness", "robustness: plant perturbed, controller nominal")):
+                            ("robustness", "robustness: plant perturbed, controller calibrated on each plant "
+                                           "(nominal model otherwise)")):
         p = sub.add_parser(name, help=help_text, description=help_text,
                            usage=f"python -m pneumatic_case {name} [options]")
         p.add_argument("--out", default="out", help="directory of the figures (default: out/)")
         p.add_argument("--json", default=None, help="write the results table to this file")
-        p.add_argument("--workers", type=_positive_int, default=None,
+        p.add_argument("--workers", type=_workers, default=None,
                        help="worker processes (default: one per core; 1 runs in this process)")
+        p.add_argument("--executor", choices=("process", "dask"), default="process",
+                       help="process pool (default) or Dask distributed (a LocalCluster of --workers workers "
+                            "unless --scheduler is given; needs the [distributed] extra)")
+        p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="address of a running Dask scheduler (with --executor dask)")
         p.add_argument("--quick", action="store_true", help="a reduced study (tests)")
         if name == "sizing":
             p.add_argument("--stiffness", type=_positive_float, default=2500.0,
@@ -93,12 +111,31 @@ def build_parser():
             p.add_argument("--runs", type=_positive_int, default=None,
                            help="Monte Carlo plants, each run with both laws (default 50: 100 closed-loop "
                                 "runs; 5 with --quick)")
-            p.add_argument("--seed", type=int, default=0, help="seed of the Monte Carlo draws (default 0)")
+            p.add_argument("--seed", type=_seed, default=0,
+                           help="seed of the Monte Carlo draws, 0 to 2**64 - 1 (default 0)")
+            p.add_argument("--no-calibration", action="store_true",
+                           help="the controller without the bench's calibration (nominal model, raw readings)")
     return parser
 
 
 def _stage(err, text, start):
     print(f"[{time.perf_counter() - start:7.1f} s] {text}", file=err, flush=True)
+
+
+#: The figures each command writes into ``--out``.
+FIGURES = {"sizing": ("sizing.png",), "robustness": ("robustness_one_at_a_time.png", "robustness_monte_carlo.png")}
+
+
+def _check_outputs(args):
+    """Every output of the command, checked before any work (:mod:`bondgraph.files`' policy)."""
+    names = FIGURES[args.command]
+    check_output_path(args.out, directory=True, files=names, what="--out")
+    outputs = [(f"figure {name}", os.path.join(args.out, name)) for name in names]
+    if args.json is not None:
+        check_output_path(args.json, what="--json")
+        outputs.append(("--json", args.json))
+    check_distinct_outputs(outputs)
+    os.makedirs(args.out, exist_ok=True)
 
 
 def _write_json(path, data):
@@ -118,7 +155,7 @@ def _sizing(args, out, err):
     capacities = DEFAULT_CAPACITIES if not args.quick else tuple(np.round(np.geomspace(2e-3, 40e-3, 8), 6))
     points = FRONTIER_POINTS if not args.quick else FRONTIER_POINTS[:1]
     os.makedirs(args.out, exist_ok=True)
-    with sweep_executor(workers=args.workers) as pool:
+    with sweep_executor(workers=args.workers, kind=args.executor, scheduler=args.scheduler) as pool:
         _stage(err, f"sizing sweep: {len(ISO_CYLINDERS)} cylinders x {len(capacities)} valves x "
                     f"{len(durations)} move durations (inverse model only)", start)
         t0 = time.perf_counter()
@@ -154,7 +191,7 @@ def _sizing(args, out, err):
         if c.get("saturation_free_move_s"):
             line += f"; shortest move without saturation in closed loop {c['saturation_free_move_s']:.3f} s"
         print(line, file=out)
-    path = save_figure(sizing_figure(study), os.path.join(args.out, "sizing.png"))
+    path = save_figure(sizing_figure(study), os.path.join(args.out, FIGURES["sizing"][0]))
     print(f"  sweep: {study.samples} trajectory samples in {sweep_s:.2f} s; chart: {path}", file=out)
     if args.json:
         data = study.as_dict()
@@ -166,7 +203,7 @@ def _sizing(args, out, err):
 
 def _robustness(args, out, err):
     from .figures import save_figure
-    from .robustness import FACTOR_RANGES, LAWS, robustness_study
+    from .robustness import FACTOR_RANGES, LAWS, check_study_arguments, robustness_study
     from .study_figures import monte_carlo_figure, robustness_figure
     from .sweeps import sweep_executor
 
@@ -178,8 +215,9 @@ def _robustness(args, out, err):
     else:
         perturbations, scenarios, duration = None, ("fig7", "fig8"), None
     laws = LAWS
+    check_study_arguments(runs, args.seed, duration, laws)  # before the pool starts
     os.makedirs(args.out, exist_ok=True)
-    with sweep_executor(workers=args.workers) as pool:
+    with sweep_executor(workers=args.workers, kind=args.executor, scheduler=args.scheduler) as pool:
         _stage(err, f"robustness: laws {', '.join(laws)}; one at a time on {', '.join(scenarios)}, "
                     f"then {runs} random plants on fig8", start)
         shown = {}
@@ -192,10 +230,10 @@ def _robustness(args, out, err):
 
         study = robustness_study(runs=runs, perturbations=perturbations, laws=laws, duration=duration,
                                  seed=args.seed, executor=pool, workers=1, one_at_a_time_scenarios=scenarios,
-                                 progress=progress)
+                                 progress=progress, calibrated=not args.no_calibration)
     print(study, file=out)
-    paths = [save_figure(robustness_figure(study), os.path.join(args.out, "robustness_one_at_a_time.png")),
-             save_figure(monte_carlo_figure(study), os.path.join(args.out, "robustness_monte_carlo.png"))]
+    paths = [save_figure(figure(study), os.path.join(args.out, name))
+             for figure, name in zip((robustness_figure, monte_carlo_figure), FIGURES["robustness"])]
     print(f"  figures: {', '.join(paths)}", file=out)
     if args.json:
         data = study.as_dict()
@@ -225,6 +263,7 @@ def main(argv=None, *, out=None, err=None):
     err = sys.stderr if err is None else err
 
     def run(args):
+        _check_outputs(args)
         return _sizing(args, out, err) if args.command == "sizing" else _robustness(args, out, err)
 
     return run_command(build_parser(), argv, run)
