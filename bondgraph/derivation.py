@@ -37,7 +37,48 @@ from .exceptions import EquationError, LawInversionError
 from .relations import Dt, solve_linear
 from .sparse_linear import Residues, solve_sparse_linear
 
-__all__ = ["Derivation", "derive", "substitute_in_order", "expand_time_derivatives", "input_rates"]
+__all__ = ["Derivation", "derive", "substitute_in_order", "expand_time_derivatives", "input_rates",
+           "refuses_deep_nesting"]
+
+
+def refuses_deep_nesting(what):
+    """Decorator: a result nested deeper than sympy can traverse is a clear :class:`EquationError`.
+
+    Exact explicit solutions of long algebraic chains (a resistive ladder of
+    some hundreds of cells) nest a few levels per element; sympy walks
+    expressions recursively and stops with a ``RecursionError`` from deep
+    inside.  The decorated entry point reports it once, naming the model
+    (its first argument) and the limitation, instead.
+
+    Examples
+    --------
+    >>> @refuses_deep_nesting("demo")
+    ... def deep(model):
+    ...     raise RecursionError
+    >>> class Model: name = "ladder"
+    >>> deep(Model())
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.EquationError: demo of 'ladder': the expressions nest deeper than sympy can traverse ...
+    """
+    import functools
+
+    def decorate(function):
+        @functools.wraps(function)
+        def guarded(model, *args, **kwargs):
+            try:
+                return function(model, *args, **kwargs)
+            except RecursionError:
+                name = getattr(model, "name", getattr(getattr(model, "graph", None), "name", "?"))
+                raise EquationError(
+                    f"{what} of {name!r}: the expressions nest deeper than sympy can traverse (Python's "
+                    "recursion limit); a limitation of the toolkit on very long algebraic chains (a resistive "
+                    "ladder of about 150 cells or more), not of the model"
+                ) from None
+
+        return guarded
+
+    return decorate
 
 
 def substitute_in_order(rels, *, where="model"):

@@ -24,7 +24,7 @@ import sympy
 
 from .causal_model import CausalModel
 from .causality import CausalAssignment, assign_causality
-from .derivation import expand_time_derivatives, substitute_in_order
+from .derivation import expand_time_derivatives, refuses_deep_nesting, substitute_in_order
 from .elements import Detector, t
 from .exceptions import EquationError, ModelError
 from .relations import Dt
@@ -386,6 +386,7 @@ class SimulationResult(SignalTable):
         return f"<SimulationResult {self.t.size} samples: {', '.join(self.state_names)}>"
 
 
+@refuses_deep_nesting("state equations")
 def state_equations(model, *, parameters=None):
     """Derive the state equations of a bond graph in causal order.
 

@@ -24,6 +24,7 @@ import networkx as nx
 import sympy
 
 from bondgraph.causal_model import CausalModel
+from bondgraph.derivation import refuses_deep_nesting
 from bondgraph.equations import state_equations
 from bondgraph.exceptions import BondGraphError, InversionError, NotInvertibleError
 
@@ -243,6 +244,7 @@ def _paired_paths(cg, pairing):
     return best
 
 
+@refuses_deep_nesting("structural analysis")
 def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_inverse=True, at=None,
             start=None):
     """Analyse whether *outputs* can be tracked with *inputs*.

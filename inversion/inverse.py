@@ -23,6 +23,7 @@ import numpy as np
 import sympy
 
 from bondgraph.causal_model import CausalModel
+from bondgraph.derivation import refuses_deep_nesting
 from bondgraph.elements import DeDf, t, to_expression
 from bondgraph.exceptions import (
     EquationError,
@@ -797,6 +798,7 @@ class InverseEvaluation(SignalTable):
         return out
 
 
+@refuses_deep_nesting("inversion")
 def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     """Derive the inverse model of *bg* for the given inputs and outputs.
 

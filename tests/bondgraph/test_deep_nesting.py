@@ -1,0 +1,44 @@
+"""A result nested deeper than sympy can traverse is a clear EquationError, not a RecursionError.
+
+A resistive ladder of a few hundred cells has an exact explicit solution
+that nests a few levels per cell, past Python's recursion limit in sympy's
+own traversals.  Building one takes minutes, so the entry points are shown
+to turn the RecursionError into the toolkit's error by making the first step
+of each raise it.
+"""
+
+import pytest
+
+import bondgraph.causal_model
+import bondgraph.equations
+import inversion
+from bondgraph import BondGraph, Df, EquationError, I, OneJunction, R, Se, state_equations
+
+
+def _mass():
+    bg = BondGraph("deep")
+    bg.add(Se("F"), OneJunction("J"), I("m"), R("b"), Df("v"))
+    for a, b in [("F", "J"), ("J", "m"), ("J", "b"), ("J", "v")]:
+        bg.connect(a, b)
+    return bg
+
+
+def _too_deep(*args, **kwargs):
+    raise RecursionError("maximum recursion depth exceeded")
+
+
+@pytest.mark.parametrize("entry, target", [
+    (lambda bg: state_equations(bg), (bondgraph.equations, "assign_causality", _too_deep)),
+    (lambda bg: inversion.invert(bg, ["F"], ["v"]),
+     (bondgraph.causal_model.CausalModel, "of", classmethod(_too_deep))),
+    (lambda bg: inversion.analyze(bg, ["F"], ["v"]),
+     (bondgraph.causal_model.CausalModel, "of", classmethod(_too_deep))),
+], ids=["state_equations", "invert", "analyze"])
+def test_recursion_in_sympy_becomes_a_named_equation_error(entry, target, monkeypatch):
+    monkeypatch.setattr(*target)
+    with pytest.raises(EquationError, match="of 'deep': the expressions nest deeper than sympy can traverse"):
+        entry(_mass())
+
+
+def test_ordinary_models_are_untouched():
+    assert state_equations(_mass()).rhs
