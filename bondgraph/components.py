@@ -316,7 +316,9 @@ def add_instance(bg, name, part, parameters=None, *, source=None):
             mapping.setdefault(sympy.Symbol(signal), sympy.Symbol(_flat_global(element, signal, prefix)))
     # every name the instance brings must be new to the model
     new_names = set(flat_parameters) | {prefix + e for e in part.graph}
-    new_names |= {s.name for s in mapping.values() if isinstance(s, sympy.Symbol)}
+    # (an override that is one outer parameter, ``S = "S_P"``, brings no new name)
+    new_names |= {s.name for k, s in mapping.items()
+                  if isinstance(s, sympy.Symbol) and not isinstance(overrides.get(k.name), sympy.Basic)}
     existing = set(bg.parameters) | set(bg.graph) | set(bg.bonds)
     for element in bg:
         existing.update(element.inputs, element.signals, element.states)
