@@ -223,6 +223,21 @@ def test_instances_are_independent_and_keep_defaults():
     assert "b = 3.0" in dumps(bg, _sources={"sd1": ("file", "x.toml"), "sd2": ("file", "x.toml")})
 
 
+def test_an_override_naming_one_outer_parameter_is_not_a_clash(tmp_path):
+    """``k = "k0"`` ties the part's k to the outer k0 (no flat ``sd1__k``), in Python and files."""
+    bg = BondGraph("tied", parameters={"k0": 7.0})
+    bg.add(Se("F"))
+    bg.add_instance("sd1", spring_damper_part(), parameters={"k": "k0"})
+    bg.connect("F", "sd1.a")
+    assert "sd1__k" not in bg.parameters
+    F, k0, q, b = sympy.symbols("F k0 q_sd1__spring sd1__b")
+    assert sympy.simplify(state_equations(bg).rhs[0] - (F - k0 * q) / b) == 0  # k0 in the law
+    save(bg, tmp_path / "tied.toml")
+    again = load(tmp_path / "tied.toml")
+    assert sorted(again.parameters) == sorted(bg.parameters)
+    assert state_equations(again).rhs == state_equations(bg).rhs
+
+
 def test_nested_components_and_path_names():
     inner = spring_damper_part()
     suspension = BondGraph("suspension", parameters={"mw": 30.0})

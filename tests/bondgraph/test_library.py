@@ -58,6 +58,14 @@ CASES = {
     "hydraulic/pump": (["R Rl", "De P"], ["x.p -> Rl", "x.p -> P"], {"P": "Rl*x__D*x__w"}),
     "pneumatic/chamber": (["Sf qm", "Sf Qv", "De P"], ["qm -> x.mass", "Qv -> x.vol", "x.mass -> P"],
                           {"x__P": "x__k*x__r*x__T_S/x__V*(qm - x__P/(x__r*x__T_S)*Qv)", "P": "x__P"}),
+    "pneumatic/cylinder": (["Sf mP", "Sf mN", "I M", "Df v"],
+                           ["mP -> x.P", "mN -> x.N", "x.rod -> M", "x.rod -> v"],
+                           {"x__P_P": "x__k*x__r*x__T_S/(x__V_Pd + x__S_P*(x__l/2 + x__y))"
+                                      "*(mP - x__P_P*x__S_P*p_M/(M*x__r*x__T_S))",
+                            "x__P_N": "x__k*x__r*x__T_S/(x__V_Nd + x__S_N*(x__l/2 - x__y))"
+                                      "*(mN + x__P_N*x__S_N*p_M/(M*x__r*x__T_S))",
+                            "p_M": "x__S_P*x__P_P - x__S_N*x__P_N", "v": "p_M/M",
+                            "x__y": "x__y"}),  # the rod position: an output (its rate: below)
     "pneumatic/servovalve": (["C ch", "De P"], ["x.p -> ch", "x.p -> P"],
                              {"q_ch": "phi(q_ch/ch) + psi(q_ch/ch)*x__u", "P": "q_ch/ch"}),
     "pneumatic/piston": (["Se P", "I M", "Df v"], ["P -> x.gas", "x.rod -> M", "x.rod -> v"],
@@ -115,6 +123,13 @@ def test_part_equations_match_the_hand_derivation(name):
     assert set(got) == set(expected), (sorted(got), sorted(expected))
     for key, value in expected.items():
         assert sympy.simplify(got[key] - value) == 0, (key, got[key], value)
+
+
+def test_cylinder_rod_position_integrates_the_rod_speed():
+    """The cylinder's state y (also its output, so not checked above) has dy/dt = v."""
+    eqs = state_equations(harness("pneumatic/cylinder"))
+    rates = dict(zip((s.name for s in eqs.states), eqs.rhs))
+    assert sympy.simplify(rates["x__y"] - hand("p_M/M")) == 0
 
 
 def test_library_command_lists_every_part(capsys):
