@@ -57,7 +57,7 @@ CASES = {
                         "Q": "x__A*p_x__inertance/(x__rho*x__L)"}),
     "hydraulic/pump": (["R Rl", "De P"], ["x.p -> Rl", "x.p -> P"], {"P": "Rl*x__D*x__w"}),
     "pneumatic/chamber": (["Sf qm", "Sf Qv", "De P"], ["qm -> x.mass", "Qv -> x.vol", "x.mass -> P"],
-                          {"x__P": "x__k*x__r*x__T_S/x__V*(qm - x__P/(x__r*x__T_S)*Qv)", "P": "x__P"}),
+                          {"x__P": "x__k*x__r*x__T_S/x__V*(qm + x__P/(x__r*x__T_S)*Qv)", "P": "x__P"}),
     "pneumatic/cylinder": (["Sf mP", "Sf mN", "I M", "Df v"],
                            ["mP -> x.P", "mN -> x.N", "x.rod -> M", "x.rod -> v"],
                            {"x__P_P": "x__k*x__r*x__T_S/(x__V_Pd + x__S_P*(x__l/2 + x__y))"
@@ -123,6 +123,23 @@ def test_part_equations_match_the_hand_derivation(name):
     assert set(got) == set(expected), (sorted(got), sorted(expected))
     for key, value in expected.items():
         assert sympy.simplify(got[key] - value) == 0, (key, got[key], value)
+
+
+def test_chamber_driving_a_piston_loses_pressure_as_it_expands():
+    """chamber.vol -> piston.gas: the gas pushes the mass (F = S*P) and expands (dV/dt = S*v)."""
+    bg = BondGraph("chamber_piston")
+    bg.add_instance("c", library.load("pneumatic/chamber"))
+    bg.add_instance("p", library.load("pneumatic/piston"))
+    bg.add(make_element("Sf", "qm"), make_element("I", "M"))
+    for tail, head in [("qm", "c.mass"), ("c.vol", "p.gas"), ("p.rod", "M")]:
+        bg.connect(tail, head)
+    eqs = state_equations(bg)
+    rates = dict(zip((s.name for s in eqs.states), eqs.rhs))
+    expected = {"c__P": hand("c__k*c__r*c__T_S/c__V*(qm - c__P/(c__r*c__T_S)*p__S*p_M/M)"),
+                "p_M": hand("p__S*c__P")}
+    assert set(rates) == set(expected)
+    for key, value in expected.items():
+        assert sympy.simplify(rates[key] - value) == 0, (key, rates[key], value)
 
 
 def test_cylinder_rod_position_integrates_the_rod_speed():
