@@ -10,7 +10,8 @@ the external force an effort source, as in the hand-built model.  Every part
 parameter is tied to the outer parameter of the same name as in
 :data:`~pneumatic_case.models.CONTROL_PARAMETERS`, so the flat laws use the
 paper's names; the states are the parts' own (``cylinder__y``,
-``cylinder__P_P``, ``cylinder__P_N``, ``p_load__mass``).
+``cylinder__P_P``, ``cylinder__P_N``, ``p_load__mass``).  The servovalves
+may be mass-flow sources or ``pneumatic/servovalve`` parts.
 
 Examples
 --------
@@ -45,11 +46,14 @@ def control_model_from_parts(params=None, *, servo="flow", name="cylinder_contro
     params : CylinderParameters, optional
         Numeric defaults of the outer parameters (those of
         :data:`~pneumatic_case.models.CONTROL_PARAMETERS`).
-    servo : {"flow"}
-        The servovalves as mass-flow sources ``servo_P``, ``servo_N`` with
-        inputs ``q_P``, ``q_N`` (the only choice: the library servovalve
-        names its functions ``phi``, ``psi`` once for every instance, while
-        the case study gives each valve its own ``phi_X``, ``psi_X``).
+    servo : {"flow", "polynomial"}
+        ``"flow"``: the servovalves are mass-flow sources ``servo_P``,
+        ``servo_N`` with inputs ``q_P``, ``q_N``.  ``"polynomial"``: each an
+        instance ``servo_X`` of ``pneumatic/servovalve``, the static law (16)
+        ``q = phi(P) + psi(P) u`` with inputs ``servo_P__u``, ``servo_N__u``;
+        the two valves are alike (the part's functions ``phi``, ``psi`` are
+        shared by its instances, where :func:`~pneumatic_case.models.control_model`
+        gives each valve its own ``phi_X``, ``psi_X``).
     name : str
 
     Returns
@@ -57,7 +61,7 @@ def control_model_from_parts(params=None, *, servo="flow", name="cylinder_contro
     BondGraph
         Instances ``cylinder`` (pneumatic/cylinder), ``load``
         (mechanical/mass, m = M), ``viscous`` (mechanical/damper, b = b);
-        elements ``servo_P``, ``servo_N`` (MSf), ``JP``, ``JN`` with the
+        ``servo_P``, ``servo_N`` (MSf elements or servovalve instances), ``JP``, ``JN`` with the
         pressure detectors ``pressure_P``, ``pressure_N``, and
         ``atmosphere`` (Se:F_ext).  The position is the output
         ``cylinder__y``.
@@ -71,9 +75,11 @@ def control_model_from_parts(params=None, *, servo="flow", name="cylinder_contro
     --------
     >>> control_model_from_parts().input_names()
     ['q_P', 'q_N']
+    >>> control_model_from_parts(servo="polynomial").input_names()
+    ['servo_P__u', 'servo_N__u']
     """
-    if servo != "flow":
-        raise ValueError(f"servo must be 'flow' for the model from parts (got {servo!r})")
+    if servo not in ("flow", "polynomial"):
+        raise ValueError(f"servo must be 'flow' or 'polynomial' for the model from parts (got {servo!r})")
     _known_inputs((), servo)
     p = params if params is not None else CylinderParameters()
     bg = BondGraph(name, parameters=_defaults(p, CONTROL_PARAMETERS))
@@ -87,9 +93,14 @@ def control_model_from_parts(params=None, *, servo="flow", name="cylinder_contro
     bg.connect(f"{LOAD}.a", "viscous.a")
     bg.connect(f"{LOAD}.a", "atmosphere")
     for side in ("P", "N"):
-        bg.add(MSf(f"servo_{side}", value=sympy.Symbol(f"q_{side}"), inputs=[f"q_{side}"]),
-               ZeroJunction(f"J{side}"), De(f"pressure_{side}"))
-        bg.connect(f"servo_{side}", f"J{side}")
+        if servo == "flow":
+            bg.add(MSf(f"servo_{side}", value=sympy.Symbol(f"q_{side}"), inputs=[f"q_{side}"]))
+            valve = f"servo_{side}"
+        else:
+            bg.add_instance(f"servo_{side}", library.load("pneumatic/servovalve"))
+            valve = f"servo_{side}.p"
+        bg.add(ZeroJunction(f"J{side}"), De(f"pressure_{side}"))
+        bg.connect(valve, f"J{side}")
         bg.connect(f"J{side}", f"{CYLINDER}.{side}")
         bg.connect(f"J{side}", f"pressure_{side}")
     return bg

@@ -129,6 +129,39 @@ def test_inverse_equals_todays_and_the_hand_derived_7_14_15(models):
         assert a == pytest.approx(c, rel=1e-9)
 
 
-def test_only_mass_flow_servos_are_assembled():
-    with pytest.raises(ValueError, match="servo must be 'flow'"):
+def alike_valves(expr):
+    """*expr* of today's model with both valves' functions made one (phi_P, phi_N -> phi)."""
+    phi, psi = sympy.Function("phi"), sympy.Function("psi")
+    return expr.replace(sympy.Function("phi_P"), phi).replace(sympy.Function("phi_N"), phi) \
+        .replace(sympy.Function("psi_P"), psi).replace(sympy.Function("psi_N"), psi)
+
+
+def test_servovalve_parts_give_todays_polynomial_model_and_voltages():
+    parts, today = control_model_from_parts(servo="polynomial"), control_model(servo="polynomial")
+    parts_eqs, today_eqs = state_equations(parts), state_equations(today)
+    names = state_map(parts, parts_eqs, today, today_eqs)
+    # the command of instance servo_X is the input of today's element servo_X
+    inputs = {}
+    for side in ("P", "N"):
+        (ours,), (theirs,) = parts.instances[f"servo_{side}"].part.input_names(), \
+            today.elements[f"servo_{side}"].inputs
+        inputs[f"servo_{side}__{ours}"] = theirs
+    rename = {sympy.Symbol(a): sympy.Symbol(b) for a, b in {**names, **inputs}.items()}
+    expected = dict(zip((s.name for s in today_eqs.states), today_eqs.rhs))
+    for state, rhs in zip(parts_eqs.states, parts_eqs.rhs):
+        assert sympy.simplify(rhs.xreplace(rename) - alike_valves(expected[names[state.name]])) == 0
+
+    inv = inversion.invert(parts, list(inputs), [f"{CYLINDER}__y", "pressure_N"])
+    K = stiffness_expression().xreplace({sympy.Symbol(b): sympy.Symbol(a) for a, b in names.items()})
+    inv = inv.with_output("pressure_N", K, "K")
+    t, y, K_t = reference_signals()
+    to_today = {inv.output_functions[f"{CYLINDER}__y"]: y, inv.output_functions["K"]: K_t}
+    theirs = inverse_model(servo="polynomial")
+    for ours, their in inputs.items():
+        got = inv.inputs[ours].xreplace(to_today)
+        assert sympy.simplify(got - alike_valves(theirs.inputs[their])) == 0, ours
+
+
+def test_other_servos_are_refused():
+    with pytest.raises(ValueError, match="servo must be 'flow' or 'polynomial'"):
         control_model_from_parts(servo="valve")
