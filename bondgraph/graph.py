@@ -472,6 +472,13 @@ class BondGraph:
             new._adjacent[b.tail].append(b)
             new._adjacent[b.head].append(b)
             new.graph.add_edge(b.tail, b.head, key=b.name, bond=b)
+        # an instance's record follows the copied bonds it still owns (so that
+        # the copy of a part with inner instances can be written as components)
+        for name, instance in self.instances.items():
+            record = _copy.copy(instance)
+            record.bonds = {n: new._bonds[n] if self._bonds.get(n) is b else b
+                            for n, b in instance.bonds.items()}
+            new.instances[name] = record
         return new
 
     # --------------------------------------------------------- components

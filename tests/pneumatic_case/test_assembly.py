@@ -17,6 +17,7 @@ from sympy.core.function import AppliedUndef
 import inversion
 from bondgraph import state_equations
 from bondgraph.components import path_of
+from bondgraph.io import load, save
 from pneumatic_case.assembly import CYLINDER, control_model_from_parts
 from pneumatic_case.inversion_study import inverse_model
 from pneumatic_case.models import CONTROL_PARAMETERS, control_model, stiffness_expression
@@ -160,6 +161,18 @@ def test_servovalve_parts_give_todays_polynomial_model_and_voltages():
     for ours, their in inputs.items():
         got = inv.inputs[ours].xreplace(to_today)
         assert sympy.simplify(got - alike_valves(theirs.inputs[their])) == 0, ours
+
+
+@pytest.mark.parametrize("flat", [False, True])
+def test_the_model_from_parts_survives_save_and_load(tmp_path, flat):
+    """Written with its parts beside it (the cylinder's pistons as library parts) or flat."""
+    bg = control_model_from_parts(servo="polynomial")
+    save(bg, tmp_path / "cylinder_parts.toml", flat=flat)
+    again = load(tmp_path / "cylinder_parts.toml")
+    assert bool(again.instances) is not flat
+    ours, theirs = state_equations(bg), state_equations(again)
+    assert again.parameters == bg.parameters and theirs.states == ours.states
+    assert theirs.rhs == ours.rhs and theirs.outputs == ours.outputs
 
 
 def test_other_servos_are_refused():
