@@ -18,17 +18,21 @@ def inverse_mass_flows(*, friction=False):
     by the stiffness ``K``: the results are (14) and (15) of the paper (with
     the sign of (15) corrected), in ``y(t)``, ``K(t)`` and the parameters
     ``S_P, S_N, V_Pd, V_Nd, l, k, r, T_S, M, b, F_ext``.  Dry friction is
-    omitted (``friction=False``, the only option implemented).
+    omitted by default; ``friction=True`` inverts the control model with its
+    smooth Coulomb/Stribeck friction (``control_model(friction="smooth")``):
+    ``F`` then holds ``F_f(y')`` and ``M j + b a`` becomes
+    ``M j + b a + dF_f/dt``, with the parameters ``F_c, F_s, v_s, v_st``.
 
     Examples
     --------
     >>> flows = inverse_mass_flows()
     >>> sorted(flows)
     ['q_N', 'q_P']
+    >>> import sympy
+    >>> inverse_mass_flows(friction=True)["q_P"].has(sympy.Symbol("F_s"))
+    True
     """
-    if friction:
-        raise NotImplementedError("the control model omits dry friction")
     from .inversion_study import inverse_model
 
-    inv = inverse_model()
+    inv = inverse_model(friction="smooth" if friction else None)
     return {"q_P": inv.inputs["q_P"], "q_N": inv.inputs["q_N"]}

@@ -17,7 +17,7 @@ __all__ = ["inverse_model", "structural_reports"]
 
 
 @functools.lru_cache(maxsize=4)
-def inverse_model(servo="flow"):
+def inverse_model(servo="flow", friction=None):
     """Inverse of the control model for outputs (y, K), as the paper does it.
 
     The bicausal graph imposes ``y`` (SeSf on the load) and ``P_N`` (SeSf on
@@ -29,12 +29,22 @@ def inverse_model(servo="flow"):
     servo : {"flow", "polynomial"}
         ``"polynomial"`` also inverts the static servovalve model (16) for
         the voltages ``u_P``, ``u_N``.
+    friction : {None, "smooth"}, optional
+        ``"smooth"`` inverts the control model with its smooth dry friction
+        (``control_model(friction="smooth")``): the pressures (7) and flows
+        (14)-(15) then carry ``F_f(v)`` and ``dF_f/dt``, and the inverse has
+        the extra parameters ``F_c, F_s, v_s, v_st``.
 
     Returns
     -------
     inversion.InverseModel
+
+    Examples
+    --------
+    >>> inverse_model(friction="smooth").orders
+    {'y': 3, 'K': 1}
     """
-    bg = control_model(servo=servo)
+    bg = control_model(servo=servo, friction=friction)
     inputs = ["q_P", "q_N"] if servo == "flow" else ["u_P", "u_N"]
     inv = inversion.invert(bg, inputs, ["y", "pressure_N"])
     return inv.with_output("pressure_N", stiffness_expression(), "K")

@@ -48,12 +48,22 @@ from bondgraph import (
     ZeroJunction,
 )
 
+from bondgraph.exceptions import ModelError
+
 from .parameters import CylinderParameters
 
-__all__ = ["control_model", "thermal_model", "stiffness_expression", "CONTROL_PARAMETERS"]
+__all__ = ["control_model", "thermal_model", "stiffness_expression", "smooth_friction_force",
+           "smooth_friction_parameters", "CONTROL_PARAMETERS", "FRICTION_PARAMETERS", "FRICTION_CHOICES"]
 
 #: Parameters of the control model, named as in the reference note.
 CONTROL_PARAMETERS = ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b", "F_ext")
+
+#: Parameters of the smooth dry friction (``control_model(friction="smooth")``).
+FRICTION_PARAMETERS = ("F_c", "F_s", "v_s", "v_st")
+#: Dry friction in the control model: none (the paper's (17)) or the smooth Stribeck law.
+FRICTION_CHOICES = (None, "smooth")
+#: The smooth law's tanh velocity ``v_s`` as a fraction of the Stribeck velocity ``v_st``.
+SMOOTHING_RATIO = 0.25
 
 _V_P = "(V_Pd + S_P*(l/2 + y))"
 _V_N = "(V_Nd + S_N*(l/2 - y))"
@@ -71,6 +81,49 @@ def stiffness_expression():
     V_P = V_Pd + S_P * (l / 2 + y)
     V_N = V_Nd + S_N * (l / 2 - y)
     return k * (S_P**2 * P_P / V_P + S_N**2 * P_N / V_N)
+
+
+def smooth_friction_force(v):
+    """The smooth Coulomb/Stribeck dry friction of the control model, a sympy expression in *v*.
+
+    ``F_f(v) = F_c tanh(v/v_s) + (F_s - F_c) exp(-(v/v_st)**2) tanh(v/v_s)``:
+    odd, smooth, ``F_c`` when sliding fast, rising towards ``F_s`` near
+    ``v_st``; the plant's Stribeck curve (:mod:`pneumatic_case.friction`)
+    with ``sgn(v)`` smoothed over ``v_s``. It is the law of the R element
+    ``dry_friction`` of ``control_model(friction="smooth")`` (``e = F_f(f)``)
+    and of the controller's friction feedforward.
+
+    Examples
+    --------
+    >>> import sympy
+    >>> F = smooth_friction_force(sympy.Symbol("v"))
+    >>> float(F.subs({"v": 1, "F_c": 25, "F_s": 40, "v_s": 0.0025, "v_st": 0.01}))
+    25.0
+    """
+    F_c, F_s, v_s, v_st = sympy.symbols("F_c F_s v_s v_st")
+    direction = sympy.tanh(v / v_s)
+    return F_c * direction + (F_s - F_c) * sympy.exp(-(v / v_st) ** 2) * direction
+
+
+def smooth_friction_parameters(params=None):
+    """Values of ``F_c, F_s, v_s, v_st`` from a CylinderParameters (the plant's friction levels).
+
+    ``F_c = F_coulomb``, ``F_s = F_static``, ``v_st = v_stribeck`` and the
+    smoothing velocity ``v_s = SMOOTHING_RATIO * v_stribeck`` (an assumption:
+    a quarter of the Stribeck velocity lets the smooth law reach about 90 %
+    of ``F_s`` while keeping ``dF_f/dv`` finite for the inverse).
+
+    Examples
+    --------
+    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> smooth_friction_parameters(CylinderParameters(F_coulomb=25.0, F_static=40.0))
+    {'F_c': 25.0, 'F_s': 40.0, 'v_s': 0.0025, 'v_st': 0.01}
+    """
+    p = params if params is not None else CylinderParameters()
+    if not p.v_stribeck > 0:
+        raise ModelError(f"smooth friction needs v_stribeck > 0 (got {p.v_stribeck!r})")
+    return {"F_c": float(p.F_coulomb), "F_s": float(p.F_static), "v_s": SMOOTHING_RATIO * float(p.v_stribeck),
+            "v_st": float(p.v_stribeck)}
 
 
 def _defaults(params, names):
@@ -98,8 +151,8 @@ def _known_inputs(known_inputs, servo):
     return chosen
 
 
-def _mechanics(bg, *, friction_input, external_force_input=False):
-    """Load: 1-junction with I:M, R:b, Se:F_ext (and MSe:F_f), position detector y."""
+def _mechanics(bg, *, friction_input, external_force_input=False, smooth_friction=False):
+    """Load: 1-junction with I:M, R:b, Se:F_ext (and MSe:F_f or R:dry_friction), position detector y."""
     bg.add(OneJunction("load"), I("M", parameter="M"), R("viscous", parameter="b"),
            Se("atmosphere", value="F_ext", inputs=["F_ext"] if external_force_input else []), Dq("y"))
     bg.connect("load", "M")
@@ -109,6 +162,10 @@ def _mechanics(bg, *, friction_input, external_force_input=False):
     if friction_input:
         bg.add(MSe("friction", value=sympy.Symbol("F_f"), inputs=["F_f"]))
         bg.connect("load", "friction")
+    if smooth_friction:
+        law = sympy.Eq(sympy.Symbol("e"), smooth_friction_force(sympy.Symbol("f")))
+        bg.add(R("dry_friction", law=f"e = {law.rhs}"))
+        bg.connect("load", "dry_friction")
 
 
 def _connect_piston(bg, side, chamber):
@@ -121,7 +178,7 @@ def _connect_piston(bg, side, chamber):
         bg.connect("piston_N", chamber, head_port="vol")
 
 
-def control_model(params=None, *, servo="flow", name="cylinder_control", known_inputs=()):
+def control_model(params=None, *, servo="flow", name="cylinder_control", known_inputs=(), friction=None):
     """The polytropic control model as a pseudo-bond graph.
 
     Parameters
@@ -141,6 +198,12 @@ def control_model(params=None, *, servo="flow", name="cylinder_control", known_i
         their trajectories given, not parameters): the external force
         ``F_ext`` (Se:atmosphere) and, with ``servo="valve"``, the supply
         pressure ``P_S`` (Se:supply_P and Se:supply_N).
+    friction : {None, "smooth"}, optional
+        ``None`` (default): no dry friction, the paper's (17).  ``"smooth"``:
+        an R element ``dry_friction`` on the load's 1-junction with the law
+        ``e = F_f(f)`` of :func:`smooth_friction_force`, parameters
+        ``F_c, F_s, v_s, v_st`` from :func:`smooth_friction_parameters`
+        (overridable like every parameter).
 
     Returns
     -------
@@ -157,7 +220,11 @@ def control_model(params=None, *, servo="flow", name="cylinder_control", known_i
     >>> bg = control_model(servo="polynomial")
     >>> bg.input_names()
     ['u_P', 'u_N']
+    >>> sorted(control_model(friction="smooth").parameters)[:4]
+    ['F_c', 'F_ext', 'F_s', 'M']
     """
+    if friction not in FRICTION_CHOICES:
+        raise ModelError(f"control_model: friction must be None or 'smooth' (got {friction!r})")
     known = _known_inputs(known_inputs, servo)
     values = _defaults(params, ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b"))
     p = params if params is not None else CylinderParameters()
@@ -165,7 +232,11 @@ def control_model(params=None, *, servo="flow", name="cylinder_control", known_i
         values["F_ext"] = float(p.F_ext)
     bg = BondGraph(name, parameters=values)
     bg.description = "electropneumatic cylinder, polytropic control model (12), (13), (17)"
-    _mechanics(bg, friction_input=False, external_force_input="F_ext" in known)
+    if friction == "smooth":
+        for key, value in smooth_friction_parameters(p).items():
+            bg.add_parameter(key, value)
+    _mechanics(bg, friction_input=False, external_force_input="F_ext" in known,
+               smooth_friction=friction == "smooth")
     # every port of a C field takes power in: f_vol is the volume flow INTO
     # the chamber (-dV/dt), whichever way the bond to the piston is drawn
     for side, V in (("P", _V_P), ("N", _V_N)):

@@ -359,8 +359,11 @@ def hand_stiffness(y, P_P, P_N, syms=None):
     return s["k"] * (s["S_P"] ** 2 * P_P / V_P + s["S_N"] ** 2 * P_N / V_N)
 
 
-def hand_force(y, t, syms=None):
-    """Force the pressures must provide: ``F = M y'' + b y' + F_ext`` (no dry friction).
+def hand_force(y, t, syms=None, dry_friction=None):
+    """Force the pressures must provide: ``F = M y'' + b y' + F_ext`` (``+ F_f`` given *dry_friction*).
+
+    *dry_friction*, optional, is a pair ``(F_f, dF_f/dt)`` of expressions of
+    ``t`` typed by the caller (only ``F_f`` is used here).
 
     Examples
     --------
@@ -370,10 +373,11 @@ def hand_force(y, t, syms=None):
     F_ext + M*Derivative(y(t), (t, 2)) + b*Derivative(y(t), t)
     """
     s = _symbols(syms)
-    return s["M"] * sympy.diff(y, t, 2) + s["b"] * sympy.diff(y, t) + s["F_ext"]
+    F = s["M"] * sympy.diff(y, t, 2) + s["b"] * sympy.diff(y, t) + s["F_ext"]
+    return F if dry_friction is None else F + dry_friction[0]
 
 
-def hand_pressures(y_func, K_func, t, syms=None):
+def hand_pressures(y_func, K_func, t, syms=None, dry_friction=None):
     """Pressures that realise the position ``y`` and the stiffness ``K``, (7).
 
     With ``F = M y'' + b y' + F_ext`` and ``D = S_N V_P + S_P V_N``:
@@ -388,6 +392,9 @@ def hand_pressures(y_func, K_func, t, syms=None):
         Time.
     syms : dict, optional
         Symbols by name.
+    dry_friction : (sympy.Expr, sympy.Expr), optional
+        ``(F_f, dF_f/dt)`` along the trajectory, written by the caller:
+        ``F_f`` joins ``F``.
 
     Returns
     -------
@@ -406,7 +413,7 @@ def hand_pressures(y_func, K_func, t, syms=None):
     """
     s = _symbols(syms)
     V_P, V_N = hand_volumes(y_func, s)
-    F = hand_force(y_func, t, s)
+    F = hand_force(y_func, t, s, dry_friction)
     D = s["S_N"] * V_P + s["S_P"] * V_N
     ratio = K_func / s["k"]
     P_P = V_P / (s["S_P"] * D) * (ratio * V_N + s["S_N"] * F)
@@ -414,9 +421,9 @@ def hand_pressures(y_func, K_func, t, syms=None):
     return P_P, P_N
 
 
-def _flow_terms(y_func, K_func, t, s):
+def _flow_terms(y_func, K_func, t, s, dry_friction=None):
     V_P, V_N = hand_volumes(y_func, s)
-    F = hand_force(y_func, t, s)
+    F = hand_force(y_func, t, s, dry_friction)
     D = s["S_N"] * V_P + s["S_P"] * V_N
     v = sympy.diff(y_func, t)
     a = sympy.diff(y_func, t, 2)
@@ -425,11 +432,13 @@ def _flow_terms(y_func, K_func, t, s):
     k, S_P, S_N = s["k"], s["S_P"], s["S_N"]
     common = V_P * V_N * dK / k + (k + 1) * S_N * S_P * v * F
     load_rate = s["M"] * j + s["b"] * a  # d/dt of F without dry friction
+    if dry_friction is not None:
+        load_rate = load_rate + dry_friction[1]
     scale = k * s["r"] * s["T_S"] * D
     return V_P, V_N, k, S_P, S_N, v, common, load_rate, scale
 
 
-def hand_mass_flows(y_func, K_func, t, syms=None):
+def hand_mass_flows(y_func, K_func, t, syms=None, dry_friction=None):
     """Closed forms of the servo mass flows (14)-(15), erratum corrected.
 
     ``q_N = V_N / (k r T_S S_N D) [ (K/k) v (S_P V_N - (k+1) S_N V_P)
@@ -441,7 +450,8 @@ def hand_mass_flows(y_func, K_func, t, syms=None):
     with ``v, a, j`` the derivatives of ``y``. The last term of ``q_P`` has
     a plus sign: the paper prints a minus (see :func:`printed_q_P_paper`),
     but differentiating (7) gives the plus, as does the P/N symmetry.
-    Dry friction is omitted (its ``dF_f/dt`` would join ``M j + b a``).
+    Dry friction is omitted unless *dry_friction* gives ``(F_f, dF_f/dt)``:
+    ``F_f`` then joins ``F`` and ``dF_f/dt`` joins ``M j + b a``.
 
     Parameters
     ----------
@@ -451,6 +461,9 @@ def hand_mass_flows(y_func, K_func, t, syms=None):
         Time.
     syms : dict, optional
         Symbols by name.
+    dry_friction : (sympy.Expr, sympy.Expr), optional
+        The friction force and its time derivative along the trajectory,
+        both written by the caller (this module differentiates nothing).
 
     Returns
     -------
@@ -468,7 +481,7 @@ def hand_mass_flows(y_func, K_func, t, syms=None):
     (0, 0)
     """
     s = _symbols(syms)
-    V_P, V_N, k, S_P, S_N, v, common, load_rate, scale = _flow_terms(y_func, K_func, t, s)
+    V_P, V_N, k, S_P, S_N, v, common, load_rate, scale = _flow_terms(y_func, K_func, t, s, dry_friction)
     ratio = K_func / k
     q_N = V_N / (scale * S_N) * (ratio * v * (S_P * V_N - (k + 1) * S_N * V_P) + common - S_P * V_N * load_rate)
     q_P = V_P / (scale * S_P) * (-ratio * v * (S_N * V_P - (k + 1) * S_P * V_N) + common + S_N * V_P * load_rate)

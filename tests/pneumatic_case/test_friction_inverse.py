@@ -1,0 +1,107 @@
+"""Dry friction in the inverse (issue 18, item 4): the control model with a smooth
+Coulomb/Stribeck R element, inverted by the toolkit, against the hand forms (14)-(15)
+with ``M j + b a`` replaced by ``M j + b a + dF_f/dt`` (friction differentiated here by hand)."""
+
+import math
+
+import numpy as np
+import pytest
+import sympy
+
+import pneumatic_case
+from bondgraph import state_equations
+from bondgraph.exceptions import ModelError
+from inversion import lie_analysis
+from pneumatic_case.inversion_study import inverse_model
+from pneumatic_case.models import control_model, smooth_friction_parameters, stiffness_expression
+from pneumatic_case.parameters import CylinderParameters
+from pneumatic_case.reference_model import hand_mass_flows, hand_pressures, reference_signals
+
+SEAL = CylinderParameters(F_coulomb=25.0, F_static=40.0)
+
+
+def _hand_friction(y, t):
+    """F_f(v) and dF_f/dt = F_f'(v) a, typed by hand (shares nothing with models.py)."""
+    F_c, F_s, v_s, v_st = sympy.symbols("F_c F_s v_s v_st")
+    v, a = y.diff(t), y.diff(t, 2)
+    th = sympy.tanh(v / v_s)
+    g = sympy.exp(-v**2 / v_st**2)
+    force = (F_c + (F_s - F_c) * g) * th
+    # d/dv [(F_c + (F_s-F_c) g) th] = (F_s-F_c) g (-2 v / v_st^2) th + (F_c + (F_s-F_c) g) (1 - th^2) / v_s
+    slope = (F_s - F_c) * g * (-2 * v / v_st**2) * th + (F_c + (F_s - F_c) * g) * (1 - th**2) / v_s
+    return force, slope * a
+
+
+def _random_points(rng, n):
+    names = ("y", "v", "a", "j", "K", "dK")
+    for _ in range(n):
+        yield dict(zip(names, (rng.uniform(-0.2, 0.2), rng.uniform(-0.05, 0.05) * rng.choice([1, 10]),
+                               rng.uniform(-3, 3), rng.uniform(-50, 50), rng.uniform(1000, 4000),
+                               rng.uniform(-2000, 2000))))
+
+
+def _at(expr, t, y, K, point, params):
+    derivatives = {y.diff(t, 3): point["j"], y.diff(t, 2): point["a"], y.diff(t): point["v"],
+                   K.diff(t): point["dK"]}
+    values = {sympy.Symbol(k): v for k, v in params.items()}
+    e = expr.subs(derivatives).subs({y: point["y"], K: point["K"]}).subs(values)
+    return float(e)
+
+
+@pytest.fixture(scope="module")
+def friction_flows():
+    return pneumatic_case.inverse_mass_flows(friction=True)
+
+
+def test_orders_stay_3_and_1():
+    assert inverse_model(friction="smooth").orders == {"y": 3, "K": 1}
+    eqs = state_equations(control_model(friction="smooth"))
+    analysis = lie_analysis(eqs.states, eqs.rhs, [sympy.Symbol("q_P"), sympy.Symbol("q_N")],
+                            [sympy.Symbol("y"), stiffness_expression()])
+    assert list(analysis.relative_degrees) == [3, 1]
+
+
+def test_default_model_unchanged():
+    assert "dry_friction" not in control_model().elements
+    assert not pneumatic_case.inverse_mass_flows()["q_P"].has(sympy.Symbol("F_c"))
+    with pytest.raises(ModelError, match="friction"):
+        control_model(friction="coulomb")
+
+
+@pytest.mark.parametrize("name, index", [("q_P", 0), ("q_N", 1)])
+def test_flows_equal_hand_14_15_with_friction_rate(friction_flows, name, index):
+    t, y, K = reference_signals()
+    hand = hand_mass_flows(y, K, t, dry_friction=_hand_friction(y, t))[index]
+    params = CylinderParameters(F_coulomb=25.0, F_static=40.0, v_stribeck=0.01).numeric(
+        ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b", "F_ext"))
+    rng = np.random.default_rng(18 + index)
+    for point in _random_points(rng, 6):
+        # random friction parameters too, so no coincidence of the defaults hides a term
+        params.update(F_c=rng.uniform(5, 40), v_s=rng.uniform(1e-3, 1e-2), v_st=rng.uniform(5e-3, 3e-2))
+        params["F_s"] = params["F_c"] + rng.uniform(0, 30)
+        got = _at(friction_flows[name], t, y, K, point, params)
+        want = _at(hand, t, y, K, point, params)
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-15)
+    # and the friction term matters: without it the hand form differs
+    frictionless = _at(hand_mass_flows(y, K, t)[index], t, y, K, point, params)
+    assert abs(frictionless - want) > 1e-6 * abs(want)
+
+
+def test_pressures_equal_hand_7_with_friction():
+    t, y, K = reference_signals()
+    inv = inverse_model(friction="smooth")
+    hand = hand_pressures(y, K, t, dry_friction=_hand_friction(y, t))
+    params = SEAL.numeric(("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b", "F_ext"))
+    params.update(smooth_friction_parameters(SEAL))
+    for point in _random_points(np.random.default_rng(7), 4):
+        for name, want in zip(("P_P", "P_N"), hand):
+            assert _at(inv.states[name], t, y, K, point, params) == pytest.approx(
+                _at(want, t, y, K, point, params), rel=1e-10)
+
+
+def test_friction_parameters_from_the_plant_levels():
+    values = smooth_friction_parameters(SEAL)
+    assert values == {"F_c": 25.0, "F_s": 40.0, "v_s": 0.0025, "v_st": 0.01}
+    assert control_model(SEAL, friction="smooth").parameters["F_s"] == 40.0
+    with pytest.raises(ModelError, match="v_stribeck"):
+        smooth_friction_parameters(CylinderParameters(v_stribeck=0.0))
