@@ -86,12 +86,20 @@ def stiffness_expression():
 def smooth_friction_force(v):
     """The smooth Coulomb/Stribeck dry friction of the control model, a sympy expression in *v*.
 
-    ``F_f(v) = F_c tanh(v/v_s) + (F_s - F_c) exp(-(v/v_st)**2) tanh(v/v_s)``:
-    odd, smooth, ``F_c`` when sliding fast, rising towards ``F_s`` near
-    ``v_st``; the plant's Stribeck curve (:mod:`pneumatic_case.friction`)
-    with ``sgn(v)`` smoothed over ``v_s``. It is the law of the R element
-    ``dry_friction`` of ``control_model(friction="smooth")`` (``e = F_f(f)``)
-    and of the controller's friction feedforward.
+    ``F_f(v) = (F_c + (F_s - F_c) (1 - tanh(v/v_st)**2)) tanh(v/v_s)``: odd,
+    smooth, ``F_c`` when sliding fast, rising towards ``F_s`` below the
+    Stribeck velocity ``v_st``, with ``sgn(v)`` smoothed over ``v_s``. It is
+    the law of the R element ``dry_friction`` of
+    ``control_model(friction="smooth")`` (``e = F_f(f)``) and of the
+    controller's friction feedforward.
+
+    The Stribeck bell is ``sech**2 = 1 - tanh**2`` rather than the plant's
+    Gaussian ``exp(-(v/v_st)**2)`` (:mod:`pneumatic_case.friction`; the two
+    agree at rest and differ by 0.05 of ``F_s - F_c`` at ``v = v_st``): the
+    inversion's rational normalisation turns ``exp(-x)`` into ``1/exp(x)``,
+    and the inverse then overflows (inf * 0) at any speed above about
+    ``26 v_st``; with tanh alone the inverse stays a polynomial in tanh,
+    finite at every speed.
 
     Examples
     --------
@@ -101,8 +109,8 @@ def smooth_friction_force(v):
     25.0
     """
     F_c, F_s, v_s, v_st = sympy.symbols("F_c F_s v_s v_st")
-    direction = sympy.tanh(v / v_s)
-    return F_c * direction + (F_s - F_c) * sympy.exp(-(v / v_st) ** 2) * direction
+    bell = 1 - sympy.tanh(v / v_st) ** 2
+    return (F_c + (F_s - F_c) * bell) * sympy.tanh(v / v_s)
 
 
 def smooth_friction_parameters(params=None):
@@ -110,7 +118,7 @@ def smooth_friction_parameters(params=None):
 
     ``F_c = F_coulomb``, ``F_s = F_static``, ``v_st = v_stribeck`` and the
     smoothing velocity ``v_s = SMOOTHING_RATIO * v_stribeck`` (an assumption:
-    a quarter of the Stribeck velocity lets the smooth law reach about 90 %
+    a quarter of the Stribeck velocity lets the smooth law reach about 89 %
     of ``F_s`` while keeping ``dF_f/dv`` finite for the inverse).
 
     Examples

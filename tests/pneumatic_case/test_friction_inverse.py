@@ -25,10 +25,12 @@ def _hand_friction(y, t):
     F_c, F_s, v_s, v_st = sympy.symbols("F_c F_s v_s v_st")
     v, a = y.diff(t), y.diff(t, 2)
     th = sympy.tanh(v / v_s)
-    g = sympy.exp(-v**2 / v_st**2)
+    ts = sympy.tanh(v / v_st)
+    g = 1 - ts**2  # the Stribeck bell sech^2(v / v_st)
     force = (F_c + (F_s - F_c) * g) * th
-    # d/dv [(F_c + (F_s-F_c) g) th] = (F_s-F_c) g (-2 v / v_st^2) th + (F_c + (F_s-F_c) g) (1 - th^2) / v_s
-    slope = (F_s - F_c) * g * (-2 * v / v_st**2) * th + (F_c + (F_s - F_c) * g) * (1 - th**2) / v_s
+    # d/dv [(F_c + (F_s-F_c) g) th] = (F_s-F_c) g' th + (F_c + (F_s-F_c) g) (1 - th^2) / v_s,
+    # g' = -2 ts (1 - ts^2) / v_st
+    slope = (F_s - F_c) * (-2 * ts * (1 - ts**2) / v_st) * th + (F_c + (F_s - F_c) * g) * (1 - th**2) / v_s
     return force, slope * a
 
 
@@ -40,12 +42,22 @@ def _random_points(rng, n):
                                rng.uniform(-2000, 2000))))
 
 
+_SIGNALS = sympy.symbols("y_ v_ a_ j_ K_ dK_")
+
+
+def _numeric(expr, t, y, K):
+    """Compile *expr* (in y(t), K(t) and their derivatives) to f(point, params)."""
+    yy, v, a, j, KK, dK = _SIGNALS
+    plain = expr.xreplace({y.diff(t, 3): j, y.diff(t, 2): a, y.diff(t): v, K.diff(t): dK})
+    plain = plain.xreplace({y: yy, K: KK})
+    names = sorted(s.name for s in plain.free_symbols - set(_SIGNALS))
+    f = sympy.lambdify(list(_SIGNALS) + [sympy.Symbol(n) for n in names], plain, "math")
+    return lambda point, params: float(f(*(point[k] for k in ("y", "v", "a", "j", "K", "dK")),
+                                         *(params[n] for n in names)))
+
+
 def _at(expr, t, y, K, point, params):
-    derivatives = {y.diff(t, 3): point["j"], y.diff(t, 2): point["a"], y.diff(t): point["v"],
-                   K.diff(t): point["dK"]}
-    values = {sympy.Symbol(k): v for k, v in params.items()}
-    e = expr.subs(derivatives).subs({y: point["y"], K: point["K"]}).subs(values)
-    return float(e)
+    return _numeric(expr, t, y, K)(point, params)
 
 
 @pytest.fixture(scope="module")
@@ -75,12 +87,12 @@ def test_flows_equal_hand_14_15_with_friction_rate(friction_flows, name, index):
     params = CylinderParameters(F_coulomb=25.0, F_static=40.0, v_stribeck=0.01).numeric(
         ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b", "F_ext"))
     rng = np.random.default_rng(18 + index)
-    for point in _random_points(rng, 6):
+    got_f, want_f = _numeric(friction_flows[name], t, y, K), _numeric(hand, t, y, K)
+    for point in _random_points(rng, 20):
         # random friction parameters too, so no coincidence of the defaults hides a term
         params.update(F_c=rng.uniform(5, 40), v_s=rng.uniform(1e-3, 1e-2), v_st=rng.uniform(5e-3, 3e-2))
         params["F_s"] = params["F_c"] + rng.uniform(0, 30)
-        got = _at(friction_flows[name], t, y, K, point, params)
-        want = _at(hand, t, y, K, point, params)
+        got, want = got_f(point, params), want_f(point, params)
         assert got == pytest.approx(want, rel=1e-9, abs=1e-15)
     # and the friction term matters: without it the hand form differs
     frictionless = _at(hand_mass_flows(y, K, t)[index], t, y, K, point, params)
@@ -93,10 +105,11 @@ def test_pressures_equal_hand_7_with_friction():
     hand = hand_pressures(y, K, t, dry_friction=_hand_friction(y, t))
     params = SEAL.numeric(("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b", "F_ext"))
     params.update(smooth_friction_parameters(SEAL))
-    for point in _random_points(np.random.default_rng(7), 4):
-        for name, want in zip(("P_P", "P_N"), hand):
-            assert _at(inv.states[name], t, y, K, point, params) == pytest.approx(
-                _at(want, t, y, K, point, params), rel=1e-10)
+    pairs = [(_numeric(inv.states[name], t, y, K), _numeric(want, t, y, K))
+             for name, want in zip(("P_P", "P_N"), hand)]
+    for point in _random_points(np.random.default_rng(7), 20):
+        for got, want in pairs:
+            assert got(point, params) == pytest.approx(want(point, params), rel=1e-10)
 
 
 def test_friction_parameters_from_the_plant_levels():
@@ -105,3 +118,21 @@ def test_friction_parameters_from_the_plant_levels():
     assert control_model(SEAL, friction="smooth").parameters["F_s"] == 40.0
     with pytest.raises(ModelError, match="v_stribeck"):
         smooth_friction_parameters(CylinderParameters(v_stribeck=0.0))
+
+
+def test_compiled_inverse_finite_at_speed():
+    """The compiled inverse stays finite at any speed (no exp(+v^2) overflow), and at rest a
+    constant stiffness needs no flow; the pressures' net force carries F_f(v) exactly."""
+    from pneumatic_case.feasibility import _numeric_parameters
+
+    values = _numeric_parameters(SEAL) | smooth_friction_parameters(SEAL)
+    f = inverse_model(friction="smooth").to_numpy(parameters=values)
+    g = inverse_model().to_numpy(parameters=_numeric_parameters(SEAL))
+    v = np.array([0.0, 1e-3, 0.01, 0.5, 2.0])
+    args = (np.zeros(5), v, np.zeros(5), np.zeros(5), np.full(5, 2500.0), np.zeros(5))
+    with_friction, without = f(*args), g(*args)
+    assert all(np.all(np.isfinite(with_friction[k])) for k in ("P_P", "P_N", "q_P", "q_N"))
+    # the force balance: S_P P_P - S_N P_N carries the friction
+    force = lambda out: SEAL.S_P * out["P_P"] - SEAL.S_N * out["P_N"]
+    seal = (25.0 + 15.0 * (1 - np.tanh(v / 0.01) ** 2)) * np.tanh(v / 0.0025)
+    np.testing.assert_allclose(force(with_friction) - force(without), seal, rtol=1e-9, atol=1e-9)
