@@ -166,6 +166,8 @@ def controller_to_c(controller, *, prefix=DEFAULT_PREFIX):
     if not (isinstance(prefix, str) and prefix.isidentifier() and prefix.isascii() and len(prefix) <= 32):
         raise CodegenError(f"controller_to_c: prefix must be an ASCII identifier of at most 32 characters "
                            f"(got {prefix!r})")
+    if getattr(controller, "friction_compensation", False) == "smooth":
+        raise CodegenError("controller_to_c: no C export for friction_compensation='smooth' (Coulomb only)")
     p, g, valve, filt = controller.params, controller.gains, controller.valve, controller.velocity
     friction = bool(getattr(controller, "friction_compensation", False))
     table = NameTable(style="c")

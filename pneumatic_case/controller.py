@@ -37,7 +37,7 @@ from bondgraph.exceptions import ModelError
 from inversion import lie_analysis, linearising_law
 from inversion.codegen import compile_scalar_function
 
-from .models import control_model, stiffness_expression
+from .models import FEEDFORWARD_SMOOTHING_RATIO, control_model, smooth_friction_force, smooth_friction_parameters, stiffness_expression
 from .parameters import CylinderParameters
 from .sensors import DerivativeFilter
 from .servovalve import fit_polynomial_model
@@ -91,6 +91,22 @@ def voltage_law():
     """
     _, analysis = voltage_analysis()
     return linearising_law(analysis, [W_Y, W_K])
+
+
+def _smooth_friction_function(params, smoothing_ratio=None):
+    """``(v, a) -> (F_f(v), dF_f/dt = F_f'(v) a)`` of the control model's smooth friction, compiled.
+
+    Examples
+    --------
+    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> F, dF = _smooth_friction_function(CylinderParameters(F_coulomb=25.0, F_static=40.0))(1.0, 0.0)
+    >>> round(F, 9), dF
+    (25.0, 0.0)
+    """
+    v, a = sympy.symbols("v a")
+    force = smooth_friction_force(v).xreplace(
+        {sympy.Symbol(k): value for k, value in smooth_friction_parameters(params, smoothing_ratio).items()})
+    return compile_scalar_function([force, sympy.diff(force, v) * a], [v, a], function_name="smooth_friction")
 
 
 #: Controller laws of :class:`FlatnessController`.
@@ -169,14 +185,30 @@ class FlatnessController:
         inverse model along the desired trajectory, voltages from (16) at the
         desired pressures.
 
+    friction_smoothing : float, optional
+        With ``friction_compensation="smooth"``: the smoothing velocity of the
+        feedforward's friction law as a fraction of ``v_stribeck``
+        (default ``models.FEEDFORWARD_SMOOTHING_RATIO`` = 1.0, i.e. ``v_s = v_st``;
+        the control model's own default is 0.25). Chosen by measurement (plant with a 25 N Coulomb / 40 N
+        static seal, fig7): at 0.25 the steep rate ``F_f'(v_d) a_d`` at the
+        start and end of each move saturates the valves for 60 ms and the
+        error reaches 2.30 mm; at 1.0 no saturation and 0.54 mm.
     route : {"flows", "voltages"}
         ``"flows"``: the law decouples in the mass flows, and (16) is
         inverted for the voltages (two steps).  ``"voltages"``: the law is
         derived with the servovalves as modulated resistors and gives the
         voltages directly (one step); of the two branches of ``psi`` the
         one whose voltage has its sign is kept.
-    friction_compensation : bool, optional
-        Add the nominal Coulomb friction ``F_coulomb tanh(v_d / v_stribeck)``
+    friction_compensation : bool or "smooth", optional
+        ``"smooth"``: the friction of the control model with its smooth
+        Coulomb/Stribeck element (:func:`pneumatic_case.models.smooth_friction_force`,
+        levels ``F_coulomb``, ``F_static`` of *params*) along the desired
+        velocity, ``F_f(v_d)`` added to the force and ``F_f'(v_d) a_d`` to its
+        rate, the terms the inverse with friction carries
+        (``inverse_model(friction="smooth")``, used as the feedforward when
+        ``feedback=False``); so the static peak is commanded as the move
+        starts (breakaway); its tanh velocity is ``friction_smoothing *
+        v_stribeck``. ``True``: add the nominal Coulomb friction ``F_coulomb tanh(v_d / v_stribeck)``
         along the desired velocity to the acceleration the pressures must
         produce (and its rate to the jerk); default: on for the improved law
         only. Measured on the default fair plant (fig7 / fig8): the improved
@@ -198,7 +230,8 @@ class FlatnessController:
     """
 
     def __init__(self, scenario, params=None, *, law="paper", gains=None, valve_model=None, derivative_cutoff=60.0,
-                 feedback=True, friction_compensation=None, route="flows"):
+                 feedback=True, friction_compensation=None, route="flows",
+                 friction_smoothing=FEEDFORWARD_SMOOTHING_RATIO):
         if route not in ROUTES:
             raise ModelError(f"FlatnessController route must be one of {', '.join(ROUTES)} (got {route!r})")
         self.route = route
@@ -225,7 +258,14 @@ class FlatnessController:
         self.feedback = feedback
         if friction_compensation is None:
             friction_compensation = law == "improved"
-        self.friction_compensation = bool(friction_compensation)
+        if friction_compensation not in (True, False, "smooth"):
+            raise ModelError(f"FlatnessController friction_compensation must be True, False or 'smooth' "
+                             f"(got {friction_compensation!r})")
+        self.friction_compensation = friction_compensation if friction_compensation == "smooth" else bool(
+            friction_compensation)
+        self.friction_smoothing = float(friction_smoothing)
+        self._smooth_friction = (_smooth_friction_function(p, self.friction_smoothing)
+                                 if friction_compensation == "smooth" else None)
         eqs, analysis = control_analysis()
         law_exprs = flatness_law()
         pvals = {sympy.Symbol(k): v for k, v in eqs.graph.parameters.items() if v is not None}
@@ -277,8 +317,12 @@ class FlatnessController:
         if not feedback:
             from .inversion_study import inverse_model
 
-            self._feedforward = inverse_model().to_numpy(parameters={k: float(getattr(p, k)) for k in (
-                "S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b")} | {"F_ext": float(p.F_ext)})
+            values = {k: float(getattr(p, k)) for k in ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M",
+                                                        "b")} | {"F_ext": float(p.F_ext)}
+            if self._smooth_friction is not None:
+                values |= smooth_friction_parameters(p, self.friction_smoothing)
+            self._feedforward = inverse_model(friction="smooth" if self._smooth_friction else None).to_numpy(
+                parameters=values)
 
     def _one_step(self, args, w_y, w_K):
         """Voltages from the law in the voltages; per valve, the branch of psi consistent with the sign."""
@@ -320,7 +364,12 @@ class FlatnessController:
         g = self.gains
         e_y, e_K = y - d["y"], K - d["K"]
         w_K = d["dK"] - g["lambda_K"] * e_K
-        if self.friction_compensation:
+        if self._smooth_friction is not None:
+            # the control model's smooth Coulomb/Stribeck friction along the desired motion
+            F_hat, dF_hat = self._smooth_friction(d["v"], d["a"])
+            a = a - F_hat / p.M
+            w_y_ff = d["j"] + dF_hat / p.M
+        elif self.friction_compensation:
             # Coulomb level of the nominal friction along the desired velocity, smoothed over the
             # Stribeck velocity: the acceleration the pressures must give is a_d + F_hat / M
             v0 = p.v_stribeck if p.v_stribeck > 0 else 0.01

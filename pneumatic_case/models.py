@@ -64,6 +64,10 @@ FRICTION_PARAMETERS = ("F_c", "F_s", "v_s", "v_st")
 FRICTION_CHOICES = (None, "smooth")
 #: The smooth law's tanh velocity ``v_s`` as a fraction of the Stribeck velocity ``v_st``.
 SMOOTHING_RATIO = 0.25
+#: The smoothing ratio of the controller's friction feedforward and of the sizing with friction
+#: (``v_s = v_st``): measured in closed loop, 0.25 saturates the valves at each start and stop
+#: of a move through the steep rate ``F_f'(v_d) a_d``, 1.0 does not (benchmarks/friction_breakaway.py).
+FEEDFORWARD_SMOOTHING_RATIO = 1.0
 
 _V_P = "(V_Pd + S_P*(l/2 + y))"
 _V_N = "(V_Nd + S_N*(l/2 - y))"
@@ -113,13 +117,14 @@ def smooth_friction_force(v):
     return (F_c + (F_s - F_c) * bell) * sympy.tanh(v / v_s)
 
 
-def smooth_friction_parameters(params=None):
+def smooth_friction_parameters(params=None, smoothing_ratio=None):
     """Values of ``F_c, F_s, v_s, v_st`` from a CylinderParameters (the plant's friction levels).
 
     ``F_c = F_coulomb``, ``F_s = F_static``, ``v_st = v_stribeck`` and the
     smoothing velocity ``v_s = SMOOTHING_RATIO * v_stribeck`` (an assumption:
     a quarter of the Stribeck velocity lets the smooth law reach about 89 %
-    of ``F_s`` while keeping ``dF_f/dv`` finite for the inverse).
+    of ``F_s`` while keeping ``dF_f/dv`` finite for the inverse); *smoothing_ratio*
+    overrides ``SMOOTHING_RATIO``.
 
     Examples
     --------
@@ -130,7 +135,10 @@ def smooth_friction_parameters(params=None):
     p = params if params is not None else CylinderParameters()
     if not p.v_stribeck > 0:
         raise ModelError(f"smooth friction needs v_stribeck > 0 (got {p.v_stribeck!r})")
-    return {"F_c": float(p.F_coulomb), "F_s": float(p.F_static), "v_s": SMOOTHING_RATIO * float(p.v_stribeck),
+    ratio = SMOOTHING_RATIO if smoothing_ratio is None else float(smoothing_ratio)
+    if not ratio > 0:
+        raise ModelError(f"smooth friction needs smoothing_ratio > 0 (got {smoothing_ratio!r})")
+    return {"F_c": float(p.F_coulomb), "F_s": float(p.F_static), "v_s": ratio * float(p.v_stribeck),
             "v_st": float(p.v_stribeck)}
 
 

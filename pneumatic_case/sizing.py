@@ -66,6 +66,7 @@ from inversion.trajectories import rest_to_rest_coefficients
 
 from .feasibility import _numeric_parameters
 from .inversion_study import inverse_model
+from .models import FEEDFORWARD_SMOOTHING_RATIO, smooth_friction_parameters
 from .parameters import CylinderParameters
 from .servovalve import fit_polynomial_model, static_flows
 from .sweeps import run_sweep
@@ -182,9 +183,9 @@ def move_signals(durations, *, y_low=-0.15, y_high=0.15, samples=SAMPLES_PER_MOV
 
 
 @functools.lru_cache(maxsize=32)
-def _compiled_inverse(numeric_items):
+def _compiled_inverse(numeric_items, friction=None):
     """The vectorised inverse with these parameters bound (cached per process)."""
-    return inverse_model().to_numpy(parameters=dict(numeric_items))
+    return inverse_model(friction=friction).to_numpy(parameters=dict(numeric_items))
 
 
 @functools.lru_cache(maxsize=64)
@@ -208,9 +209,12 @@ def _utilisation(q, high, low):
     return use.max(axis=-1)
 
 
-def _required(params, durations, stiffness, samples, y_low, y_high):
+def _required(params, durations, stiffness, samples, y_low, y_high, friction=False, smoothing=None):
     d = move_signals(durations, y_low=y_low, y_high=y_high, samples=samples)
-    f = _compiled_inverse(tuple(sorted(_numeric_parameters(params).items())))
+    values = _numeric_parameters(params)
+    if friction:
+        values |= smooth_friction_parameters(params, smoothing)
+    f = _compiled_inverse(tuple(sorted(values.items())), "smooth" if friction else None)
     K = np.full_like(d["y"], float(stiffness))
     out = f(d["y"], d["v"], d["a"], d["j"], K, np.zeros_like(K))
     shape = d["y"].shape
@@ -298,7 +302,8 @@ class CylinderSizing:
 
 
 def size_cylinder(bore, rod, durations, capacities=DEFAULT_CAPACITIES, *, stiffness=2500.0, base=None,
-                  samples=SAMPLES_PER_MOVE, y_low=-0.15, y_high=0.15):
+                  samples=SAMPLES_PER_MOVE, y_low=-0.15, y_high=0.15, friction=False,
+                  friction_smoothing=FEEDFORWARD_SMOOTHING_RATIO):
     """Requirements of one cylinder over grids of move durations and valve sizes (one sweep task).
 
     Parameters
@@ -317,6 +322,16 @@ def size_cylinder(bore, rod, durations, capacities=DEFAULT_CAPACITIES, *, stiffn
         Samples per move.
     y_low, y_high : float, optional
         Rest positions of the move (m).
+    friction : bool, optional
+        True sizes with the friction margin: the inverse of the control model
+        with its smooth Coulomb/Stribeck friction (``inverse_model(friction=
+        "smooth")``, levels ``F_coulomb``, ``F_static`` of *base*), so the
+        pressures carry ``F_f(v)`` and the flows ``dF_f/dt``. Default False:
+        no dry friction (today's sizing).
+    friction_smoothing : float, optional
+        Smoothing velocity of the friction law over ``v_stribeck``; default
+        the controller's feedforward's (``models.FEEDFORWARD_SMOOTHING_RATIO``),
+        since the flows ``dF_f/dt`` demands are those the controller commands.
 
     Returns
     -------
@@ -341,7 +356,7 @@ def size_cylinder(bore, rod, durations, capacities=DEFAULT_CAPACITIES, *, stiffn
         k: v for k, v in base.as_dict().items() if k not in ("bore", "rod_diameter", "S_P", "S_N")})
     T = _positive_sequence("durations", durations)
     Q = _positive_sequence("capacities", capacities)
-    req = _required(params, T, stiffness, samples, y_low, y_high)
+    req = _required(params, T, stiffness, samples, y_low, y_high, bool(friction), friction_smoothing)
     P_all = np.concatenate([req["P_P"], req["P_N"]], axis=1)
     pressure_range = np.stack([P_all.min(axis=1), P_all.max(axis=1)], axis=1)
     pressure_ok = (pressure_range[:, 0] >= params.P_E) & (pressure_range[:, 1] <= params.P_S)
@@ -381,7 +396,7 @@ def size_cylinder(bore, rod, durations, capacities=DEFAULT_CAPACITIES, *, stiffn
 
 
 def fastest_move(bore, rod, q_max, *, stiffness=2500.0, base=None, low=0.05, high=10.0, tolerance=1e-3,
-                 samples=SAMPLES_PER_MOVE):
+                 samples=SAMPLES_PER_MOVE, friction=False):
     """Shortest feasible move duration for one cylinder and valve, by bisection on ``T``.
 
     Parameters
@@ -394,6 +409,8 @@ def fastest_move(bore, rod, q_max, *, stiffness=2500.0, base=None, low=0.05, hig
         Bracket (s); *high* must be feasible.
     tolerance : float, optional
         Relative width of the final bracket.
+    friction : bool, optional
+        With the friction margin, as for :func:`size_cylinder`.
 
     Returns
     -------
@@ -408,7 +425,8 @@ def fastest_move(bore, rod, q_max, *, stiffness=2500.0, base=None, low=0.05, hig
     True
     """
     def ok(T):
-        row = size_cylinder(bore, rod, (T,), (q_max,), stiffness=stiffness, base=base, samples=samples)
+        row = size_cylinder(bore, rod, (T,), (q_max,), stiffness=stiffness, base=base, samples=samples,
+                            friction=friction)
         return bool(row.pressure_ok[0] and row.q_max_min[0] <= q_max)
 
     if not ok(high):

@@ -136,3 +136,71 @@ def test_compiled_inverse_finite_at_speed():
     force = lambda out: SEAL.S_P * out["P_P"] - SEAL.S_N * out["P_N"]
     seal = (25.0 + 15.0 * (1 - np.tanh(v / 0.01) ** 2)) * np.tanh(v / 0.0025)
     np.testing.assert_allclose(force(with_friction) - force(without), seal, rtol=1e-9, atol=1e-9)
+
+
+# -- the controller's friction feedforward -------------------------------------------------------
+
+def test_feedforward_friction_matches_hand_law_and_its_derivative():
+    from pneumatic_case.controller import _smooth_friction_function
+
+    f = _smooth_friction_function(SEAL, 1.0)
+    v_s = v_st = 0.01
+    hand = lambda v: (25.0 + 15.0 * (1 - math.tanh(v / v_st) ** 2)) * math.tanh(v / v_s)
+    for v, a in ((-0.2, 1.5), (-3e-3, -2.0), (0.0, 4.0), (2e-3, 0.7), (0.3, -1.0)):
+        F, dF = f(v, a)
+        assert F == pytest.approx(hand(v), rel=1e-12, abs=1e-12)
+        h = 1e-7
+        assert dF == pytest.approx((hand(v + h) - hand(v - h)) / (2 * h) * a, rel=1e-6, abs=1e-6)
+
+
+def test_smooth_feedforward_in_closed_loop_cuts_breakaway_saturation():
+    """Seal 25 N / 40 N in the plant, fig7's first breakaway (0.5 s): today's improved law
+    (10 N Coulomb feedforward) saturates a valve, the smooth feedforward does not."""
+    from pneumatic_case.controller import FlatnessController
+    from pneumatic_case.plant import PlantParameters
+    from pneumatic_case.scenarios import figure7
+    from pneumatic_case.simulation import simulate
+
+    scenario, plant = figure7(), PlantParameters(cylinder=SEAL)
+
+    def saturated_samples(params, **options):
+        controller = FlatnessController(scenario, params, law="improved", **options)
+        run = simulate(scenario, params=params, plant_params=plant, controller=controller, duration=0.75,
+                       seed=0, start_on_desired=True)
+        u = np.maximum(np.abs(run["u_P"]), np.abs(run["u_N"]))
+        return int(np.count_nonzero(u >= 10.0 * (1 - 1e-9))), float(np.abs(run["e_y"]).max())
+
+    before, _ = saturated_samples(CylinderParameters())
+    after, error = saturated_samples(SEAL, friction_compensation="smooth")
+    assert before > 0 and after == 0  # measured: 4 samples at +-10 V before, none after
+    assert error < 2.5e-3
+
+
+def test_open_loop_feedforward_uses_the_inverse_with_friction():
+    from pneumatic_case.controller import FlatnessController
+    from pneumatic_case.scenarios import figure7
+
+    sc = figure7()
+    d = {"y": 0.0, "v": 0.2, "a": 0.0, "j": 0.0, "K": 2500.0, "dK": 0.0}
+    plain = FlatnessController(sc, SEAL, feedback=False, friction_compensation=False)
+    smooth = FlatnessController(sc, SEAL, feedback=False, friction_compensation="smooth")
+    (_, _, a), (_, _, b) = plain(d, 0.0, 0.0, 0.0), smooth(d, 0.0, 0.0, 0.0)
+    assert b["q_P"] > a["q_P"]  # pushing against 25 N needs more inflow to chamber P while moving out
+    with pytest.raises(ModelError, match="friction_compensation"):
+        FlatnessController(sc, SEAL, friction_compensation="lugre")
+
+
+# -- sizing with the friction margin ------------------------------------------------------------
+
+def test_sizing_with_friction_margin():
+    from pneumatic_case.sizing import size_cylinder
+
+    durations = (0.8, 1.0, 1.5)
+    frictionless = CylinderParameters(F_coulomb=0.0, F_static=0.0)
+    plain = size_cylinder(0.032, 0.012, durations, (12e-3,), base=SEAL)
+    zero = size_cylinder(0.032, 0.012, durations, (12e-3,), base=frictionless, friction=True)
+    np.testing.assert_allclose(zero.q_max_min, plain.q_max_min, rtol=1e-12)  # no friction, no margin
+    seal = size_cylinder(0.032, 0.012, durations, (12e-3,), base=SEAL, friction=True)
+    assert np.all(seal.q_max_min > 1.2 * plain.q_max_min)
+    assert seal.pressure_range[-1, 0] < plain.pressure_range[-1, 0] < plain.pressure_range[-1, 1] < \
+        seal.pressure_range[-1, 1]
