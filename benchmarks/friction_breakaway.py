@@ -15,7 +15,9 @@ on the scenarios of figures 7 and 8. Four controllers:
 Printed per run: max position error (mm), max stiffness error (N/m), time
 with a valve at +-10 V over the whole run and within the breakaway windows
 (the first 0.25 s of each move: 0.5-0.75 s and 2.5-2.75 s), and max |u|
-there. Run: ``PYTHONPATH=. python benchmarks/friction_breakaway.py``
+there. Then the sizing with and without the friction margin
+(``size_cylinder(..., friction=True)``): fastest move and smallest valve of
+the 32 mm cylinder. Run: ``PYTHONPATH=. python benchmarks/friction_breakaway.py``
 (about a minute on one core; ``--duration`` shortens the runs).
 """
 
@@ -49,6 +51,7 @@ def main(argv=None):
     parser.add_argument("--duration", type=float, default=None, help="run length (s), default the scenario's")
     parser.add_argument("--coulomb", type=float, default=25.0)
     parser.add_argument("--static", type=float, default=40.0)
+    parser.add_argument("--sizing-only", action="store_true", help="skip the closed-loop runs")
     args = parser.parse_args(argv)
     seal = CylinderParameters(F_coulomb=args.coulomb, F_static=args.static)
     plant = PlantParameters(cylinder=seal)
@@ -59,7 +62,7 @@ def main(argv=None):
     print(f"plant seal: Coulomb {args.coulomb:g} N, static {args.static:g} N; improved law, start on desired")
     print(f"{'scenario':8} {'controller':14} {'max e_y mm':>10} {'max e_K':>8} {'sat s':>6} "
           f"{'break sat s':>11} {'break max|u|':>12}")
-    for scenario in (figure7(), figure8()):
+    for scenario in (() if args.sizing_only else (figure7(), figure8())):
         for label, params, options in variants:
             controller = FlatnessController(scenario, params, law="improved", **options)
             run = simulate(scenario, params=params, plant_params=plant, controller=controller,
@@ -68,6 +71,22 @@ def main(argv=None):
             print(f"{scenario.name:8} {label:14} {m['max_position_error_m'] * 1e3:10.2f} "
                   f"{m['max_stiffness_error_N_per_m']:8.1f} {b['saturated_s']:6.3f} "
                   f"{b['breakaway_saturated_s']:11.3f} {b['breakaway_max_u_V']:12.2f}", flush=True)
+    print_sizing(seal)
+
+
+def print_sizing(seal):
+    """Fastest move and smallest valve of the 32 mm cylinder, with and without the friction margin."""
+    from pneumatic_case.sizing import fastest_move, size_cylinder
+
+    print("sizing, 32 mm bore / 12 mm rod, K_d 2500 N/m:")
+    print(f"{'friction levels':16} {'margin':6} {'fastest 12 g/s':>14} {'fastest 5 g/s':>13} {'q_max for 1 s':>13}")
+    for label, base in (("nominal", CylinderParameters()), ("seal", seal)):
+        levels = f"{label} {base.F_coulomb:g}/{base.F_static:g} N"
+        for friction in (False, True):
+            fast = [fastest_move(0.032, 0.012, q, base=base, friction=friction) for q in (12e-3, 5e-3)]
+            q_min = size_cylinder(0.032, 0.012, (1.0,), (12e-3,), base=base, friction=friction).q_max_min[0]
+            print(f"{levels:16} {'yes' if friction else 'no':6} {fast[0]:12.3f} s {fast[1]:11.3f} s "
+                  f"{q_min * 1e3:9.2f} g/s")
 
 
 if __name__ == "__main__":

@@ -30,8 +30,12 @@ of valve sizes is still evaluated explicitly, with a model (16) fitted to
 each valve (:attr:`CylinderSizing.feasible`); the tests check that both
 routes agree.
 
-Assumptions (those of the control model): no dry friction (it shifts the
-required pressures by about ``F_f / S``, 0.2 bar at 15 N on a 32 mm bore),
+Assumptions (those of the control model): no dry friction by default (it
+shifts the required pressures by about ``F_f / S``, 0.2 bar at 15 N on a
+32 mm bore; ``friction=True`` sizes with the control model's smooth
+friction instead: with a 25 N / 40 N seal the fastest move of the
+32 mm cylinder with a 12 g/s valve goes from 0.63 s to 0.82 s,
+``benchmarks/friction_breakaway.py``),
 gas at ``T_S``, dead volumes and load (17 kg, 70 N s/m) the same for every
 bore, rod diameters of the ISO cylinder series.
 
