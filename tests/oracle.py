@@ -261,6 +261,12 @@ def linear_formulation(bg):
     for el in elements:
         name, kind = el.name, el.kind
         attached = bg.bonds_of(name)
+        if kind == "RField":
+            # one linear equation per law, in each port's power-in variables (e, +-f)
+            for row in _field_law_rows(el, bg):
+                equation([(e(b) if var == "e" else f(b), c * (1.0 if var == "e" else into(b, name)))
+                          for (port, var), c in row.items() for b in attached if b.port_at(name) == port])
+            continue
         if kind not in LINEAR_KINDS:
             raise OracleError(f"element '{name}': type {kind} is outside the linear formulation")
         if kind in ("0", "1"):
@@ -318,6 +324,31 @@ def linear_formulation(bg):
         tuple(b.name for b in bonds), tuple(states), tuple(inputs), tuple(outputs), E,
         np.array(F_rows).reshape(n_z, len(states)), np.array(G_rows).reshape(n_z, len(inputs)), R, H,
     )
+
+
+def _field_law_rows(field, bg):
+    """The laws of a linear R field as coefficients: one dict ``(port, "e" or "f") -> number`` per law.
+
+    Each law ``lhs = rhs`` is read as ``lhs - rhs = 0`` in the local
+    variables ``e_<port>``, ``f_<port>`` (parameters at their values); it
+    must be linear and homogeneous in them, else :class:`OracleError`.
+    """
+    values = {sympy.Symbol(k): sympy.Float(v) for k, v in bg.parameters.items() if v is not None}
+    local = {sympy.Symbol(f"{var}_{port}"): (port, var) for port in field.ports for var in ("e", "f")}
+    rows = []
+    for lhs, rhs in field.laws.items():
+        residual = (sympy.Symbol(lhs) - rhs).xreplace(values)
+        row = {}
+        for sym, key in local.items():
+            c = sympy.diff(residual, sym)
+            if c.free_symbols:
+                raise OracleError(f"element '{field.name}': law for {lhs} is not linear with numeric coefficients")
+            if c != 0:
+                row[key] = float(c)
+        if residual.xreplace({sym: 0 for sym in local}) != 0:
+            raise OracleError(f"element '{field.name}': law for {lhs} is not homogeneous")
+        rows.append(row)
+    return rows
 
 
 # ---------------------------------------------------------------- random models
@@ -712,3 +743,80 @@ def invariant_zeros(formulation, inputs, outputs):
     alpha, beta = scipy.linalg.eig(P0, B, right=False, homogeneous_eigvals=True)
     finite = np.abs(beta) > 1e-9 * np.abs(alpha)
     return alpha[finite] / beta[finite]
+
+
+# ---------------------------------------------------------------- fields on the path
+
+
+def _path_junction_bonds(bg, source, detector):
+    """Bonds joining two junctions on a shortest element path from *source* to *detector*."""
+    import networkx as nx
+
+    junction = {n for n, el in bg.elements.items() if el.kind in ("0", "1")}
+    try:
+        nodes = nx.shortest_path(bg.graph.to_undirected(as_view=True), source, detector)
+    except nx.NetworkXNoPath:
+        return []
+    pairs = {frozenset(p) for p in zip(nodes, nodes[1:]) if set(p) <= junction}
+    return [b for b in bg.bonds.values() if frozenset((b.tail, b.head)) in pairs]
+
+
+@st.composite
+def linear_models_with_fields(draw, *, max_storage=8, n_sources=(1, 1), n_detectors=(1, 1)):
+    """Random linear models with an R field (a pipe, a leaky line) on the path of the first source.
+
+    A model of :func:`linear_models` has one bond between two junctions on
+    the path from its first source to its first detector replaced by a
+    linear R field: each port imposes what its junction leaves free (a flow
+    on a 0-junction, an effort on a 1-junction) as a combination, with
+    random coefficients, of what both ports receive (a hybrid conductance /
+    impedance matrix, not symmetric); in some draws a third port leaks to a
+    compliance off the path (zero dynamics).  Bond directions and which
+    port meets which junction are random.  Draws whose forward causality
+    conflicts are rejected.
+
+    Returns
+    -------
+    DrawnModel
+    """
+    from hypothesis import assume
+
+    from bondgraph import RField, assign_causality
+    from bondgraph.exceptions import CausalityError
+
+    drawn = draw(linear_models(max_storage=max_storage, n_sources=n_sources, n_detectors=n_detectors))
+    bg = drawn.bg
+    candidates = _path_junction_bonds(bg, drawn.sources[0], drawn.detectors[0])
+    assume(candidates)
+    bond = draw(st.sampled_from(candidates))
+    bg.remove(bond.name)
+    first, second = (bond.tail, bond.head) if draw(st.booleans()) else (bond.head, bond.tail)
+    ends = [(first, "a"), (second, "b")]
+    if draw(st.integers(0, 2)) == 0:
+        bg.add(make_element("0", "Zleak"), make_element("C", "Cleak"))
+        bg.add_parameter("Cleak", draw(_VALUE))
+        bg.connect("Zleak", "Cleak")
+        ends.append(("Zleak", "c"))
+    kind = {n: el.kind for n, el in bg.elements.items()}
+    imposed = {port: ("f" if kind[j] == "0" else "e") for j, port in ends}
+    laws = {}
+    for j, port in ends:
+        out, terms = imposed[port], []
+        for _, other in ends:
+            received = "e" if imposed[other] == "f" else "f"
+            name = f"g_{port}{other}"
+            value = draw(_VALUE) * (1 if other == port or draw(st.booleans()) else -1)
+            bg.add_parameter(name, value)
+            terms.append(f"{name}*{received}_{other}")
+        laws[f"{out}_{port}"] = " + ".join(terms)
+    bg.add(RField("pipe", ports=[p for _, p in ends], laws=laws))
+    for j, port in ends:
+        if draw(st.booleans()):
+            bg.connect(j, "pipe", head_port=port)
+        else:
+            bg.connect("pipe", j, tail_port=port)
+    try:
+        assign_causality(bg)
+    except CausalityError:
+        assume(False)
+    return DrawnModel(bg, drawn.sources, drawn.detectors, distance=drawn.distance)

@@ -916,3 +916,76 @@ def test_the_checks_see_a_wrong_model():
         assert_close(InverseTransfer(wrong, ["F"]).transfer(s), 1 / oracle.transfer(s, ["F"], ["v"]), "inverse")
     with pytest.raises(AssertionError, match="G"):
         assert_close(StateSpace(other, ["F"], ["v"]).transfer(s), oracle.transfer(s, ["F"], ["v"]), "G")
+
+
+# ------------------------------------------------------------------ R fields on the path (issue 15, section 3)
+
+
+def check_field_cases(drawn, square, outcomes):
+    """Every square choice of a model with an R field: an inverse matching G(s)^-1, or det G = 0; no refusal."""
+    bg = drawn.bg
+    note_model(bg)
+    oracle = linear_formulation(bg)
+    for us, ys, inv in inverse_cases(drawn, square):
+        if isinstance(inv, InversionError):
+            raise AssertionError(f"invert() refused {us} -> {ys}: {inv}")
+        if inv is None:
+            G = oracle.transfer(frequencies(7, 1)[0], us, ys)
+            scale = np.prod(np.abs(oracle.response(frequencies(7, 1)[0], us)).max(axis=0))
+            assert abs(np.linalg.det(G)) <= 1e-9 * scale, f"{us} -> {ys} said not invertible, det G = {np.linalg.det(G)}"
+            outcomes["not invertible"] += 1
+            continue
+        others = [x for x in drawn.sources if x not in us]
+        assert_inverse_agrees(inv, us, others, seed=len(bg.bonds))
+        outcomes["compared"] += 1
+        outcomes["through the field"] += bool(inv.bicausal.graph.element("pipe").bicausal_ports)
+    outcomes["models"] += 1
+
+
+def test_the_oracle_takes_a_linear_r_field():
+    """``Se P -> pipe -> 0 (C A, R Rd, De p)``: p/P = g/(g + 1/Rd + A s), either bond direction."""
+    bg = BondGraph("pipe", parameters={"g": 2.0, "A": 1.3, "Rd": 0.9})
+    from bondgraph import RField
+
+    bg.add(Se("P"), RField("pipe", ports=["a", "b"], laws={"f_a": "g*(e_a - e_b)", "f_b": "g*(e_b - e_a)"}),
+           ZeroJunction("J"), C("A"), R("Rd"), De("p"))
+    bg.connect("P", "pipe", head_port="a")
+    bg.connect("pipe", "J", tail_port="b")
+    for x in ("A", "Rd", "p"):
+        bg.connect("J", x)
+    for s in frequencies(13):
+        assert linear_formulation(bg).transfer(s, ["P"], ["p"])[0, 0] == pytest.approx(
+            2.0 / (2.0 + 1 / 0.9 + 1.3 * s), rel=1e-12)
+    bg.replace("pipe", RField("pipe", ports=["a", "b"], laws={"f_a": "g*(e_a - e_b)**2", "f_b": "g*e_b"}))
+    with pytest.raises(OracleError, match="pipe"):
+        linear_formulation(bg)
+
+
+def test_siso_inverses_through_an_r_field_on_the_path_match_the_oracle():
+    from .oracle import linear_models_with_fields
+
+    outcomes = collections.Counter()
+
+    @property_settings(20)
+    @given(drawn=linear_models_with_fields(max_storage=6))
+    def run(drawn):
+        check_field_cases(drawn, 1, outcomes)
+
+    run()
+    assert outcomes["compared"] >= outcomes["models"] >= 10, outcomes
+    assert outcomes["through the field"] >= 0.8 * outcomes["compared"], outcomes
+
+
+def test_mimo_inverses_through_an_r_field_on_the_path_match_the_oracle():
+    from .oracle import linear_models_with_fields
+
+    outcomes = collections.Counter()
+
+    @property_settings(10)
+    @given(drawn=linear_models_with_fields(max_storage=6, n_sources=(2, 2), n_detectors=(2, 2)))
+    def run(drawn):
+        check_field_cases(drawn, 2, outcomes)
+
+    run()
+    assert outcomes["compared"] >= 0.5 * outcomes["models"], outcomes
+    assert outcomes["through the field"] >= 0.5 * outcomes["compared"], outcomes
