@@ -51,7 +51,8 @@ from .elements import ELEMENT_TYPES
 from .exceptions import ExpressionError, ModelError
 
 __all__ = [
-    "SEPARATOR", "MAX_COMPONENT_DEPTH", "MAX_INSTANCES", "ComponentError", "Instance",
+    "SEPARATOR", "MAX_COMPONENT_DEPTH", "MAX_INSTANCES", "MAX_COMPONENT_BYTES",
+    "MAX_COMPONENT_ELEMENTS", "ComponentError", "Instance",
     "add_instance", "flat_name", "path_of", "part_problems",
 ]
 
@@ -61,6 +62,12 @@ SEPARATOR = "__"
 MAX_COMPONENT_DEPTH = 8
 #: Most instances in one flattened model, counting nested ones.
 MAX_INSTANCES = 20_000
+#: Most elements made by flattening while one model file is read, counting
+#: the instances inside parts (each part file is read and flattened once).
+MAX_COMPONENT_ELEMENTS = 40_000
+#: Most bytes of component files read for one model (each file is read once,
+#: and each is also bounded like any model file).
+MAX_COMPONENT_BYTES = 8_000_000
 
 _INSTANCE_RE = re.compile(r"^[A-Za-z](?:[A-Za-z0-9]|_(?!_))*$")
 
@@ -100,6 +107,7 @@ class Instance:
         self.bonds = {}
         self.parameter_names = {}
         self.ports = {}
+        self.port_domains = {}
 
     def __repr__(self):
         return f"<Instance {self.name!r} of {self.part.name!r}: ports {', '.join(self.ports) or 'none'}>"
@@ -213,26 +221,28 @@ def _override(name, key, value, outer):
     return expr
 
 
-def _renamer(prefix, mapping):
-    names = {str(k): v for k, v in mapping.items()}
+_FILE_KEYS = {}
 
+
+def _copy_element(element, new_name, prefix, mapping, names):
+    """*element* under *new_name* with every global name of its laws renamed.
+
+    *mapping* maps global symbols to their flat symbol or override
+    expression, *names* global names to flat names (one table per instance).
+    """
     def rename_name(text):
-        value = names.get(text)
-        return value.name if isinstance(value, sympy.Symbol) else prefix + text
+        return names.get(text, prefix + text)
 
     def rename(value):
         if isinstance(value, sympy.Basic):
             return value.xreplace(mapping)
         return value
 
-    return rename, rename_name
-
-
-def _copy_element(element, new_name, prefix, mapping):
-    """*element* under *new_name* with every global name of its laws renamed."""
-    rename, rename_name = _renamer(prefix, mapping)
     attributes = dict(element.attributes())
-    keys = type(element).file_keys() or ()
+    cls = type(element)
+    if cls not in _FILE_KEYS:
+        _FILE_KEYS[cls] = cls.file_keys() or ()
+    keys = _FILE_KEYS[cls]
     if ("parameter" in keys and "law" not in attributes
             and isinstance(getattr(element, "parameter", None), sympy.Basic)):
         attributes["parameter"] = element.parameter
@@ -314,7 +324,8 @@ def add_instance(bg, name, part, parameters=None, *, source=None):
     if clash:
         raise ComponentError(f"instance '{name}': name(s) {', '.join(clash[:5])} already used in "
                              f"model '{bg.name}'")
-    copies = [_copy_element(e, prefix + e.name, prefix, mapping) for e in part]
+    names = {str(k): v.name for k, v in mapping.items() if isinstance(v, sympy.Symbol)}
+    copies = [_copy_element(e, prefix + e.name, prefix, mapping, names) for e in part]
     instance = Instance(name, part.copy(), {k: given[k] if isinstance(given[k], sympy.Basic)
                                             else overrides[k] for k in given}, source)
     for fname in sorted(part.functions - bg.functions):
@@ -332,10 +343,11 @@ def add_instance(bg, name, part, parameters=None, *, source=None):
                          flow_to=prefix + bond.flow_to if bond.flow_to else None)
         instance.bonds[new.name] = new
     instance.ports = {port: prefix + inner for port, inner in part.ports.items()}
-    units = getattr(part, "units", {})
-    for key, unit in units.items():
-        if prefix + key in bg.parameters:
-            bg.units[prefix + key] = unit
+    instance.port_domains = dict(part.port_domains)
+    for key, unit in part.units.items():
+        target = mapping.get(sympy.Symbol(key))
+        if isinstance(target, sympy.Symbol):
+            bg.units[target.name] = unit
     bg.instances[name] = instance
     return instance
 
@@ -380,6 +392,7 @@ class _Layout:
         self.first = {}             # first flat element of an instance -> LayoutEntry
         self.without_elements = []  # LayoutEntry of instances without elements
         self.inner_parameters = set()
+        self.inner_names = set()     # every global name an instance brought (units stay with it)
         self.inner_bonds = set()
         self.ports = {}             # flat element -> "instance.port"
 
@@ -438,6 +451,7 @@ def composite_layout(bg, sources=None):
                 overrides[key] = value
         entry = LayoutEntry(instance.name, source[0], source[1], overrides)
         layout.inner_parameters.update(instance.parameter_names)
+        layout.inner_names |= flat_names(instance.name, instance.part)
         layout.inner_bonds.update(instance.bonds)
         for name in instance.elements:
             layout.owner[name] = instance.name

@@ -96,6 +96,11 @@ def _check_name(name, what="element"):
             f"{what} name {shown} is not valid: use ASCII letters, digits and '_', "
             "starting with a letter"
         )
+    from .expressions import reserved_name_problem
+
+    problem = reserved_name_problem(name, what)
+    if problem is not None:
+        raise ModelError(problem)
     return name
 
 
@@ -743,19 +748,21 @@ class DeDf(Element):
         return source.value.xreplace(source._local_map(ports)) - p.variable(source.imposes), None
 
     def relations(self, ports):
-        from .relations import Relation, solve_one
+        from .relations import Relation, solve_with_condition
 
         (p,) = ports
         out = [Relation(sympy.Symbol(f"e_{self.name}"), p.effort, "alg", self.name),
                Relation(sympy.Symbol(f"f_{self.name}"), p.flow, "alg", self.name)]
         if self.signal is not None:
             u = sympy.Symbol(self.signal)
+            condition = None
             if self.original.value == u:
                 value = p.variable(self.original.imposes)
             else:
                 residual, _ = self.signal_equation(ports)
-                value = solve_one(residual, u, f"element '{self.name}' ({self.original.kind}) law inverted for {u}")
-            out.append(Relation(u, value, "alg", self.name))
+                value, condition = solve_with_condition(
+                    residual, u, f"element '{self.name}' ({self.original.kind}) law inverted for {u}")
+            out.append(Relation(u, value, "alg", self.name, condition))
         return out
 
     @property
@@ -855,16 +862,17 @@ class SignalDetector(Element):
         return free[0], other
 
     def relations(self, ports):
-        from .relations import Relation, solve_one
+        from .relations import Relation, solve_with_condition
 
         u = sympy.Symbol(self.signal)
         residual, other = self.signal_equation(ports)
         where = f"element '{self.name}' ({self.original.kind}) law inverted for {self.signal}"
-        out = [Relation(u, solve_one(residual, u, where), "alg", self.name)]
+        value, condition = solve_with_condition(residual, u, where)  # the condition: where it holds
+        out = [Relation(u, value, "alg", self.name, condition)]
         if other is not None:
             rest = [r for r in self.original.residuals(ports) if r.has(other)]
-            out.append(Relation(other, solve_one(rest[0], other, f"element '{self.name}' ({self.original.kind})"),
-                                "alg", self.name))
+            value, condition = solve_with_condition(rest[0], other, f"element '{self.name}' ({self.original.kind})")
+            out.append(Relation(other, value, "alg", self.name, condition))
         return out
 
 
@@ -1156,7 +1164,7 @@ class R(Element):
         return [rhs.xreplace(m) - m[sympy.Symbol(lhs)]]
 
     def relations(self, ports):
-        from .relations import inverted_law, solve_one
+        from .relations import inverted_law, solve_with_condition
 
         (p,) = ports
         lhs, rhs = self.law
@@ -1168,8 +1176,12 @@ class R(Element):
         lhs_sym = sympy.Symbol(lhs)
         other = sympy.Symbol("f" if lhs == "e" else "e")
         where = f"element '{self.name}' ({self.kind}) in {argument[0]}-out causality"
-        solved = inverted_law(("R", lhs, rhs), lambda: solve_one(lhs_sym - rhs, other, where))
-        return [p.set(argument, solved.xreplace(m))]
+        solved, condition = inverted_law(("R", lhs, rhs),
+                                         lambda: solve_with_condition(lhs_sym - rhs, other, where))
+        relation = p.set(argument, solved.xreplace(m))
+        # a law solved by removing a root holds on one branch only: the relation says where
+        relation.condition = None if condition is None else condition.xreplace(m)
+        return [relation]
 
 
 class MR(_Modulated, R):
@@ -1294,7 +1306,7 @@ class RField(Element):
         for the pressure); what is left is solved as one system.
         """
         from .exceptions import CausalityError, LawInversionError
-        from .relations import solve_linear, solve_one
+        from .relations import solve_linear, solve_with_condition
 
         unknown = {}  # local symbol -> (port view, "effort"/"flow")
         for p in ports:
@@ -1307,7 +1319,7 @@ class RField(Element):
             raise CausalityError(f"{where}: {len(self.laws)} laws for {len(unknown)} variables to impose")
         known = {k: v for k, v in m.items() if k not in unknown}
         laws = {lhs: rhs.xreplace(known) - sympy.Symbol(lhs).xreplace(known) for lhs, rhs in self.laws.items()}
-        solved = {}
+        solved, branches = {}, {}
         while laws:
             single = next(((lhs, r) for lhs, r in laws.items()
                            if len(r.free_symbols & (set(unknown) - set(solved))) == 1), None)
@@ -1315,7 +1327,9 @@ class RField(Element):
                 break
             lhs, residual = single
             (sym,) = residual.free_symbols & (set(unknown) - set(solved))
-            solved[sym] = solve_one(residual, sym, f"{where}: its law for {lhs} solved for {sym}")
+            solved[sym], branch = solve_with_condition(residual, sym, f"{where}: its law for {lhs} solved for {sym}")
+            if branch is not None:  # an orifice law solved for a pressure: one branch (issue 20)
+                branches[sym] = branch
             del laws[lhs]
             laws = {k: r.xreplace({sym: solved[sym]}) for k, r in laws.items()}
         left = [sym for sym in unknown if sym not in solved]
@@ -1329,7 +1343,13 @@ class RField(Element):
             solved.update(joint)
         elif left:
             raise LawInversionError(f"{where}: its laws do not fix {', '.join(map(str, left))}")
-        return [p.set(var, solved[sym]) for sym, (p, var) in unknown.items()]
+        out = []
+        for sym, (p, var) in unknown.items():
+            relation = p.set(var, solved[sym])
+            if sym in branches:
+                relation.condition = branches[sym].xreplace(solved)
+            out.append(relation)
+        return out
 
 
 # ---------------------------------------------------------------- storage

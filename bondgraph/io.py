@@ -62,7 +62,8 @@ import tomllib
 import sympy
 
 from .elements import ELEMENT_TYPES, RField, Storage, TwoPort
-from .files import read_regular_file, write_atomic
+from .arguments import require_graph, require_path
+from .files import OutputPathError, read_regular_file, write_atomic
 from .exceptions import ExpressionError, ModelError, ModelFileError, ValidationError
 from .expressions import (
     KNOWN_CONSTANTS,
@@ -72,6 +73,7 @@ from .expressions import (
     parse_equation,
     parse_expression,
     quote,
+    reserved_name_problem,
 )
 from .graph import BondGraph
 
@@ -112,9 +114,10 @@ MAX_NUMBER_DIGITS = 100
 #: them are kept in the error's ``problems`` attribute).
 _MAX_SHOWN = 20
 
-_TOP_KEYS = ("name", "description", "functions", "parameters", "element", "component", "port", "bond")
+_TOP_KEYS = ("name", "description", "functions", "parameters", "units", "element", "component", "port",
+             "bond")
 _COMPONENT_KEYS = ("name", "file", "library", "parameters")
-_PORT_KEYS = ("name", "element")
+_PORT_KEYS = ("name", "element", "domain")
 _BOND_KEYS = ("from", "to", "name", "from_port", "to_port", "effort_to", "flow_to")
 
 #: Keys an element table may hold besides ``name`` and ``type``, by type: the
@@ -176,7 +179,7 @@ def load(path, *, _context=None):
     >>> bg.name, bg.state_names()
     ('tank', ['q_tank'])
     """
-    path = os.fspath(path)
+    path = os.fspath(require_path(path, "load: path", error=ModelFileError))
     source = os.fsdecode(path)
     size = os.stat(path).st_size
     if size > MAX_FILE_SIZE:
@@ -546,13 +549,15 @@ class _Context:
     the instances and elements made so far in the whole model.
     """
 
-    def __init__(self, folder, stack=(), cache=None):
+    def __init__(self, folder, stack=(), cache=None, budget=None):
         self.folder = folder
         self.stack = tuple(stack)
         self.cache = {} if cache is None else cache
+        self.budget = {"bytes": 0} if budget is None else budget
+        self.failures = self.budget.setdefault("failures", {})
 
     def entering(self, path):
-        return _Context(os.path.dirname(path), self.stack + (path,), self.cache)
+        return _Context(os.path.dirname(path), self.stack + (path,), self.cache, self.budget)
 
 
 class _Reader:
@@ -563,6 +568,8 @@ class _Reader:
         self.context = context if context is not None else _Context(None)
         self.problems = []  # (place, text)
         self.units = {}
+        self.failed_instances = set()
+        self.reported = set()  # component files whose refusal this reading has reported
         self._functions_cache = None
 
     # -- problems ---------------------------------------------------------
@@ -655,6 +662,7 @@ class _Reader:
             elif item.part is not None:
                 self._instantiate(bg, item)
         self._ports(bg, ports)
+        self._signal_units(bg, data.get("units", {}))
         self._bonds(bg, bonds, seen)
         self.raise_problems()
         from .components import part_problems
@@ -678,6 +686,8 @@ class _Reader:
         out, names = [], set()
         for index, table in enumerate(components, 1):
             name = table.get("name") if isinstance(table, dict) else None
+            if isinstance(name, str):
+                self.failed_instances.add(name)
             place = self._component_place(index, name=name)
             if not isinstance(table, dict):
                 self.problem(place, f"must be a table, written [[component]] (got {_toml_type(table)})")
@@ -725,6 +735,8 @@ class _Reader:
             entry = _Instance(index, name, key, table[key], overrides)
             entry.part = self._read_part(entry, self._component_place(index, key, name))
             out.append(entry)
+            if entry.part is not None:
+                self.failed_instances.discard(name)
         return out
 
     def _read_part(self, entry, place):
@@ -767,11 +779,32 @@ class _Reader:
             return None
         entry.path = path
         if path in self.context.cache:
-            return self.context.cache[path]
+            part = self.context.cache[path]
+            if part is None and path not in self.reported:  # refused already: say so once
+                self.reported.add(path)
+                self.problem(place, f"{shown} cannot be used: {self.context.failures[path]}")
+            return part
+        self.context.cache[path] = None  # until it is read successfully
+        self.context.failures[path] = "it was refused (see the first problem)"
+        from .components import MAX_COMPONENT_BYTES
+
+        try:
+            self.context.budget["bytes"] += os.stat(path).st_size
+        except OSError as error:
+            self.problem(place, f"{shown}: {error.strerror or error}")
+            return None
+        if self.context.budget["bytes"] > MAX_COMPONENT_BYTES:
+            self.problem(place, f"{shown}: the component files of this model hold more than "
+                                f"{MAX_COMPONENT_BYTES} bytes in all")
+            return None
         try:
             part = load(path, _context=self.context)
         except ModelFileError as error:
-            self.problem(place, f"in {shown}: {error}")
+            problems = getattr(error, "problems", None) or [str(error)]
+            more = f" (and {len(problems) - 1} more problem(s))" if len(problems) > 1 else ""
+            self.context.failures[path] = problems[0] + more
+            self.reported.add(path)
+            self.problem(place, f"in {shown}: {problems[0]}{more}")
             return None
         except OSError as error:
             self.problem(place, f"{shown}: {error.strerror or error}")
@@ -783,13 +816,24 @@ class _Reader:
         return part
 
     def _instantiate(self, bg, entry):
+        from . import components
         from .components import ComponentError
 
+        made = self.context.budget.get("made", 0) + len(entry.part.graph)
+        self.context.budget["made"] = made
+        if made > components.MAX_COMPONENT_ELEMENTS:
+            line = self.lines.table("component", entry.index - 1)
+            self.failed_instances.add(entry.name)
+            self.problem(f"line {line}" if line else "",
+                         f"instance '{entry.name}': the components of this model make more than "
+                         f"{components.MAX_COMPONENT_ELEMENTS} elements in all")
+            return
         source = (("library", entry.where) if entry.kind == "library"
                   else ("file", entry.where, entry.path))
         try:
             instance = bg.add_instance(entry.name, entry.part, parameters=entry.overrides)
         except ModelError as error:
+            self.failed_instances.add(entry.name)
             message = str(error)
             if not isinstance(error, ComponentError):
                 message = f"instance '{entry.name}': {message}"
@@ -797,6 +841,32 @@ class _Reader:
                          if self.lines.table("component", entry.index - 1) else "", message)
             return
         instance.source = source
+
+    def _signal_units(self, bg, table):
+        """The ``[units]`` table: units of signals, inputs and states (parameters have theirs inline)."""
+        from .units import check_unit_text
+
+        line = self.lines.top.get("units") or self.lines.section("units")
+        if not isinstance(table, dict):
+            self.problem(f"line {line}" if line else "",
+                         f"'units' must be a table, written [units] (got {_toml_type(table)})")
+            return
+        names = set()
+        for element in bg:
+            names.update(element.inputs, element.signals, element.states)
+        for name, unit in table.items():
+            line = self.lines.section("units", name)
+            place = f"line {line}, unit of {quote(name)}" if line else f"unit of {quote(name)}"
+            if name in bg.parameters:
+                self.problem(place, f"'{name}' is a parameter: give its unit in [parameters] "
+                                    f"({name} = {{value = ..., unit = ...}})")
+            elif name not in names:
+                self.problem(place, "no signal, input or state of the model has this name")
+            else:
+                try:
+                    bg.units[name] = check_unit_text(unit, "unit")
+                except ModelError as error:
+                    self.problem(place, str(error))
 
     def _ports(self, bg, ports):
         for index, table in enumerate(ports, 1):
@@ -813,13 +883,13 @@ class _Reader:
                 elif not isinstance(value, str):
                     self.problem(place, f"'{key}' must be a string (got {_toml_type(value)})")
                     bad = True
-            missing = [key for key in _PORT_KEYS if key not in table]
+            missing = [key for key in ("name", "element") if key not in table]
             for key in missing:
                 self.problem(place, f"missing key '{key}'")
             if bad or missing:
                 continue
             try:
-                bg.add_port(table["name"], table["element"])
+                bg.add_port(table["name"], table["element"], domain=table.get("domain"))
             except ModelError as error:
                 self.problem(place, re.sub(r"^model '[^']*': ", "", str(error)))
 
@@ -852,8 +922,8 @@ class _Reader:
             if not _valid_name(item):
                 self.problem(place, f"function name {quote(item)} is not valid: use letters, digits "
                                     "and '_', starting with a letter")
-            elif item in KNOWN_FUNCTIONS:
-                self.problem(place, f"function '{item}' is built in; do not declare it")
+            elif reserved_name_problem(item, "function"):
+                self.problem(place, reserved_name_problem(item, "function"))
             elif item not in names:
                 names.append(item)
         return names
@@ -871,8 +941,8 @@ class _Reader:
             if not _valid_name(name):
                 self.problem(place, "not a valid name: use letters, digits and '_', starting with a letter")
                 continue
-            if name == "t":
-                self.problem(place, "'t' is the time and cannot be a parameter")
+            if reserved_name_problem(name, "parameter"):
+                self.problem(place, reserved_name_problem(name, "parameter"))
                 continue
             if name in KNOWN_FUNCTIONS or name in self.functions:
                 self.problem(place, f"'{name}' is the name of a function")
@@ -1274,6 +1344,8 @@ class _Reader:
                     ok = False
             if not ok:
                 continue
+            if any(table[key].partition(".")[0] in self.failed_instances for key in ("from", "to")):
+                continue  # an instance that failed to build was reported already
             try:
                 ends = [resolve_end(bg, table[key], what=f"'{key}'") for key in ("from", "to")]
             except ModelError as error:
@@ -1360,6 +1432,7 @@ def dumps(bg, *, flat=False, _sources=None):
     name = "b1"
     <BLANKLINE>
     """
+    require_graph(bg, "dumps: bg")
     from .components import composite_layout
 
     layout = None if flat or not bg.instances else composite_layout(bg, _sources)
@@ -1378,6 +1451,11 @@ def dumps(bg, *, flat=False, _sources=None):
             if unit is not None:
                 number = f"{{value = {number}, unit = {_toml_string(unit)}}}"
             out.append(f"{_toml_key(name)} = {number}")
+    inner = set() if layout is None else layout.inner_names
+    signal_units = {name: unit for name, unit in bg.units.items()
+                    if name not in bg.parameters and name not in inner}
+    if signal_units:
+        out += ["", "[units]"] + [f"{_toml_key(n)} = {_toml_string(u)}" for n, u in signal_units.items()]
     for element in bg:
         if layout is None or element.name not in layout.owner:
             out += [""] + _element_lines(element)
@@ -1388,6 +1466,8 @@ def dumps(bg, *, flat=False, _sources=None):
     for port, element in bg.ports.items():
         target = element if layout is None else layout.end(element, f"port '{port}'")
         out += ["", "[[port]]", f"name = {_toml_string(port)}", f"element = {_toml_string(target)}"]
+        if port in bg.port_domains:
+            out.append(f"domain = {_toml_string(bg.port_domains[port])}")
     for bond in bg.bonds.values():
         if layout is not None and bond.name in layout.inner_bonds:
             continue
@@ -1556,6 +1636,8 @@ def save(bg, path, *, flat=False):
     ...     print(sorted(load(path).elements))
     ['R1', 'u']
     """
+    require_graph(bg, "save: bg")
+    path = require_path(path, "save: path", error=OutputPathError)
     folder = os.path.dirname(os.path.abspath(os.fspath(path)))
     text = dumps(bg, flat=True) if flat else _composite_text(bg, folder, {}, os.fspath(path))
     write_atomic(path, text, write=lambda handle, data: _write(handle, data))

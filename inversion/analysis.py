@@ -28,6 +28,8 @@ from bondgraph.equations import state_equations
 from bondgraph.exceptions import BondGraphError, InversionError, NotInvertibleError
 
 from .flatness import lie_analysis
+from .inverse import condition_text, differentiability, name_list, name_mapping
+from .notation import format_expression
 from .paths import CausalGraph
 
 __all__ = ["StructuralReport", "analyze"]
@@ -48,6 +50,13 @@ class StructuralReport:
     zero_dynamics_dimension : int or None
     zero_dynamics_storage : list of str
         Storage elements carrying the zero dynamics.
+    orders : dict str -> int
+        How many times each output must be differentiable: what the inverse
+        model really needs (its inputs, states and zero dynamics) when it
+        was derived, the path orders otherwise.
+    known_inputs : list of str
+        The signals of the model that are not inverted (loads,
+        disturbances): their trajectories are given to the inverse.
     pairings : list of dict
         Every one-to-one pairing of inputs with outputs, with whether a
         disjoint path set realises it and its total order.
@@ -88,8 +97,10 @@ class StructuralReport:
             "zero_dynamics": ({str(z): sympy.sstr(r) for z, r in self.inverse.zero_dynamics.items()}
                               if self.inverse else None),
             "actuators": dict(self.actuators),
-            "conditions": ({k: f"{sympy.sstr(v)} != 0" for k, v in self.inverse.conditions.items()}
+            "conditions": ({k: condition_text(v) for k, v in self.inverse.conditions.items()}
                            if self.inverse else {}),
+            "orders": dict(self.orders),
+            "known_inputs": self.known_inputs_description(),
             "notes": self.notes,
         }
         point = getattr(self, "operating_point", None)
@@ -107,6 +118,18 @@ class StructuralReport:
             return "usable as a feedforward: no (not invertible)"
         point = getattr(self, "operating_point", None)
         return feedforward_verdict(self.flat, point.verdict if point is not None else None)
+
+    def known_inputs_description(self):
+        """Each known input (a signal of the model not inverted) and the derivatives of it needed.
+
+        From the inverse model when it was derived
+        (:meth:`InverseModel.known_inputs_description`: ``order``,
+        ``derivatives``, ``arguments``); otherwise the known inputs with
+        ``order`` None (not known without the inverse).
+        """
+        if self.inverse is not None:
+            return self.inverse.known_inputs_description()
+        return {name: {"order": None, "derivatives": None, "arguments": None} for name in self.known_inputs}
 
     def to_json(self, **kwargs):
         return json.dumps(self.as_dict(), **kwargs)
@@ -133,8 +156,13 @@ class StructuralReport:
                              f"zero dynamics of dimension {self.zero_dynamics_dimension} (carried by {carriers})")
             for name, k in zip(self.outputs, [self.orders.get(o) for o in self.outputs]):
                 if k is not None:
-                    lines.append(f"  {name} must be {k} time(s) differentiable")
-        else:
+                    lines.append(f"  {differentiability(name, k)}")
+        if self.inverse is not None:
+            for name, k in self.inverse.known_input_orders.items():
+                lines.append(f"  {differentiability(name, k, known=True)} (not inverted: its trajectory is given)")
+        elif self.known_inputs:
+            lines.append(f"  known inputs (not inverted): {', '.join(self.known_inputs)}")
+        if not self.invertible:
             lines.append(f"  structurally invertible: no — {self.reason}")
         if len(self.pairings) > 1:
             lines.append("  pairings:")
@@ -147,13 +175,16 @@ class StructuralReport:
         if self.inverse is not None:
             lines.append("  inverse model:")
             for k, v in self.inverse.inputs.items():
-                lines.append(f"    {k} = {v}")
+                lines.append(f"    {k} = {format_expression(v)}")
                 if k in self.inverse.conditions:
-                    lines.append(f"      (exists where {self.inverse.conditions[k]} != 0)")
+                    lines.append(f"      (exists where {condition_text(self.inverse.conditions[k], format_expression)})")
+            for k, v in self.inverse.conditions.items():
+                if k not in self.inverse.inputs:
+                    lines.append(f"    (the {k} holds where {condition_text(v, format_expression)})")
             if self.inverse.zero_dynamics:
                 lines.append("  zero dynamics:")
                 for z, rate in self.inverse.zero_dynamics.items():
-                    lines.append(f"    d{z}/dt = {rate}")
+                    lines.append(f"    d{z}/dt = {format_expression(rate)}")
         for n in self.notes:
             lines.append(f"  note: {n}")
         for point in [p for p in [getattr(self, "operating_point", None)] if p is not None] + list(
@@ -161,6 +192,30 @@ class StructuralReport:
             lines.extend("  " + line for line in str(point).splitlines())
         lines.append(self.feedforward)
         return "\n".join(lines)
+
+
+    def _repr_html_(self):
+        """Notebook display: a summary table, then the full text (see :func:`__str__`)."""
+        import html
+
+        rows = [("model", self.model), ("inputs", ", ".join(self.inputs)), ("outputs", ", ".join(self.outputs)),
+                ("states", self.n_states), ("structurally invertible", "yes" if self.invertible else "no")]
+        if self.invertible:
+            rows += [("orders", ", ".join(f"{k}: {v}" for k, v in (self.orders or {}).items())),
+                     ("total order", self.total_order), ("flat", "yes" if self.flat else "no"),
+                     ("zero dynamics dimension", self.zero_dynamics_dimension)]
+        else:
+            rows.append(("reason", self.reason))
+        body = "".join(f"<tr><th style='text-align:left'>{html.escape(str(k))}</th>"
+                       f"<td style='text-align:left'>{html.escape(str(v))}</td></tr>" for k, v in rows)
+        return (f"<table>{body}</table><details><summary>full report</summary>"
+                f"<pre>{html.escape(str(self))}</pre></details>")
+
+    def _repr_latex_(self):
+        """The inverse model's equations in LaTeX (the text report when there is none)."""
+        if self.inverse is None:
+            return None
+        return self.inverse._repr_latex_()
 
 
 def _paired_paths(cg, pairing):
@@ -217,7 +272,13 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
     -------
     StructuralReport
     """
-    inputs, outputs = list(inputs), list(outputs)
+    from bondgraph.arguments import require_flag, require_graph
+
+    require_graph(bg, "analyze: bg", error=InversionError)
+    for flag, value in (("lie", lie), ("derive_inverse", derive_inverse)):
+        require_flag(value, f"analyze: {flag}", error=InversionError)
+    inputs, outputs = name_list(inputs, "inputs", "analyze"), name_list(outputs, "outputs", "analyze")
+    expression_outputs = name_mapping(expression_outputs, "expression_outputs", "analyze") or None
     model = CausalModel.of(bg)  # the one forward causality of this analysis
     cg = CausalGraph(model, expression_outputs=expression_outputs)
     actuators = {}
@@ -314,12 +375,22 @@ def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_in
                     carriers.append(owners.get(st, st))
             if off:
                 notes.append("zero dynamics estimated as the states off the chosen paths: " + ", ".join(off))
+    inverted = set(inputs)
+    for name in inputs:
+        try:
+            signal = cg.input_signal(name)
+        except BondGraphError:  # not an input: already said in the actuators
+            continue
+        if signal is not None:
+            inverted.add(signal.name)
+    known_inputs = [name for name in bg.input_names() if name not in inverted]
     points = []
     if at is not None and inverse is not None:
         points = inverse.operating_points(at, start=start)
     elif at is not None:
         notes.append("no operating point: the inverse model was not derived")
     return StructuralReport(
+        known_inputs=known_inputs,
         operating_point=points[0] if points else None, other_operating_points=points[1:],
         model=bg.name, n_states=n, states=states, inputs=inputs, outputs=outputs,
         pair_paths=pair_paths, path_set=ps, invertible=invertible, total_order=total,

@@ -34,12 +34,15 @@ from bondgraph.exceptions import (
 )
 from bondgraph.numeric_checks import substitute_parameters
 from bondgraph.relations import solve_one
+from bondgraph.signal_table import SignalTable
 
+from .arguments import name_list, name_mapping
 from .bicausal import bicausal_assignment, output_function, signal_slopes
+from .notation import format_expression, latex_expression
 from .paths import CausalGraph
 
-__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list",
-           "differentiability"]
+__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list", "name_mapping",
+           "differentiability", "condition_text"]
 
 
 def derivative_order(expr, func):
@@ -126,9 +129,14 @@ class InverseModel:
     orders : dict str -> int
         How many times each output must be differentiable (everything the
         inverse computes, the zero dynamics included).
-    conditions : dict str -> sympy.Expr
+    conditions : dict str -> sympy.Expr or sympy.Boolean
         Input signal -> the coefficient that must not vanish for the
-        inverse to exist (laws affine in the signal).
+        inverse to exist (laws affine in the signal), or a Boolean that must
+        hold (a law solved by isolating a root: the branch where the
+        solution satisfies it, see
+        :func:`bondgraph.relations.solve_with_condition`); ``"law of
+        '<element>' for <variable>"`` -> such a Boolean for a law solved for
+        a variable.  :func:`condition_text` writes either.
     variables : dict sympy.Symbol -> sympy.Expr
         Every variable of the bicausal graph (efforts, flows, signals).
     """
@@ -397,10 +405,11 @@ class InverseModel:
         return expr.xreplace(first).xreplace({f: rep[f] for f in rep if not isinstance(f, sympy.Derivative)})
 
     def parameter_values(self, parameters=None):
-        """Numeric parameter values: the model's defaults overridden by *parameters*."""
-        return self.graph.numeric_parameters(parameters)
+        """Numeric parameter values: the model's defaults overridden by *parameters* (a mapping)."""
+        return self.graph.numeric_parameters(name_mapping(parameters, "parameters", f"inverse of {self.graph.name!r}"))
 
-    def evaluate(self, trajectories, time, *, parameters=None, z0=None, rtol=1e-9, atol=1e-12):
+    def evaluate(self, trajectories, time, *, parameters=None, z0=None, rtol=1e-9, atol=1e-12,
+                 zero_dynamics="causal", sensitivities=None):
         """Evaluate the inverse model along desired trajectories.
 
         Parameters
@@ -417,6 +426,16 @@ class InverseModel:
             Numeric parameter values (defaults from the model).
         z0 : mapping, optional
             Initial values of the zero-dynamics states.
+        zero_dynamics : {"causal", "stable"}
+            "causal" (default): integrated forward from *z0*; a
+            non-minimum-phase inverse warns that it diverges
+            (:class:`~inversion.stable_inversion.DivergenceWarning`).
+            "stable": the bounded non-causal solution between the
+            equilibria at the ends of *time* (:mod:`inversion.stable_inversion`).
+        sensitivities : list of str, optional
+            Parameters whose sensitivities ``ev.sensitivities[input][parameter]``
+            (d input / d parameter along *time*, z0 held fixed) are also
+            computed (:mod:`inversion.sensitivity`).
 
         Returns
         -------
@@ -426,9 +445,15 @@ class InverseModel:
 
         self.check_fresh()
         time = time_grid(time, "evaluate: time")
-        if not hasattr(trajectories, "keys") or isinstance(trajectories, (str, bytes)):
-            raise TrajectoryError("evaluate: trajectories must be a mapping signal -> trajectory "
-                                  f"(got {type(trajectories).__name__})")
+        trajectories = name_mapping(trajectories, "trajectories", "evaluate", error=TrajectoryError)
+        for name, traj in trajectories.items():
+            if not callable(traj):
+                try:
+                    float(traj)
+                except (TypeError, ValueError):
+                    raise TrajectoryError(f"evaluate: the trajectory of '{name}' must be a trajectory or a "
+                                          f"number (got {str(traj)[:80]!r})") from None
+        z0 = name_mapping(z0, "z0", "evaluate")
         missing = [o for o in self.outputs if o not in trajectories]
         if missing:
             raise TrajectoryError(f"no trajectory given for output(s) {', '.join(missing)}")
@@ -450,13 +475,29 @@ class InverseModel:
             if callable(traj):
                 columns[sym] = np.broadcast_to(np.asarray(traj(time, derivative=k), dtype=float), time.shape)
             else:
-                columns[sym] = np.full(time.shape, float(traj) if k == 0 else 0.0)
+                try:
+                    value = float(traj)
+                except (TypeError, ValueError):
+                    raise TrajectoryError(f"trajectory of {name!r}: expected a Trajectory, a callable "
+                                          f"f(t, derivative=k) or a number (got {type(traj).__name__})") from None
+                columns[sym] = np.full(time.shape, value if k == 0 else 0.0)
         pvals = self.parameter_values(parameters)
         zsyms = list(self.zero_dynamics)
         zvals = {}
         if z0 and not zsyms:
             raise InversionError(f"z0 given but the inverse model has no zero dynamics ({', '.join(z0)})")
-        if zsyms:
+        if zero_dynamics not in ("causal", "stable"):
+            raise InversionError(f"zero_dynamics must be 'causal' or 'stable' (got {zero_dynamics!r:.60})")
+        if sensitivities is not None and zero_dynamics == "stable" and zsyms:
+            raise InversionError("sensitivities are computed with z0 held fixed: use zero_dynamics='causal'")
+        if zsyms and zero_dynamics == "stable":
+            from .stable_inversion import stable_zero_dynamics
+
+            zvals = stable_zero_dynamics(self, trajectories, time, parameters=parameters, z0=z0)
+        elif zsyms:
+            from .stable_inversion import warn_if_diverging
+
+            warn_if_diverging(self, trajectories, time, parameters, z0)
             zvals = self._integrate_zero_dynamics(trajectories, time, dsyms, pvals, z0, rtol, atol)
         results = {}
         args = list(columns) + zsyms
@@ -484,7 +525,14 @@ class InverseModel:
             results[label] = vals
         for z in zsyms:
             results[str(z)] = zvals[z]
-        return InverseEvaluation(time, results)
+        evaluation = InverseEvaluation(time, results)
+        evaluation.units = dict(self.graph.units)
+        if sensitivities is not None:
+            from .sensitivity import input_sensitivities
+
+            evaluation.sensitivities = input_sensitivities(self, trajectories, time, sensitivities,
+                                                           parameters=parameters, z0=z0, rtol=rtol, atol=atol)
+        return evaluation
 
     def _integrate_zero_dynamics(self, trajectories, time, dsyms, pvals, z0, rtol, atol):
         from scipy.integrate import solve_ivp
@@ -602,7 +650,7 @@ class InverseModel:
             "states": {k: sympy.sstr(v) for k, v in self.states.items()},
             "zero_dynamics": {str(k): sympy.sstr(v) for k, v in self.zero_dynamics.items()},
             "zero_dynamics_states": [z.name for z in self.zero_dynamics],
-            "conditions": {k: f"{sympy.sstr(v)} != 0" for k, v in self.conditions.items()},
+            "conditions": {k: condition_text(v) for k, v in self.conditions.items()},
             "names": {"symbols": sorted(symbols), "functions": sorted(functions)},
             "flat": self.is_flat,
             "notes": self.notes,
@@ -615,36 +663,94 @@ class InverseModel:
         for name, order in self.known_input_orders.items():
             lines.append(f"  {differentiability(name, order, known=True)}")
         for k, v in self.inputs.items():
-            lines.append(f"  {k} = {v}")
+            lines.append(f"  {k} = {format_expression(v)}")
         for k, v in self.states.items():
-            lines.append(f"  (state) {k} = {v}")
+            lines.append(f"  (state) {k} = {format_expression(v)}")
         if self.zero_dynamics:
             lines.append(f"  zero dynamics ({len(self.zero_dynamics)} states):")
             for k, v in self.zero_dynamics.items():
-                lines.append(f"    d{k}/dt = {v}")
+                lines.append(f"    d{k}/dt = {format_expression(v)}")
         else:
             lines.append("  no zero dynamics: the outputs are flat")
         return "\n".join(lines)
+
+    def _repr_latex_(self):
+        """Notebook display: inputs, fixed states and zero dynamics as aligned equations.
+
+        Derivatives follow :func:`inversion.notation.set_derivative_notation`
+        (dots or primes; sympy's own form by default).
+        """
+        from sympy.printing.latex import latex
+
+        def name(text):
+            return latex(sympy.Symbol(text))
+
+        rows = [f"{name(k)} &= {latex_expression(v)}" for k, v in self.inputs.items()]
+        rows += [f"{name(k)} &= {latex_expression(v)}" for k, v in self.states.items()]
+        rows += [rf"\frac{{d{name(str(k))}}}{{dt}} &= {latex_expression(v)}" for k, v in self.zero_dynamics.items()]
+        return "$\\begin{aligned}" + r" \\ ".join(rows) + "\\end{aligned}$"
+
+    def _repr_html_(self):
+        """Notebook display as HTML: the equations (MathJax) under a one-line summary."""
+        import html
+
+        summary = (f"Inverse model of {html.escape(repr(self.graph.name))}: outputs "
+                   f"{html.escape(', '.join(self.outputs))}; orders "
+                   f"{html.escape(', '.join(f'{k} {v}' for k, v in self.orders.items()))}; "
+                   + ("flat" if self.is_flat else f"{len(self.zero_dynamics)} zero-dynamics state(s)"))
+        return f"<p>{summary}</p>{self._repr_latex_()}"
 
     def __repr__(self):
         return f"<InverseModel {self.graph.name!r}: {', '.join(self.inputs)} from {', '.join(self.outputs)}>"
 
 
-class InverseEvaluation:
+def condition_text(condition, show=sympy.sstr):
+    """A condition of :attr:`InverseModel.conditions` as text: an expression must not vanish, a Boolean hold.
+
+    *show* writes the expressions (``sympy.sstr``, or the report's notation).
+
+    Examples
+    --------
+    >>> f, k = sympy.symbols("f k")
+    >>> condition_text(k), condition_text(sympy.And(sympy.Ne(k, 0), f/k >= 0))
+    ('k != 0', 'k != 0 and f/k >= 0')
+    """
+    if isinstance(condition, sympy.And):
+        return " and ".join(condition_text(part, show) for part in sorted(condition.args, key=_condition_order))
+    if isinstance(condition, sympy.core.relational.Relational):
+        return f"{show(condition.lhs)} {condition.rel_op} {show(condition.rhs)}"
+    if isinstance(condition, sympy.logic.boolalg.Boolean) and not isinstance(condition, sympy.Expr):
+        return sympy.sstr(condition)
+    return f"{show(condition)} != 0"
+
+
+def _condition_order(part):
+    # "x != 0" first: it says where the second part is defined
+    return (not isinstance(part, sympy.Ne), sympy.default_sort_key(part))
+
+
+class InverseEvaluation(SignalTable):
     """Values of an inverse model along trajectories, with limit checks.
 
-    ``ev["u"]`` gives an array; :meth:`check_limits` reports excursions.
+    ``ev["u"]`` gives an array (``ev["Q_effort"]`` for ``ev["Q.effort"]``);
+    :meth:`check_limits` reports excursions; ``plot()`` and ``to_pandas()``
+    come from :class:`~bondgraph.signal_table.SignalTable`.
     """
 
     def __init__(self, time, values):
         self.t = time
         self.values = values
+        #: input -> parameter -> d input / d parameter along t (``evaluate(..., sensitivities=[...])``)
+        self.sensitivities = {}
+
+    def signal_columns(self):
+        """Every result: name -> array."""
+        return self.values
 
     def __getitem__(self, name):
-        try:
+        if name in self.values:
             return self.values[name]
-        except KeyError:
-            raise KeyError(f"{name!r} (known: {', '.join(self.values)})") from None
+        return self.values[self._resolve(name)]
 
     def keys(self):
         return self.values.keys()
@@ -730,6 +836,9 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     LawInversionError
         A constitutive law the bicausal graph needs inverted cannot be.
     """
+    from bondgraph.arguments import require_graph
+
+    require_graph(bg, "invert: bg", error=InversionError)
     inputs, outputs = name_list(inputs, "inputs", "invert"), name_list(outputs, "outputs", "invert")
     if len(inputs) != len(outputs):
         raise NotInvertibleError(
@@ -764,6 +873,12 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
         if not slope.has(sympy.Symbol(name)) and not slope.is_number:
             # affine in the signal: the inverse exists where the slope of the whole relation is not 0
             conditions[name] = slope.xreplace(variables)
+    for relation in model.relations:  # a law solved by isolating a root holds on one branch (issue 20)
+        if relation.condition is not None:
+            branch = relation.condition.xreplace(variables)
+            key = relation.target.name if relation.target.name in inputs_out else (
+                f"law of '{relation.element}' for {relation.target}")
+            conditions[key] = branch if key not in conditions else sympy.And(sympy.Ne(conditions[key], 0), branch)
     states = {}
     for sym in model.dependent_states:
         if sym in variables:
@@ -794,38 +909,3 @@ def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
                         path_set=ps, notes=notes, causal_model=model,
                         conditions={k: functions_of_t(v) for k, v in conditions.items()},
                         known_inputs=known)
-
-
-def name_list(names, argument, where):
-    """*names* as a list of names; a single string is refused (it is not a list of names).
-
-    Parameters
-    ----------
-    names : iterable of str
-    argument : str
-        The argument's name, for the error message.
-    where : str
-        The function taking it, for the error message.
-
-    Examples
-    --------
-    >>> name_list(("F",), "inputs", "invert")
-    ['F']
-    >>> name_list("F", "inputs", "invert")
-    Traceback (most recent call last):
-    ...
-    bondgraph.exceptions.InversionError: invert: inputs must be a list of names, not the string 'F' (write ['F'])
-    """
-    if isinstance(names, (str, bytes)):
-        text = names.decode("utf-8", "replace") if isinstance(names, bytes) else names
-        raise InversionError(f"{where}: {argument} must be a list of names, not the string {text[:80]!r} "
-                             f"(write [{text[:80]!r}])")
-    try:
-        out = list(names)
-    except TypeError:
-        raise InversionError(f"{where}: {argument} must be a list of names (got {type(names).__name__})") from None
-    for name in out:
-        if not isinstance(name, str):
-            raise InversionError(f"{where}: {argument} must be names (strings); got {str(name)[:80]!r} "
-                                 f"({type(name).__name__})")
-    return out

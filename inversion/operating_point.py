@@ -191,6 +191,9 @@ def _symbolic_solutions(rates, zsyms, where):
             check_expression_size(r, where)
     except ExpressionError:
         return None
+    linear = _regular_linear_solution(rates, zsyms)
+    if linear is not None:
+        return [linear]
     exact = [sympy.nsimplify(r, rational=True) for r in rates]
     exact = [r for r in exact if r != 0]
     if not exact:
@@ -199,7 +202,7 @@ def _symbolic_solutions(rates, zsyms, where):
     if not unknowns:
         return []  # a nonzero constant rate: no rest point
     try:
-        solutions = sympy.solve(exact, unknowns, dict=True)
+        solutions = sympy.solve(exact, unknowns, dict=True, check=False)  # checked numerically below
     except (NotImplementedError, ValueError, TypeError, ZeroDivisionError, sympy.PolynomialError):
         return None
     if not solutions and not all(sympy.sympify(r).is_polynomial(*unknowns) for r in exact):
@@ -210,6 +213,22 @@ def _symbolic_solutions(rates, zsyms, where):
             return None
         out.append(sol)
     return out
+
+
+def _regular_linear_solution(rates, zsyms):
+    """The one solution of rates affine in the states with a regular matrix (None otherwise).
+
+    Linear algebra in floating point: the rates already hold the numeric
+    parameter values, and a regular system has exactly one rest point.
+    """
+    try:
+        A, b = sympy.linear_eq_to_matrix(rates, zsyms)
+        A, b = np.array(A, dtype=float), np.array(b, dtype=float).reshape(-1)
+    except (ValueError, TypeError, sympy.PolynomialError, NotImplementedError):
+        return None
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))) or np.linalg.matrix_rank(A) < len(zsyms):
+        return None
+    return dict(zip(zsyms, (sympy.Float(v) for v in np.linalg.solve(A, b))))
 
 
 def _numeric_solutions(zd, signals, starts):
@@ -264,7 +283,7 @@ def _default_starts(n, user):
     return starts
 
 
-def operating_points(inverse, at, *, parameters=None, start=None):
+def operating_points(inverse, at, *, parameters=None, start=None, compiled=None):
     """Every equilibrium of the model with the outputs held at *at*.
 
     Parameters
@@ -278,6 +297,8 @@ def operating_points(inverse, at, *, parameters=None, start=None):
         Further parameter overrides.
     start : mapping state -> number, optional
         A start for the numeric route (zero-dynamics states).
+    compiled : NumericZeroDynamics, optional
+        The zero dynamics already compiled for these parameters (saves the work).
 
     Returns
     -------
@@ -310,7 +331,7 @@ def operating_points(inverse, at, *, parameters=None, start=None):
     missing = [o for o in inverse.outputs if o not in outputs]
     if missing:
         raise InversionError(f"{where}: give a value for output(s) {', '.join(missing)}")
-    zd = NumericZeroDynamics(inverse, overrides)
+    zd = compiled if compiled is not None else NumericZeroDynamics(inverse, overrides)
     symbols = zd.signals
     known_needed = sorted({name for name, _ in symbols} - set(inverse.outputs) - set(known))
     if known_needed:

@@ -37,8 +37,10 @@ import math
 import numpy as np
 
 from bondgraph.exceptions import ModelError
+from bondgraph.resources import MAX_SEED, check_count, check_memory, check_seed
 
 from .parameters import CylinderParameters
+from .calibration import measured_valve_model  # noqa: F401  (re-exported: the Monte Carlo's valve map)
 from .sweeps import run_sweep
 
 __all__ = [
@@ -48,7 +50,10 @@ __all__ = [
     "perturbed_plant",
     "measured_valve_model",
     "draw_plant",
+    "draw_lines",
+    "HEADLINE_SEED",
     "robustness_run",
+    "check_study_arguments",
     "one_at_a_time",
     "monte_carlo",
     "RobustnessStudy",
@@ -104,6 +109,67 @@ def _check_factors(factors):
     return factors
 
 
+#: Memory a Monte Carlo run holds per law until the study ends (its draw, task and result row), bytes:
+#: the estimate that bounds ``runs`` before anything is drawn.
+BYTES_PER_RUN = 16_000
+
+
+def _laws(laws):
+    """The laws of a study: a sequence of names among :data:`LAWS` (default both); never a bare string."""
+    if laws is None:
+        return LAWS
+    if isinstance(laws, str) or not hasattr(laws, "__iter__"):
+        raise ModelError(f"laws must be a sequence of law names among {', '.join(LAWS)} (got {laws!r:.60})")
+    laws = tuple(laws)
+    unknown = [law for law in laws if law not in LAWS]
+    if unknown or not laws:
+        raise ModelError(f"laws: unknown law {unknown[0]!r} (known: {', '.join(LAWS)})" if unknown
+                         else "laws: give at least one law")
+    return laws
+
+
+def _check_perturbations(perturbations):
+    """A mapping of perturbation names to sequences of values (``{"M": (0.5, 2.0)}``)."""
+    from bondgraph.arguments import require_mapping
+
+    for name, values in require_mapping(perturbations, "perturbations", allow_none=False).items():
+        if isinstance(values, str) or not hasattr(values, "__iter__"):
+            raise ModelError(f"perturbations[{name!r}] must be a sequence of values, e.g. (0.5, 2.0) "
+                             f"(got {values!r:.60})")
+
+
+def check_study_arguments(runs=None, seed=0, duration=None, laws=()):
+    """The counts of a study, checked before any run: ``runs``, ``seed`` (and every plant seed), ``duration``.
+
+    ``runs`` is bounded by memory (:data:`BYTES_PER_RUN` per run and law, at most half the memory
+    available), ``seed`` and the last plant's seed ``seed + runs - 1`` by numpy's ``0 <= seed < 2**64``,
+    ``duration`` by :func:`pneumatic_case.simulation.check_duration`.
+
+    Returns
+    -------
+    tuple
+        ``(runs, seed, duration)``, checked.
+
+    Examples
+    --------
+    >>> check_study_arguments(runs=10**12, laws=LAWS)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.ModelError: runs = 1000000000000 would need about ... of memory; ...
+    """
+    seed = check_seed(seed)
+    if runs is not None:
+        runs = check_count(runs, "runs", minimum=0)
+        check_memory(runs * max(1, len(laws)) * BYTES_PER_RUN, f"runs = {runs}")
+        if runs and seed + runs - 1 > MAX_SEED:
+            raise ModelError(f"seed + runs - 1 (the last plant's seed) must be at most 2**64 - 1 (got {seed + runs - 1})")
+    if duration is not None:
+        from .simulation import check_duration
+
+        duration = check_duration(duration)
+    return runs, seed, duration
+
+
 def perturbed_plant(factors, nominal=None):
     """The plant of a run: *nominal* with multiplicative factors and sensor and valve errors.
 
@@ -132,37 +198,20 @@ def perturbed_plant(factors, nominal=None):
     return plant.with_errors(**{k: v for k, v in factors.items() if k in ERROR_RANGES})
 
 
-def measured_valve_model(plant_params, seed):
-    """The controller's valve model (16), fitted to bench flow measurements of the plant's own valve.
-
-    The flows come from the plant's valve (its dead band, null offset,
-    asymmetry) with the flow meter's noise
-    (:func:`~pneumatic_case.servovalve.bench_flow_measurements`, seeded):
-    the model is not the plant's law.
-
-    Examples
-    --------
-    >>> from pneumatic_case.plant import PlantParameters
-    >>> model = measured_valve_model(PlantParameters(), 0)
-    >>> model.pressure_range
-    (100000.0, 700000.0)
-    """
-    from .servovalve import bench_flow_measurements, fit_polynomial_model
-
-    cylinder = plant_params.cylinder
-    return fit_polynomial_model(cylinder, measured=bench_flow_measurements(cylinder, seed=seed))
-
-
-def _simulate(scenario, law, factors, seed, duration):
+def _simulate(scenario, law, factors, seed, duration, calibrated=True):
+    from .calibration import deployed_controller
     from .simulation import simulate
 
     nominal = CylinderParameters()
     plant_params = perturbed_plant(factors, nominal)
-    return simulate(scenario, params=nominal, plant_params=plant_params, controller=law, seed=seed,
-                    duration=duration, valve_model=measured_valve_model(plant_params, seed))
+    controller, calibration = deployed_controller(scenario, law, plant_params, seed, calibrated=calibrated,
+                                                  nominal=nominal)
+    run = simulate(scenario, params=controller.params, plant_params=plant_params, controller=controller, seed=seed,
+                   duration=duration)
+    return run, calibration
 
 
-def robustness_run(scenario_name, law, factors, seed, duration=None):
+def robustness_run(scenario_name, law, factors, seed, duration=None, calibrated=True):
     """One closed-loop run against a perturbed plant, judged against the paper's bounds (a sweep task).
 
     Parameters
@@ -175,11 +224,17 @@ def robustness_run(scenario_name, law, factors, seed, duration=None):
         Seed of the plant's random parts (sensor noise), when it has any.
     duration : float, optional
         Shorter horizon than the scenario's (tests, quick runs).
+    calibrated : bool, optional
+        True (default): the deployed controller, built from the bench's
+        calibration and identification of this plant
+        (:func:`pneumatic_case.calibration.deployed_controller`); False: the
+        nominal model (the valve map still measured).
 
     Returns
     -------
     dict
-        ``scenario, law, factors, seed``, the :func:`~pneumatic_case.simulation.metrics`
+        ``scenario, law, factors, seed, calibrated, calibration`` (the
+        identified values, or None), the :func:`~pneumatic_case.simulation.metrics`
         under ``metrics``, ``met`` (criterion -> True/False/None),
         ``all_met``, ``saturated_fraction`` (samples with an input at the
         limit), the errors of the initial convergence left out of the
@@ -195,13 +250,14 @@ def robustness_run(scenario_name, law, factors, seed, duration=None):
     if scenario_name not in known:
         raise ModelError(f"unknown scenario {scenario_name!r} (known: {', '.join(known)})")
     factor_map = _check_factors(factors)
-    run = _simulate(known[scenario_name], law, factor_map, int(seed), duration)
+    run, calibration = _simulate(known[scenario_name], law, factor_map, int(seed), duration, bool(calibrated))
     m = metrics(run)
     _, verdicts = results_table({scenario_name: m}, criteria=JOB_CRITERIA)
     met = verdicts[scenario_name]
     ratios = [m[key] / bound for key, _, kind, bound, _, _ in PAPER_OUTCOME
               if kind in ("<", "<=") and m.get(key) is not None]
     return {"scenario": scenario_name, "law": law, "factors": dict(factor_map), "seed": int(seed),
+            "calibrated": bool(calibrated), "calibration": None if calibration is None else calibration.as_dict(),
             "metrics": {k: m[k] for k in METRICS}, "met": met,
             "all_met": all(v is not False for v in met.values()),
             "saturated_fraction": m["input_saturation_fraction"],
@@ -211,7 +267,7 @@ def robustness_run(scenario_name, law, factors, seed, duration=None):
 
 
 def one_at_a_time(*, perturbations=None, laws=None, scenario_names=("fig7", "fig8"), duration=None, seed=0,
-                  executor=None, workers=None, progress=None):
+                  executor=None, workers=None, progress=None, calibrated=True):
     """Each factor changed alone on the plant: one row per (factor, value, law, scenario).
 
     Parameters
@@ -240,9 +296,14 @@ def one_at_a_time(*, perturbations=None, laws=None, scenario_names=("fig7", "fig
     >>> [(r["parameter"], r["factor"], r["law"]) for r in rows]
     [(None, 1.0, 'improved'), ('M', 2.0, 'improved')]
     """
+    _, seed, duration = check_study_arguments(seed=seed, duration=duration)
     if perturbations is None:
         perturbations = {name: spec[1] for name, spec in [*FACTOR_RANGES.items(), *ERROR_RANGES.items()]}
-    laws = tuple(laws) if laws is not None else LAWS
+    laws = _laws(laws)
+    _check_perturbations(perturbations)
+    if isinstance(scenario_names, str) or not hasattr(scenario_names, "__iter__"):
+        raise ModelError(f"scenario_names must be a sequence of scenario names such as ('fig7', 'fig8') "
+                         f"(got {scenario_names!r:.60})")
     points = [(None, 1.0)] + [(name, float(f)) for name, values in perturbations.items() for f in values]
     for name, _ in points[1:]:
         _check_factors({name: 1.0})
@@ -251,7 +312,7 @@ def one_at_a_time(*, perturbations=None, laws=None, scenario_names=("fig7", "fig
         factors = () if name is None else ((name, factor),)
         for law in laws:
             for scenario_name in scenario_names:
-                tasks.append((scenario_name, law, factors, int(seed), duration))
+                tasks.append((scenario_name, law, factors, int(seed), duration, bool(calibrated)))
                 labels.append((name, factor))
     rows = run_sweep(robustness_run, tasks, executor=executor, workers=workers, progress=progress)
     return [dict(row, parameter=name, factor=factor) for row, (name, factor) in zip(rows, labels)]
@@ -284,13 +345,42 @@ def draw_plant(rng):
     return tuple(draw)
 
 
+#: Seed of the main job's headline plant (one draw of :func:`draw_plant`).
+HEADLINE_SEED = 2003
+
+
+def _error_text(name, value):
+    unit = ERROR_RANGES[name][3]
+    scale, shown = {"Pa": (1e-3, "kPa"), "m": (1e3, "mm"), "V": (1.0, "V"), "": (100.0, "%")}[unit]
+    values = value if isinstance(value, (tuple, list)) else (value,)
+    text = " / ".join(f"{v * scale:+.3g}" for v in values)
+    return f"{text} {shown}" + (" (P / N)" if len(values) == 2 else "")
+
+
+def draw_lines(draw):
+    """The draw of a plant as short lines, ``name: value (description)``, at most 100 columns.
+
+    Examples
+    --------
+    >>> draw_lines({"M": 1.25, "position_offset": 1e-3})
+    ['M x1.25 (load mass)', 'position_offset +1 mm (position sensor zero offset)']
+    """
+    lines = []
+    for name, value in dict(draw).items():
+        if name in FACTOR_RANGES:
+            lines.append(f"{name} x{value:.3g} ({FACTOR_RANGES[name][0]})")
+        else:
+            lines.append(f"{name} {_error_text(name, value)} ({ERROR_RANGES[name][0]})")
+    return lines
+
+
 def _draws(runs, seed):
     rng = np.random.default_rng(seed)
     return [draw_plant(rng) for _ in range(runs)]
 
 
 def monte_carlo(runs=50, *, laws=None, scenario_name="fig8", duration=None, seed=0, executor=None, workers=None,
-                progress=None):
+                progress=None, calibrated=True):
     """Every factor drawn at once (log-uniform in :data:`FACTOR_RANGES`' ranges), seeded.
 
     The same draws are used for every law, so the laws are compared on the
@@ -316,14 +406,14 @@ def monte_carlo(runs=50, *, laws=None, scenario_name="fig8", duration=None, seed
     >>> rows[0]["draw"], sorted(rows[0]["factors"]) == sorted([*FACTOR_RANGES, *ERROR_RANGES])
     (0, True)
     """
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
-        raise ModelError(f"runs must be a positive integer (got {runs!r})")
-    laws = tuple(laws) if laws is not None else LAWS
+    laws = _laws(laws)
+    runs = check_count(runs, "runs", minimum=1)
+    runs, seed, duration = check_study_arguments(runs, seed, duration, laws)
     draws = _draws(runs, seed)
     tasks, index = [], []
     for i, factors in enumerate(draws):
         for law in laws:
-            tasks.append((scenario_name, law, factors, int(seed) + i, duration))
+            tasks.append((scenario_name, law, factors, int(seed) + i, duration, bool(calibrated)))
             index.append(i)
     rows = run_sweep(robustness_run, tasks, executor=executor, workers=workers, progress=progress)
     return [dict(row, draw=i) for row, i in zip(rows, index)]
@@ -490,7 +580,9 @@ class RobustnessStudy:
     def __str__(self):
         import textwrap
 
-        lines = ["Robustness (plant perturbed, controller nominal):"]
+        calibrated = any(r.get("calibrated") for r in self.one_at_a_time + self.monte_carlo)
+        lines = ["Robustness (plant perturbed; controller: the nominal model" +
+                 (", calibrated on each plant by the bench procedures):" if calibrated else ", uncalibrated):")]
         lines.append(f"  {'perturbation':<21}{'value':>10}  {'law':<9}{'scenario':<9}bounds")
         indent = " " * 53
         for r in self.bounds_table():
@@ -504,7 +596,7 @@ class RobustnessStudy:
 
 
 def robustness_study(*, runs=50, perturbations=None, laws=None, duration=None, seed=0, executor=None,
-                     workers=None, one_at_a_time_scenarios=("fig7", "fig8"), progress=None):
+                     workers=None, one_at_a_time_scenarios=("fig7", "fig8"), progress=None, calibrated=True):
     """Both studies, one after the other, through the same executor.
 
     Parameters
@@ -531,10 +623,11 @@ def robustness_study(*, runs=50, perturbations=None, laws=None, duration=None, s
     def report(label):
         return None if progress is None else (lambda done, total: progress(label, done, total))
 
-    laws = tuple(laws) if laws is not None else LAWS
+    laws = _laws(laws)
+    runs, seed, duration = check_study_arguments(runs, seed, duration, laws)  # all of it before the first study runs
     oat = one_at_a_time(perturbations=perturbations, laws=laws, scenario_names=one_at_a_time_scenarios,
                         duration=duration, seed=seed, executor=executor, workers=workers,
-                        progress=report("one at a time"))
+                        progress=report("one at a time"), calibrated=calibrated)
     mc = (monte_carlo(runs, laws=laws, duration=duration, seed=seed, executor=executor, workers=workers,
-                      progress=report("Monte Carlo")) if runs else [])
+                      progress=report("Monte Carlo"), calibrated=calibrated) if runs else [])
     return RobustnessStudy(oat, mc, laws)
