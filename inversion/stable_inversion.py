@@ -46,7 +46,7 @@ import warnings
 import numpy as np
 import scipy.linalg
 
-from bondgraph.exceptions import InversionError
+from bondgraph.exceptions import BondGraphError, InversionError
 
 from .signal_values import signal_values
 from .zero_dynamics import MARGINAL_TOLERANCE, NumericZeroDynamics
@@ -55,6 +55,8 @@ __all__ = ["stable_zero_dynamics", "DivergenceWarning", "warn_if_diverging", "mo
 
 #: Nodes allowed to the boundary-value solver's adaptive mesh.
 MAX_NODES = 200_000
+#: Nodes of its first mesh (evenly spaced; the solver refines it where the residuals ask).
+INITIAL_NODES = 300
 
 
 class DivergenceWarning(RuntimeWarning):
@@ -191,7 +193,7 @@ def stable_zero_dynamics(inverse, trajectories, time, *, parameters=None, z0=Non
     def bc(za, zb):
         return np.concatenate([left_s.T @ (za - z_a), left_u.T @ (zb - z_b)])
 
-    mesh = time if time.size <= 2000 else np.linspace(time[0], time[-1], 2000)
+    mesh = time if time.size <= INITIAL_NODES else np.linspace(time[0], time[-1], INITIAL_NODES)
     weights = (mesh - mesh[0]) / (mesh[-1] - mesh[0])
     guess = np.outer(z_a, 1.0 - weights) + np.outer(z_b, weights)
     with warnings.catch_warnings():
@@ -210,8 +212,16 @@ def warn_if_diverging(inverse, trajectories, time, parameters, z0):
     The zero dynamics are linearised at the initial state ``z0`` (at the
     initial equilibrium when *z0* is not given or the rates are not finite
     there); an eigenvalue with a positive real part makes the causal
-    integration diverge.
+    integration diverge.  A diagnostic only: when the linearisation cannot
+    be computed, nothing is said (the evaluation reports its own errors).
     """
+    try:
+        _warn_if_diverging(inverse, trajectories, time, parameters, z0)
+    except (BondGraphError, ArithmeticError, NameError, TypeError, ValueError):
+        return
+
+
+def _warn_if_diverging(inverse, trajectories, time, parameters, z0):
     zd = NumericZeroDynamics(inverse, parameters)
     names = zd.names()
     first, _ = _ends(trajectories, time)
@@ -235,4 +245,4 @@ def warn_if_diverging(inverse, trajectories, time, parameters, z0):
         warnings.warn(
             f"inverse of {inverse.graph.name!r}: the zero dynamics are non-minimum phase (eigenvalue "
             f"{worst.real:+.3g} 1/s): integrated causally they diverge; evaluate with zero_dynamics='stable' "
-            "for the bounded non-causal inverse", DivergenceWarning, stacklevel=3)
+            "for the bounded non-causal inverse", DivergenceWarning, stacklevel=4)
