@@ -23,6 +23,7 @@ import numpy as np
 import sympy
 
 from bondgraph.causal_model import CausalModel
+from bondgraph.derivation import refuses_deep_nesting
 from bondgraph.elements import DeDf, t, to_expression
 from bondgraph.exceptions import (
     EquationError,
@@ -446,6 +447,13 @@ class InverseModel:
         self.check_fresh()
         time = time_grid(time, "evaluate: time")
         trajectories = name_mapping(trajectories, "trajectories", "evaluate", error=TrajectoryError)
+        for name, traj in trajectories.items():  # before any work: a callable or a number
+            if not callable(traj):
+                try:
+                    float(traj)
+                except (TypeError, ValueError):
+                    raise TrajectoryError(f"trajectory of {name!r}: expected a Trajectory, a callable "
+                                          f"f(t, derivative=k) or a number (got {str(traj)[:80]!r})") from None
         z0 = name_mapping(z0, "z0", "evaluate")
         missing = [o for o in self.outputs if o not in trajectories]
         if missing:
@@ -468,12 +476,7 @@ class InverseModel:
             if callable(traj):
                 columns[sym] = np.broadcast_to(np.asarray(traj(time, derivative=k), dtype=float), time.shape)
             else:
-                try:
-                    value = float(traj)
-                except (TypeError, ValueError):
-                    raise TrajectoryError(f"trajectory of {name!r}: expected a Trajectory, a callable "
-                                          f"f(t, derivative=k) or a number (got {type(traj).__name__})") from None
-                columns[sym] = np.full(time.shape, value if k == 0 else 0.0)
+                columns[sym] = np.full(time.shape, float(traj) if k == 0 else 0.0)
         pvals = self.parameter_values(parameters)
         zsyms = list(self.zero_dynamics)
         zvals = {}
@@ -795,6 +798,7 @@ class InverseEvaluation(SignalTable):
         return out
 
 
+@refuses_deep_nesting("inversion")
 def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
     """Derive the inverse model of *bg* for the given inputs and outputs.
 
