@@ -9,7 +9,9 @@ Two models, built with :mod:`bondgraph` and with parameter defaults from
   chamber is a two-port C field: a mass port (pressure, mass flow: a
   pseudo-bond) and a volume port (pressure, volume flow: a true bond) linked
   to the load through TF:S_X.  The servovalves are modulated mass-flow
-  sources.
+  sources.  With ``friction="smooth"`` the load also carries an R element
+  ``dry_friction``, the smooth Coulomb/Stribeck law
+  :func:`smooth_friction_force`.
 * :func:`thermal_model` — the plant model (1)-(4): each chamber a three-port
   C field with states ``m_X`` (mass) and ``U_X`` (internal energy): mass port
   (P, mass flow), energy port (T, energy flow: enthalpy plus heat) and volume
