@@ -3,14 +3,16 @@
 The plant (thermal, Karnopp stick-slip, sensor noise, valve lag and delay)
 has a seal with 25 N Coulomb and 40 N static friction; the controller is
 the improved law, started at rest on the desired state (``start_on_desired``),
-on the scenarios of figures 7 and 8. Four controllers:
+on the scenarios of figures 7 and 8. Six controllers:
 
 * ``today`` : the improved law as it is, its Coulomb feedforward at the
   nominal 10 N (the controller's CylinderParameters);
 * ``coulomb 25 N`` : the same feedforward told the seal's 25 N Coulomb level;
 * ``smooth x0.25`` / ``smooth x1`` : ``friction_compensation="smooth"``, the
   control model's smooth Coulomb/Stribeck friction (25 N / 40 N) along the
-  desired motion, smoothing velocity 0.25 or 1 times ``v_stribeck``.
+  desired motion, smoothing velocity 0.25 or 1 times ``v_stribeck``;
+* ``smooth -20 %`` / ``smooth +20 %`` : the smooth feedforward (x1) with both
+  friction levels mis-estimated by 20 %.
 
 Printed per run: max position error (mm), max stiffness error (N/m), time
 with a valve at +-10 V over the whole run and within the breakaway windows
@@ -58,7 +60,11 @@ def main(argv=None):
     variants = (("today", CylinderParameters(), {}),
                 (f"coulomb {args.coulomb:g} N", seal, {}),
                 ("smooth x0.25", seal, {"friction_compensation": "smooth", "friction_smoothing": 0.25}),
-                ("smooth x1", seal, {"friction_compensation": "smooth", "friction_smoothing": 1.0}))
+                ("smooth x1", seal, {"friction_compensation": "smooth", "friction_smoothing": 1.0}),
+                ("smooth -20 %", seal.replace(F_coulomb=0.8 * args.coulomb, F_static=0.8 * args.static),
+                 {"friction_compensation": "smooth"}),
+                ("smooth +20 %", seal.replace(F_coulomb=1.2 * args.coulomb, F_static=1.2 * args.static),
+                 {"friction_compensation": "smooth"}))
     print(f"plant seal: Coulomb {args.coulomb:g} N, static {args.static:g} N; improved law, start on desired")
     print(f"{'scenario':8} {'controller':14} {'max e_y mm':>10} {'max e_K':>8} {'sat s':>6} "
           f"{'break sat s':>11} {'break max|u|':>12}")
