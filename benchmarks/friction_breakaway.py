@@ -20,7 +20,8 @@ with a valve at +-10 V over the whole run and within the breakaway windows
 there. Then the sizing with and without the friction margin
 (``size_cylinder(..., friction=True)``): fastest move and smallest valve of
 the 32 mm cylinder. Run: ``PYTHONPATH=. python benchmarks/friction_breakaway.py``
-(about a minute on one core; ``--duration`` shortens the runs).
+(about 30 s of CPU; ``--duration`` shortens the runs, ``--offset-start``
+starts off the desired state as the main job does).
 """
 
 import argparse
@@ -54,6 +55,8 @@ def main(argv=None):
     parser.add_argument("--coulomb", type=float, default=25.0)
     parser.add_argument("--static", type=float, default=40.0)
     parser.add_argument("--sizing-only", action="store_true", help="skip the closed-loop runs")
+    parser.add_argument("--offset-start", action="store_true",
+                        help="start 0.5 mm / 10 %% off the desired state, as the main job (max errors from t0 = 0.3 s)")
     args = parser.parse_args(argv)
     seal = CylinderParameters(F_coulomb=args.coulomb, F_static=args.static)
     plant = PlantParameters(cylinder=seal)
@@ -65,14 +68,15 @@ def main(argv=None):
                  {"friction_compensation": "smooth"}),
                 ("smooth +20 %", seal.replace(F_coulomb=1.2 * args.coulomb, F_static=1.2 * args.static),
                  {"friction_compensation": "smooth"}))
-    print(f"plant seal: Coulomb {args.coulomb:g} N, static {args.static:g} N; improved law, start on desired")
+    start = "offset start" if args.offset_start else "start on desired"
+    print(f"plant seal: Coulomb {args.coulomb:g} N, static {args.static:g} N; improved law, {start}")
     print(f"{'scenario':8} {'controller':14} {'max e_y mm':>10} {'max e_K':>8} {'sat s':>6} "
           f"{'break sat s':>11} {'break max|u|':>12}")
     for scenario in (() if args.sizing_only else (figure7(), figure8())):
         for label, params, options in variants:
             controller = FlatnessController(scenario, params, law="improved", **options)
             run = simulate(scenario, params=params, plant_params=plant, controller=controller,
-                           duration=args.duration, seed=0, start_on_desired=True)
+                           duration=args.duration, seed=0, start_on_desired=not args.offset_start)
             m, b = metrics(run), breakaway_figures(run)
             print(f"{scenario.name:8} {label:14} {m['max_position_error_m'] * 1e3:10.2f} "
                   f"{m['max_stiffness_error_N_per_m']:8.1f} {b['saturated_s']:6.3f} "
