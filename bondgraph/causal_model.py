@@ -25,6 +25,10 @@ Examples
 {q_C1: (u - q_C1/C1)/R1}
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
 import sympy
 
 from .causal_graph import algebraic_loops, dependency_graph, relations
@@ -32,6 +36,13 @@ from .causality import CausalAssignment, assign_causality
 from .derivation import derive
 from .elements import t
 from .exceptions import ModelError
+
+if TYPE_CHECKING:
+    import networkx as nx
+
+    from .derivation import Derivation
+    from .graph import BondGraph
+    from .relations import Relation
 
 __all__ = ["CausalModel"]
 
@@ -65,8 +76,21 @@ class CausalModel:
 
     __slots__ = ("graph", "causality", "relations", "dependencies", "owner", "integrators", "bond_of",
                  "states", "inputs", "dependent_states", "version", "_derivation", "_loops", "_frozen")
+    graph: BondGraph
+    causality: CausalAssignment
+    version: int
+    relations: tuple[Relation, ...]
+    dependencies: nx.DiGraph
+    owner: dict[sympy.Symbol, str]
+    integrators: dict[sympy.Symbol, str]
+    bond_of: dict[sympy.Symbol, str]
+    states: tuple[sympy.Symbol, ...]
+    inputs: tuple[sympy.Symbol, ...]
+    dependent_states: tuple[sympy.Symbol, ...]
+    _derivation: Derivation | None
+    _loops: list[list[str]] | None
 
-    def __init__(self, causality):
+    def __init__(self, causality: CausalAssignment) -> None:
         if not isinstance(causality, CausalAssignment):
             raise ModelError(f"a causal model is built from a CausalAssignment (got {type(causality).__name__})")
         causality.check_fresh()
@@ -97,35 +121,35 @@ class CausalModel:
         raise AttributeError(f"a CausalModel is immutable (cannot set {attr!r})")
 
     @classmethod
-    def of(cls, bg, **options):
+    def of(cls, bg: BondGraph, **options: Any) -> CausalModel:
         """The causal model of *bg* under SCAP (options go to :func:`assign_causality`)."""
         return cls(assign_causality(bg, **options))
 
     # ----------------------------------------------------------- freshness
-    def check_fresh(self):
+    def check_fresh(self) -> CausalModel:
         """Raise :class:`StaleResultError` if the graph changed since the model was built."""
         self.graph.check_version(self.version, "its causal model was built")
         return self
 
     # ----------------------------------------------------------- labels
     @property
-    def state_labels(self):
+    def state_labels(self) -> tuple[str, ...]:
         """Names of the independent states."""
         return tuple(s.name for s in self.states)
 
     @property
-    def input_labels(self):
+    def input_labels(self) -> tuple[str, ...]:
         """Names of the input signals."""
         return tuple(u.name for u in self.inputs)
 
-    def find_state(self, name):
+    def find_state(self, name: str) -> int:
         """Index of the state called *name*."""
         try:
             return self.state_labels.index(name)
         except ValueError:
             raise ModelError(f"no state named '{name}' (states: {', '.join(self.state_labels) or 'none'})") from None
 
-    def find_input(self, name):
+    def find_input(self, name: str) -> int:
         """Index of the input signal called *name*."""
         try:
             return self.input_labels.index(name)
@@ -134,7 +158,7 @@ class CausalModel:
 
     # ----------------------------------------------------------- results
     @property
-    def algebraic_loops(self):
+    def algebraic_loops(self) -> list[list[str]]:
         """Zero-order causal loops (sorted element names of each), from these relations."""
         if self._loops is None:
             ca = self.causality
@@ -145,16 +169,18 @@ class CausalModel:
             object.__setattr__(self, "_loops", loops)
             if ca._loops is None:
                 ca._loops = loops
+        assert self._loops is not None  # set above (object.__setattr__ hides it from mypy)
         return self._loops
 
     @property
-    def derivation(self):
+    def derivation(self) -> Derivation:
         """The derivation in causal order (:class:`bondgraph.derivation.Derivation`), computed once."""
         self.check_fresh()
         if self._derivation is None:
             object.__setattr__(self, "_derivation", derive(
                 list(self.relations), inputs=self.inputs, where=f"model {self.graph.name!r}",
                 derivative_elements=tuple(self.causality.derivative)))
+        assert self._derivation is not None  # set above (object.__setattr__ hides it from mypy)
         return self._derivation
 
     def __repr__(self):

@@ -30,10 +30,17 @@ Examples
 'J'
 """
 
+from __future__ import annotations
+
 from collections import deque
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 from .elements import Detector, Junction, R, Storage
 from .exceptions import CausalConflict, CausalityError, ModelError
+
+if TYPE_CHECKING:
+    from .graph import BondGraph
 
 __all__ = ["CausalAssignment", "assign_causality"]
 
@@ -279,18 +286,19 @@ class CausalAssignment:
         elements on it (found from the causal graph on first access).
     """
 
-    def __init__(self, graph, bond_causality, conflicts, free_choices):
+    def __init__(self, graph: BondGraph, bond_causality: dict[str, tuple[str | None, str | None]],
+                 conflicts: list[CausalConflict], free_choices: list[str]) -> None:
         self.graph = graph
         #: the graph's version the assignment was computed for
         self.version = graph.version
         self.bond_causality = bond_causality
         self.conflicts = conflicts
         self.free_choices = free_choices
-        self.integral = []
-        self.derivative = []
-        self.states = []
-        self.dependent_states = []
-        self.derivative_ports = {}
+        self.integral: list[str] = []
+        self.derivative: list[str] = []
+        self.states: list[str] = []
+        self.dependent_states: list[str] = []
+        self.derivative_ports: dict[str, list[str]] = {}
         for element in graph:
             if isinstance(element, Storage):
                 out_var = "effort" if element.input_variable == "f" else "flow"
@@ -310,25 +318,25 @@ class CausalAssignment:
                     self.states.extend(element.states)
             elif isinstance(element, Detector) and element.integrated:
                 self.states.extend(element.states)
-        self._loops = None
+        self._loops: list[list[str]] | None = None
 
-    def check_fresh(self):
+    def check_fresh(self) -> CausalAssignment:
         """Raise :class:`StaleResultError` if the graph changed after the assignment."""
         self.graph.check_version(self.version, "its causality was assigned")
         return self
 
     @property
-    def integral_storage(self):
+    def integral_storage(self) -> list[str]:
         """Storage elements in integral causality (alias of :attr:`integral`)."""
         return list(self.integral)
 
     @property
-    def state_labels(self):
+    def state_labels(self) -> list[str]:
         """Names of the independent states (the same list as :attr:`states`)."""
         return list(self.states)
 
     @property
-    def algebraic_loops(self):
+    def algebraic_loops(self) -> list[list[str]]:
         """Zero-order causal loops (computed on first access, then kept)."""
         if self._loops is None:
             from .causal_graph import algebraic_loops
@@ -345,31 +353,31 @@ class CausalAssignment:
         eto, fto = self.bond_causality.get(bond, (None, None))
         return (eto if var == "effort" else fto) == element
 
-    def effort_to(self, bond):
+    def effort_to(self, bond: str) -> str | None:
         """The element the effort of *bond* is imposed on."""
         return self.bond_causality[bond][0]
 
-    def flow_to(self, bond):
+    def flow_to(self, bond: str) -> str | None:
         """The element the flow of *bond* is imposed on."""
         return self.bond_causality[bond][1]
 
-    def is_bicausal(self, bond):
+    def is_bicausal(self, bond: str) -> bool:
         """True when both variables of *bond* are imposed on the same end."""
         eto, fto = self.bond_causality[bond]
         return eto is not None and eto == fto
 
-    def receives(self, element, bond, var):
+    def receives(self, element: str, bond: str, var: str) -> bool:
         """Whether *element* receives variable *var* ('effort'/'flow') on *bond*."""
         return self._receives(bond, element, var)
 
     @property
-    def is_complete(self):
+    def is_complete(self) -> bool:
         """Every bond has both strokes and no conflict was found."""
         return not self.conflicts and all(
             e is not None and f is not None for e, f in self.bond_causality.values()
         )
 
-    def summary(self):
+    def summary(self) -> dict[str, Any]:
         """A dictionary for reports and JSON output."""
         return {
             "states": list(self.states),
@@ -403,7 +411,9 @@ class CausalAssignment:
         )
 
 
-def assign_causality(bg, *, fixed=None, bicausal=None, on_conflict="raise", validate=True):
+def assign_causality(bg: BondGraph, *, fixed: Mapping[str, str] | None = None,
+                     bicausal: Mapping[str, tuple[str, str]] | None = None,
+                     on_conflict: str = "raise", validate: bool = True) -> CausalAssignment:
     """Assign causality to every bond by SCAP.
 
     Parameters
@@ -455,7 +465,7 @@ def assign_causality(bg, *, fixed=None, bicausal=None, on_conflict="raise", vali
         bonds = bg._adjacent[element.name]
         if not bonds:
             continue
-        by_bond = {}
+        by_bond: dict[str, set[str]] = {}
         for var, bond, _ in element.fixed_strokes(bonds):
             by_bond.setdefault(bond.name, set()).add(var)
         bic_names.update(name for name, vs in by_bond.items() if vs == {"e", "f"})
@@ -542,7 +552,7 @@ def assign_causality(bg, *, fixed=None, bicausal=None, on_conflict="raise", vali
                 todo.append((out_var, b, other(b, i)))
             if eng.attempt(todo) is None:
                 continue
-            back = [(out_var, b, i)]
+            back: list[tuple[str | None, int, int]] = [(out_var, b, i)]
             if eng.bic[b]:
                 back.append((in_var, b, other(b, i)))
             run(back, f"{element.kind} '{element.name}'")

@@ -221,7 +221,7 @@ def _override(name, key, value, outer):
     return expr
 
 
-_FILE_KEYS = {}
+_FILE_KEYS: dict[type, tuple[str, ...]] = {}
 
 
 def _copy_element(element, new_name, prefix, mapping, names):

@@ -35,12 +35,25 @@ Examples
 ('u',)
 """
 
+from __future__ import annotations
+
 import keyword
 import re
+from collections.abc import Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, TypeAlias, Union
 
 import sympy
 
 from .exceptions import ExpressionError, ModelError
+
+if TYPE_CHECKING:
+    from .graph import Bond
+    from .relations import Port, Relation
+
+#: What an expression argument may be: text in the model's names, a number or a sympy expression.
+ExpressionLike: TypeAlias = Union[str, int, float, sympy.Basic]
+#: A law: ``"lhs = rhs"`` text, a ``(lhs, rhs)`` pair, ``{lhs: rhs}`` or ``sympy.Eq``.
+LawLike: TypeAlias = Union[str, tuple[str, ExpressionLike], Mapping[str, ExpressionLike], sympy.Eq]
 
 __all__ = [
     "t",
@@ -290,7 +303,7 @@ class Element(metaclass=_FrozenAfterInit):
     #: (a multiport storage element) or ``""`` (nothing to propagate).
     causal_rule = ""
 
-    def fixed_strokes(self, bonds):
+    def fixed_strokes(self, bonds: Sequence[Bond]) -> list[tuple[str, Bond, bool]]:
         """Strokes the element fixes whatever the rest of the graph (SCAP step 1).
 
         Parameters
@@ -312,47 +325,47 @@ class Element(metaclass=_FrozenAfterInit):
         """
         return []
 
-    def __init__(self, name):
+    def __init__(self, name: str) -> None:
         self.name = _check_name(name)
 
     # -- introspection -------------------------------------------------
     @property
-    def ports(self):
+    def ports(self) -> Sequence[str]:
         """Names of the element's ports (``("",)`` for a one-port)."""
         return ("",)
 
-    def local_names(self):
+    def local_names(self) -> set[str]:
         """Names an element's laws may use besides parameters and signals."""
-        names = set()
+        names: set[str] = set()
         for port in self.ports:
             e, f = local_symbols(port, two_port=isinstance(self, TwoPort))
             names.update((e.name, f.name))
         return names
 
-    def expressions(self):
+    def expressions(self) -> dict[str, sympy.Expr]:
         """Mapping of a label to each expression the element holds."""
         return {}
 
     @property
-    def inputs(self):
+    def inputs(self) -> Sequence[str]:
         """Names of the external input signals this element introduces."""
         return ()
 
     @property
-    def signals(self):
+    def signals(self) -> Sequence[str]:
         """Names of the signals (outputs) this element produces."""
         return ()
 
     @property
-    def states(self):
+    def states(self) -> Sequence[str]:
         """Names of the state variables this element owns when integral."""
         return ()
 
-    def attributes(self):
+    def attributes(self) -> dict[str, Any]:
         """Keyword arguments that rebuild the element (used by model files)."""
         return {}
 
-    def copy(self):
+    def copy(self) -> Element:
         """A new element with the same name and attributes."""
         return type(self)(self.name, **self.attributes())
 
@@ -362,7 +375,7 @@ class Element(metaclass=_FrozenAfterInit):
     _in_files = True
 
     @classmethod
-    def file_keys(cls):
+    def file_keys(cls) -> tuple[str, ...] | None:
         """Keys of the element's table in a model file: its constructor's keyword arguments.
 
         None for an element type that only the toolkit builds.
@@ -379,7 +392,7 @@ class Element(metaclass=_FrozenAfterInit):
         params = inspect.signature(cls.__init__).parameters
         return tuple(p for p in params if p not in ("self", "name") and p not in cls._internal_arguments)
 
-    def replace(self, **changes):
+    def replace(self, **changes: Any) -> Element:
         """A new element with some constructor arguments changed (``name`` too).
 
         A law given replaces a ``parameter`` and the other way round.
@@ -402,7 +415,7 @@ class Element(metaclass=_FrozenAfterInit):
     #: (passive elements, detectors) or out of it (sources).
     power_in = True
 
-    def port_sign(self, bond):
+    def port_sign(self, bond: Bond) -> int:
         """``+1`` if *bond* points the way of this element's convention, else ``-1``.
 
         Examples
@@ -416,7 +429,7 @@ class Element(metaclass=_FrozenAfterInit):
         inward = bond.head == self.name
         return 1 if inward == self.power_in else -1
 
-    def relations(self, ports):
+    def relations(self, ports: Sequence[Port]) -> list[Relation]:
         """The relations computing what this element imposes, given its ports.
 
         Parameters
@@ -462,9 +475,10 @@ class Source(Element):
         name if *value* is omitted, none otherwise.
     """
 
-    imposes = None  # "effort" or "flow"
+    imposes: str | None = None  # "effort" or "flow"
 
-    def __init__(self, name, value=None, *, inputs=None):
+    def __init__(self, name: str, value: ExpressionLike | None = None, *,
+                 inputs: Sequence[str] | None = None) -> None:
         super().__init__(name)
         where = f"element '{name}' value"
         if inputs is None:
@@ -567,7 +581,9 @@ class SeSf(Element):
     def fixed_strokes(self, bonds):
         return [("e", bonds[0], False), ("f", bonds[0], False)]
 
-    def __init__(self, name, effort=0, flow=0, *, inputs=(), signal=None, power_in=False):
+    def __init__(self, name: str, effort: ExpressionLike = 0, flow: ExpressionLike = 0, *,
+                 inputs: Sequence[str] = (), signal: ExpressionLike | None = None,
+                 power_in: bool = False) -> None:
         super().__init__(name)
         self.effort = to_expression(effort, f"element '{name}' effort")
         self.flow = to_expression(flow, f"element '{name}' flow")
@@ -619,7 +635,7 @@ class SeSf(Element):
 class Detector(Element):
     """A detector: produces a signal named after itself, carries no power."""
 
-    detects = None  # "effort" or "flow"
+    detects: str | None = None  # "effort" or "flow"
     integrated = False
 
     def fixed_strokes(self, bonds):
@@ -732,7 +748,7 @@ class DeDf(Element):
     def fixed_strokes(self, bonds):
         return [("e", bonds[0], True), ("f", bonds[0], True)]
 
-    def __init__(self, name, *, original=None, signal=None):
+    def __init__(self, name: str, *, original: Element | None = None, signal: str | None = None) -> None:
         super().__init__(name)
         self.original = original
         if signal is not None and (original is None or signal not in original.inputs):
@@ -965,7 +981,7 @@ class TwoPort(Element):
     n_bonds = 2
     default_prefix = ""
 
-    def __init__(self, name, parameter=None):
+    def __init__(self, name: str, parameter: ExpressionLike | None = None) -> None:
         super().__init__(name)
         self.parameter = _symbol_or_expr(parameter, name, f"element '{name}' parameter")
 
@@ -1055,7 +1071,8 @@ class MTF(_Modulated, TF):
 
     kind = "MTF"
 
-    def __init__(self, name, parameter=None, *, inputs=()):
+    def __init__(self, name: str, parameter: ExpressionLike | None = None, *,
+                 inputs: Sequence[str] = ()) -> None:
         super().__init__(name, parameter)
         self._set_inputs(inputs)
 
@@ -1103,7 +1120,8 @@ class MGY(_Modulated, GY):
 
     kind = "MGY"
 
-    def __init__(self, name, parameter=None, *, inputs=()):
+    def __init__(self, name: str, parameter: ExpressionLike | None = None, *,
+                 inputs: Sequence[str] = ()) -> None:
         super().__init__(name, parameter)
         self._set_inputs(inputs)
 
@@ -1136,7 +1154,8 @@ class R(Element):
     kind = "R"
     causal_rule = "R"
 
-    def __init__(self, name, parameter=None, *, law=None):
+    def __init__(self, name: str, parameter: ExpressionLike | None = None, *,
+                 law: LawLike | None = None) -> None:
         super().__init__(name)
         where = f"element '{name}' law"
         if law is None:
@@ -1203,7 +1222,8 @@ class MR(_Modulated, R):
 
     kind = "MR"
 
-    def __init__(self, name, parameter=None, *, law=None, inputs=()):
+    def __init__(self, name: str, parameter: ExpressionLike | None = None, *,
+                 law: LawLike | None = None, inputs: Sequence[str] = ()) -> None:
         super().__init__(name, parameter, law=law)
         self._set_inputs(inputs)
 
@@ -1234,12 +1254,14 @@ class RField(Element):
     kind = "RField"
     _internal_arguments = ("bicausal_ports",)
 
-    def __init__(self, name, *, ports, laws, bicausal_ports=()):
+    def __init__(self, name: str, *, ports: Sequence[str],
+                 laws: Mapping[str, ExpressionLike] | Iterable[tuple[str, ExpressionLike]],
+                 bicausal_ports: Sequence[str] = ()) -> None:
         super().__init__(name)
         self._ports = tuple(_check_name(p, "port") for p in _name_list(ports, "ports", name))
         where = f"element '{name}' law"
         self.laws = {}
-        allowed = set()
+        allowed: set[str] = set()
         for port in self._ports:
             allowed.update((f"e_{port}", f"f_{port}"))
         for lhs, rhs in dict(laws).items():
@@ -1383,7 +1405,9 @@ class Storage(Element):
     output_variable: str | None = None
     energy_name: str | None = None
 
-    def __init__(self, name, *, ports, states, rates, outputs):
+    def __init__(self, name: str, *, ports: Sequence[str], states: Sequence[str],
+                 rates: Mapping[str, ExpressionLike],
+                 outputs: Mapping[str, ExpressionLike]) -> None:
         super().__init__(name)
         self._ports = _name_list(ports, "ports", name)
         self._states = _name_list(states, "states", name)
@@ -1525,7 +1549,11 @@ class Storage(Element):
 class _OnePortStorage(Storage):
     """Shared constructor of C and I."""
 
-    def __init__(self, name, parameter=None, *, law=None, state=None, rate=None, output=None):
+    energy_name: str  # C and I name their energy variable (q, p)
+
+    def __init__(self, name: str, parameter: ExpressionLike | None = None, *,
+                 law: LawLike | None = None, state: str | None = None,
+                 rate: ExpressionLike | None = None, output: ExpressionLike | None = None) -> None:
         inp, out = ("f", "e") if self.input_variable == "f" else ("e", "f")
         self.parameter = None
         self._form = "linear"
@@ -1612,7 +1640,9 @@ class I(_OnePortStorage):  # noqa: E742 - the bond-graph name of the element
 
 
 class _StorageField(Storage):
-    def __init__(self, name, *, ports, states, rates, outputs):
+    def __init__(self, name: str, *, ports: Sequence[str], states: Sequence[str],
+                 rates: Mapping[str, ExpressionLike],
+                 outputs: Mapping[str, ExpressionLike]) -> None:
         for p in ports:
             _check_name(p, "port")
         for s in states:
@@ -1670,7 +1700,7 @@ ELEMENT_TYPES = {
 }
 
 
-def make_element(kind, name, **attributes):
+def make_element(kind: str, name: str, **attributes: Any) -> Element:
     """Build an element from its type name (as used in model files).
 
     Examples

@@ -17,7 +17,11 @@ Examples
 ([q_C1], [(u - q_C1/C1)/R1])
 """
 
+from __future__ import annotations
+
 import json
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import sympy
@@ -29,6 +33,9 @@ from .elements import Detector, t
 from .exceptions import EquationError, ModelError
 from .relations import Dt
 from .signal_table import SignalTable
+
+if TYPE_CHECKING:
+    from .graph import BondGraph
 
 __all__ = [
     "StateEquations",
@@ -79,8 +86,11 @@ class StateEquations:
     notes : list of str
     """
 
-    def __init__(self, *, graph, causality, states, inputs, rhs, outputs, dependent,
-                 is_dae, implicit, explicit, notes, causal_model=None):
+    def __init__(self, *, graph: BondGraph, causality: CausalAssignment,
+                 states: list[sympy.Symbol], inputs: list[sympy.Symbol], rhs: list[sympy.Expr],
+                 outputs: dict[str, sympy.Expr], dependent: dict[sympy.Symbol, sympy.Expr],
+                 is_dae: bool, implicit: list[sympy.Eq], explicit: bool, notes: list[str],
+                 causal_model: CausalModel | None = None) -> None:
         self.causal_model = causal_model
         self.version = graph.version
         self.graph = graph
@@ -94,12 +104,12 @@ class StateEquations:
         self.implicit = implicit
         self.explicit = explicit
         self.notes = notes
-        syms = set()
+        syms: set[sympy.Basic] = set()
         for e in list(rhs) + list(outputs.values()):
             syms |= e.free_symbols
         pnames = set(graph.parameters)
         self.parameters = sorted((s for s in syms if s.name in pnames), key=lambda s: s.name)
-        derivs = set()
+        derivs: set[sympy.Basic] = set()
         for e in list(rhs) + list(outputs.values()):
             derivs |= e.atoms(sympy.Derivative)
         self.input_derivatives = sorted(derivs, key=str)
@@ -110,34 +120,34 @@ class StateEquations:
             raise AttributeError(f"StateEquations are immutable (cannot set {attr!r})")
         object.__setattr__(self, attr, value)
 
-    def check_fresh(self):
+    def check_fresh(self) -> StateEquations:
         """Raise :class:`StaleResultError` if the model changed after the derivation."""
         self.graph.check_version(self.version, "its state equations were derived")
         return self
 
     # ------------------------------------------------------------ labels
     @property
-    def state_labels(self):
+    def state_labels(self) -> list[str]:
         """Names of the states, in order."""
         return [s.name for s in self.states]
 
     @property
-    def input_labels(self):
+    def input_labels(self) -> list[str]:
         """Names of the input signals, in order."""
         return [u.name for u in self.inputs]
 
     @property
-    def output_labels(self):
+    def output_labels(self) -> list[str]:
         """Names of the outputs (detectors), in order."""
         return list(self.outputs)
 
-    def find_input(self, name):
+    def find_input(self, name: str) -> int:
         """Index of the input called *name*."""
         if name in self.input_labels:
             return self.input_labels.index(name)
         raise ModelError(f"no input named '{name}' (inputs: {', '.join(self.input_labels) or 'none'})")
 
-    def find_output(self, name):
+    def find_output(self, name: str) -> int:
         """Index of the output called *name*."""
         if name in self.outputs:
             return self.output_labels.index(name)
@@ -145,18 +155,18 @@ class StateEquations:
 
     # ------------------------------------------------------------ access
     @property
-    def algebraic_loops(self):
+    def algebraic_loops(self) -> list[list[str]]:
         """Algebraic loops (element names) of the causality."""
         return self.causality.algebraic_loops
 
-    def find_state(self, name):
+    def find_state(self, name: str) -> int:
         """Index of the state called *name*."""
         for i, s in enumerate(self.states):
             if s.name == name:
                 return i
         raise ModelError(f"no state named '{name}' (states: {', '.join(map(str, self.states))})")
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (expressions as sympy-parsable strings)."""
         return {
             "model": self.graph.name,
@@ -174,11 +184,11 @@ class StateEquations:
             "notes": list(self.notes),
         }
 
-    def to_json(self, **kwargs):
+    def to_json(self, **kwargs: Any) -> str:
         """The :meth:`as_dict` dictionary as JSON text."""
         return json.dumps(self.as_dict(), **kwargs)
 
-    def latex(self):
+    def latex(self) -> str:
         """LaTeX of the equations, one ``\\dot x = ...`` per line."""
         lines = []
         for s, e in zip(self.states, self.rhs):
@@ -208,11 +218,13 @@ class StateEquations:
         return "$$" + self.latex() + "$$"
 
     # ------------------------------------------------------------ numeric
-    def parameter_values(self, parameters=None):
+    def parameter_values(self, parameters: Mapping[str, float] | None = None,
+                         ) -> dict[sympy.Symbol, float]:
         """Numeric values of the parameters used (defaults overridden by *parameters*)."""
         return self.graph.numeric_parameters(parameters, needed=self.parameters)
 
-    def rhs_function(self, parameters=None):
+    def rhs_function(self, parameters: Mapping[str, float] | None = None,
+                     ) -> Callable[[float, Sequence[float], Sequence[float]], np.ndarray]:
         """A numpy function ``f(t, x, u) -> dx/dt`` with parameters bound.
 
         Examples
@@ -255,7 +267,8 @@ class StateEquations:
 
         return f
 
-    def output_function(self, parameters=None):
+    def output_function(self, parameters: Mapping[str, float] | None = None,
+                        ) -> Callable[..., dict[str, Any]]:
         """A numpy function ``h(t, x, u=None) -> dict of outputs``.
 
         Missing inputs (``u=None``) are taken as zero.
@@ -279,8 +292,12 @@ class StateEquations:
 
         return h
 
-    def simulate(self, t_span, x0, *, inputs=None, parameters=None, t_eval=None,
-                 method="LSODA", rtol=1e-8, atol=1e-10):
+    def simulate(self, t_span: tuple[float, float], x0: Sequence[float] | Mapping[str, float], *,
+                 inputs: Mapping[str, float | Callable[[float], float]] | None = None,
+                 parameters: Mapping[str, float] | None = None,
+                 t_eval: Sequence[float] | np.ndarray | None = None,
+                 method: str = "LSODA", rtol: float = 1e-8, atol: float = 1e-10,
+                 ) -> SimulationResult:
         """Integrate the model with :func:`scipy.integrate.solve_ivp`.
 
         Parameters
@@ -357,7 +374,8 @@ class SimulationResult(SignalTable):
     ``plot()`` and ``to_pandas()`` come from :class:`~bondgraph.signal_table.SignalTable`.
     """
 
-    def __init__(self, time, states, state_names, outputs, inputs, input_names):
+    def __init__(self, time: np.ndarray, states: np.ndarray, state_names: list[str],
+                 outputs: dict[str, np.ndarray], inputs: np.ndarray, input_names: list[str]) -> None:
         self.t = time
         self.x = states
         self.state_names = state_names
@@ -365,7 +383,7 @@ class SimulationResult(SignalTable):
         self.u = inputs
         self.input_names = input_names
 
-    def signal_columns(self):
+    def signal_columns(self) -> dict[str, np.ndarray]:
         """States, then outputs, then inputs: name -> array."""
         columns = {name: self.x[i] for i, name in enumerate(self.state_names)}
         columns.update(self.outputs)
@@ -386,7 +404,8 @@ class SimulationResult(SignalTable):
         return f"<SimulationResult {self.t.size} samples: {', '.join(self.state_names)}>"
 
 
-def state_equations(model, *, parameters=None):
+def state_equations(model: BondGraph | CausalAssignment | CausalModel, *,
+                    parameters: Mapping[str, float] | None = None) -> StateEquations:
     """Derive the state equations of a bond graph in causal order.
 
     Parameters
@@ -439,7 +458,7 @@ def state_equations(model, *, parameters=None):
     raw = [derivation.raw_rates[s] for s in states]
     # the implicit form: state derivatives as sympy Derivatives of x(t) (built
     # only for a DAE: making a Derivative per state costs more than the rest)
-    as_derivatives = {}
+    as_derivatives: dict[sympy.Symbol, sympy.Expr] = {}
 
     def implicit_form(expr):
         if not as_derivatives:

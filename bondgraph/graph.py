@@ -10,8 +10,13 @@ Examples
 (3, ['C1', 'J', 'R1', 'u'])
 """
 
+from __future__ import annotations
+
 import copy as _copy
 import math
+from collections.abc import Iterable, Iterator, Mapping
+from os import PathLike
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import networkx as nx
 import sympy
@@ -28,6 +33,9 @@ from .elements import (
     to_expression,
 )
 from .exceptions import ModelError, ValidationError
+
+if TYPE_CHECKING:
+    from .components import Instance
 
 __all__ = ["Bond", "BondGraph"]
 
@@ -72,8 +80,9 @@ class Bond:
 
     __slots__ = ("name", "tail", "head", "tail_port", "head_port", "effort_to", "flow_to", "order", "_symbols")
 
-    def __init__(self, name, tail, head, tail_port="", head_port="", effort_to=None, order=0,
-                 flow_to=None):
+    def __init__(self, name: str, tail: str, head: str, tail_port: str = "", head_port: str = "",
+                 effort_to: str | None = None, order: int = 0,
+                 flow_to: str | None = None) -> None:
         self.name = name
         self.order = order
         self.tail = tail
@@ -84,7 +93,7 @@ class Bond:
         self.flow_to = flow_to
 
     @property
-    def is_bicausal(self):
+    def is_bicausal(self) -> bool:
         """True when both strokes were fixed by hand on the same end."""
         return self.effort_to is not None and self.effort_to == self.flow_to
 
@@ -96,24 +105,24 @@ class Bond:
         return pair
 
     @property
-    def effort(self):
+    def effort(self) -> sympy.Symbol:
         """The effort symbol ``e_<bond>``."""
         return self._pair()[1]
 
     @property
-    def flow(self):
+    def flow(self) -> sympy.Symbol:
         """The flow symbol ``f_<bond>``."""
         return self._pair()[2]
 
-    def other(self, element):
+    def other(self, element: str) -> str:
         """The element at the other end."""
         return self.head if element == self.tail else self.tail
 
-    def port_at(self, element):
+    def port_at(self, element: str) -> str:
         """The port name of this bond at *element*."""
         return self.head_port if element == self.head else self.tail_port
 
-    def points_into(self, element):
+    def points_into(self, element: str) -> bool:
         """True when the bond's half-arrow is at *element* (power flows into it)."""
         return element == self.head
 
@@ -148,28 +157,32 @@ class BondGraph:
     'b1'
     """
 
-    def __init__(self, name="model", *, parameters=None, functions=()):
+    #: the time symbol ``t`` (set below the class)
+    t: ClassVar[sympy.Symbol]
+
+    def __init__(self, name: str = "model", *, parameters: Mapping[str, Any] | None = None,
+                 functions: Iterable[str] = ()) -> None:
         from .arguments import require_instance, require_mapping
 
         self.name = require_instance(name, str, "BondGraph: name", expected="a string")
         parameters = require_mapping(parameters, "BondGraph: parameters")
         self.graph = nx.MultiDiGraph()
-        self._bonds = {}
-        self._adjacent = {}
+        self._bonds: dict[str, Bond] = {}
+        self._adjacent: dict[str, list[Bond]] = {}
         self._counter = 0
         self._made = 0
-        self.parameters = {}
-        self.functions = set()
+        self.parameters: dict[str, float | None] = {}
+        self.functions: set[str] = set()
         self.description = ""
         self._version = 0
         #: port name -> inner element name (see :meth:`add_port`)
-        self.ports = {}
+        self.ports: dict[str, str] = {}
         #: port name -> domain name (``"electrical"``, ...: see :data:`bondgraph.units.DOMAINS`)
-        self.port_domains = {}
+        self.port_domains: dict[str, str] = {}
         #: instance name -> :class:`~bondgraph.components.Instance` (see :meth:`add_instance`)
-        self.instances = {}
+        self.instances: dict[str, Instance] = {}
         #: parameter (or signal) name -> unit text, e.g. ``{"M": "kg"}`` (see :meth:`set_unit`)
-        self.units = {}
+        self.units: dict[str, str] = {}
         for key, value in parameters.items():
             if isinstance(value, dict):  # {"value": 2.3, "unit": "kg"}, as in model files
                 self._add_parameter_table(key, value)
@@ -180,7 +193,7 @@ class BondGraph:
 
     # ------------------------------------------------------------ building
     @property
-    def version(self):
+    def version(self) -> int:
         """A counter increased by every change of the model.
 
         Results computed from the model (causal assignments, causal models,
@@ -198,7 +211,7 @@ class BondGraph:
     def _changed(self):
         self._version += 1
 
-    def check_version(self, version, what):
+    def check_version(self, version: int, what: str) -> None:
         """Raise :class:`StaleResultError` unless the model is still at *version*.
 
         *what* says what was computed, e.g. ``"its causality was assigned"``.
@@ -216,7 +229,7 @@ class BondGraph:
 
             raise StaleResultError(f"model {self.name!r} changed after {what}: compute them again")
 
-    def add_parameter(self, name, value=None, *, unit=None):
+    def add_parameter(self, name: str, value: float | None = None, *, unit: str | None = None) -> None:
         """Declare a parameter with an optional numeric default and unit.
 
         ``BondGraph(parameters={"M": {"value": 2.3, "unit": "kg"}})`` does
@@ -259,7 +272,7 @@ class BondGraph:
                              "(a parameter table has 'value' and 'unit')")
         self.add_parameter(name, table.get("value"), unit=table.get("unit"))
 
-    def add_function(self, name):
+    def add_function(self, name: str) -> None:
         """Declare an undefined function that laws may call.
 
         Examples
@@ -274,7 +287,7 @@ class BondGraph:
         self.functions.add(name)
         self._changed()
 
-    def add(self, *elements):
+    def add(self, *elements: Element) -> Element | None:
         """Add elements; their single-parameter symbols are declared.
 
         Raises
@@ -300,8 +313,9 @@ class BondGraph:
                         self.parameters[sym.name] = None
         return elements[0] if len(elements) == 1 else None
 
-    def connect(self, tail, head, *, name=None, tail_port=None, head_port=None, effort_to=None,
-                flow_to=None):
+    def connect(self, tail: str, head: str, *, name: str | None = None,
+                tail_port: str | None = None, head_port: str | None = None,
+                effort_to: str | None = None, flow_to: str | None = None) -> Bond:
         """Join two elements with a bond pointing (power direction) tail -> head.
 
         Parameters
@@ -405,7 +419,7 @@ class BondGraph:
             raise ModelError(f"bond '{bond_name}': element '{element_name}' has no named ports (got {port!r})")
         return ""
 
-    def remove(self, name):
+    def remove(self, name: str) -> None:
         """Remove an element (with its bonds) or a bond, by name."""
         if name in self._bonds:
             bond = self._bonds.pop(name)
@@ -422,7 +436,7 @@ class BondGraph:
         else:
             raise ModelError(f"nothing named '{name}' to remove")
 
-    def replace(self, name, element):
+    def replace(self, name: str, element: Element) -> Element:
         """Put *element* in place of element *name*, keeping the bonds.
 
         The new element may have a different name; bonds follow it.
@@ -453,7 +467,7 @@ class BondGraph:
         self.graph.remove_node(name)
         return element
 
-    def copy(self):
+    def copy(self) -> BondGraph:
         """An independent copy (elements are shared: they are immutable in use)."""
         new = BondGraph(self.name, parameters=dict(self.parameters), functions=set(self.functions))
         new.description = self.description
@@ -475,7 +489,7 @@ class BondGraph:
         return new
 
     # --------------------------------------------------------- components
-    def add_port(self, name, element, *, domain=None):
+    def add_port(self, name: str, element: str, *, domain: str | None = None) -> None:
         """Declare a port: outer bonds attach to *element* when this model is a component.
 
         Parameters
@@ -523,7 +537,8 @@ class BondGraph:
         self.ports[name] = target
         self._changed()
 
-    def add_instance(self, name, component, *, parameters=None):
+    def add_instance(self, name: str, component: BondGraph, *,
+                     parameters: Mapping[str, Any] | None = None) -> Instance:
         """Add an instance of the bond graph *component*, flattened into this model.
 
         Parameters
@@ -569,7 +584,7 @@ class BondGraph:
 
         return add_instance(self, name, component, parameters)
 
-    def set_unit(self, name, unit):
+    def set_unit(self, name: str, unit: str | None) -> None:
         """Give the parameter (or signal) *name* a unit, e.g. ``"kg"`` or ``"N*m/rad"``.
 
         Units are kept by save/load and shown by reports; ``python -m
@@ -592,23 +607,23 @@ class BondGraph:
 
     # ------------------------------------------------------------- lookup
     @property
-    def elements(self):
+    def elements(self) -> dict[str, Element]:
         """Mapping element name -> element (insertion order)."""
         return {n: d["element"] for n, d in self.graph.nodes(data=True)}
 
     @property
-    def bonds(self):
+    def bonds(self) -> dict[str, Bond]:
         """Mapping bond name -> bond (creation order)."""
         return dict(self._bonds)
 
-    def element(self, name):
+    def element(self, name: str) -> Element:
         """The element called *name*."""
         try:
             return self.graph.nodes[name]["element"]
         except KeyError:
             raise ModelError(f"no element named '{name}'") from None
 
-    def bond(self, name):
+    def bond(self, name: str) -> Bond:
         """The bond called *name*."""
         try:
             return self._bonds[name]
@@ -623,58 +638,58 @@ class BondGraph:
     def __contains__(self, name):
         return name in self.graph or name in self._bonds
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[Element]:
         return iter(self.elements.values())
 
     def __len__(self):
         return self.graph.number_of_nodes()
 
-    def bonds_of(self, name):
+    def bonds_of(self, name: str) -> list[Bond]:
         """Bonds attached to element *name*, in the order they were made."""
         try:
             return list(self._adjacent[name])
         except KeyError:
             raise ModelError(f"no element named '{name}'") from None
 
-    def bond_at_port(self, name, port):
+    def bond_at_port(self, name: str, port: str) -> Bond:
         """The bond attached to *port* of element *name*."""
         for bond in self.bonds_of(name):
             if bond.port_at(name) == port:
                 return bond
         raise ModelError(f"port '{port}' of element '{name}' is not connected")
 
-    def elements_of_type(self, *classes):
+    def elements_of_type(self, *classes: type) -> list[Element]:
         """Elements that are instances of any of *classes*."""
         return [e for e in self if isinstance(e, classes)]
 
     # ---------------------------------------------------------- signals
-    def input_names(self):
+    def input_names(self) -> list[str]:
         """External input signal names, in element order."""
-        names = []
+        names: list[str] = []
         for element in self:
             for name in element.inputs:
                 if name not in names:
                     names.append(name)
         return names
 
-    def signal_sources(self):
+    def signal_sources(self) -> dict[str, Element]:
         """Mapping signal name -> element producing it (detectors)."""
-        out = {}
+        out: dict[str, Element] = {}
         for element in self:
             for name in element.signals:
                 out[name] = element
         return out
 
-    def state_names(self):
+    def state_names(self) -> list[str]:
         """Names of all potential states (storage and integrated detectors)."""
         return [s for element in self for s in element.states]
 
     # -------------------------------------------------------- validation
-    def problems(self):
+    def problems(self) -> list[str]:
         """Every problem of the model, as a list of one-line messages."""
         out = []
         known = {"t"} | set(self.parameters)
-        owners = {}
+        owners: dict[str, str] = {}
 
         def claim(name, what):
             if name in owners and owners[name].startswith("input of") and what.startswith("input of"):
@@ -702,7 +717,7 @@ class BondGraph:
         for bond in self._bonds.values():
             bond_variables[f"e_{bond.name}"] = f"the effort of bond '{bond.name}'"
             bond_variables[f"f_{bond.name}"] = f"the flow of bond '{bond.name}'"
-        constants_used = set()
+        constants_used: set[str] = set()
         for element in self:
             for expr in element.expressions().values():
                 if isinstance(expr, sympy.Basic):
@@ -761,7 +776,7 @@ class BondGraph:
                         )
         return out
 
-    def validate(self):
+    def validate(self) -> BondGraph:
         """Check the model; raise :class:`ValidationError` listing every problem.
 
         Examples
@@ -779,11 +794,13 @@ class BondGraph:
         return self
 
     # ------------------------------------------------------------ symbols
-    def parameter_symbols(self):
+    def parameter_symbols(self) -> dict[str, sympy.Symbol]:
         """Mapping parameter name -> sympy symbol."""
         return {name: sympy.Symbol(name) for name in self.parameters}
 
-    def numeric_parameters(self, overrides=None, *, needed=None):
+    def numeric_parameters(self, overrides: Mapping[str | sympy.Symbol, float] | None = None, *,
+                           needed: Iterable[str | sympy.Symbol] | None = None,
+                           ) -> dict[sympy.Symbol, float]:
         """Numeric parameter values: defaults overridden by *overrides*.
 
         Parameters
@@ -838,18 +855,18 @@ class BondGraph:
             values = {k: v for k, v in values.items() if k in keep}
         return values
 
-    def expression(self, text, where="expression"):
+    def expression(self, text: str | sympy.Expr | float, where: str = "expression") -> sympy.Expr:
         """Parse *text* in this model's names (for users and model files)."""
         return to_expression(text, where)
 
     # ------------------------------------------------------------ files, drawing
-    def save(self, path):
+    def save(self, path: PathLike[str] | str) -> None:
         """Write the model as a TOML model file (atomically)."""
         from .io import save
 
         save(self, path)
 
-    def to_dot(self, **options):
+    def to_dot(self, **options: Any) -> str:
         """Graphviz DOT text of the graph (see :func:`bondgraph.draw.to_dot`)."""
         from .draw import to_dot
 

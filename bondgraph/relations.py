@@ -333,7 +333,7 @@ def solve_linear(equations, unknowns, where):
 
 #: Inverted laws, keyed on the law's content (never on an element object,
 #: so a changed law can never get an old inverse back).
-_INVERTED = OrderedDict()
+_INVERTED: OrderedDict[object, object] = OrderedDict()
 _INVERTED_MAX = 4096
 
 

@@ -22,19 +22,28 @@ array([1., 2.])
 {'Q_effort': 'Q.effort'}
 """
 
+from __future__ import annotations
+
 import keyword
 import re
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .exceptions import ModelError
+
+if TYPE_CHECKING:
+    import pandas
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure, SubFigure
 
 __all__ = ["SignalTable", "identifier_for"]
 
 _NOT_IDENTIFIER = re.compile(r"\W")
 
 
-def identifier_for(name):
+def identifier_for(name: str) -> str:
     """A valid Python identifier for a result key (``"Q.effort"`` -> ``"Q_effort"``).
 
     Examples
@@ -57,14 +66,15 @@ class SignalTable:
     order) and may set ``units`` (name -> unit text) and ``time_unit``.
     """
 
-    units = None
+    units: dict[str, str] | None = None
     time_unit = "s"
+    t: np.ndarray
 
-    def signal_columns(self):  # pragma: no cover - every subclass defines it
+    def signal_columns(self) -> dict[str, np.ndarray]:  # pragma: no cover - every subclass defines it
         """Every named signal: name -> array of ``len(self.t)`` samples."""
         raise NotImplementedError
 
-    def identifier_keys(self):
+    def identifier_keys(self) -> dict[str, str]:
         """Identifier aliases of the keys that are not identifiers: alias -> key."""
         out = {}
         for name in self.signal_columns():
@@ -91,7 +101,9 @@ class SignalTable:
                 return table[name]
         return None
 
-    def plot(self, names=None, *, units=None, axes=None, title=None):
+    def plot(self, names: Sequence[str] | None = None, *, units: Mapping[str, str] | None = None,
+             axes: Sequence[Axes] | Axes | None = None, title: str | None = None,
+             ) -> Figure | SubFigure:
         """One panel per signal against time (matplotlib).
 
         Parameters
@@ -127,12 +139,13 @@ class SignalTable:
         keys = list(columns) if names is None else [self._resolve(n) for n in _name_list(names)]
         if not keys:
             raise ModelError("plot: no signal to draw")
+        fig: Figure | SubFigure
         if axes is None:
-            fig, axes = plt.subplots(len(keys), 1, sharex=True, squeeze=False,
+            fig, grid = plt.subplots(len(keys), 1, sharex=True, squeeze=False,
                                      figsize=(6.4, max(2.0, 1.6 * len(keys))))
-            axes = list(axes[:, 0])
+            axes = list(grid[:, 0])
         else:
-            axes = list(np.atleast_1d(axes))
+            axes = list(np.atleast_1d(axes))  # type: ignore[arg-type]  # numpy's stubs want arrays; Axes objects are fine
             if len(axes) != len(keys):
                 raise ModelError(f"plot: {len(axes)} axes for {len(keys)} signals")
             fig = axes[0].figure
@@ -147,7 +160,7 @@ class SignalTable:
         fig.tight_layout()
         return fig
 
-    def to_pandas(self, *, identifiers=False):
+    def to_pandas(self, *, identifiers: bool = False) -> pandas.DataFrame:
         """A pandas DataFrame indexed by time, one column per signal.
 
         Parameters

@@ -319,7 +319,7 @@ class CModule:
     functions: dict
     parameters: tuple
     parameter_struct: object = None
-    defaults_function: str = None
+    defaults_function: str | None = None
 
     @property
     def prototypes(self):

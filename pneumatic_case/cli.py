@@ -356,7 +356,7 @@ CONTROLLERS = ("improved", "paper")
 
 #: Variants of the first-release plant in which the stiffness-error explanations are measured:
 #: label, changes to PlantParameters, factors on its cylinder's fields, and the lambda_K values run.
-EXPLANATION_VARIANTS = (
+EXPLANATION_VARIANTS: tuple[tuple[str, dict[str, object], dict[str, float], tuple[float, ...]], ...] = (
     ("as released", {}, {}, (30.0, 150.0)),
     ("no pressure quantisation", {"quantise": False}, {}, (30.0, 150.0)),
     ("no heat exchange (K_th = 0)", {}, {"K_th": 0.0}, (30.0,)),
