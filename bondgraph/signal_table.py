@@ -36,7 +36,7 @@ from .exceptions import ModelError
 if TYPE_CHECKING:
     import pandas
     from matplotlib.axes import Axes
-    from matplotlib.figure import Figure, SubFigure
+    from matplotlib.figure import Figure
 
 __all__ = ["SignalTable", "identifier_for"]
 
@@ -102,8 +102,7 @@ class SignalTable:
         return None
 
     def plot(self, names: Sequence[str] | None = None, *, units: Mapping[str, str] | None = None,
-             axes: Sequence[Axes] | Axes | None = None, title: str | None = None,
-             ) -> Figure | SubFigure:
+             axes: Sequence[Axes] | Axes | None = None, title: str | None = None) -> Figure:
         """One panel per signal against time (matplotlib).
 
         Parameters
@@ -139,7 +138,6 @@ class SignalTable:
         keys = list(columns) if names is None else [self._resolve(n) for n in _name_list(names)]
         if not keys:
             raise ModelError("plot: no signal to draw")
-        fig: Figure | SubFigure
         if axes is None:
             fig, grid = plt.subplots(len(keys), 1, sharex=True, squeeze=False,
                                      figsize=(6.4, max(2.0, 1.6 * len(keys))))
@@ -148,7 +146,7 @@ class SignalTable:
             axes = list(np.atleast_1d(axes))  # type: ignore[arg-type]  # numpy's stubs want arrays; Axes objects are fine
             if len(axes) != len(keys):
                 raise ModelError(f"plot: {len(axes)} axes for {len(keys)} signals")
-            fig = axes[0].figure
+            fig = axes[0].figure  # type: ignore[assignment]  # given axes are on a Figure: a SubFigure has no tight_layout
         for ax, key in zip(axes, keys):
             ax.plot(self.t, np.broadcast_to(columns[key], np.shape(self.t)))
             unit = self._unit_of(key, units)
