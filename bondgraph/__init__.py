@@ -9,6 +9,10 @@ Examples
 [(u - q_C1/C1)/R1]
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 from .causality import CausalAssignment, assign_causality
 from .elements import (
     C,
@@ -56,8 +60,11 @@ from .exceptions import (
 from .graph import Bond, BondGraph
 from .control_export import linearize, to_control  # python-control imported only when called
 
+if TYPE_CHECKING:
+    from os import PathLike
 
-def load(path):
+
+def load(path: PathLike[str] | str) -> BondGraph:
     """Read a TOML model file (see :func:`bondgraph.io.load`)."""
     from .io import load as _load
 

@@ -42,13 +42,21 @@ Examples
 'q_sd1.spring'
 """
 
+from __future__ import annotations
+
 import keyword
 import re
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import sympy
 
 from .elements import ELEMENT_TYPES
 from .exceptions import ExpressionError, ModelError
+
+if TYPE_CHECKING:
+    from .elements import Element
+    from .graph import Bond, BondGraph
 
 __all__ = [
     "SEPARATOR", "MAX_COMPONENT_DEPTH", "MAX_INSTANCES", "MAX_COMPONENT_BYTES",
@@ -98,22 +106,23 @@ class Instance:
     ports : dict port name -> flat element name
     """
 
-    def __init__(self, name, part, parameters, source):
+    def __init__(self, name: str, part: BondGraph, parameters: dict[str, Any],
+                 source: tuple[str, str] | None) -> None:
         self.name = name
         self.part = part
         self.parameters = parameters
         self.source = source
-        self.elements = {}
-        self.bonds = {}
-        self.parameter_names = {}
-        self.ports = {}
-        self.port_domains = {}
+        self.elements: dict[str, Element] = {}
+        self.bonds: dict[str, Bond] = {}
+        self.parameter_names: dict[str, float | None] = {}
+        self.ports: dict[str, str] = {}
+        self.port_domains: dict[str, str] = {}
 
     def __repr__(self):
         return f"<Instance {self.name!r} of {self.part.name!r}: ports {', '.join(self.ports) or 'none'}>"
 
 
-def flat_name(instance, name):
+def flat_name(instance: str, name: str) -> str:
     """The flat model's name of *name* inside *instance*.
 
     Examples
@@ -124,7 +133,7 @@ def flat_name(instance, name):
     return f"{instance}{SEPARATOR}{name}"
 
 
-def path_of(name):
+def path_of(name: str) -> str:
     """*name* with its instance path written with dots, for people.
 
     Examples
@@ -155,7 +164,7 @@ def _count_instances(bg):
     return sum(1 + _count_instances(inst.part) for inst in getattr(bg, "instances", {}).values())
 
 
-def part_problems(bg):
+def part_problems(bg: BondGraph) -> list[str]:
     """Validation problems of a component on its own, leaving out the bonds its ports still need.
 
     A port's element gets its outer bonds from the model that uses the part:
@@ -263,7 +272,9 @@ def _copy_element(element, new_name, prefix, mapping, names):
     return type(element)(new_name, **out)
 
 
-def add_instance(bg, name, part, parameters=None, *, source=None):
+def add_instance(bg: BondGraph, name: str, part: BondGraph,
+                 parameters: Mapping[str, Any] | None = None, *,
+                 source: tuple[str, str] | None = None) -> Instance:
     """Flatten an instance of the component *part* into *bg*; see :meth:`BondGraph.add_instance`.
 
     Raises

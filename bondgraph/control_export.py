@@ -24,7 +24,11 @@ Examples
 -1.0
 """
 
+from __future__ import annotations
+
 import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import sympy
@@ -33,6 +37,9 @@ from .elements import t, to_expression
 from .equations import StateEquations, state_equations
 from .exceptions import BondGraphError, EquationError, ModelError
 from .graph import BondGraph
+
+if TYPE_CHECKING:
+    import control  # optional: imported at run time only when called
 
 __all__ = ["OptionalDependencyError", "to_control", "linearize"]
 
@@ -283,7 +290,10 @@ def _model_calls(exprs):
     return sorted({call.func.__name__ for e in exprs for call in e.atoms(AppliedUndef)})
 
 
-def to_control(model, *, parameters=None, outputs=None, functions=None):
+def to_control(model: BondGraph | StateEquations, *, parameters: Mapping[str, float] | None = None,
+               outputs: Sequence[str] | Mapping[str, str | sympy.Expr] | None = None,
+               functions: Mapping[str, Callable[..., float]] | None = None,
+               ) -> control.NonlinearIOSystem:
     """The forward model as a ``control.NonlinearIOSystem`` with named signals.
 
     Parameters
@@ -544,7 +554,12 @@ def _numeric_jacobian(exprs, variables, point, rows, what, where, graph=None):
     return values
 
 
-def linearize(model, x0=None, u0=None, *, parameters=None, outputs=None, time=0.0):
+def linearize(model: BondGraph | StateEquations,
+              x0: Sequence[float] | Mapping[str, float] | None = None,
+              u0: Sequence[float] | Mapping[str, float] | None = None, *,
+              parameters: Mapping[str, float] | None = None,
+              outputs: Sequence[str] | Mapping[str, str | sympy.Expr] | None = None,
+              time: float = 0.0) -> control.StateSpace:
     """Linearisation of the forward model at an operating point, as ``control.ss``.
 
     ``A = df/dx``, ``B = df/du``, ``C = dh/dx``, ``D = dh/du``, the

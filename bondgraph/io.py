@@ -52,8 +52,11 @@ Examples
 {'b1': Bond('b1': u -> J), 'b2': Bond('b2': J -> R1), 'b3': Bond('b3': J -> C1)}
 """
 
+from __future__ import annotations
+
 import collections
 import keyword
+from collections.abc import Callable
 import math
 import os
 import re
@@ -141,7 +144,7 @@ _ONE = sympy.Integer(1)
 # ---------------------------------------------------------------- reading
 
 
-def load(path, *, _context=None):
+def load(path: os.PathLike[str] | str, *, _context: _Context | None = None) -> BondGraph:
     """Read a model file.
 
     Parameters
@@ -199,7 +202,8 @@ def load(path, *, _context=None):
     return _Reader(source, context).read(text.removeprefix("\ufeff"), default_name=stem or "model")
 
 
-def loads(text, *, source="<string>", folder=None):
+def loads(text: str, *, source: str = "<string>",
+          folder: os.PathLike[str] | str | None = None) -> BondGraph:
     """Read a model from TOML text.
 
     Parameters
@@ -1383,7 +1387,8 @@ class _Reader:
 # ---------------------------------------------------------------- writing
 
 
-def dumps(bg, *, flat=False, _sources=None):
+def dumps(bg: BondGraph, *, flat: bool = False,
+          _sources: dict[str, tuple[str, str]] | None = None) -> str:
     """The TOML text of a model.
 
     Every expression is written with
@@ -1463,21 +1468,21 @@ def dumps(bg, *, flat=False, _sources=None):
             out += [""] + _component_lines(layout.first[element.name])
     for instance in ([] if layout is None else layout.without_elements):
         out += [""] + _component_lines(instance)
-    for port, element in bg.ports.items():
-        target = element if layout is None else layout.end(element, f"port '{port}'")
+    for port, inner in bg.ports.items():
+        target = inner if layout is None else layout.end(inner, f"port '{port}'")
         out += ["", "[[port]]", f"name = {_toml_string(port)}", f"element = {_toml_string(target)}"]
         if port in bg.port_domains:
             out.append(f"domain = {_toml_string(bg.port_domains[port])}")
     for bond in bg.bonds.values():
         if layout is not None and bond.name in layout.inner_bonds:
             continue
-        end = (lambda name: name) if layout is None else (
-            lambda name, bond=bond: layout.end(name, f"bond '{bond.name}'"))
+        end: Callable[[str], str] = (lambda name: name) if layout is None else (
+            lambda name, bond=bond: layout.end(name, f"bond '{bond.name}'"))  # type: ignore[misc]  # mypy cannot infer a lambda with a default in a conditional
         out += ["", "[[bond]]", f"from = {_toml_string(end(bond.tail))}",
                 f"to = {_toml_string(end(bond.head))}", f"name = {_toml_string(bond.name)}"]
-        for key, element, port in (("from_port", bond.tail, bond.tail_port),
-                                   ("to_port", bond.head, bond.head_port)):
-            if _has_named_ports(bg.element(element)):
+        for key, end_name, port in (("from_port", bond.tail, bond.tail_port),
+                                    ("to_port", bond.head, bond.head_port)):
+            if _has_named_ports(bg.element(end_name)):
                 out.append(f"{key} = {_toml_string(port)}")
         for key in ("effort_to", "flow_to"):
             if getattr(bond, key, None) is not None:
@@ -1604,7 +1609,7 @@ def _toml_number(value, name):
     return repr(value)
 
 
-def save(bg, path, *, flat=False):
+def save(bg: BondGraph, path: os.PathLike[str] | str, *, flat: bool = False) -> None:
     """Write a model file, atomically.
 
     The text is written to a temporary file in the same directory, flushed

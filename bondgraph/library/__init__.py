@@ -18,10 +18,16 @@ True
 {'k': 'N/m', 'b': 'N*s/m'}
 """
 
+from __future__ import annotations
+
 import os
 import re
+from typing import TYPE_CHECKING, Any
 
 from ..exceptions import ModelError
+
+if TYPE_CHECKING:
+    from ..graph import BondGraph
 
 __all__ = ["FOLDER", "names", "load", "path_of", "describe", "listing"]
 
@@ -31,7 +37,7 @@ FOLDER = os.path.dirname(os.path.abspath(__file__))
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*/[a-z][a-z0-9_]*$")
 
 
-def names():
+def names() -> list[str]:
     """The names of every part, ``domain/part``, sorted.
 
     Examples
@@ -47,7 +53,7 @@ def names():
     return out
 
 
-def path_of(name):
+def path_of(name: str) -> str:
     """The file of part *name*.
 
     Raises
@@ -71,7 +77,7 @@ def path_of(name):
     return path
 
 
-def load(name):
+def load(name: str) -> BondGraph:
     """The part *name* as a :class:`~bondgraph.BondGraph` with ports.
 
     Examples
@@ -84,7 +90,7 @@ def load(name):
     return load_file(path_of(name))
 
 
-def describe(name):
+def describe(name: str) -> dict[str, Any]:
     """One part as a dict: name, description (first line), ports, parameters with units.
 
     Examples
@@ -102,7 +108,7 @@ def describe(name):
     }
 
 
-def listing():
+def listing() -> str:
     """The text of ``python -m bondgraph library``: each part on a few lines.
 
     Examples
