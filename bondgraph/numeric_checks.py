@@ -14,6 +14,10 @@ Traceback (most recent call last):
 bondgraph.exceptions.TrajectoryError: time: every value must be finite (got nan at index 1)
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 import numpy as np
 
 from .exceptions import EquationError, ModelError, TrajectoryError
@@ -32,7 +36,7 @@ def _finite(values, what):
         raise TrajectoryError(f"{what}: every value must be finite (got {float(values.flat[i])!r} at index {i})")
 
 
-def time_grid(values, what="time"):
+def time_grid(values: Any, what: str = "time") -> np.ndarray:
     """A non-empty, finite, strictly increasing 1-d array of times."""
     try:
         arr = np.asarray(values, dtype=float)

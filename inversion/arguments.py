@@ -13,12 +13,17 @@ Examples
 ['u']
 """
 
+from __future__ import annotations
+
+from typing import Any
+
 from bondgraph.exceptions import InversionError
 
 __all__ = ["name_list", "name_mapping"]
 
 
-def name_mapping(value, argument, where, *, error=InversionError):
+def name_mapping(value: Any, argument: str, where: str, *,
+                 error: type[Exception] = InversionError) -> dict[str, Any]:
     """*value* as a dict keyed by names; a string or anything but a mapping is refused.
 
     Parameters

@@ -19,6 +19,12 @@ Examples
 b*v(t) + m*Derivative(v(t), t)
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, KeysView, Mapping, Sequence
+from os import PathLike
+from typing import TYPE_CHECKING, Any, Protocol
+
 import numpy as np
 import sympy
 
@@ -40,6 +46,22 @@ from .arguments import name_list, name_mapping
 from .bicausal import bicausal_assignment, output_function, signal_slopes
 from .notation import format_expression, latex_expression
 from .paths import CausalGraph
+
+if TYPE_CHECKING:
+    from bondgraph.graph import BondGraph
+
+    from .bicausal import BicausalModel
+    from .operating_point import OperatingPoint
+    from .paths import PathSet
+    from .trajectories import Trajectory
+
+    class InverseFunction(Protocol):
+        """What :meth:`InverseModel.to_numpy` returns: a function with its argument names."""
+
+        arguments: list[str]
+        zero_dynamics: Any  # the same kind of function for the zero-dynamics rates, or None
+
+        def __call__(self, *args: Any) -> dict[str, Any]: ...
 
 __all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list", "name_mapping",
            "differentiability", "condition_text"]
@@ -141,9 +163,14 @@ class InverseModel:
         Every variable of the bicausal graph (efforts, flows, signals).
     """
 
-    def __init__(self, *, graph, bicausal, outputs, output_functions, inputs, port_variables,
-                 states, zero_dynamics, variables, path_set=None, notes=(), causal_model=None,
-                 conditions=None, known_inputs=None):
+    def __init__(self, *, graph: BondGraph, bicausal: BicausalModel, outputs: Iterable[str],
+                 output_functions: Mapping[str, sympy.Expr], inputs: Mapping[str, sympy.Expr],
+                 port_variables: Mapping[str, dict[str, sympy.Expr]],
+                 states: Mapping[str, sympy.Expr], zero_dynamics: Mapping[sympy.Symbol, sympy.Expr],
+                 variables: Mapping[sympy.Symbol, sympy.Expr], path_set: PathSet | None = None,
+                 notes: Iterable[str] = (), causal_model: CausalModel | None = None,
+                 conditions: Mapping[str, sympy.Basic] | None = None,
+                 known_inputs: Mapping[str, sympy.Expr] | None = None) -> None:
         self.graph = graph
         #: input signal -> the coefficient that must not vanish for the inverse
         #: to exist (laws affine in the signal, such as a servovalve's)
@@ -161,7 +188,7 @@ class InverseModel:
         self.path_set = path_set
         self.notes = list(notes)
         self.known_inputs = dict(known_inputs or {})
-        self._derivative_symbols = None
+        self._derivative_symbols: dict[tuple[str, int], sympy.Dummy] | None = None
 
     def _replace(self, **changes):
         fields = dict(graph=self.graph, bicausal=self.bicausal, outputs=self.outputs,
@@ -173,39 +200,39 @@ class InverseModel:
         fields.update(changes)
         return InverseModel(**fields)
 
-    def check_fresh(self):
+    def check_fresh(self) -> InverseModel:
         """Raise :class:`StaleResultError` if the forward model changed after the inversion."""
         self.graph.check_version(self.version, "it was inverted")
         return self
 
     # ------------------------------------------------------------ labels
     @property
-    def input_labels(self):
+    def input_labels(self) -> list[str]:
         """Names of the inputs the inverse computes."""
         return list(self.inputs)
 
     @property
-    def output_labels(self):
+    def output_labels(self) -> list[str]:
         """Names of the imposed outputs."""
         return list(self.outputs)
 
     @property
-    def fixed_states(self):
+    def fixed_states(self) -> dict[str, sympy.Expr]:
         """Forward states fixed by the outputs (derivative causality): name -> expression."""
         return dict(self.states)
 
     @property
-    def zero_dynamics_labels(self):
+    def zero_dynamics_labels(self) -> list[str]:
         """Names of the zero-dynamics states."""
         return [z.name for z in self.zero_dynamics]
 
-    def find_input(self, name):
+    def find_input(self, name: str) -> int:
         """Index of the input called *name*."""
         if name in self.inputs:
             return self.input_labels.index(name)
         raise InversionError(f"no input named '{name}' (inputs: {', '.join(self.inputs)})")
 
-    def find_output(self, name):
+    def find_output(self, name: str) -> int:
         """Index of the output called *name*."""
         if name in self.outputs:
             return self.outputs.index(name)
@@ -217,20 +244,20 @@ class InverseModel:
         return list(self.expressions().values()) + list(self.zero_dynamics.values())
 
     @property
-    def orders(self):
+    def orders(self) -> dict[str, int]:
         """Highest derivative of each output the inverse needs (zero dynamics included)."""
         exprs = self._all_expressions()
         return {name: max([derivative_order(e, func) for e in exprs] + [0])
                 for name, func in self.output_functions.items()}
 
     @property
-    def known_input_orders(self):
+    def known_input_orders(self) -> dict[str, int]:
         """Highest derivative of each known input the inverse needs (-1: not needed at all)."""
         exprs = self._all_expressions()
         return {name: max([derivative_order(e, func) for e in exprs] + [-1])
                 for name, func in self.known_inputs.items()}
 
-    def signal_function(self, name):
+    def signal_function(self, name: str) -> sympy.Expr:
         """The function of ``t`` standing for output or known input *name* (``y(t)``, ``d(t)``)."""
         if name in self.output_functions:
             return self.output_functions[name]
@@ -240,7 +267,7 @@ class InverseModel:
                              f"(outputs: {', '.join(self.outputs)}; known inputs: "
                              f"{', '.join(self.known_inputs) or 'none'})")
 
-    def signal_orders(self):
+    def signal_orders(self) -> list[tuple[str, int]]:
         """The signals the inverse is computed from, in argument order, with their highest derivative.
 
         The outputs first (each from order 0, even when only its derivatives
@@ -256,11 +283,11 @@ class InverseModel:
         return out
 
     @property
-    def is_flat(self):
+    def is_flat(self) -> bool:
         """No zero dynamics: inputs are algebraic in the outputs and their derivatives."""
         return not self.zero_dynamics
 
-    def expressions(self):
+    def expressions(self) -> dict[str, sympy.Expr]:
         """Every named result: inputs, port variables (``q_P.flow``), states."""
         out = {}
         for name, expr in self.inputs.items():
@@ -273,7 +300,7 @@ class InverseModel:
         return out
 
     # ------------------------------------------------------------ transforms
-    def with_output(self, old, expression, new):
+    def with_output(self, old: str, expression: sympy.Expr | str, new: str) -> InverseModel:
         """Change an imposed output for a function of the states.
 
         The case study imposes the chamber pressure ``P_N`` on the bicausal
@@ -344,7 +371,7 @@ class InverseModel:
             notes=self.notes + [f"output '{old}' replaced by '{new}' = {expression}"],
         )
 
-    def simplified(self):
+    def simplified(self) -> InverseModel:
         """A copy with every expression simplified (slower to build, faster to read)."""
         def s(e):
             return sympy.simplify(e)
@@ -357,7 +384,7 @@ class InverseModel:
         )
 
     # ------------------------------------------------------------ numeric
-    def derivative_symbols(self):
+    def derivative_symbols(self) -> dict[tuple[str, int], sympy.Dummy]:
         """Symbols standing for each signal and its derivatives, keyed ``(signal, k)``.
 
         The signals are the outputs and the known inputs the inverse depends
@@ -373,11 +400,12 @@ class InverseModel:
                 for name, order in self.signal_orders() for k in range(order + 1)}
         return dict(self._derivative_symbols)
 
-    def ordered_derivative_symbols(self):
+    def ordered_derivative_symbols(self) -> list[tuple[tuple[str, int], sympy.Dummy]]:
         """``[((signal, k), symbol), ...]`` of :meth:`derivative_symbols` in argument order."""
         return list(self.derivative_symbols().items())
 
-    def to_plain(self, expr, symbols=None):
+    def to_plain(self, expr: sympy.Expr,
+                 symbols: Mapping[tuple[str, int], sympy.Symbol] | None = None) -> sympy.Expr:
         """*expr* with each output, known input and derivative replaced by its symbol.
 
         Parameters
@@ -404,12 +432,17 @@ class InverseModel:
         first = {d: rep[d] for d in derivs if d in rep}
         return expr.xreplace(first).xreplace({f: rep[f] for f in rep if not isinstance(f, sympy.Derivative)})
 
-    def parameter_values(self, parameters=None):
+    def parameter_values(self, parameters: Mapping[str, float] | None = None,
+                         ) -> dict[sympy.Symbol, float]:
         """Numeric parameter values: the model's defaults overridden by *parameters* (a mapping)."""
         return self.graph.numeric_parameters(name_mapping(parameters, "parameters", f"inverse of {self.graph.name!r}"))
 
-    def evaluate(self, trajectories, time, *, parameters=None, z0=None, rtol=1e-9, atol=1e-12,
-                 zero_dynamics="causal", sensitivities=None):
+    def evaluate(self, trajectories: Mapping[str, Trajectory | Callable[..., Any] | float],
+                 time: Sequence[float] | np.ndarray, *,
+                 parameters: Mapping[str, float] | None = None,
+                 z0: Mapping[str, float] | None = None, rtol: float = 1e-9, atol: float = 1e-12,
+                 zero_dynamics: str = "causal",
+                 sensitivities: Sequence[str] | None = None) -> InverseEvaluation:
         """Evaluate the inverse model along desired trajectories.
 
         Parameters
@@ -462,7 +495,7 @@ class InverseModel:
             raise TrajectoryError(f"no trajectory given for known input(s) {', '.join(missing)} (the inverse "
                                   "depends on them; a number is a constant)")
         dsyms = self.derivative_symbols()
-        needed = {}
+        needed: dict[str, int] = {}
         for (name, k) in dsyms:
             needed[name] = max(needed.get(name, 0), k)
         for name, k in needed.items():
@@ -573,7 +606,9 @@ class InverseModel:
         return {z: sol.y[i] for i, z in enumerate(zsyms)}
 
     # ------------------------------------------------------------ operating points
-    def operating_point(self, at, *, parameters=None, start=None):
+    def operating_point(self, at: Mapping[str, float], *,
+                        parameters: Mapping[str, float] | None = None,
+                        start: Mapping[str, float] | None = None) -> OperatingPoint:
         """The equilibrium with the outputs held at *at* (see :mod:`inversion.operating_point`).
 
         *at* maps every output (and known input) to a constant; it may also
@@ -584,21 +619,23 @@ class InverseModel:
 
         return operating_point(self, at, parameters=parameters, start=start)
 
-    def operating_points(self, at, *, parameters=None, start=None):
+    def operating_points(self, at: Mapping[str, float], *,
+                         parameters: Mapping[str, float] | None = None,
+                         start: Mapping[str, float] | None = None) -> list[OperatingPoint]:
         """Every equilibrium with the outputs held at *at* (see :meth:`operating_point`)."""
         from .operating_point import operating_points
 
         return operating_points(self, at, parameters=parameters, start=start)
 
     # ------------------------------------------------------------ codegen
-    def to_numpy(self, **options):
+    def to_numpy(self, **options: Any) -> InverseFunction:
         """A vectorised numpy function of the outputs' derivatives (see :mod:`inversion.codegen`)."""
         from .codegen import inverse_to_numpy
 
         self.check_fresh()
         return inverse_to_numpy(self, **options)
 
-    def to_source(self, path=None, **options):
+    def to_source(self, path: PathLike[str] | str | None = None, **options: Any) -> str:
         """A standalone Python module (text, written atomically to *path* if given)."""
         from .codegen import inverse_to_source
 
@@ -606,7 +643,7 @@ class InverseModel:
         return inverse_to_source(self, path, **options)
 
     # ------------------------------------------------------------ display
-    def known_inputs_description(self):
+    def known_inputs_description(self) -> dict[str, dict[str, Any]]:
         """Each known input and the derivatives of it the inverse needs (JSON-ready).
 
         Returns
@@ -625,7 +662,7 @@ class InverseModel:
                          "arguments": [name if k == 0 else f"{name}_d{k}" for k in range(order + 1)]}
         return out
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary; expressions are sympy-parsable strings.
 
         ``names`` lists the symbols and functions the strings use, so that a
@@ -737,13 +774,13 @@ class InverseEvaluation(SignalTable):
     come from :class:`~bondgraph.signal_table.SignalTable`.
     """
 
-    def __init__(self, time, values):
+    def __init__(self, time: np.ndarray, values: dict[str, np.ndarray]) -> None:
         self.t = time
         self.values = values
         #: input -> parameter -> d input / d parameter along t (``evaluate(..., sensitivities=[...])``)
-        self.sensitivities = {}
+        self.sensitivities: dict[str, dict[str, np.ndarray]] = {}
 
-    def signal_columns(self):
+    def signal_columns(self) -> dict[str, np.ndarray]:
         """Every result: name -> array."""
         return self.values
 
@@ -752,10 +789,11 @@ class InverseEvaluation(SignalTable):
             return self.values[name]
         return self.values[self._resolve(name)]
 
-    def keys(self):
+    def keys(self) -> KeysView[str]:
         return self.values.keys()
 
-    def check_limits(self, limits):
+    def check_limits(self, limits: Mapping[str, tuple[float | None, float | None]],
+                     ) -> list[dict[str, Any]]:
         """Where and by how much values leave their bounds.
 
         Parameters
@@ -802,7 +840,9 @@ class InverseEvaluation(SignalTable):
         return out
 
 
-def invert(bg, inputs, outputs, *, path_set=None, causal_graph=None):
+def invert(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
+           path_set: PathSet | None = None,
+           causal_graph: CausalGraph | None = None) -> InverseModel:
     """Derive the inverse model of *bg* for the given inputs and outputs.
 
     The inverse is "assign bicausality, build the causal model, derive in
