@@ -17,8 +17,12 @@ Examples
 (True, 1, 1)
 """
 
+from __future__ import annotations
+
 import itertools
 import json
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import networkx as nx
 import sympy
@@ -31,6 +35,14 @@ from .flatness import lie_analysis
 from .inverse import condition_text, differentiability, name_list, name_mapping
 from .notation import format_expression
 from .paths import CausalGraph
+
+if TYPE_CHECKING:
+    from bondgraph.graph import BondGraph
+
+    from .flatness import LieAnalysis
+    from .inverse import InverseModel
+    from .operating_point import OperatingPoint
+    from .paths import CausalPath, PathSet
 
 __all__ = ["StructuralReport", "analyze"]
 
@@ -67,10 +79,33 @@ class StructuralReport:
     notes : list of str
     """
 
-    def __init__(self, **fields):
+    model: str
+    n_states: int
+    states: list[str]
+    inputs: list[str]
+    outputs: list[str]
+    actuators: dict[str, str]
+    pair_paths: dict[tuple[str, str], CausalPath | None]
+    path_set: PathSet
+    invertible: bool
+    total_order: int | None
+    flat: bool
+    zero_dynamics_dimension: int | None
+    zero_dynamics_storage: list[str]
+    orders: dict[str, int]
+    known_inputs: list[str]
+    pairings: list[dict[str, Any]]
+    lie: LieAnalysis | None
+    inverse: InverseModel | None
+    operating_point: OperatingPoint | None
+    other_operating_points: list[OperatingPoint]
+    reason: str
+    notes: list[str]
+
+    def __init__(self, **fields: Any) -> None:
         self.__dict__.update(fields)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary."""
         d = {
             "model": self.model,
@@ -110,7 +145,7 @@ class StructuralReport:
         return d
 
     @property
-    def feedforward(self):
+    def feedforward(self) -> str:
         """What the inverse is good for, one line (see :func:`inversion.zero_dynamics.feedforward_verdict`)."""
         from .zero_dynamics import feedforward_verdict
 
@@ -119,7 +154,7 @@ class StructuralReport:
         point = getattr(self, "operating_point", None)
         return feedforward_verdict(self.flat, point.verdict if point is not None else None)
 
-    def known_inputs_description(self):
+    def known_inputs_description(self) -> dict[str, dict[str, Any]]:
         """Each known input (a signal of the model not inverted) and the derivatives of it needed.
 
         From the inverse model when it was derived
@@ -131,7 +166,7 @@ class StructuralReport:
             return self.inverse.known_inputs_description()
         return {name: {"order": None, "derivatives": None, "arguments": None} for name in self.known_inputs}
 
-    def to_json(self, **kwargs):
+    def to_json(self, **kwargs: Any) -> str:
         return json.dumps(self.as_dict(), **kwargs)
 
     def __str__(self):
@@ -243,8 +278,10 @@ def _paired_paths(cg, pairing):
     return best
 
 
-def analyze(bg, inputs, outputs, *, expression_outputs=None, lie=True, derive_inverse=True, at=None,
-            start=None):
+def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
+            expression_outputs: Mapping[str, str | sympy.Expr] | None = None, lie: bool = True,
+            derive_inverse: bool = True, at: Mapping[str, float] | None = None,
+            start: Mapping[str, float] | None = None) -> StructuralReport:
     """Analyse whether *outputs* can be tracked with *inputs*.
 
     Parameters
