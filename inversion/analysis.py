@@ -352,7 +352,7 @@ def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
                           f"shares {', '.join(ps.bottleneck_elements) or 'a variable'}"
                           + (f" (variables {'; '.join(described)})" if described else ""))
     total = ps.total_order if invertible else None
-    zdim = n - total if invertible else None
+    zdim = n - total if invertible else None  # type: ignore[operator]  # invertible: a complete path set, an int order
     flat = invertible and zdim == 0
     pairings = []
     if len(inputs) == len(outputs) and len(inputs) <= 4:

@@ -19,6 +19,10 @@ Examples
 (['m'], [])
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import sympy
 
 from bondgraph.causality import assign_causality
@@ -26,10 +30,17 @@ from bondgraph.elements import MGY, MR, MTF, DeDf, Detector, Junction, RField, S
 from bondgraph.exceptions import CausalConflict, InversionError, LawInversionError, NotInvertibleError
 from bondgraph.relations import Dt
 
+if TYPE_CHECKING:
+    from bondgraph.causality import CausalAssignment
+    from bondgraph.elements import Element
+    from bondgraph.graph import BondGraph
+
+    from .paths import CausalGraph, PathSet
+
 __all__ = ["BicausalModel", "output_function", "bicausal_assignment", "signal_slopes"]
 
 
-def output_function(name):
+def output_function(name: str) -> sympy.Expr:
     """The desired trajectory of output *name* as a sympy function of ``t``.
 
     Examples
@@ -58,7 +69,9 @@ class BicausalModel:
         The signal each of those actuators determines.
     """
 
-    def __init__(self, graph, causality, pairing, bicausal_bonds, sources, signals=None):
+    def __init__(self, graph: BondGraph, causality: CausalAssignment, pairing: dict[str, str],
+                 bicausal_bonds: dict[str, tuple[str, str]], sources: dict[str, Element],
+                 signals: dict[str, sympy.Symbol | None] | None = None) -> None:
         self.graph = graph
         self.causality = causality
         self.pairing = pairing
@@ -108,7 +121,7 @@ def _free_fields_on_paths(bg, bicausal):
         bg.replace(name, field.replace(bicausal_ports=tuple(sorted(set(ports) | set(field.bicausal_ports)))))
 
 
-def bicausal_assignment(causal_graph, path_set):
+def bicausal_assignment(causal_graph: CausalGraph, path_set: PathSet) -> BicausalModel:
     """Build the bicausal graph along *path_set* and complete it by MSCAPI.
 
     Parameters
@@ -153,7 +166,7 @@ def bicausal_assignment(causal_graph, path_set):
         bg.replace(det.name, _sesf_for(det))
     bicausal = {}
     for path in path_set.paths:
-        seen = {}
+        seen: dict[str, list[sympy.Symbol]] = {}
         for node in path.nodes:
             bond = causal_graph.bond_of.get(node)
             if bond is not None:

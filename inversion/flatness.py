@@ -13,7 +13,11 @@ Examples
 ([2], 1)
 """
 
+from __future__ import annotations
+
 import random
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import sympy
@@ -24,7 +28,8 @@ from bondgraph.exceptions import InversionError
 __all__ = ["LieAnalysis", "lie_derivative", "lie_analysis", "linearising_law"]
 
 
-def lie_derivative(expr, states, rhs):
+def lie_derivative(expr: sympy.Expr, states: Sequence[sympy.Symbol],
+                   rhs: Sequence[sympy.Expr]) -> sympy.Expr:
     """``L_f h = sum_i dh/dx_i f_i``.
 
     Examples
@@ -96,7 +101,10 @@ class LieAnalysis:
         ``n - sum r_i`` when the decoupling matrix has full rank.
     """
 
-    def __init__(self, states, rhs, inputs, outputs, relative_degrees, derivatives, matrix, rank):
+    def __init__(self, states: Sequence[sympy.Symbol], rhs: Sequence[sympy.Expr],
+                 inputs: Sequence[sympy.Symbol], outputs: Sequence[sympy.Expr],
+                 relative_degrees: list[int | None], derivatives: list[list[sympy.Expr]],
+                 matrix: sympy.Matrix, rank: int) -> None:
         self.states = list(states)
         self.rhs = list(rhs)
         self.inputs = list(inputs)
@@ -106,16 +114,16 @@ class LieAnalysis:
         self.decoupling_matrix = matrix
         self.decoupling_rank = rank
         ok = all(r is not None for r in relative_degrees)
-        self.total_degree = sum(relative_degrees) if ok else None
+        self.total_degree = sum(relative_degrees) if ok else None  # type: ignore[arg-type]  # ok: no None in it
         full = ok and rank == len(self.outputs) == len(self.inputs)
-        self.zero_dynamics_dimension = len(self.states) - self.total_degree if full else None
+        self.zero_dynamics_dimension = len(self.states) - self.total_degree if full else None  # type: ignore[operator]  # full implies ok: an int
 
     @property
-    def flat(self):
+    def flat(self) -> bool:
         """True when the outputs linearise the whole state (no zero dynamics)."""
         return self.zero_dynamics_dimension == 0
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             "relative_degrees": self.relative_degrees,
             "total_degree": self.total_degree,
@@ -125,7 +133,9 @@ class LieAnalysis:
         }
 
 
-def lie_analysis(states, rhs, inputs, outputs, *, max_order=None):
+def lie_analysis(states: Sequence[sympy.Symbol], rhs: Sequence[sympy.Expr],
+                 inputs: Sequence[sympy.Symbol], outputs: Sequence[sympy.Expr | str], *,
+                 max_order: int | None = None) -> LieAnalysis:
     """Relative degrees of *outputs* by repeated Lie derivatives.
 
     Parameters
@@ -226,7 +236,8 @@ def _generic_rank(matrix, *, seed=1, trials=3):
     return best
 
 
-def linearising_law(analysis, new_inputs=None):
+def linearising_law(analysis: LieAnalysis, new_inputs: Sequence[sympy.Symbol] | None = None,
+                    ) -> dict[sympy.Symbol, sympy.Expr]:
     """The input law that makes ``d^r_i y_i/dt^r_i = w_i`` (input-output linearisation).
 
     Requires outputs whose top derivatives are affine in the inputs and a

@@ -24,6 +24,11 @@ Examples
 (1, ['m'])
 """
 
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
 import networkx as nx
 import sympy
 
@@ -32,6 +37,10 @@ from bondgraph.elements import MGY, MR, MTF, Detector, Source, Storage, to_expre
 from bondgraph.exceptions import InversionError, ModelError
 
 from .arguments import name_list
+
+if TYPE_CHECKING:
+    from bondgraph.elements import Element
+    from bondgraph.graph import BondGraph
 
 __all__ = ["CausalPath", "CausalGraph", "PathSet"]
 
@@ -51,7 +60,8 @@ class CausalPath:
         Storage elements whose states lie on the path.
     """
 
-    def __init__(self, input, output, nodes, order, elements, storage):
+    def __init__(self, input: str, output: str, nodes: list[sympy.Symbol], order: int,
+                 elements: list[str], storage: list[str]) -> None:
         self.input = input
         self.output = output
         self.nodes = nodes
@@ -59,7 +69,7 @@ class CausalPath:
         self.elements = elements
         self.storage = storage
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {
             "input": self.input,
             "output": self.output,
@@ -87,14 +97,15 @@ class PathSet:
         must share (a minimum vertex cut).
     """
 
-    def __init__(self, paths, complete, bottleneck=(), bottleneck_elements=()):
+    def __init__(self, paths: list[CausalPath], complete: bool, bottleneck: Iterable[str] = (),
+                 bottleneck_elements: Iterable[str] = ()) -> None:
         self.paths = paths
         self.complete = complete
         self.total_order = sum(p.order for p in paths) if complete else None
         self.bottleneck = list(bottleneck)
         self.bottleneck_elements = list(bottleneck_elements)
 
-    def pairing(self):
+    def pairing(self) -> dict[str, str]:
         """Mapping output -> input of the set."""
         return {p.output: p.input for p in self.paths}
 
@@ -113,7 +124,8 @@ class CausalGraph:
         by the variables they use.
     """
 
-    def __init__(self, model, *, expression_outputs=None):
+    def __init__(self, model: BondGraph | CausalModel, *,
+                 expression_outputs: Mapping[str, str | sympy.Expr] | None = None) -> None:
         model = model if isinstance(model, CausalModel) else CausalModel.of(model)
         self.model = model.check_fresh()
         self.bg = model.graph
@@ -124,7 +136,7 @@ class CausalGraph:
         self.bond_of = model.bond_of
         graph = model.dependencies
         params = {sympy.Symbol(p) for p in self.bg.parameters} | {sympy.Symbol("t")}
-        self.expression_outputs = {}
+        self.expression_outputs: dict[str, sympy.Expr] = {}
         if expression_outputs:
             graph = graph.copy()  # the causal model's graph is shared: never edited
         for name, expr in dict(expression_outputs or {}).items():
@@ -144,7 +156,7 @@ class CausalGraph:
         self.graph = graph
 
     # ----------------------------------------------------------- endpoints
-    def input_node(self, name):
+    def input_node(self, name: str) -> sympy.Symbol:
         """The node where paths from an input start.
 
         The input signal when the actuator has one (so that every element it
@@ -159,7 +171,7 @@ class CausalGraph:
         (bond,) = self.bg.bonds_of(element.name)
         return bond.effort if element.imposes == "effort" else bond.flow
 
-    def input_signal(self, name):
+    def input_signal(self, name: str) -> sympy.Symbol | None:
         """The input signal (a symbol) an input name stands for, or None for a source without one.
 
         The name of a modulated element or source with one input signal
@@ -188,7 +200,7 @@ class CausalGraph:
             "element (MR, MTF, MGY) or an input signal"
         )
 
-    def input_elements(self, name):
+    def input_elements(self, name: str) -> list[Element]:
         """Every actuator an input drives: the elements its signal enters (one for most inputs).
 
         A signal shared by several elements (a valve pair on one spool, a
@@ -217,15 +229,15 @@ class CausalGraph:
     def _input_element(self, name):
         return self.input_elements(name)[0]
 
-    def input_element(self, name):
+    def input_element(self, name: str) -> Element:
         """The actuator element behind an input name (the first, when its signal drives several)."""
         return self._input_element(name)
 
-    def actuator(self, name):
+    def actuator(self, name: str) -> str:
         """What kind of actuator an input is, in words (for reports)."""
         elements = self.input_elements(name)
         signal = self.input_signal(name)
-        kinds = {"Se": "effort source", "Sf": "flow source", "MSe": "modulated effort source",
+        kinds: dict[str | None, str] = {"Se": "effort source", "Sf": "flow source", "MSe": "modulated effort source",
                  "MSf": "modulated flow source", "MR": "modulated resistor",
                  "MTF": "modulated transformer", "MGY": "modulated gyrator"}
         text = " and ".join(f"{kinds.get(e.kind, e.kind)} {e.kind} '{e.name}'" for e in elements)
@@ -233,7 +245,7 @@ class CausalGraph:
             text += f", signal '{signal}'"
         return text
 
-    def output_node(self, name):
+    def output_node(self, name: str) -> sympy.Symbol:
         """The node of an output (detector or expression output)."""
         if name in self.expression_outputs:
             return sympy.Symbol(name)
@@ -268,7 +280,7 @@ class CausalGraph:
                 storage.append(self.graph.edges[a, b]["element"])
         return CausalPath(inp, out, list(nodes), order, elements, storage)
 
-    def shortest_path(self, inp, out):
+    def shortest_path(self, inp: str, out: str) -> CausalPath | None:
         """The path of least order from input *inp* to output *out*, or None."""
         s = self.input_node(inp)
         g = self.output_node(out)
@@ -280,12 +292,13 @@ class CausalGraph:
             nodes = nx.shortest_path(self.graph, s, g)
         return self._path_from_nodes(inp, out, nodes)
 
-    def all_pairs(self, inputs, outputs):
+    def all_pairs(self, inputs: Sequence[str], outputs: Sequence[str],
+                  ) -> dict[tuple[str, str], CausalPath | None]:
         """Least-order path for every (input, output) pair (None where no path)."""
         inputs, outputs = name_list(inputs, "inputs", "all_pairs"), name_list(outputs, "outputs", "all_pairs")
         return {(i, o): self.shortest_path(i, o) for i in inputs for o in outputs}
 
-    def disjoint_paths(self, inputs, outputs):
+    def disjoint_paths(self, inputs: Sequence[str], outputs: Sequence[str]) -> PathSet:
         """A set of disjoint paths of least total order (min-cost flow).
 
         Returns
@@ -301,7 +314,7 @@ class CausalGraph:
             flow.add_edge(("in", v), ("out", v), capacity=1, weight=0)
         for a, b, d in g.edges(data=True):
             flow.add_edge(("out", a), ("in", b), capacity=1, weight=int(d["order"]))
-        in_nodes = {}
+        in_nodes: dict[sympy.Symbol, str] = {}
         for i in inputs:
             node = self.input_node(i)
             if node in in_nodes:
@@ -350,6 +363,6 @@ class CausalGraph:
         paths.sort(key=lambda p: list(outputs).index(p.output))
         return PathSet(paths, complete, bottleneck, b_elements)
 
-    def state_count(self):
+    def state_count(self) -> int:
         """Number of independent states (integral storage and integrated detectors)."""
         return len(self.causality.states)
