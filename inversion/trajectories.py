@@ -26,7 +26,10 @@ Examples
 (0.0, 0.0, 3)
 """
 
+from __future__ import annotations
+
 import math
+from collections.abc import Sequence
 from fractions import Fraction
 from numbers import Integral, Real
 
@@ -118,7 +121,8 @@ class Trajectory:
     _tolerance = DEFAULT_TOLERANCE
 
     # -- evaluation ---------------------------------------------------------
-    def __call__(self, t, derivative=0, *, side="right"):
+    def __call__(self, t: float | Sequence[float] | np.ndarray, derivative: int = 0, *,
+                 side: str = "right") -> float | np.ndarray:
         """Evaluate the trajectory or one of its derivatives.
 
         Parameters
@@ -150,7 +154,7 @@ class Trajectory:
             return float(values[0])
         return values.reshape(times.shape)
 
-    def derivatives(self, t, n):
+    def derivatives(self, t: float | Sequence[float] | np.ndarray, n: int) -> np.ndarray:
         """Values and derivatives ``0..n`` at the times ``t``.
 
         Parameters
@@ -178,12 +182,12 @@ class Trajectory:
 
     # -- smoothness ---------------------------------------------------------
     @property
-    def smoothness(self):
+    def smoothness(self) -> int | float:
         """Number of continuous derivatives (see class docstring)."""
         return self._smoothness_info()[0]
 
     @property
-    def smoothness_limit(self):
+    def smoothness_limit(self) -> tuple[float, int] | None:
         """Where the smoothness is lost: ``(time, order)`` of the first jump, or None.
 
         Examples
@@ -238,7 +242,7 @@ class Trajectory:
         amplitude = float(values.max())
         return amplitude if amplitude > 0.0 else 1.0
 
-    def require(self, order):
+    def require(self, order: int) -> Trajectory:
         """Check that the trajectory is at least C^``order``.
 
         Parameters
@@ -280,7 +284,7 @@ class Trajectory:
         return self
 
     # -- symbolic form ------------------------------------------------------
-    def sympy_expression(self, t_symbol):
+    def sympy_expression(self, t_symbol: sympy.Symbol) -> sympy.Expr:
         """The trajectory as an exact sympy expression of ``t_symbol``.
 
         Floats given as data become the rational numbers they print as
@@ -308,7 +312,7 @@ class Trajectory:
 
     # -- to be provided by subclasses ----------------------------------------
     @property
-    def breakpoints(self):  # pragma: no cover - overridden
+    def breakpoints(self) -> tuple[float, ...]:  # pragma: no cover - overridden
         """Times where the trajectory may be non-smooth."""
         return ()
 
@@ -334,7 +338,7 @@ class Constant(Trajectory):
 
     degree = 0
 
-    def __init__(self, value, *, name="constant"):
+    def __init__(self, value: float, *, name: str = "constant") -> None:
         self.value = _check_time(value, "constant value")
         self._exact_value = _exact(value)
         self.name = name
@@ -374,7 +378,8 @@ class PolynomialSegment(Trajectory):
         Label used in messages.
     """
 
-    def __init__(self, t0, t1, coefficients, *, name="polynomial_segment"):
+    def __init__(self, t0: float, t1: float, coefficients: Sequence[float], *,
+                 name: str = "polynomial_segment") -> None:
         self.t0 = _check_time(t0, "segment start t0")
         self.t1 = _check_time(t1, "segment end t1")
         if not self.t1 > self.t0:
@@ -468,7 +473,8 @@ class RestToRest(PolynomialSegment):
         Label used in messages.
     """
 
-    def __init__(self, t0, t1, x0, x1, smoothness, *, name="rest_to_rest"):
+    def __init__(self, t0: float, t1: float, x0: float, x1: float, smoothness: int, *,
+                 name: str = "rest_to_rest") -> None:
         shape = rest_to_rest_coefficients(smoothness)
         _check_time(x0, "start value x0")
         _check_time(x1, "end value x1")
@@ -515,12 +521,13 @@ class PiecewiseTrajectory(Trajectory):
         Label used in messages.
     """
 
-    def __init__(self, pieces, *, tolerance=DEFAULT_TOLERANCE, name="piecewise"):
+    def __init__(self, pieces: Sequence[tuple[float, float, Trajectory]], *,
+                 tolerance: float = DEFAULT_TOLERANCE, name: str = "piecewise") -> None:
         self.name = name
         self._tolerance = float(tolerance)
         if not self._tolerance >= 0.0:
             raise TrajectoryError(f"tolerance must be >= 0 (got {tolerance!r})")
-        checked = []
+        checked: list[tuple[float, float, Trajectory]] = []
         for index, piece in enumerate(pieces):
             label = f"piece {index}"
             try:
@@ -603,7 +610,7 @@ class PiecewiseTrajectory(Trajectory):
         return f"PiecewiseTrajectory([{inner}], name={self.name!r})"
 
 
-def constant(value, *, name="constant"):
+def constant(value: float, *, name: str = "constant") -> Constant:
     """A constant trajectory.
 
     Parameters
@@ -628,7 +635,8 @@ def constant(value, *, name="constant"):
     return Constant(value, name=name)
 
 
-def polynomial_segment(t0, t1, coefficients, *, name="polynomial_segment"):
+def polynomial_segment(t0: float, t1: float, coefficients: Sequence[float], *,
+                       name: str = "polynomial_segment") -> PolynomialSegment:
     """A polynomial in normalised time on ``[t0, t1]``, held at its end values outside.
 
     Parameters
@@ -661,7 +669,7 @@ def polynomial_segment(t0, t1, coefficients, *, name="polynomial_segment"):
     return PolynomialSegment(t0, t1, coefficients, name=name)
 
 
-def rest_to_rest_coefficients(smoothness):
+def rest_to_rest_coefficients(smoothness: int) -> tuple[int, ...]:
     """Integer coefficients of the normalised rest-to-rest polynomial.
 
     The polynomial ``p(s)`` of degree ``2 n + 1`` with ``p(0) = 0``,
@@ -693,7 +701,8 @@ def rest_to_rest_coefficients(smoothness):
     return tuple(coefficients)
 
 
-def rest_to_rest(t0, t1, x0, x1, *, smoothness, name="rest_to_rest"):
+def rest_to_rest(t0: float, t1: float, x0: float, x1: float, *, smoothness: int,
+                 name: str = "rest_to_rest") -> RestToRest:
     """Polynomial move between two rest values, C^``smoothness``.
 
     Goes from ``x0`` at ``t0`` to ``x1`` at ``t1`` along the polynomial of
@@ -736,7 +745,8 @@ def rest_to_rest(t0, t1, x0, x1, *, smoothness, name="rest_to_rest"):
     return RestToRest(t0, t1, x0, x1, smoothness, name=name)
 
 
-def piecewise(pieces, *, tolerance=DEFAULT_TOLERANCE, name="piecewise"):
+def piecewise(pieces: Sequence[tuple[float, float, Trajectory]], *,
+              tolerance: float = DEFAULT_TOLERANCE, name: str = "piecewise") -> PiecewiseTrajectory:
     """Join trajectories on consecutive time intervals.
 
     Parameters
