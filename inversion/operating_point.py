@@ -35,6 +35,11 @@ zero dynamics, unstable, ``+Rl Vs**2 / (L V**2)`` = +2500 1/s at 24 V.
 'non-minimum phase: zero at +2.5e+03 1/s carried by the coil'
 """
 
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 import sympy
 
@@ -44,6 +49,10 @@ from bondgraph.numeric_checks import substitute_parameters
 
 from .signal_values import constant_signal_values, known_input_names, plain, signal_symbols
 from .zero_dynamics import NumericZeroDynamics, phase_verdict
+
+if TYPE_CHECKING:
+    from .inverse import InverseModel
+    from .zero_dynamics import PhaseVerdict
 
 __all__ = ["OperatingPoint", "operating_points", "operating_point", "split_assignments"]
 
@@ -76,8 +85,9 @@ class OperatingPoint:
         "symbolic", "numeric" or "none" (no zero dynamics).
     """
 
-    def __init__(self, *, model, outputs, known_inputs, parameters, inputs, states, free_states,
-                 verdict, method):
+    def __init__(self, *, model: str, outputs: dict[str, float], known_inputs: dict[str, float],
+                 parameters: dict[str, float], inputs: dict[str, float], states: dict[str, float],
+                 free_states: list[str], verdict: PhaseVerdict, method: str) -> None:
         self.model = model
         self.outputs = outputs
         self.known_inputs = known_inputs
@@ -89,16 +99,16 @@ class OperatingPoint:
         self.method = method
 
     @property
-    def eigenvalues(self):
+    def eigenvalues(self) -> np.ndarray:
         """Eigenvalues of the linearised zero dynamics (complex array)."""
         return self.verdict.eigenvalues
 
     @property
-    def minimum_phase(self):
+    def minimum_phase(self) -> bool | None:
         """True, False, or None (marginal); True when there are no zero dynamics."""
         return self.verdict.minimum_phase
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         """JSON-ready: ``outputs``, ``known_inputs``, ``inputs``, ``states``,
         ``zero_dynamics_eigenvalues`` ([[re, im], ...]) and ``minimum_phase``."""
         return {
@@ -134,7 +144,8 @@ class OperatingPoint:
         return f"<OperatingPoint of {self.model!r}: inputs {self.inputs}>"
 
 
-def split_assignments(inverse, values):
+def split_assignments(inverse: InverseModel, values: Mapping[str, float],
+                      ) -> tuple[dict[str, float], dict[str, float], dict[str, float], dict[str, float]]:
     """Sort ``name -> value`` into outputs, known inputs, zero-dynamics states and parameters.
 
     Raises
@@ -289,7 +300,10 @@ def _default_starts(n, user):
     return starts
 
 
-def operating_points(inverse, at, *, parameters=None, start=None, compiled=None):
+def operating_points(inverse: InverseModel, at: Mapping[str, float], *,
+                     parameters: Mapping[str, float] | None = None,
+                     start: Mapping[str, float] | None = None,
+                     compiled: NumericZeroDynamics | None = None) -> list[OperatingPoint]:
     """Every equilibrium of the model with the outputs held at *at*.
 
     Parameters
@@ -381,7 +395,7 @@ def operating_points(inverse, at, *, parameters=None, start=None, compiled=None)
                 solutions.append((x, []))
     else:
         solutions = [(np.zeros(0), [])]
-    points = []
+    points: list[OperatingPoint] = []
     for z, free in solutions:
         if zsyms and not _at_rest(zd, z, signals, scale):
             continue
@@ -433,7 +447,9 @@ def _complete(inverse, zd, z, constants, overrides, where):
     return results["inputs"], results["states"]
 
 
-def operating_point(inverse, at, *, parameters=None, start=None):
+def operating_point(inverse: InverseModel, at: Mapping[str, float], *,
+                    parameters: Mapping[str, float] | None = None,
+                    start: Mapping[str, float] | None = None) -> OperatingPoint:
     """The equilibrium at *at*: the one of :func:`operating_points` (the first when several).
 
     See :func:`operating_points` for the parameters.
