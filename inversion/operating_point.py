@@ -395,7 +395,7 @@ def operating_points(inverse: InverseModel, at: Mapping[str, float], *,
                 solutions.append((x, []))
     else:
         solutions = [(np.zeros(0), [])]
-    points: list[OperatingPoint] = []
+    points: list[tuple[np.ndarray, list[str], tuple[dict[str, float], dict[str, float]]]] = []
     for z, free in solutions:
         if zsyms and not _at_rest(zd, z, signals, scale):
             continue
@@ -411,7 +411,7 @@ def operating_points(inverse: InverseModel, at: Mapping[str, float], *,
         raise InversionError(f"{where}: no equilibrium ({reason})")
     points.sort(key=lambda item: tuple(item[0]))
     labels = zd.owners()
-    out = []
+    out: list[OperatingPoint] = []
     for z, free, (inputs, states) in points:
         states.update({s.name: float(v) for s, v in zip(zsyms, z)})
         matrix = zd.jacobian_at(z, signals) if zsyms else np.zeros((0, 0))
