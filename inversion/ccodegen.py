@@ -48,12 +48,16 @@ Examples
 int msd_inverse(double v, double v_d1, struct msd_inverse_results *out);
 """
 
+from __future__ import annotations
+
 import ctypes
 import dataclasses
 import hashlib
 import os
 import shutil
 import subprocess
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import sympy
 from sympy.printing.c import C99CodePrinter
@@ -65,6 +69,9 @@ from bondgraph.files import check_output_path, write_atomic
 
 from .constants import check_constant, double_parts
 from .naming import C_HEADER_STEMS, NameTable, NameTablePrinter
+
+if TYPE_CHECKING:
+    from .inverse import InverseModel
 
 __all__ = [
     "STRICT_FLAGS",
@@ -316,17 +323,17 @@ class CModule:
     stem: str
     header: str
     source: str
-    functions: dict
-    parameters: tuple
-    parameter_struct: object = None
+    functions: dict[str, CFunction]
+    parameters: tuple[tuple[str, str, float | None], ...]
+    parameter_struct: CStruct | None = None
     defaults_function: str | None = None
 
     @property
-    def prototypes(self):
+    def prototypes(self) -> dict[str, str]:
         """The prototype of each function, by role."""
         return {role: f.prototype for role, f in self.functions.items()}
 
-    def write(self, directory):
+    def write(self, directory: os.PathLike[str] | str) -> tuple[str, str]:
         """Write ``<stem>.h`` and ``<stem>.c`` into *directory* (atomically); return both paths."""
         from bondgraph.arguments import require_path
 
@@ -567,8 +574,9 @@ def _parameter_values(inverse, overrides):
     return {sympy.Symbol(name): given.get(sympy.Symbol(name)) for name in inverse.graph.parameters}
 
 
-def inverse_to_c(inverse, *, prefix=None, parameters="compiled", arguments="scalars", include_forward=False,
-                 parameter_values=None):
+def inverse_to_c(inverse: InverseModel, *, prefix: str | None = None, parameters: str = "compiled",
+                 arguments: str = "scalars", include_forward: bool = False,
+                 parameter_values: Mapping[str, float] | None = None) -> CModule:
     """C99 header and source of an inverse model.
 
     Parameters

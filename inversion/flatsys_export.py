@@ -26,6 +26,11 @@ Examples
 [[1.0, 2.0, 0.0]]
 """
 
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
 import numpy as np
 import sympy
 
@@ -42,6 +47,9 @@ from bondgraph.exceptions import InversionError
 
 from .flatness import lie_derivative
 from .inverse import InverseModel, derivative_order, name_mapping
+
+if TYPE_CHECKING:
+    import control.flatsys  # optional: imported at run time only when called
 
 __all__ = ["to_flatsys"]
 
@@ -146,7 +154,9 @@ def _held_constant(expr, inverse, values):
     return expr.xreplace(derivs).xreplace(functions)
 
 
-def to_flatsys(inverse, *, parameters=None, output_expressions=None):
+def to_flatsys(inverse: InverseModel, *, parameters: Mapping[str, float] | None = None,
+               output_expressions: Mapping[str, str | sympy.Expr] | None = None,
+               ) -> control.flatsys.FlatSystem:
     """A flat inverse model as a ``control.flatsys.FlatSystem``.
 
     Parameters

@@ -7,10 +7,17 @@ built as bond graphs with :mod:`bondgraph`, inverted with :mod:`inversion`
 simulated against a thermal plant.  ``python -m pneumatic_case`` runs it all.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import sympy
+
 __all__ = ["inverse_mass_flows"]
 
 
-def inverse_mass_flows(*, friction=False):
+def inverse_mass_flows(*, friction: bool = False) -> dict[str, sympy.Expr]:
     """The servo mass flows ``{"q_P": ..., "q_N": ...}`` derived by the toolkit.
 
     The control model is inverted through its bicausal bond graph with the
