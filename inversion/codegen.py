@@ -41,9 +41,13 @@ Examples
 {'s': [1.0, 5.0], 'p': [1.0, 10.0]}
 """
 
+from __future__ import annotations
+
 import ast
 import builtins
 import itertools
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import sympy
 from sympy.core.function import AppliedUndef
@@ -59,6 +63,11 @@ from bondgraph.files import write_atomic
 
 from .constants import check_constant, double_parts
 from .naming import NameTable, NameTablePrinter
+
+if TYPE_CHECKING:
+    import os
+
+    from .inverse import InverseFunction, InverseModel
 
 __all__ = [
     "NonFiniteResult",
@@ -100,7 +109,7 @@ _WRAPPER_LOCALS = ("args", "shape", "flat", "n", "suspect", "res", "s", "part", 
 _MODULE_CONSTANTS = ("ARGUMENTS", "ZERO_DYNAMICS_STATES")
 
 
-def sanitize_identifier(name, taken=()):
+def sanitize_identifier(name: str, taken: Iterable[str] = ()) -> str:
     """A valid Python identifier derived from *name*, avoiding *taken*.
 
     One-off use of :class:`~inversion.naming.NameTable` (the generators
@@ -623,7 +632,8 @@ def _check_generated(text):
 # ---------------------------------------------------------------- public functions
 
 
-def compile_scalar_function(exprs, args, *, function_name="evaluate"):
+def compile_scalar_function(exprs: Sequence[sympy.Expr], args: Sequence[sympy.Symbol], *,
+                            function_name: str = "evaluate") -> Callable[..., tuple[float, ...]]:
     """Fast scalar function (``math`` module) returning a tuple of floats.
 
     For the inner loop of a simulation, where numpy's per-call overhead
@@ -644,7 +654,9 @@ def compile_scalar_function(exprs, args, *, function_name="evaluate"):
     return function
 
 
-def generate_source(exprs, args, *, function_name="evaluate", doc="", units=None, check_finite=True):
+def generate_source(exprs: Mapping[str, sympy.Expr], args: Sequence[sympy.Symbol], *,
+                    function_name: str = "evaluate", doc: str = "",
+                    units: Mapping[str, str] | None = None, check_finite: bool = True) -> str:
     """Python source of a numpy function computing *exprs* from *args*.
 
     The source is complete (it imports numpy under a private name); model
@@ -688,7 +700,8 @@ def generate_source(exprs, args, *, function_name="evaluate", doc="", units=None
     return writer.source()
 
 
-def compile_function(exprs, args, **options):
+def compile_function(exprs: Mapping[str, sympy.Expr], args: Sequence[sympy.Symbol],
+                     **options: Any) -> Callable[..., dict[str, Any]]:
     """Compile the generated source in memory and return the function.
 
     Takes the arguments of :func:`generate_source`.  Raises
@@ -720,7 +733,7 @@ def _guarded(func, source):
     return wrapped
 
 
-def write_module(path, text):
+def write_module(path: os.PathLike[str] | str, text: str) -> None:
     """Write *text* to *path* atomically (temporary file, then rename)."""
     write_atomic(path, text)
 
@@ -816,7 +829,8 @@ def _inverse_module(inverse, parameters, bind_parameters, units, check_finite):
     return writer, func, zd, [writer.table[a] for a in args], title
 
 
-def inverse_to_numpy(inverse, *, parameters=None, bind_parameters=True, check_finite=True):
+def inverse_to_numpy(inverse: InverseModel, *, parameters: Mapping[str, float] | None = None,
+                     bind_parameters: bool = True, check_finite: bool = True) -> InverseFunction:
     """Vectorised callable of an inverse model.
 
     Its arguments are each output and its derivatives (``y, y_d1, y_d2, ...``
@@ -859,8 +873,9 @@ def inverse_to_numpy(inverse, *, parameters=None, bind_parameters=True, check_fi
     return f
 
 
-def inverse_to_source(inverse, path=None, *, parameters=None, bind_parameters=True, units=None,
-                      check_finite=True):
+def inverse_to_source(inverse: InverseModel, path: os.PathLike[str] | str | None = None, *,
+                      parameters: Mapping[str, float] | None = None, bind_parameters: bool = True,
+                      units: Mapping[str, str] | None = None, check_finite: bool = True) -> str:
     """A standalone module computing the inverse model (written atomically to *path*).
 
     The module defines ``inverse_<model>`` (see :func:`inverse_to_numpy`),

@@ -28,6 +28,7 @@ PUBLIC_MODULES = [
     "inversion.trajectories",
     "inversion.operating_point",
     "inversion.flatsys_export",
+    "inversion.codegen",
     "pneumatic_case",
 ]
 
