@@ -284,7 +284,7 @@ def add_instance(bg: BondGraph, name: str, part: BondGraph,
         override, a part used inside itself, the depth or size limits, a
         name of the part that clashes with one of the model.
     """
-    from .io import MAX_BONDS, MAX_ELEMENTS
+    from .file_limits import MAX_BONDS, MAX_ELEMENTS
 
     check_instance_name(name)
     from .graph import BondGraph

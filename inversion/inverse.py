@@ -479,13 +479,13 @@ class InverseModel:
         self.check_fresh()
         time = time_grid(time, "evaluate: time")
         trajectories = name_mapping(trajectories, "trajectories", "evaluate", error=TrajectoryError)
-        for name, traj in trajectories.items():
+        for name, traj in trajectories.items():  # before any work: a callable or a number
             if not callable(traj):
                 try:
                     float(traj)
                 except (TypeError, ValueError):
-                    raise TrajectoryError(f"evaluate: the trajectory of '{name}' must be a trajectory or a "
-                                          f"number (got {str(traj)[:80]!r})") from None
+                    raise TrajectoryError(f"trajectory of {name!r}: expected a Trajectory, a callable "
+                                          f"f(t, derivative=k) or a number (got {str(traj)[:80]!r})") from None
         z0 = name_mapping(z0, "z0", "evaluate")
         missing = [o for o in self.outputs if o not in trajectories]
         if missing:
@@ -508,12 +508,7 @@ class InverseModel:
             if callable(traj):
                 columns[sym] = np.broadcast_to(np.asarray(traj(time, derivative=k), dtype=float), time.shape)
             else:
-                try:
-                    value = float(traj)
-                except (TypeError, ValueError):
-                    raise TrajectoryError(f"trajectory of {name!r}: expected a Trajectory, a callable "
-                                          f"f(t, derivative=k) or a number (got {type(traj).__name__})") from None
-                columns[sym] = np.full(time.shape, value if k == 0 else 0.0)
+                columns[sym] = np.full(time.shape, float(traj) if k == 0 else 0.0)
         pvals = self.parameter_values(parameters)
         zsyms = list(self.zero_dynamics)
         zvals = {}
