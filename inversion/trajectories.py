@@ -316,7 +316,10 @@ class Trajectory:
         """Times where the trajectory may be non-smooth."""
         return ()
 
-    degree = math.inf
+    @property
+    def degree(self) -> float:
+        """The polynomial degree (``math.inf`` for a trajectory that is not a polynomial)."""
+        return math.inf
 
     def _evaluate(self, t, derivative, side):  # pragma: no cover - overridden
         raise NotImplementedError
@@ -344,7 +347,7 @@ class Constant(Trajectory):
         self.name = name
 
     @property
-    def breakpoints(self):
+    def breakpoints(self) -> tuple[float, ...]:
         return ()
 
     def _evaluate(self, t, derivative, side):
@@ -401,11 +404,11 @@ class PolynomialSegment(Trajectory):
         self.end_value = float(sum(self._exact_coefficients))
 
     @property
-    def degree(self):
+    def degree(self) -> int:
         return len(self.coefficients) - 1
 
     @property
-    def breakpoints(self):
+    def breakpoints(self) -> tuple[float, ...]:
         return (self.t0, self.t1)
 
     def _evaluate(self, t, derivative, side):
@@ -567,11 +570,11 @@ class PiecewiseTrajectory(Trajectory):
         self._junctions = np.array([piece[1] for piece in checked[:-1]])
 
     @property
-    def degree(self):
+    def degree(self) -> float:
         return max(piece[2].degree for piece in self.pieces)
 
     @property
-    def breakpoints(self):
+    def breakpoints(self) -> tuple[float, ...]:
         points = [float(tb) for tb in self._junctions]
         last = len(self.pieces) - 1
         for index, (start, end, trajectory) in enumerate(self.pieces):

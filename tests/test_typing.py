@@ -50,6 +50,11 @@ PUBLIC_CLASSES = [
     "inversion.flatness.LieAnalysis",
     "inversion.ccodegen.CModule",
     "inversion.operating_point.OperatingPoint",
+    "inversion.trajectories.Trajectory",
+    "inversion.trajectories.Constant",
+    "inversion.trajectories.PolynomialSegment",
+    "inversion.trajectories.RestToRest",
+    "inversion.trajectories.PiecewiseTrajectory",
 ]
 
 PROJECT = ("bondgraph", "inversion", "pneumatic_case")
