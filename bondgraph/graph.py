@@ -314,7 +314,7 @@ class BondGraph:
         return elements[0] if len(elements) == 1 else None
 
     def connect(self, tail: str, head: str, *, name: str | None = None,
-                tail_port: str | None = None, head_port: str | None = None,
+                tail_port: str | int | None = None, head_port: str | int | None = None,
                 effort_to: str | None = None, flow_to: str | None = None) -> Bond:
         """Join two elements with a bond pointing (power direction) tail -> head.
 
