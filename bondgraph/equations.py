@@ -28,7 +28,7 @@ import sympy
 
 from .causal_model import CausalModel
 from .causality import CausalAssignment, assign_causality
-from .derivation import expand_time_derivatives, substitute_in_order
+from .derivation import expand_time_derivatives, refuses_deep_nesting, substitute_in_order
 from .elements import Detector, t
 from .exceptions import EquationError, ModelError
 from .relations import Dt
@@ -404,6 +404,7 @@ class SimulationResult(SignalTable):
         return f"<SimulationResult {self.t.size} samples: {', '.join(self.state_names)}>"
 
 
+@refuses_deep_nesting("state equations")
 def state_equations(model: BondGraph | CausalAssignment | CausalModel, *,
                     parameters: Mapping[str, float] | None = None) -> StateEquations:
     """Derive the state equations of a bond graph in causal order.

@@ -28,6 +28,7 @@ import networkx as nx
 import sympy
 
 from bondgraph.causal_model import CausalModel
+from bondgraph.derivation import refuses_deep_nesting
 from bondgraph.equations import state_equations
 from bondgraph.exceptions import BondGraphError, InversionError, NotInvertibleError
 
@@ -278,6 +279,7 @@ def _paired_paths(cg, pairing):
     return best
 
 
+@refuses_deep_nesting("structural analysis")
 def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
             expression_outputs: Mapping[str, str | sympy.Expr] | None = None, lie: bool = True,
             derive_inverse: bool = True, at: Mapping[str, float] | None = None,

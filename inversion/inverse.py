@@ -29,6 +29,7 @@ import numpy as np
 import sympy
 
 from bondgraph.causal_model import CausalModel
+from bondgraph.derivation import refuses_deep_nesting
 from bondgraph.elements import DeDf, t, to_expression
 from bondgraph.exceptions import (
     EquationError,
@@ -835,6 +836,7 @@ class InverseEvaluation(SignalTable):
         return out
 
 
+@refuses_deep_nesting("inversion")
 def invert(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
            path_set: PathSet | None = None,
            causal_graph: CausalGraph | None = None) -> InverseModel:
