@@ -29,6 +29,11 @@ Examples
 -u + x + Derivative(u(t), t)
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, TypeVar
+
 import networkx as nx
 import sympy
 
@@ -41,7 +46,10 @@ __all__ = ["Derivation", "derive", "substitute_in_order", "expand_time_derivativ
            "refuses_deep_nesting"]
 
 
-def refuses_deep_nesting(what):
+_Function = TypeVar("_Function", bound=Callable[..., Any])
+
+
+def refuses_deep_nesting(what: str) -> Callable[[_Function], _Function]:
     """Decorator: a result nested deeper than sympy can traverse is a clear :class:`EquationError`.
 
     Exact explicit solutions of long algebraic chains (a resistive ladder of

@@ -16,8 +16,12 @@ Examples
 ['from = "u"', 'to = "R1"', 'name = "b1"']
 """
 
+from __future__ import annotations
+
 import math
 import os
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 import re
 
 import sympy
@@ -30,13 +34,17 @@ from .file_limits import MAX_FILE_SIZE
 from .files import OutputPathError, read_regular_file, write_atomic
 from .reading import _ELEMENT_KEYS, _LIST_KEYS, _TABLE_KEYS
 
+if TYPE_CHECKING:
+    from .graph import BondGraph
+
 __all__ = ["dumps", "save"]
 
 _BARE_KEY_RE = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
 
-def dumps(bg, *, flat=False, _sources=None):
+def dumps(bg: BondGraph, *, flat: bool = False,
+          _sources: dict[str, tuple[str, str]] | None = None) -> str:
     """The TOML text of a model.
 
     Every expression is written with
@@ -116,21 +124,21 @@ def dumps(bg, *, flat=False, _sources=None):
             out += [""] + _component_lines(layout.first[element.name])
     for instance in ([] if layout is None else layout.without_elements):
         out += [""] + _component_lines(instance)
-    for port, element in bg.ports.items():
-        target = element if layout is None else layout.end(element, f"port '{port}'")
+    for port, inner in bg.ports.items():
+        target = inner if layout is None else layout.end(inner, f"port '{port}'")
         out += ["", "[[port]]", f"name = {_toml_string(port)}", f"element = {_toml_string(target)}"]
         if port in bg.port_domains:
             out.append(f"domain = {_toml_string(bg.port_domains[port])}")
     for bond in bg.bonds.values():
         if layout is not None and bond.name in layout.inner_bonds:
             continue
-        end = (lambda name: name) if layout is None else (
-            lambda name, bond=bond: layout.end(name, f"bond '{bond.name}'"))
+        end: Callable[[str], str] = (lambda name: name) if layout is None else (
+            lambda name, bond=bond: layout.end(name, f"bond '{bond.name}'"))  # type: ignore[misc]  # mypy cannot infer a lambda with a default in a conditional
         out += ["", "[[bond]]", f"from = {_toml_string(end(bond.tail))}",
                 f"to = {_toml_string(end(bond.head))}", f"name = {_toml_string(bond.name)}"]
-        for key, element, port in (("from_port", bond.tail, bond.tail_port),
-                                   ("to_port", bond.head, bond.head_port)):
-            if _has_named_ports(bg.element(element)):
+        for key, end_name, port in (("from_port", bond.tail, bond.tail_port),
+                                    ("to_port", bond.head, bond.head_port)):
+            if _has_named_ports(bg.element(end_name)):
                 out.append(f"{key} = {_toml_string(port)}")
         for key in ("effort_to", "flow_to"):
             if getattr(bond, key, None) is not None:
@@ -257,7 +265,7 @@ def _toml_number(value, name):
     return repr(value)
 
 
-def save(bg, path, *, flat=False):
+def save(bg: BondGraph, path: os.PathLike[str] | str, *, flat: bool = False) -> None:
     """Write a model file, atomically.
 
     The text is written to a temporary file in the same directory, flushed
