@@ -38,7 +38,8 @@ LOAD = "load"
 _CYLINDER_PARAMETERS = ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S")
 
 
-def control_model_from_parts(params=None, *, servo="flow", name="cylinder_control_parts"):
+def control_model_from_parts(params: CylinderParameters | None = None, *, servo: str = "flow",
+                             name: str = "cylinder_control_parts") -> BondGraph:
     """The polytropic control model, assembled from library parts.
 
     Parameters
