@@ -96,7 +96,7 @@ _COMMENT_LIMIT = 160
 
 
 def comment_text(text, limit=_COMMENT_LIMIT):
-    """*text* made safe inside a C ``/* ... */`` comment.
+    """*text* made safe inside a C block comment (``/*`` to ``*/``).
 
     Only printable ASCII is kept (anything else becomes ``_``), backslashes
     become ``/`` (no line splices), ``*/`` and ``/*`` are broken apart (the
