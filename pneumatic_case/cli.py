@@ -567,14 +567,29 @@ def _finite(value):
 
 def build_parser():
     """The argument parser of ``python -m pneumatic_case``."""
+    import argparse
+    import textwrap
+
+    from .studies_cli import COMMAND_HELP
+
+    prog = "python -m pneumatic_case"
+    width = max(map(len, COMMAND_HELP)) + 2
+    commands = "\n".join(textwrap.fill(text, 79, initial_indent=f"  {name:<{width}}",
+                                        subsequent_indent=" " * (width + 2))
+                          for name, text in {"(none)": "the whole case study (the options above)",
+                                             **COMMAND_HELP}.items())
     parser = CommandParser(
-        prog="python -m pneumatic_case",
-        description="Electropneumatic cylinder case study: structure, inversion, feasibility, "
-                    "closed-loop simulation of the paper's figures 7 and 8, figures and metrics.",
-        epilog="sub-commands (each with its own --help): 'python -m pneumatic_case sizing' (sizing by "
-               "inversion: cylinders x valves x move durations) and 'python -m pneumatic_case robustness' "
-               "(one-at-a-time and Monte Carlo plants); 'python -m pneumatic_case.c_controller' writes the "
-               "controller as C.",
+        prog=prog,
+        usage=f"{prog} [-h] [--out DIR] [--json FILE] [--quick]\n"
+              f"       {prog} {{{','.join(COMMAND_HELP)}}} [options]",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=textwrap.fill("Electropneumatic cylinder case study: structure, inversion, feasibility, "
+                                  "closed-loop simulation of the paper's figures 7 and 8, figures and "
+                                  "metrics.", 79),
+        epilog=f"commands:\n{commands}\n\n" + textwrap.fill(
+            "Each command has its own --help ("
+            + ", ".join(f"'{prog} {name} --help'" for name in COMMAND_HELP) + "); 'python -m "
+            "pneumatic_case.c_controller' writes the controller as C.", 79),
     )
     parser.add_argument("--out", default="out", metavar="DIR",
                         help="directory for the figures (default: out/, created if needed)")

@@ -37,10 +37,15 @@ from bondgraph.commands import CommandParser, run_command
 from bondgraph.files import check_distinct_outputs, check_output_path, write_atomic
 from bondgraph.resources import check_count, check_real, check_seed, check_workers
 
-__all__ = ["COMMANDS", "main", "build_parser"]
+__all__ = ["COMMANDS", "COMMAND_HELP", "main", "build_parser"]
 
-#: The sub-commands handled here (anything else goes to :func:`pneumatic_case.cli.main`).
-COMMANDS = ("sizing", "robustness")
+#: The sub-commands handled here and their one-line help (anything else goes to
+#: :func:`pneumatic_case.cli.main`, whose ``--help`` lists them too).
+COMMAND_HELP = {
+    "sizing": "sizing by inversion: cylinders x valves x move durations",
+    "robustness": "robustness: plant perturbed, controller calibrated on each plant (nominal model otherwise)",
+}
+COMMANDS = tuple(COMMAND_HELP)
 
 #: Points of the frontier checked in closed loop: (bore, rod, q_max).
 FRONTIER_POINTS = ((0.032, 0.012, 12e-3), (0.032, 0.012, 5e-3), (0.040, 0.016, 12e-3))
@@ -89,9 +94,7 @@ def build_parser():
     """
     parser = CommandParser(prog="python -m pneumatic_case", description="Design studies of the case study.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=CommandParser)
-    for name, help_text in (("sizing", "sizing by inversion: cylinders x valves x move durations"),
-                            ("robustness", "robustness: plant perturbed, controller calibrated on each plant "
-                                           "(nominal model otherwise)")):
+    for name, help_text in COMMAND_HELP.items():
         p = sub.add_parser(name, help=help_text, description=help_text,
                            usage=f"python -m pneumatic_case {name} [options]")
         p.add_argument("--out", default="out", help="directory of the figures (default: out/)")
