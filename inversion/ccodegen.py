@@ -327,18 +327,28 @@ class CModule:
         return {role: f.prototype for role, f in self.functions.items()}
 
     def write(self, directory):
-        """Write ``<stem>.h`` and ``<stem>.c`` into *directory* (atomically); return both paths."""
+        """Write ``<stem>.h`` and ``<stem>.c`` into *directory* (atomically); return both paths.
+
+        *directory* is created with its missing parents when it does not
+        exist (as ``codegen --lang c -o DIR`` does), under the project's
+        output policy (:mod:`bondgraph.files`): nothing is written through a
+        link at either file's name, and a file, FIFO or device where the
+        directory or a file should be is refused.
+        """
         from bondgraph.arguments import require_path
 
         directory = require_path(directory, "CModule.write: directory", error=CodegenError)
-        if not os.path.isdir(directory):
-            raise CodegenError(f"C output directory {directory!r} does not exist or is not a directory")
         _check_stem(self.stem)
-        header = os.path.join(directory, f"{self.stem}.h")
-        source = os.path.join(directory, f"{self.stem}.c")
+        files = [f"{self.stem}.h", f"{self.stem}.c"]
+        header, source = (os.path.join(directory, name) for name in files)
         # both checked before either is written (no link followed, no device, FIFO or directory replaced)
-        check_output_path(directory, directory=True, files=[f"{self.stem}.h", f"{self.stem}.c"],
-                          what="C output directory")
+        check_output_path(directory, directory=True, files=files, what="C output directory")
+        if not os.path.isdir(directory):
+            try:
+                os.makedirs(directory, exist_ok=True)
+            except OSError as exc:
+                raise CodegenError(f"C output directory {directory!r}: {exc.strerror or exc}") from None
+            check_output_path(directory, directory=True, files=files, what="C output directory")
         write_atomic(header, self.header)
         write_atomic(source, self.source)
         return header, source

@@ -38,3 +38,50 @@ def test_help_lists_every_subcommand_in_a_commands_section(command, capsys):
         run = getattr(module, "main", None) or module._dispatch
         assert run([name, "--help"]) == 0
         assert f" {name}" in capsys.readouterr().out.splitlines()[0]
+
+
+# ---------------------------------------------------------------- CModule.write creates its directory
+
+
+def _c_module():
+    from bondgraph import C, OneJunction, R, Se, BondGraph, Df
+    from inversion import invert, inverse_to_c
+
+    bg = BondGraph("rc", parameters={"r": 2.0, "c": 0.5})
+    bg.add(Se("u"), OneJunction("J"), R("res", parameter="r"), C("cap", parameter="c"), Df("i"))
+    for name in ("res", "cap", "i"):
+        bg.connect("J", name)
+    bg.connect("u", "J")
+    return inverse_to_c(invert(bg, inputs=["u"], outputs=["i"]))
+
+
+def test_c_module_write_creates_missing_directories(tmp_path):
+    module = _c_module()
+    target = tmp_path / "build" / "c"
+    header, source = module.write(target)
+    assert (target / "rc.h").read_text() == module.header and header == str(target / "rc.h")
+    assert (target / "rc.c").read_text() == module.source and source == str(target / "rc.c")
+    module.write(target)  # and again into the existing one
+
+
+def test_c_module_write_keeps_the_output_policy(tmp_path):
+    from bondgraph.exceptions import BondGraphError
+
+    module = _c_module()
+    (tmp_path / "plain").write_text("x")
+    with pytest.raises(BondGraphError, match="is a file, not a directory"):
+        module.write(tmp_path / "plain")
+    with pytest.raises(BondGraphError, match="plain"):  # under a file: nothing created
+        module.write(tmp_path / "plain" / "sub")
+    outside = tmp_path / "outside"
+    (tmp_path / "dangling").symlink_to(outside)  # a link to a missing folder is not followed
+    with pytest.raises(BondGraphError, match="dangling"):
+        module.write(tmp_path / "dangling")
+    assert not outside.exists()
+    folder = tmp_path / "made"
+    folder.mkdir()
+    victim = tmp_path / "victim.h"
+    victim.write_text("keep")
+    (folder / "rc.h").symlink_to(victim)  # replaced by the file, never followed
+    module.write(folder)
+    assert victim.read_text() == "keep" and not (folder / "rc.h").is_symlink()
