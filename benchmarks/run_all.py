@@ -1,4 +1,4 @@
-"""Run every benchmark and write ``benchmarks/RESULTS.md``.
+"""Run every benchmark and write ``benchmarks/RESULTS.md`` (a ``--quick`` run: ``benchmarks/_work/RESULTS-quick.md``).
 
 One command runs, each in its own process, the benchmark scripts of this
 folder and collects the JSON each writes with ``--json FILE``:
@@ -38,9 +38,13 @@ separate virtual environment where ``bondgraphtools==0.4.6`` is installed.
 
 Usage::
 
-    PYTHONPATH=. python benchmarks/run_all.py [--quick] [--out benchmarks/RESULTS.md]
+    PYTHONPATH=. python benchmarks/run_all.py [--quick] [--out FILE]
                                               [--bgt-python /tmp/bgt-venv/bin/python]
                                               [--only ladder,case_study] [--json FILE]
+
+``--out`` defaults to the tracked ``benchmarks/RESULTS.md`` for a full run
+and to the untracked ``benchmarks/_work/RESULTS-quick.md`` (folder created)
+for ``--quick``, so that a smoke run never replaces the published figures.
 
 Exit status 0 when every benchmark ran (a benchmark that missed a speed
 target still counts as run), 1 otherwise.
@@ -59,7 +63,7 @@ import tempfile
 import time
 import tracemalloc
 
-__all__ = ["BENCHMARKS", "case_study_timings", "machine_info", "main", "render", "run_script"]
+__all__ = ["BENCHMARKS", "case_study_timings", "machine_info", "main", "render", "results_path", "run_script"]
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
@@ -481,8 +485,10 @@ def _write_atomic(path, text):
 def build_parser():
     parser = argparse.ArgumentParser(prog="run_all", description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="small sizes only (a smoke test of a few minutes)")
-    parser.add_argument("--out", default=os.path.join(HERE, "RESULTS.md"), metavar="FILE",
-                        help="markdown file to write (default benchmarks/RESULTS.md)")
+    parser.add_argument("--out", default=None, metavar="FILE",
+                        help="markdown file to write (default: benchmarks/RESULTS.md; with --quick "
+                             "benchmarks/_work/RESULTS-quick.md, so a quick run never replaces the "
+                             "tracked results)")
     parser.add_argument("--json", metavar="FILE", help="also write every collected result as one JSON file")
     parser.add_argument("--bgt-python", metavar="PATH",
                         help="interpreter of a virtual environment with bondgraphtools==0.4.6")
@@ -491,9 +497,18 @@ def build_parser():
     return parser
 
 
+def results_path(quick):
+    """Where the markdown goes without ``--out``: the tracked RESULTS.md for a full run only."""
+    return os.path.join(HERE, "_work", "RESULTS-quick.md") if quick else os.path.join(HERE, "RESULTS.md")
+
+
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.out is None:
+        args.out = results_path(args.quick)
+        if args.quick:
+            os.makedirs(os.path.dirname(args.out), exist_ok=True)
     selected = list(ORDER)
     if args.only:
         selected = [name.strip() for name in args.only.split(",") if name.strip()]

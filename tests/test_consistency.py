@@ -85,3 +85,27 @@ def test_c_module_write_keeps_the_output_policy(tmp_path):
     (folder / "rc.h").symlink_to(victim)  # replaced by the file, never followed
     module.write(folder)
     assert victim.read_text() == "keep" and not (folder / "rc.h").is_symlink()
+
+
+# ---------------------------------------------------------------- run_all --quick keeps RESULTS.md
+
+
+def test_quick_benchmark_run_leaves_the_tracked_results_alone(tmp_path, monkeypatch, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "run_all.py"
+    spec = importlib.util.spec_from_file_location("run_all_quick_under_test", script)
+    run_all = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(run_all)
+    monkeypatch.setattr(run_all, "HERE", str(tmp_path))  # its folder: where RESULTS.md lives
+    machine = run_all.machine_info()
+    monkeypatch.setattr(run_all, "machine_info", lambda: dict(machine))
+    monkeypatch.setattr(run_all, "run_script", lambda *a, **k: {"status": 1, "log": "not run by this test"})
+    (tmp_path / "RESULTS.md").write_text("published figures\n")
+    assert run_all.main(["--quick", "--only", "ladder"]) == 1  # the stub benchmark did not run
+    assert (tmp_path / "RESULTS.md").read_text() == "published figures\n"
+    quick = tmp_path / "_work" / "RESULTS-quick.md"
+    assert "not run by this test" in quick.read_text()
+    assert f"wrote {quick}" in capsys.readouterr().out
+    assert "RESULTS-quick.md" in run_all.build_parser().format_help()
