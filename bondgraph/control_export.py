@@ -131,7 +131,9 @@ def bound_parameters(graph, used, parameters, where):
             raise ModelError(f"{where}: parameter '{name}' must be finite (got {value!r})")
         values[name] = number
     if missing:
-        raise ModelError(f"{where}: no numeric value for parameter(s) {', '.join(missing)}")
+        from .numeric_checks import missing_parameters_error
+
+        raise missing_parameters_error(where, missing)
     return values
 
 

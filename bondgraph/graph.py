@@ -806,7 +806,7 @@ class BondGraph:
         >>> bg.numeric_parameters(needed=["k"])
         Traceback (most recent call last):
         ...
-        bondgraph.exceptions.ModelError: no numeric value for parameter(s): k
+        bondgraph.exceptions.ModelError: model 'model': parameter k has no value: give it with parameters={'k': ...}, or a default in the model (add_parameter('k', VALUE), or a number under [parameters] in its file)
         """
         import math
 
@@ -833,7 +833,9 @@ class BondGraph:
         if needed is not None:
             missing = [str(p) for p in needed if sympy.Symbol(str(p)) not in values]
             if missing:
-                raise ModelError(f"no numeric value for parameter(s): {', '.join(missing)}")
+                from .numeric_checks import missing_parameters_error
+
+                raise missing_parameters_error(f"model {self.name!r}", missing)
             keep = {sympy.Symbol(str(p)) for p in needed}
             values = {k: v for k, v in values.items() if k in keep}
         return values

@@ -18,7 +18,8 @@ import numpy as np
 
 from .exceptions import EquationError, ModelError, TrajectoryError
 
-__all__ = ["time_grid", "time_span", "finite_vector", "BoundedRhs", "MAX_RHS_EVALUATIONS", "substitute_parameters"]
+__all__ = ["time_grid", "time_span", "finite_vector", "BoundedRhs", "MAX_RHS_EVALUATIONS", "substitute_parameters",
+           "missing_parameters_error", "check_parameters_bound"]
 
 #: An integration is stopped after this many right-hand-side evaluations (a
 #: huge time span or a stiff blow-up would otherwise run for ever).
@@ -151,3 +152,85 @@ def substitute_parameters(exprs, values, bg, where):
                              + (f": element(s) {', '.join(users)}" if users else ""))
         out.append((key, value))
     return dict(out) if isinstance(exprs, dict) else [v for _, v in out]
+
+
+def missing_parameters_error(where, names, *, argument="parameters", alternative=None, error=ModelError):
+    """The one error of every generator for parameters that have no value.
+
+    A parameter declared without a default (``nan`` or no value in a model
+    file, ``add_parameter("k")``) cannot be bound to a number: the message
+    names the parameters and says how to give them.
+
+    Parameters
+    ----------
+    where : str
+        What is being generated, e.g. ``"to_control"``.
+    names : iterable of str
+        The parameters without a value.
+    argument : str
+        The keyword of the call that takes values (``parameters``,
+        ``parameter_values``).
+    alternative : str, optional
+        Another way out the call offers (e.g. leaving them as arguments).
+    error : type
+        The exception type (one of :mod:`bondgraph.exceptions`).
+
+    Returns
+    -------
+    Exception
+        To be raised by the caller.
+
+    Examples
+    --------
+    >>> print(missing_parameters_error("to_control", ["k"]))
+    to_control: parameter k has no value: give it with parameters={'k': ...}, or a default in the model \
+(add_parameter('k', VALUE), or a number under [parameters] in its file)
+    """
+    names = sorted({str(name) for name in names})
+    several = len(names) > 1
+    example = ", ".join(f"'{name}': ..." for name in names[:3]) + (", ..." if len(names) > 3 else "")
+    text = (f"{where}: parameter{'s' if several else ''} {', '.join(names)} {'have' if several else 'has'} "
+            f"no value: give {'them' if several else 'it'} with {argument}={{{example}}}, or a default in "
+            f"the model (add_parameter('{names[0]}', VALUE), or a number under [parameters] in its file)")
+    if alternative:
+        text += f", or {alternative}"
+    return error(text)
+
+
+def check_parameters_bound(exprs, bg, where, **options):
+    """Refuse *exprs* when they still hold a parameter of *bg* that has no value.
+
+    Parameters
+    ----------
+    exprs : iterable of sympy.Expr
+        Expressions after the parameter values were substituted.
+    bg : BondGraph
+    where : str
+    **options
+        Passed to :func:`missing_parameters_error`.
+
+    Raises
+    ------
+    ModelError (or ``options["error"]``)
+        Naming every parameter left.
+
+    Examples
+    --------
+    >>> import sympy
+    >>> from bondgraph import BondGraph
+    >>> bg = BondGraph("m", parameters={"k": None})
+    >>> check_parameters_bound([sympy.Symbol("x") * 2], bg, "test")
+    >>> check_parameters_bound([sympy.Symbol("k") * 2], bg, "test")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.ModelError: test: parameter k has no value: give it with parameters={'k': ...}, ...
+    """
+    import sympy
+
+    free = set()
+    for expr in exprs:
+        free |= getattr(expr, "free_symbols", set())
+    missing = {s.name for s in free if isinstance(s, sympy.Symbol) and not isinstance(s, sympy.Dummy)}
+    missing &= set(bg.parameters)
+    if missing:
+        raise missing_parameters_error(where, missing, **options)

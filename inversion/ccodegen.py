@@ -484,9 +484,11 @@ class _Generator:
         if self.parameters_mode == "compiled":
             missing = [name for name, _, value in params if value is None]
             if missing:
-                raise CodegenError(
-                    f"parameter(s) {', '.join(missing)} have no value: give them with parameter_values= "
-                    "or generate with parameters='struct'")
+                from bondgraph.numeric_checks import missing_parameters_error
+
+                raise missing_parameters_error(
+                    "inverse_to_c", missing, argument="parameter_values", error=CodegenError,
+                    alternative="parameters='struct' to pass them at run time")
         structs = list(self.structs.values())
         pstruct = None
         if self.parameters_mode == "struct":

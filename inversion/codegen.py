@@ -742,12 +742,15 @@ def _inverse_parts(inverse, parameters, bind_parameters):
     args = [dsyms[k] for k in keys] + list(inverse.zero_dynamics)
     everything = list(exprs.values()) + list(rates.values())
     if bind_parameters:
-        from bondgraph.numeric_checks import substitute_parameters
+        from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
 
         pvals = inverse.parameter_values(parameters)
         where = f"inverse of {inverse.graph.name!r}"
         exprs = substitute_parameters(exprs, pvals, inverse.graph, where)
         rates = substitute_parameters(rates, pvals, inverse.graph, where)
+        check_parameters_bound(list(exprs.values()) + list(rates.values()), inverse.graph, where,
+                               error=CodegenError,
+                               alternative="bind_parameters=False to take them as arguments of the function")
     else:
         taken = set(args) | {_TIME}
         args += sorted({s for e in everything for s in e.free_symbols} - taken, key=str)

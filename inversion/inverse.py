@@ -32,7 +32,7 @@ from bondgraph.exceptions import (
     NotInvertibleError,
     TrajectoryError,
 )
-from bondgraph.numeric_checks import substitute_parameters
+from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
 from bondgraph.relations import solve_one
 from bondgraph.signal_table import SignalTable
 
@@ -498,6 +498,7 @@ class InverseModel:
             (plain,) = substitute_parameters([self.to_plain(expr, dsyms)], pvals, self.graph,
                                              f"inverse of {self.graph.name!r}, '{label}'")
             leftover = plain.free_symbols - set(args) - {t}
+            check_parameters_bound([plain], self.graph, f"evaluate (inverse of {self.graph.name!r})")
             if leftover:
                 raise ModelError(
                     f"'{label}' needs values for {', '.join(sorted(map(str, leftover)))} (parameters without defaults?)"

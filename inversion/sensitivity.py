@@ -38,7 +38,7 @@ import sympy
 
 from bondgraph.elements import t
 from bondgraph.exceptions import EquationError, InversionError, ModelError
-from bondgraph.numeric_checks import BoundedRhs, finite_vector, substitute_parameters
+from bondgraph.numeric_checks import BoundedRhs, check_parameters_bound, finite_vector, missing_parameters_error, substitute_parameters
 
 from .signal_values import plain, signal_symbols, signal_values
 from .zero_dynamics import SparseJacobian
@@ -109,7 +109,7 @@ def input_sensitivities(inverse, trajectories, time, names, *, parameters=None, 
     values = inverse.parameter_values(parameters)
     missing = [p.name for p in psyms if p not in values]
     if missing:
-        raise ModelError(f"sensitivities: no numeric value for parameter(s) {', '.join(missing)}")
+        raise missing_parameters_error("sensitivities", missing)
     others = {k: v for k, v in values.items() if k not in psyms}
     where = f"sensitivities of the inverse of {inverse.graph.name!r}"
     symbols = signal_symbols(inverse)
@@ -124,6 +124,7 @@ def input_sensitivities(inverse, trajectories, time, names, *, parameters=None, 
     rates = numeric(inverse.zero_dynamics.values())
     args = [t, zsyms, psyms] + [symbols[k] for k in keys]
     allowed = set(args[3:]) | set(zsyms) | set(psyms) | {t}
+    check_parameters_bound(inputs + rates, inverse.graph, where)
     leftover = set().union(set(), *(e.free_symbols for e in inputs + rates)) - allowed
     if leftover:
         raise ModelError(f"{where}: no numeric value for {', '.join(sorted(map(str, leftover)))}")

@@ -25,7 +25,7 @@ import sympy
 
 from bondgraph.elements import t
 from bondgraph.exceptions import InversionError, ModelError
-from bondgraph.numeric_checks import substitute_parameters
+from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
 
 from .signal_values import plain, signal_symbols
 
@@ -81,6 +81,7 @@ class NumericZeroDynamics:
         exprs = [plain(inverse, e, self.signals) for e in inverse.zero_dynamics.values()]
         self.rates = substitute_parameters(exprs, self.parameter_values, inverse.graph, where)
         allowed = set(self.states) | set(self.signals.values()) | {t}
+        check_parameters_bound(self.rates, inverse.graph, where)
         leftover = set().union(*(e.free_symbols for e in self.rates)) - allowed if self.rates else set()
         if leftover:
             raise ModelError(f"{where}: no numeric value for {', '.join(sorted(map(str, leftover)))} "

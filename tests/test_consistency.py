@@ -109,3 +109,122 @@ def test_quick_benchmark_run_leaves_the_tracked_results_alone(tmp_path, monkeypa
     assert "not run by this test" in quick.read_text()
     assert f"wrote {quick}" in capsys.readouterr().out
     assert "RESULTS-quick.md" in run_all.build_parser().format_help()
+
+
+# ---------------------------------------------------------------- a parameter without a value
+
+MSD_FILE = """
+name = "msd"
+[parameters]
+m = 1.0
+b = 0.5
+c = nan
+[[element]]
+name = "F"
+type = "Se"
+[[element]]
+name = "J"
+type = "1"
+[[element]]
+name = "mass"
+type = "I"
+parameter = "m"
+[[element]]
+name = "damper"
+type = "R"
+parameter = "b"
+[[element]]
+name = "spring"
+type = "C"
+parameter = "c"
+[[element]]
+name = "v"
+type = "Df"
+[[bond]]
+from = "F"
+to = "J"
+[[bond]]
+from = "J"
+to = "mass"
+[[bond]]
+from = "J"
+to = "damper"
+[[bond]]
+from = "J"
+to = "spring"
+[[bond]]
+from = "J"
+to = "v"
+"""
+
+
+def _msd_without_compliance(how, tmp_path):
+    import bondgraph
+    from bondgraph import BondGraph, C, Df, I, OneJunction, R, Se
+
+    if how == "file":
+        path = tmp_path / "msd.toml"
+        path.write_text(MSD_FILE)
+        return bondgraph.load(str(path))
+    bg = BondGraph("msd", parameters={"m": 1.0, "b": 0.5})
+    bg.add_parameter("c")
+    bg.add(Se("F"), OneJunction("J"), I("mass", parameter="m"), R("damper", parameter="b"),
+           C("spring", parameter="c"), Df("v"))
+    bg.connect("F", "J")
+    for name in ("mass", "damper", "spring", "v"):
+        bg.connect("J", name)
+    return bg
+
+
+def _generators():
+    import numpy as np
+
+    import bondgraph
+    import inversion
+
+    def inverse(bg):
+        return inversion.invert(bg, inputs=["F"], outputs=["v"])
+
+    zero = {"p_mass": 0.0, "q_spring": 0.0}
+    return {
+        "to_numpy": (lambda bg: inverse(bg).to_numpy(), "parameters"),
+        "to_source": (lambda bg: inverse(bg).to_source(), "parameters"),
+        "inverse_to_c": (lambda bg: inversion.inverse_to_c(inverse(bg)), "parameter_values"),
+        "to_control": (lambda bg: bondgraph.to_control(bg), "parameters"),
+        "linearize": (lambda bg: bondgraph.linearize(bg, x0=zero, u0={"F": 0.0}), "parameters"),
+        "simulate": (lambda bg: bondgraph.state_equations(bg).simulate((0.0, 1.0), zero, inputs={"F": 1.0}),
+                     "parameters"),
+        "evaluate": (lambda bg: inverse(bg).evaluate({"v": 1.0}, np.linspace(0.0, 1.0, 3), z0={"q_spring": 0.0}),
+                     "parameters"),
+    }
+
+
+GENERATORS = ["to_numpy", "to_source", "inverse_to_c", "to_control", "linearize", "simulate", "evaluate"]
+
+
+@pytest.mark.parametrize("how", ["file", "add_parameter"])
+@pytest.mark.parametrize("generator", GENERATORS)
+def test_a_parameter_without_a_value_gets_one_actionable_message(generator, how, tmp_path):
+    from bondgraph.exceptions import BondGraphError
+
+    if generator in ("to_control", "linearize"):
+        pytest.importorskip("control")
+    bg = _msd_without_compliance(how, tmp_path)
+    make, argument = _generators()[generator]
+    with pytest.raises(BondGraphError) as refused:
+        make(bg)
+    message = str(refused.value)
+    assert "\n" not in message
+    assert "parameter c has no value" in message, message
+    assert f"give it with {argument}={{'c': ...}}" in message, message
+    assert "a default in the model" in message, message
+    # and the advice works: the same call with the value given succeeds
+    bg.parameters["c"] = 0.1
+    make(bg)
+
+
+def test_several_parameters_without_values_are_all_named():
+    from bondgraph.numeric_checks import missing_parameters_error
+
+    text = str(missing_parameters_error("to_control", ["k", "a"]))
+    assert text.startswith("to_control: parameters a, k have no value: give them with parameters={'a': ..., 'k': ...}")

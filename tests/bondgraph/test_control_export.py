@@ -217,7 +217,7 @@ def test_unknown_parameter_is_named(msd_file):
 
 def test_parameter_without_a_value_is_named():
     bg = tank(a=None)
-    with pytest.raises(ModelError, match="no numeric value for parameter.*a"):
+    with pytest.raises(ModelError, match="to_control: parameter a has no value: give it with parameters="):
         to_control(bg)
 
 

@@ -323,7 +323,7 @@ def test_simulation_needs_numeric_parameters():
     bg.add(Se("u"), OneJunction("J"), R("R1"), C("C1"))
     for a, b in [("u", "J"), ("J", "R1"), ("J", "C1")]:
         bg.connect(a, b)
-    with pytest.raises(ModelError, match="no numeric value for parameter\\(s\\): C1, R1"):
+    with pytest.raises(ModelError, match="parameters C1, R1 have no value"):
         state_equations(bg).simulate((0.0, 1.0), [0.0])
 
 

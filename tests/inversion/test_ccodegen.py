@@ -343,7 +343,7 @@ def test_non_finite_result_is_reported_by_status(c_build):
     assert "->R12 = NAN;" in module.source
     with pytest.raises(NonFiniteResult, match="'Q'"):
         c_build(module).function("inverse")(0.5, 0.1, 0.2)
-    with pytest.raises(CodegenError, match="R12 have no value"):
+    with pytest.raises(CodegenError, match="parameter R12 has no value: give it with parameter_values="):
         inverse_to_c(inversion.invert(bg, ["Q"], ["h1"]))
 
 
