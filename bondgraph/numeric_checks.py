@@ -197,7 +197,7 @@ def missing_parameters_error(where, names, *, argument="parameters", alternative
     return error(text)
 
 
-def check_parameters_bound(exprs, bg, where, **options):
+def check_parameters_bound(exprs, bg, where, *, allowed=(), **options):
     """Refuse *exprs* when they still hold a parameter of *bg* that has no value.
 
     Parameters
@@ -206,6 +206,8 @@ def check_parameters_bound(exprs, bg, where, **options):
         Expressions after the parameter values were substituted.
     bg : BondGraph
     where : str
+    allowed : iterable of sympy.Symbol
+        Parameters left symbolic on purpose (e.g. those differentiated for).
     **options
         Passed to :func:`missing_parameters_error`.
 
@@ -231,6 +233,6 @@ def check_parameters_bound(exprs, bg, where, **options):
     for expr in exprs:
         free |= getattr(expr, "free_symbols", set())
     missing = {s.name for s in free if isinstance(s, sympy.Symbol) and not isinstance(s, sympy.Dummy)}
-    missing &= set(bg.parameters)
+    missing &= set(bg.parameters) - {str(s) for s in allowed}
     if missing:
         raise missing_parameters_error(where, missing, **options)

@@ -124,7 +124,7 @@ def input_sensitivities(inverse, trajectories, time, names, *, parameters=None, 
     rates = numeric(inverse.zero_dynamics.values())
     args = [t, zsyms, psyms] + [symbols[k] for k in keys]
     allowed = set(args[3:]) | set(zsyms) | set(psyms) | {t}
-    check_parameters_bound(inputs + rates, inverse.graph, where)
+    check_parameters_bound(inputs + rates, inverse.graph, where, allowed=psyms)
     leftover = set().union(set(), *(e.free_symbols for e in inputs + rates)) - allowed
     if leftover:
         raise ModelError(f"{where}: no numeric value for {', '.join(sorted(map(str, leftover)))}")
