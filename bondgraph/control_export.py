@@ -34,7 +34,11 @@ from .equations import StateEquations, state_equations
 from .exceptions import BondGraphError, EquationError, ModelError
 from .graph import BondGraph
 
-__all__ = ["OptionalDependencyError", "to_control", "linearize"]
+__all__ = ["OptionalDependencyError", "AssumedOperatingPointWarning", "to_control", "linearize"]
+
+
+class AssumedOperatingPointWarning(UserWarning):
+    """:func:`linearize` was given a partial ``x0`` or ``u0`` mapping and took 0 for the names left out."""
 
 
 class OptionalDependencyError(BondGraphError, ImportError):
@@ -386,6 +390,13 @@ def _operating_point(symbols, values, what, where):
         if unknown:
             raise ModelError(f"{where}: {what} names unknown signal(s) {', '.join(unknown)} "
                              f"(known: {', '.join(names) or 'none'})")
+        left_out = [n for n in names if n not in values]
+        if left_out:
+            import warnings
+
+            warnings.warn(f"{where}: {what} leaves out {', '.join(left_out)}: taken as 0 "
+                          f"(give {what}={{{', '.join(f'{n!r}: ...' for n in left_out[:3])}}} to choose)",
+                          AssumedOperatingPointWarning, stacklevel=3)
         raw = [values.get(n, 0.0) for n in names]
     else:
         raw = list(np.ravel(np.asarray(values, dtype=object)))
@@ -558,8 +569,9 @@ def linearize(model, x0=None, u0=None, *, parameters=None, outputs=None, time=0.
     ----------
     model : BondGraph or StateEquations
     x0, u0 : sequence or mapping name -> number, optional
-        States and inputs at the operating point (default zero; a mapping
-        may leave names out, they are zero).
+        States and inputs at the operating point (default: all zero).  A
+        mapping may leave names out: they are taken as zero, and an
+        :class:`AssumedOperatingPointWarning` names them and says so.
     parameters, outputs
         As for :func:`to_control`.
     time : float

@@ -228,3 +228,35 @@ def test_several_parameters_without_values_are_all_named():
 
     text = str(missing_parameters_error("to_control", ["k", "a"]))
     assert text.startswith("to_control: parameters a, k have no value: give them with parameters={'a': ..., 'k': ...}")
+
+
+# ---------------------------------------------------------------- linearize with a partial point
+
+
+def _tank():
+    from bondgraph import BondGraph, C, De, R, Sf, ZeroJunction
+
+    bg = BondGraph("tank", parameters={"A": 2.0, "a": 0.5})
+    bg.add(Sf("Q"), ZeroJunction("J"), C("tank", parameter="A"), R("out", law="f = a*sqrt(e)"), De("h"))
+    for x, y in [("Q", "J"), ("J", "tank"), ("J", "out"), ("J", "h")]:
+        bg.connect(x, y)
+    return bg
+
+
+def test_linearize_says_what_it_assumed_for_a_partial_point():
+    import warnings
+
+    pytest.importorskip("control")
+    from bondgraph import linearize
+    from bondgraph.control_export import AssumedOperatingPointWarning
+
+    bg = _tank()
+    with pytest.warns(AssumedOperatingPointWarning, match=r"linearize: u0 leaves out Q: taken as 0") as caught:
+        lin = linearize(bg, x0={"q_tank": 2.0}, u0={})
+    assert len(caught) == 1 and caught[0].filename == __file__  # points at the caller's line
+    # the point taken is the one announced: h = q/A = 1, Q = 0; A = -a/(2 A sqrt(h)) by hand
+    assert float(lin.A[0, 0]) == pytest.approx(-0.5 / (2 * 2.0 * 1.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a complete point, or none at all (the documented origin): silent
+        linearize(bg, x0={"q_tank": 2.0}, u0={"Q": 0.5})
+        linearize(bg, x0=[2.0], u0=[0.5])
