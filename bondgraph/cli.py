@@ -5,7 +5,7 @@
     python -m bondgraph check MODEL [--json] [--units]
     python -m bondgraph library
     python -m bondgraph equations MODEL [--latex | --json]
-    python -m bondgraph draw MODEL -o FILE.dot|.svg|.png|.pdf [--no-causality]
+    python -m bondgraph draw MODEL -o FILE.dot|.svg|.png|.pdf [--no-causality] [--dpi N]
 
 Exit status: 0 on success; 1 when ``check`` finds causal conflicts; 2 when
 the command line is wrong, the model file cannot be read, the model is
@@ -141,9 +141,8 @@ def _draw(args, out):
 
     check_output_path(args.output, inputs=[args.model], what="-o")
     bg = _load_model(args.model)
-    causality = None if args.no_causality else assign_causality(bg, on_conflict="report")
-    render(bg, args.output, causality, args.format, rankdir=args.rankdir,
-           show_variables=args.show_variables)
+    render(bg, args.output, not args.no_causality, args.format, rankdir=args.rankdir,
+           show_variables=args.show_variables, dpi=args.dpi)
     return _STATUS_OK
 
 
@@ -218,6 +217,8 @@ def build_parser():
                       help="output format, overriding the suffix of FILE")
     draw.add_argument("--no-causality", action="store_true",
                       help="draw the bonds without causal strokes (no causality is assigned)")
+    draw.add_argument("--dpi", type=float, default=None, metavar="N",
+                      help="resolution of a PNG drawing in dots per inch (Graphviz's default: 96)")
     draw.add_argument("--rankdir", choices=("LR", "RL", "TB", "BT"), default="LR",
                       help="layout direction (default: LR)")
     draw.add_argument("--show-variables", action="store_true",

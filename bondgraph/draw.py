@@ -350,7 +350,7 @@ def _dot_program():
     return shutil.which("dot")
 
 
-def _run_dot(text, fmt, timeout):
+def _run_dot(text, fmt, timeout, options=()):
     program = _dot_program()
     if program is None:
         raise DrawingError(
@@ -359,7 +359,7 @@ def _run_dot(text, fmt, timeout):
         )
     try:
         done = subprocess.run(
-            [program, f"-T{fmt}"],
+            [program, f"-T{fmt}", *options],
             input=text.encode("utf-8"),
             capture_output=True,
             timeout=timeout,
@@ -396,17 +396,20 @@ def _format_of(path, format):
     return format
 
 
-def render(bg, path, causality=None, format=None, *, rankdir="LR", show_variables=False,
-           timeout=60):
-    """Draw a bond graph to a file (atomically).
+def render(bg, path, causality=True, format=None, *, rankdir="LR", show_variables=False,
+           timeout=60, dpi=None):
+    """Draw a bond graph to a file (atomically), with its causal strokes by default.
 
     Parameters
     ----------
     bg : BondGraph
     path : str or path-like
         The output file; it is replaced only once the drawing succeeded.
-    causality : CausalAssignment, optional
-        Strokes to draw (see :func:`to_dot`).
+    causality : CausalAssignment or bool, optional
+        Strokes to draw (see :func:`to_dot`).  ``True`` (default) or
+        ``None``: causality is assigned here as ``python -m bondgraph draw``
+        does (``assign_causality(bg, on_conflict="report")``: conflicts
+        drawn, not raised); ``False``: the acausal drawing (``--no-causality``).
     format : {"dot", "svg", "png", "pdf"}, optional
         Default: from the suffix of *path* (``.gv`` is DOT).  DOT text is
         written without Graphviz; the other formats call ``dot``.
@@ -414,6 +417,9 @@ def render(bg, path, causality=None, format=None, *, rankdir="LR", show_variable
         As for :func:`to_dot`.
     timeout : float
         Seconds to wait for Graphviz.
+    dpi : float, optional
+        Resolution of a PNG in dots per inch (Graphviz's default: 96);
+        refused for the other formats, which are not bitmaps.
 
     Returns
     -------
@@ -436,8 +442,10 @@ def render(bg, path, causality=None, format=None, *, rankdir="LR", show_variable
     >>> out = os.path.join(tempfile.mkdtemp(), "src.dot")
     >>> render(bg, out)
     'dot'
-    >>> open(out).read().startswith('digraph "src"')
-    True
+    >>> text = open(out).read(); text.startswith('digraph "src"'), "effort to C1" in text
+    (True, True)
+    >>> _ = render(bg, out, causality=False); "effort to C1" in open(out).read()
+    False
     """
     from .arguments import require_graph, require_path
 
@@ -448,8 +456,20 @@ def render(bg, path, causality=None, format=None, *, rankdir="LR", show_variable
     path = require_path(path, "render: path", error=OutputPathError)
     timeout = check_real(timeout, "render: timeout", positive=True, error=DrawingError)
     fmt = _format_of(path, format)
+    options = ()
+    if dpi is not None:
+        if fmt != "png":
+            raise DrawingError(f"render: dpi applies to PNG drawings only (the format is {fmt})")
+        dpi = check_real(dpi, "render: dpi", minimum=1.0, maximum=2400.0, error=DrawingError)
+        options = (f"-Gdpi={dpi:g}",)
+    if causality is True or causality is None:
+        from .causality import assign_causality
+
+        causality = assign_causality(bg, on_conflict="report")
+    elif causality is False:
+        causality = None
     text = to_dot(bg, causality, rankdir=rankdir, show_variables=show_variables)
-    data = text.encode("utf-8") if fmt == "dot" else _run_dot(text, fmt, timeout)
+    data = text.encode("utf-8") if fmt == "dot" else _run_dot(text, fmt, timeout, options)
     _write_atomic(path, data)
     return fmt
 

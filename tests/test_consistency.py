@@ -260,3 +260,74 @@ def test_linearize_says_what_it_assumed_for_a_partial_point():
         warnings.simplefilter("error")  # a complete point, or none at all (the documented origin): silent
         linearize(bg, x0={"q_tank": 2.0}, u0={"Q": 0.5})
         linearize(bg, x0=[2.0], u0=[0.5])
+
+
+# ---------------------------------------------------------------- render() draws like the CLI
+
+
+def test_render_draws_causal_strokes_by_default_as_the_cli_does(tmp_path):
+    from pathlib import Path
+
+    import bondgraph
+    from bondgraph import assign_causality
+    from bondgraph.cli import main as bondgraph_main
+    from bondgraph.draw import render, to_dot
+
+    model = Path(__file__).resolve().parents[1] / "examples" / "dc_motor.toml"
+    bg = bondgraph.load(str(model))
+    assert bondgraph_main(["draw", str(model), "-o", str(tmp_path / "cli.dot")]) == 0
+    render(bg, tmp_path / "python.dot")
+    text = (tmp_path / "python.dot").read_text()
+    assert text == (tmp_path / "cli.dot").read_text() == to_dot(bg, assign_causality(bg))
+    assert text != to_dot(bg)  # the strokes are there
+    assert bondgraph_main(["draw", str(model), "-o", str(tmp_path / "cli0.dot"), "--no-causality"]) == 0
+    render(bg, tmp_path / "python0.dot", causality=False)
+    assert (tmp_path / "python0.dot").read_text() == (tmp_path / "cli0.dot").read_text() == to_dot(bg)
+
+
+def test_render_draws_a_causal_conflict_instead_of_raising(tmp_path):
+    from bondgraph import BondGraph, Se, assign_causality
+    from bondgraph.draw import render, to_dot
+
+    bg = BondGraph("clash")
+    bg.add(Se("a"), Se("b"))
+    bg.connect("a", "b")
+    render(bg, tmp_path / "clash.dot")
+    assert (tmp_path / "clash.dot").read_text() == to_dot(bg, assign_causality(bg, on_conflict="report"))
+
+
+def _echo_dot(tmp_path, monkeypatch):
+    import shutil
+    import stat
+    import sys
+
+    bindir = tmp_path / "bin"
+    bindir.mkdir()
+    script = bindir / "dot"
+    script.write_text(f"#!{sys.executable}\nimport sys\nsys.stdin.read()\nsys.stdout.write(' '.join(sys.argv[1:]))\n")
+    script.chmod(script.stat().st_mode | stat.S_IXUSR)
+    monkeypatch.setenv("PATH", str(bindir))
+    assert shutil.which("dot") == str(script)
+
+
+def test_render_passes_a_png_resolution_to_graphviz(tmp_path, monkeypatch):
+    from bondgraph import BondGraph, C, Se
+    from bondgraph.cli import main as bondgraph_main
+    from bondgraph.draw import DrawingError, render
+
+    _echo_dot(tmp_path, monkeypatch)
+    bg = BondGraph("src")
+    bg.add(Se("u"), C("C1"))
+    bg.connect("u", "C1")
+    render(bg, tmp_path / "a.png", dpi=300)
+    assert (tmp_path / "a.png").read_text() == "-Tpng -Gdpi=300"
+    render(bg, tmp_path / "b.png")
+    assert (tmp_path / "b.png").read_text() == "-Tpng"
+    for bad, match in [(("c.svg", 300), "PNG drawings only"), (("c.png", 0), "dpi"), (("c.png", "x"), "dpi")]:
+        with pytest.raises(DrawingError, match=match):
+            render(bg, tmp_path / bad[0], dpi=bad[1])
+    assert not (tmp_path / "c.png").exists() and not (tmp_path / "c.svg").exists()
+    model = tmp_path / "src.toml"
+    bg.save(str(model))
+    assert bondgraph_main(["draw", str(model), "-o", str(tmp_path / "d.png"), "--dpi", "150"]) == 0
+    assert (tmp_path / "d.png").read_text() == "-Tpng -Gdpi=150"

@@ -307,8 +307,8 @@ def test_render_rejects_unknown_formats(rc, tmp_path, name):
 def test_render_calls_dot_and_writes_its_output(rc, tmp_path, fake_dot):
     fake_dot(_ECHO_SVG)
     out = tmp_path / "rc.svg"
-    assert render(rc, out) == "svg"
-    assert out.read_text() == f'<svg format="-Tsvg">{len(to_dot(rc))}</svg>'
+    assert render(rc, out) == "svg"  # with its causal strokes by default
+    assert out.read_text() == f'<svg format="-Tsvg">{len(to_dot(rc, assign_causality(rc)))}</svg>'
 
 
 def test_render_png_passes_the_format(rc, tmp_path, fake_dot):
