@@ -3,9 +3,9 @@
 ::
 
     python -m inversion report MODEL --inputs A,B --outputs C,D [--json]
-                               [--output-expr NAME=EXPR ...] [--at NAME=VALUE ...]
+                               [--output-expr [DETECTOR:]NAME=EXPR ...] [--at NAME=VALUE ...]
     python -m inversion codegen MODEL --inputs A,B --outputs C,D -o FILE.py
-                                [--with-output OLD:NEW=EXPR ...] [--parameter NAME=VALUE ...]
+                                [--output-expr DETECTOR:NAME=EXPR ...] [--parameter NAME=VALUE ...]
                                 [--free-parameters] [--no-check-finite]
     python -m inversion codegen MODEL --inputs A,B --outputs C,D --lang c -o DIR
                                 [--c-arguments scalars|struct] [--forward] [--free-parameters]
@@ -39,7 +39,7 @@ from bondgraph import __version__
 from bondgraph.commands import CommandParser, UsageError, command_name, one_line, run_command
 from bondgraph.files import check_output_path
 
-__all__ = ["main", "build_parser", "parse_names", "parse_assignment"]
+__all__ = ["main", "build_parser", "parse_names", "parse_assignment", "output_expressions"]
 
 _STATUS_OK = 0
 _STATUS_ERROR = 2
@@ -121,20 +121,63 @@ def _names(args):
         raise _UsageError(str(exc)) from None
 
 
+def output_expressions(texts, outputs, option="--output-expr"):
+    """The ``--output-expr [DETECTOR:]NAME=EXPR`` options of ``report`` and ``codegen``, checked.
+
+    One syntax and one meaning in both commands: the output *NAME* is the
+    function *EXPR* of the model's states, signals and parameters.  With
+    ``DETECTOR:``, the detector *DETECTOR* of ``--outputs`` is imposed on
+    the bicausal graph and then replaced by *NAME* (as the case study
+    imposes a chamber pressure, then the stiffness); without it, *NAME* is
+    itself one of ``--outputs``.
+
+    Returns
+    -------
+    list of (str or None, str, str)
+        ``(detector, name, expression)`` in the order given.
+
+    Examples
+    --------
+    >>> output_expressions(["P_N:K = k*P_N", "y=x"], ["P_N", "y"])
+    [('P_N', 'K', 'k*P_N'), (None, 'y', 'x')]
+    >>> output_expressions(["K=1"], ["y"])
+    Traceback (most recent call last):
+    ...
+    bondgraph.commands.UsageError: --output-expr: 'K' is not one of --outputs (y); write DETECTOR:K=EXPR to replace a detector of --outputs
+    """
+    found, names, replaced = [], set(), set()
+    for text in texts:
+        head, sep, expr = text.partition("=")
+        detector, colon, name = head.rpartition(":") if ":" in head else ("", "", head)
+        detector, name, expr = detector.strip(), name.strip(), expr.strip()
+        if not (sep and name and expr) or (colon and not detector):
+            raise _UsageError(f"{option}: expected [DETECTOR:]NAME=EXPR (got {text!r})")
+        if not name.isidentifier():
+            raise _UsageError(f"{option}: {name!r} is not a valid name")
+        if name in names:
+            raise _UsageError(f"{option}: '{name}' defined more than once")
+        if colon:
+            if detector not in outputs:
+                raise _UsageError(f"{option}: '{detector}' is not one of --outputs ({', '.join(outputs)})")
+            if detector in replaced:
+                raise _UsageError(f"{option}: '{detector}' replaced more than once")
+            replaced.add(detector)
+        elif name not in outputs:
+            raise _UsageError(f"{option}: '{name}' is not one of --outputs ({', '.join(outputs)}); "
+                              f"write DETECTOR:{name}=EXPR to replace a detector of --outputs")
+        names.add(name)
+        found.append((detector or None, name, expr))
+    return found
+
+
 def _report(args, out):
     from .analysis import analyze
 
     inputs, outputs = _names(args)
     expressions = {}
-    for text in args.output_expr:
-        try:
-            name, value = parse_assignment(text, "--output-expr")
-        except ValueError as exc:
-            raise _UsageError(str(exc)) from None
-        if name in expressions:
-            raise _UsageError(f"--output-expr: '{name}' defined more than once")
-        if name not in outputs:
-            raise _UsageError(f"--output-expr: '{name}' is not one of --outputs ({', '.join(outputs)})")
+    for detector, name, value in output_expressions(args.output_expr, outputs):
+        if detector is not None:  # analysed as the expression output in the detector's place
+            outputs = [name if o == detector else o for o in outputs]
         expressions[name] = value
     bg = _load_model(args.model)
     parsed = {name: bg.expression(value, f"output '{name}'") for name, value in expressions.items()}
@@ -155,18 +198,6 @@ def _report(args, out):
     return _STATUS_OK
 
 
-def _with_output(text):
-    """``OLD:NEW=EXPR`` -> (old, new, expr)."""
-    head, sep, expr = text.partition("=")
-    old, colon, new = head.partition(":")
-    old, new, expr = old.strip(), new.strip(), expr.strip()
-    if not (sep and colon and old and new and expr):
-        raise _UsageError(f"--with-output: expected OLD:NEW=EXPR (got {text!r})")
-    if not new.isidentifier():
-        raise _UsageError(f"--with-output: {new!r} is not a valid name")
-    return old, new, expr
-
-
 def _signals(inverse):
     """``F from Fs (order 2), known input v_b (order 1)``: what the generated code computes and takes."""
     text = (f"{', '.join(inverse.inputs)} from "
@@ -183,7 +214,14 @@ def _codegen(args, out):
 
     inputs, outputs = _names(args)
     _check_language_options(args)
-    changes = [_with_output(text) for text in args.with_output]
+    for text in args.with_output:  # the older spelling of --output-expr DETECTOR:NAME=EXPR
+        if "=" in text and ":" not in text.partition("=")[0]:
+            raise _UsageError(f"--with-output: expected OLD:NEW=EXPR (got {text!r})")
+    changes = output_expressions(args.output_expr + args.with_output, outputs)
+    plain = [name for detector, name, _ in changes if detector is None]
+    if plain:
+        raise _UsageError(f"--output-expr: codegen derives the inverse through a detector: name the "
+                          f"detector of --outputs that {plain[0]} replaces (DETECTOR:{plain[0]}=EXPR)")
     parameters = {}
     for text in args.parameter:
         try:
@@ -255,6 +293,13 @@ def _codegen_c(args, bg, inverse, parameters, out):
     return _STATUS_OK
 
 
+_OUTPUT_EXPR_HELP = (
+    "an output NAME that is a function EXPR of the states, signals and parameters rather than a "
+    "detector, e.g. 'K=k*(S_P**2*P_P/V_P + ...)'; NAME is one of --outputs, or with 'DETECTOR:' it "
+    "replaces that detector of --outputs (e.g. 'pressure_N:K=...', as the case study imposes the "
+    "stiffness); the same syntax in report and codegen; repeat for several")
+
+
 def _request_arguments(command):
     command.add_argument("model", metavar="MODEL", help="model file (TOML, see docs/model_format.md)")
     command.add_argument("--inputs", required=True, metavar="A,B",
@@ -292,10 +337,8 @@ def build_parser():
                         help="print the report as a JSON object (keys n_states, inputs, outputs, "
                              "paths, total_order, invertible, flat, zero_dynamics_dimension, "
                              "zero_dynamics_storage, pairings, reason, lie, inverse, ...)")
-    report.add_argument("--output-expr", action="append", default=[], metavar="NAME=EXPR",
-                        help="an output that is a function of the states, signals and parameters "
-                             "rather than a detector, e.g. 'K=k*(S_P**2*P_P/V_P + ...)'; NAME "
-                             "must be one of --outputs; repeat for several")
+    report.add_argument("--output-expr", action="append", default=[], metavar="[DETECTOR:]NAME=EXPR",
+                        help=_OUTPUT_EXPR_HELP)
     report.add_argument("--at", action="append", default=[], metavar="NAME=VALUE",
                         help="an operating point: a constant value for an output, a known input, a "
                              "parameter (override) or a free zero-dynamics state; repeat for each. "
@@ -315,10 +358,11 @@ def build_parser():
     _request_arguments(codegen)
     codegen.add_argument("-o", "--output", required=True, metavar="FILE.py",
                          help="the module to write ('-' prints it on standard output)")
+    codegen.add_argument("--output-expr", action="append", default=[], metavar="DETECTOR:NAME=EXPR",
+                         help=_OUTPUT_EXPR_HELP + " (codegen: DETECTOR: is required, the inverse is "
+                              "derived with it imposed, then NAME replaces it)")
     codegen.add_argument("--with-output", action="append", default=[], metavar="OLD:NEW=EXPR",
-                         help="after inversion, replace the imposed output OLD by NEW = EXPR, a "
-                              "function of the states (e.g. 'pressure_N:K=k*(...)', as the case "
-                              "study imposes the stiffness); repeat for several")
+                         help="the older spelling of --output-expr OLD:NEW=EXPR")
     codegen.add_argument("--parameter", action="append", default=[], metavar="NAME=VALUE",
                          help="numeric value of a model parameter, overriding the model file's "
                               "default; repeat for several")

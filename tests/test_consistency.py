@@ -331,3 +331,67 @@ def test_render_passes_a_png_resolution_to_graphviz(tmp_path, monkeypatch):
     bg.save(str(model))
     assert bondgraph_main(["draw", str(model), "-o", str(tmp_path / "d.png"), "--dpi", "150"]) == 0
     assert (tmp_path / "d.png").read_text() == "-Tpng -Gdpi=150"
+
+
+# ---------------------------------------------------------------- one output-expression syntax
+
+
+def _msd_example():
+    from pathlib import Path
+
+    return str(Path(__file__).resolve().parents[1] / "examples" / "mass_spring_damper.toml")
+
+
+def _cli(capsys, *argv):
+    from inversion.cli import main
+
+    status = main(list(argv))
+    out, err = capsys.readouterr()
+    assert status == 0, err
+    return out
+
+
+def test_report_takes_the_codegen_form_of_an_output_expression(capsys):
+    import json
+
+    request = [_msd_example(), "--inputs", "F", "--json"]
+    replaced = json.loads(_cli(capsys, "report", *request, "--outputs", "v", "--output-expr", "v:P=p_m"))
+    named = json.loads(_cli(capsys, "report", *request, "--outputs", "P", "--output-expr", "P=p_m"))
+    assert replaced == named
+    assert replaced["outputs"] == ["P"] and replaced["total_order"] == 1  # the momentum: order 1, as v
+
+
+def test_codegen_takes_output_expr_with_the_report_syntax(capsys, tmp_path):
+    import importlib.util
+    import random
+
+    base = ["codegen", _msd_example(), "--inputs", "F", "--outputs", "v"]
+    new, old = tmp_path / "new.py", tmp_path / "old.py"
+    _cli(capsys, *base, "--output-expr", "v:P=p_m", "-o", str(new))
+    _cli(capsys, *base, "--with-output", "v:P=p_m", "-o", str(old))  # the older spelling keeps working
+    assert new.read_text() == old.read_text()
+    spec = importlib.util.spec_from_file_location("msd_momentum_inverse", new)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert list(module.ARGUMENTS) == ["P", "P_d1", "q_k"]
+    rng = random.Random(19)
+    for _ in range(5):  # by hand: F = dP/dt + b P/m + k_s q (m = 1, b = 0.5, k_s = 100)
+        p, dp, q = (rng.uniform(-3.0, 3.0) for _ in range(3))
+        assert float(module.inverse_mass_spring_damper(p, dp, q)["F"]) == pytest.approx(dp + 0.5 * p + 100.0 * q)
+
+
+@pytest.mark.parametrize("command", ["report", "codegen"])
+@pytest.mark.parametrize("text, fragment", [
+    ("P", "expected [DETECTOR:]NAME=EXPR"),
+    (":P=p_m", "expected [DETECTOR:]NAME=EXPR"),
+    ("w:P=p_m", "'w' is not one of --outputs (v)"),
+    ("v:1P=p_m", "'1P' is not a valid name"),
+])
+def test_both_commands_refuse_a_bad_output_expression_alike(command, text, fragment, capsys, tmp_path):
+    from inversion.cli import main
+
+    extra = ["-o", str(tmp_path / "x.py")] if command == "codegen" else []
+    status = main([command, _msd_example(), "--inputs", "F", "--outputs", "v", "--output-expr", text, *extra])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and fragment in err, err
+    assert not (tmp_path / "x.py").exists()

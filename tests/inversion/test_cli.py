@@ -109,7 +109,7 @@ def test_report_with_an_expression_output(capsys, cylinder_file):
 
 
 @pytest.mark.parametrize("expr, fragment", [
-    ("K", "expected NAME=VALUE"),
+    ("K", "expected [DETECTOR:]NAME=EXPR"),
     ("Z=y", "'Z' is not one of --outputs"),
     ("K=y**", "output 'K'"),
     ("K=y + nothing_known", "unknown name(s) nothing_known"),
@@ -197,7 +197,7 @@ def test_codegen_of_a_problem_that_is_not_invertible_is_an_error(capsys, tmp_pat
     (["--with-output", "pressure_N=K"], "expected OLD:NEW=EXPR"),
     (["--parameter", "M=heavy"], "the value of 'M' must be a number"),
     (["--parameter", "nothing=1"], "unknown parameter(s): nothing"),
-    (["--with-output", "y_ref:K=y"], "'y_ref' is not an output"),
+    (["--with-output", "y_ref:K=y"], "'y_ref' is not one of --outputs"),
 ])
 def test_codegen_rejects_bad_options(capsys, tmp_path, cylinder_file, argv, fragment):
     status, out, err = run(capsys, "codegen", cylinder_file, "--inputs", "q_P,q_N",
