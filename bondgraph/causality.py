@@ -34,6 +34,7 @@ from collections import deque
 
 from .elements import Detector, Junction, R, Storage
 from .exceptions import CausalConflict, CausalityError, ModelError
+from .freshness import FreshAttribute
 
 __all__ = ["CausalAssignment", "assign_causality"]
 
@@ -278,6 +279,11 @@ class CausalAssignment:
         Zero-order causal loops, each as the sorted names of the non-junction
         elements on it (found from the causal graph on first access).
     """
+
+    # every data attribute refuses to be read once the model changed (graph, version excepted)
+    bond_causality, conflicts, free_choices = FreshAttribute(), FreshAttribute(), FreshAttribute()
+    integral, derivative, states = FreshAttribute(), FreshAttribute(), FreshAttribute()
+    dependent_states, derivative_ports = FreshAttribute(), FreshAttribute()
 
     def __init__(self, graph, bond_causality, conflicts, free_choices):
         self.graph = graph

@@ -27,6 +27,7 @@ from .causality import CausalAssignment, assign_causality
 from .derivation import expand_time_derivatives, substitute_in_order
 from .elements import Detector, t
 from .exceptions import EquationError, ModelError
+from .freshness import FreshAttribute
 from .relations import Dt
 from .signal_table import SignalTable
 
@@ -78,6 +79,13 @@ class StateEquations:
         a source).
     notes : list of str
     """
+
+    # every data attribute refuses to be read once the model changed (graph, version excepted)
+    causal_model, causality = FreshAttribute(), FreshAttribute()
+    states, inputs, parameters = FreshAttribute(), FreshAttribute(), FreshAttribute()
+    rhs, outputs, dependent = FreshAttribute(), FreshAttribute(), FreshAttribute()
+    is_dae, implicit, explicit = FreshAttribute(), FreshAttribute(), FreshAttribute()
+    notes, input_derivatives = FreshAttribute(), FreshAttribute()
 
     def __init__(self, *, graph, causality, states, inputs, rhs, outputs, dependent,
                  is_dae, implicit, explicit, notes, causal_model=None):

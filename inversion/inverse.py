@@ -33,6 +33,7 @@ from bondgraph.exceptions import (
     TrajectoryError,
 )
 from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
+from bondgraph.freshness import FreshAttribute
 from bondgraph.relations import solve_one
 from bondgraph.signal_table import SignalTable
 
@@ -140,6 +141,11 @@ class InverseModel:
     variables : dict sympy.Symbol -> sympy.Expr
         Every variable of the bicausal graph (efforts, flows, signals).
     """
+
+    # every data attribute refuses to be read once the model changed (graph, version excepted)
+    conditions, bicausal, causal_model, path_set = (FreshAttribute() for _ in range(4))
+    outputs, output_functions, inputs, port_variables = (FreshAttribute() for _ in range(4))
+    states, zero_dynamics, variables, notes, known_inputs = (FreshAttribute() for _ in range(5))
 
     def __init__(self, *, graph, bicausal, outputs, output_functions, inputs, port_variables,
                  states, zero_dynamics, variables, path_set=None, notes=(), causal_model=None,

@@ -395,3 +395,49 @@ def test_both_commands_refuse_a_bad_output_expression_alike(command, text, fragm
     err = capsys.readouterr().err
     assert status == 2 and err.count("\n") == 1 and fragment in err, err
     assert not (tmp_path / "x.py").exists()
+
+
+# ---------------------------------------------------------------- stale results refused on attribute access
+
+EQUATIONS_ATTRIBUTES = ["states", "inputs", "parameters", "rhs", "outputs", "dependent", "is_dae", "implicit",
+                        "explicit", "notes", "input_derivatives", "causality", "causal_model", "state_labels"]
+INVERSE_ATTRIBUTES = ["inputs", "outputs", "output_functions", "port_variables", "states", "zero_dynamics",
+                      "variables", "known_inputs", "known_input_orders", "orders", "conditions", "notes",
+                      "bicausal", "causal_model", "path_set", "input_labels"]
+CAUSALITY_ATTRIBUTES = ["bond_causality", "conflicts", "free_choices", "integral", "derivative", "states",
+                        "dependent_states", "derivative_ports", "integral_storage", "state_labels"]
+
+
+def _fresh_results():
+    import inversion
+    from bondgraph import BondGraph, C, Df, I, OneJunction, R, Se, assign_causality, state_equations
+
+    bg = BondGraph("msd", parameters={"m": 1.0, "b": 0.5, "c": 0.1})
+    bg.add(Se("F"), OneJunction("J"), I("mass", parameter="m"), R("damper", parameter="b"),
+           C("spring", parameter="c"), Df("v"))
+    bg.connect("F", "J")
+    for name in ("mass", "damper", "spring", "v"):
+        bg.connect("J", name)
+    results = {"equations": state_equations(bg), "inverse": inversion.invert(bg, inputs=["F"], outputs=["v"]),
+               "causality": assign_causality(bg)}
+    return bg, results
+
+
+@pytest.mark.parametrize("change", ["add_parameter", "replace"])
+def test_stale_results_refuse_their_documented_attributes(change):
+    from bondgraph import R
+    from bondgraph.exceptions import StaleResultError
+
+    bg, results = _fresh_results()
+    table = {"equations": EQUATIONS_ATTRIBUTES, "inverse": INVERSE_ATTRIBUTES, "causality": CAUSALITY_ATTRIBUTES}
+    before = {(kind, name): getattr(results[kind], name) for kind, names in table.items() for name in names}
+    if change == "add_parameter":
+        bg.add_parameter("k", 2.0)
+    else:
+        bg.replace("damper", R("damper", parameter="2*b"))
+    for (kind, name) in before:
+        with pytest.raises(StaleResultError, match="msd' changed after"):
+            getattr(results[kind], name)
+        # what the result was computed from stays readable
+        assert results[kind].graph is bg and isinstance(results[kind].version, int)
+    assert "F" in before[("inverse", "inputs")]  # read while fresh, they were the results
