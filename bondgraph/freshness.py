@@ -24,6 +24,8 @@ Traceback (most recent call last):
 bondgraph.exceptions.StaleResultError: model 'r' changed after its state equations were derived: compute them again
 """
 
+from typing import Any
+
 __all__ = ["FreshAttribute"]
 
 
@@ -35,11 +37,11 @@ class FreshAttribute:
     ``object.__setattr__``).
     """
 
-    def __set_name__(self, owner, name):
+    def __set_name__(self, owner: type, name: str) -> None:
         self.name = name
         self.slot = f"_fresh_{name}"
 
-    def __get__(self, instance, owner=None):
+    def __get__(self, instance: Any, owner: type | None = None) -> Any:
         if instance is None:
             return self
         instance.check_fresh()
@@ -48,5 +50,5 @@ class FreshAttribute:
         except KeyError:
             raise AttributeError(self.name) from None
 
-    def __set__(self, instance, value):
+    def __set__(self, instance: Any, value: Any) -> None:
         instance.__dict__[self.slot] = value

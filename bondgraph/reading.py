@@ -18,6 +18,8 @@ Examples
 ['R1', 'u']
 """
 
+from __future__ import annotations
+
 import collections
 import keyword
 import math
@@ -73,7 +75,7 @@ _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _ONE = sympy.Integer(1)
 
 
-def load(path, *, _context=None):
+def load(path: os.PathLike[str] | str, *, _context: _Context | None = None) -> BondGraph:
     """Read a model file.
 
     Parameters
@@ -131,7 +133,8 @@ def load(path, *, _context=None):
     return _Reader(source, context).read(text.removeprefix("\ufeff"), default_name=stem or "model")
 
 
-def loads(text, *, source="<string>", folder=None):
+def loads(text: str, *, source: str = "<string>",
+          folder: os.PathLike[str] | str | None = None) -> BondGraph:
     """Read a model from TOML text.
 
     Parameters
