@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 
 from .elements import Detector, Junction, R, Storage
 from .exceptions import CausalConflict, CausalityError, ModelError
+from .freshness import FreshAttribute
 
 if TYPE_CHECKING:
     from .graph import BondGraph
@@ -286,6 +287,11 @@ class CausalAssignment:
         elements on it (found from the causal graph on first access).
     """
 
+    # every data attribute refuses to be read once the model changed (graph, version excepted)
+    bond_causality, conflicts, free_choices = FreshAttribute(), FreshAttribute(), FreshAttribute()
+    integral, derivative, states = FreshAttribute(), FreshAttribute(), FreshAttribute()
+    dependent_states, derivative_ports = FreshAttribute(), FreshAttribute()
+
     def __init__(self, graph: BondGraph, bond_causality: dict[str, tuple[str | None, str | None]],
                  conflicts: list[CausalConflict], free_choices: list[str]) -> None:
         self.graph = graph
@@ -294,11 +300,11 @@ class CausalAssignment:
         self.bond_causality = bond_causality
         self.conflicts = conflicts
         self.free_choices = free_choices
-        self.integral: list[str] = []
-        self.derivative: list[str] = []
-        self.states: list[str] = []
-        self.dependent_states: list[str] = []
-        self.derivative_ports: dict[str, list[str]] = {}
+        self.integral = []
+        self.derivative = []
+        self.states = []
+        self.dependent_states = []
+        self.derivative_ports = {}
         for element in graph:
             if isinstance(element, Storage):
                 out_var = "effort" if element.input_variable == "f" else "flow"

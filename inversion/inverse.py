@@ -39,7 +39,8 @@ from bondgraph.exceptions import (
     NotInvertibleError,
     TrajectoryError,
 )
-from bondgraph.numeric_checks import substitute_parameters
+from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
+from bondgraph.freshness import FreshAttribute
 from bondgraph.relations import solve_one
 from bondgraph.signal_table import SignalTable
 
@@ -163,6 +164,11 @@ class InverseModel:
     variables : dict sympy.Symbol -> sympy.Expr
         Every variable of the bicausal graph (efforts, flows, signals).
     """
+
+    # every data attribute refuses to be read once the model changed (graph, version excepted)
+    conditions, bicausal, causal_model, path_set = (FreshAttribute() for _ in range(4))
+    outputs, output_functions, inputs, port_variables = (FreshAttribute() for _ in range(4))
+    states, zero_dynamics, variables, notes, known_inputs = (FreshAttribute() for _ in range(5))
 
     def __init__(self, *, graph: BondGraph, bicausal: BicausalModel, outputs: Iterable[str],
                  output_functions: Mapping[str, sympy.Expr], inputs: Mapping[str, sympy.Expr],
@@ -534,6 +540,7 @@ class InverseModel:
             (plain,) = substitute_parameters([self.to_plain(expr, dsyms)], pvals, self.graph,
                                              f"inverse of {self.graph.name!r}, '{label}'")
             leftover = plain.free_symbols - set(args) - {t}
+            check_parameters_bound([plain], self.graph, f"evaluate (inverse of {self.graph.name!r})")
             if leftover:
                 raise ModelError(
                     f"'{label}' needs values for {', '.join(sorted(map(str, leftover)))} (parameters without defaults?)"
