@@ -137,7 +137,10 @@ def _controller(controller, scenario, params, gains, feedback, valve_model=None)
     if gains is not None or valve_model is not None:
         raise ModelError("simulate: gains= and valve_model= apply to a controller built by simulate, not to a "
                          "controller object")
-    return controller, type(controller).__name__
+    # a controller object is labelled by its law where it has one (a FlatnessController, or the
+    # CalibratedController wrapping one), so figures and tables say "improved" / "paper"
+    law = getattr(controller, "law", None)
+    return controller, law if isinstance(law, str) and law else type(controller).__name__
 
 
 def _check_run_arguments(scenario, params, feedback, progress, initial_offset):

@@ -194,3 +194,24 @@ def test_metrics_of_a_run_shorter_than_the_transient_window_say_so():
     with pytest.raises(ModelError, match="before the tracking window"):
         metrics(run)
     assert metrics(run, transient=0.0)["max_position_error_m"] >= 0.0
+
+
+def test_a_controller_object_is_labelled_by_its_law():
+    """Figures and tables name the law, not the class (two laws were both 'CalibratedController')."""
+    scenario = figure7()
+    params = CylinderParameters()
+    run = simulate(scenario, params=params, controller=FlatnessController(scenario, params, law="paper"),
+                   duration=0.02)
+    assert run.controller == "paper"
+
+    class Anonymous:
+        def __init__(self):
+            self.inner = FlatnessController(scenario, params, law="improved")
+
+        def __call__(self, *args):
+            return self.inner(*args)
+
+        def reset(self, y0):
+            self.inner.reset(y0)
+
+    assert simulate(scenario, params=params, controller=Anonymous(), duration=0.02).controller == "Anonymous"
