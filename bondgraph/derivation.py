@@ -39,6 +39,7 @@ import sympy
 
 from .elements import t
 from .exceptions import EquationError, LawInversionError
+from .intermediates import Namer, definitions, flat_size, substitute
 from .relations import Dt, solve_linear
 from .sparse_linear import Residues, solve_sparse_linear
 
@@ -142,6 +143,7 @@ def substitute_in_order(rels, *, where="model"):
     differential = []
     unresolved = []
     residues = Residues()
+    namer = Namer(visible=(Dt,))
     cond = nx.condensation(graph)
     for comp_id in nx.topological_sort(cond):
         members = cond.nodes[comp_id]["members"]
@@ -164,7 +166,7 @@ def substitute_in_order(rels, *, where="model"):
                 values[v] = v
             continue
         solved = _solve_loop({v: alg[v].expr.xreplace(values) for v in members},
-                             f"{where}: algebraic loop through {name_variables(members)}", residues)
+                             f"{where}: algebraic loop through {name_variables(members)}", residues, namer)
         if solved is None:
             implicit_loops.append(members)
             unresolved.extend(sympy.Eq(v, alg[v].expr.xreplace(values)) for v in members)
@@ -172,8 +174,11 @@ def substitute_in_order(rels, *, where="model"):
                 values[v] = v
             continue
         loops.append(members)
-        for v in members:
-            values[v] = tidy(solved[v], rational_only=True, limit=60)
+        solution = [solved[v] for v in members]
+        if flat_size(solution, most=FLAT_LIMIT) <= FLAT_LIMIT:
+            # small written flat: flat, as any other value (the intermediates were only a means)
+            solution = [tidy(e, rational_only=True, limit=60) for e in substitute(solution, {})]
+        values.update(zip(members, solution))
     return values, loops, implicit_loops, unresolved, differential
 
 
@@ -198,7 +203,12 @@ def _smaller_than(expr, limit):
     return True
 
 
-def _solve_loop(assignments, where, residues=None):
+#: A loop's solution is written flat when it has at most this many tree nodes
+#: flat; a larger one keeps its named intermediates (:mod:`bondgraph.intermediates`).
+FLAT_LIMIT = 2000
+
+
+def _solve_loop(assignments, where, residues=None, namer=None):
     """Solve the equations ``v = expr_v`` of one algebraic loop.
 
     A loop affine in its variables (any loop of linear laws, whatever its
@@ -214,7 +224,7 @@ def _solve_loop(assignments, where, residues=None):
     members = list(assignments)
     try:
         solved = solve_sparse_linear([v - e for v, e in assignments.items()], members, where,
-                                     residues=residues)
+                                     residues=residues, namer=namer)
     except LawInversionError:
         return None
     if solved is not None:

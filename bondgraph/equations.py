@@ -32,6 +32,7 @@ from .derivation import expand_time_derivatives, refuses_deep_nesting, substitut
 from .elements import Detector, t
 from .exceptions import EquationError, ModelError
 from .freshness import FreshAttribute
+from .intermediates import Intermediate, definitions
 from .relations import Dt
 from .signal_table import SignalTable
 
@@ -56,6 +57,39 @@ def _dt_as_derivative(expr, bg):
         funcs = {s: sympy.Function(s.name)(t) for s in arg.free_symbols if s.name not in params and s != t}
         rep[d] = sympy.Derivative(arg.xreplace(funcs), t)
     return expr.xreplace(rep)
+
+
+def _local_assignments(exprs):
+    """For ``lambdify(..., cse=...)``: the intermediates *exprs* use as the generated function's
+    local assignments, in causal order; False when they use none."""
+    if not any(e.has(Intermediate) for e in exprs):
+        return False
+    return lambda given: (definitions(given), given)
+
+
+def _symbols_and_derivatives(exprs):
+    """Free symbols and ``Derivative`` subexpressions of *exprs*, each shared subexpression
+    visited once (sympy's own walks visit a subexpression once per occurrence), through the
+    definitions of named intermediates."""
+    seen: set[sympy.Basic] = set()
+    symbols: set[sympy.Basic] = set()
+    derivatives: set[sympy.Basic] = set()
+    stack = list(exprs)
+    while stack:
+        node = stack.pop()
+        if node in seen:
+            continue
+        seen.add(node)
+        if isinstance(node, Intermediate):
+            stack.append(node.definition)
+        elif isinstance(node, sympy.Derivative):
+            derivatives.add(node)
+            symbols |= node.free_symbols
+        elif node.is_Symbol:
+            symbols.add(node)
+        else:
+            stack.extend(node.args)
+    return symbols, derivatives
 
 
 class StateEquations:
@@ -85,6 +119,14 @@ class StateEquations:
         Input derivatives the equations need (derivative causality driven by
         a source).
     notes : list of str
+    intermediates : list of (sympy.Symbol, sympy.Expr)
+        Named intermediate values the expressions above refer to, in causal
+        order (each definition uses only those before it); empty unless an
+        algebraic loop's solution is too large to write flat (a resistive
+        ladder of more than a few cells, :mod:`bondgraph.intermediates`).
+        An intermediate behaves as its definition under ``free_symbols``,
+        ``diff``, ``xreplace`` and ``subs``; ``bondgraph.intermediates.expand``
+        writes an expression flat.
     """
 
     # every data attribute refuses to be read once the model changed (graph, version excepted)
@@ -92,7 +134,7 @@ class StateEquations:
     states, inputs, parameters = FreshAttribute(), FreshAttribute(), FreshAttribute()
     rhs, outputs, dependent = FreshAttribute(), FreshAttribute(), FreshAttribute()
     is_dae, implicit, explicit = FreshAttribute(), FreshAttribute(), FreshAttribute()
-    notes, input_derivatives = FreshAttribute(), FreshAttribute()
+    notes, input_derivatives, intermediates = FreshAttribute(), FreshAttribute(), FreshAttribute()
 
     def __init__(self, *, graph: BondGraph, causality: CausalAssignment,
                  states: list[sympy.Symbol], inputs: list[sympy.Symbol], rhs: list[sympy.Expr],
@@ -112,14 +154,11 @@ class StateEquations:
         self.implicit = implicit
         self.explicit = explicit
         self.notes = notes
-        syms: set[sympy.Basic] = set()
-        for e in list(rhs) + list(outputs.values()):
-            syms |= e.free_symbols
+        exprs = list(rhs) + list(outputs.values())
+        self.intermediates = definitions(exprs + list(dependent.values()))
+        syms, derivs = _symbols_and_derivatives(exprs)
         pnames = set(graph.parameters)
         self.parameters = sorted((s for s in syms if s.name in pnames), key=lambda s: s.name)
-        derivs: set[sympy.Basic] = set()
-        for e in list(rhs) + list(outputs.values()):
-            derivs |= e.atoms(sympy.Derivative)
         self.input_derivatives = sorted(derivs, key=str)
         self._frozen = True
 
@@ -190,6 +229,7 @@ class StateEquations:
             "input_derivatives": [sympy.sstr(d) for d in self.input_derivatives],
             "algebraic_loops": self.causality.algebraic_loops,
             "notes": list(self.notes),
+            "intermediates": [[str(w), sympy.sstr(e)] for w, e in self.intermediates],
         }
 
     def to_json(self, **kwargs: Any) -> str:
@@ -218,6 +258,9 @@ class StateEquations:
             lines.append(f"  (dependent) {k} = {v}")
         for eq in self.implicit if not self.explicit else []:
             lines.append(f"  0 = {eq.lhs - eq.rhs}")
+        if self.intermediates:
+            lines.append("  where (in this order)")
+            lines.extend(f"    {w} = {e}" for w, e in self.intermediates)
         for note in self.notes:
             lines.append(f"  note: {note}")
         return "\n".join(lines)
@@ -264,7 +307,7 @@ class StateEquations:
         sub = {s: x[i, 0] for i, s in enumerate(self.states)}
         sub.update({s: u[i, 0] for i, s in enumerate(self.inputs)})
         rhs = [e.xreplace(sub) for e in rhs]
-        func = sympy.lambdify((t, x, u), rhs, modules="numpy", cse=True)
+        func = sympy.lambdify((t, x, u), rhs, modules="numpy", cse=_local_assignments(rhs) or True)
         n = len(self.states)
 
         def f(time, state, inputs=None):
@@ -288,7 +331,8 @@ class StateEquations:
         names = list(self.outputs)
         exprs = substitute_parameters([self.outputs[k] for k in names], values, self.graph,
                                       f"model {self.graph.name!r}")
-        func = sympy.lambdify((t, self.states, self.inputs), exprs, modules="numpy")
+        func = sympy.lambdify((t, self.states, self.inputs), exprs, modules="numpy",
+                              cse=_local_assignments(exprs))
         n_inputs = len(self.inputs)
 
         def h(time, state, inputs=None):

@@ -32,6 +32,7 @@ import random
 import sympy
 
 from .exceptions import LawInversionError
+from .intermediates import Intermediate
 
 __all__ = ["linear_coefficients", "Residues", "solve_sparse_linear"]
 
@@ -72,7 +73,11 @@ class Residues:
             if node in memo:
                 stack.pop()
                 continue
-            if node.is_Add or node.is_Mul or (node.is_Pow and node.exp.is_Integer):
+            if isinstance(node, Intermediate):
+                if node.definition not in memo:
+                    stack.append(node.definition)
+                    continue
+            elif node.is_Add or node.is_Mul or (node.is_Pow and node.exp.is_Integer):
                 pending = [a for a in node.args if a not in memo]
                 if pending:
                     stack.extend(pending)
@@ -83,6 +88,8 @@ class Residues:
 
     def _evaluate(self, node):
         memo = self._memo
+        if isinstance(node, Intermediate):
+            return memo[node.definition]
         if node.is_Symbol:
             return self._symbol(node)
         if node.is_Rational:
@@ -215,8 +222,15 @@ def _reciprocal(expr):
     return 1 / expr
 
 
-def solve_sparse_linear(equations, unknowns, where, *, residues=None):
+def solve_sparse_linear(equations, unknowns, where, *, residues=None, namer=None):
     """Solve ``equations = 0``, affine in *unknowns*, by sparse exact elimination.
+
+    Updates of an entry are kept as a list of terms and summed once, when
+    the entry is used (a row that many eliminations update, the hub of a
+    star, is not rebuilt at each of them).  With a *namer*, every
+    coefficient and value larger than a few nodes is named as it is made
+    (:class:`bondgraph.intermediates.Namer`), so that nothing nests: the
+    solution of a chain is a sequence of small definitions.
 
     Parameters
     ----------
@@ -226,6 +240,8 @@ def solve_sparse_linear(equations, unknowns, where, *, residues=None):
         Names the system in error messages.
     residues : Residues, optional
         A shared zero test (its memo saves work across calls).
+    namer : bondgraph.intermediates.Namer, optional
+        Names large coefficients and values (default: nothing is named).
 
     Returns
     -------
@@ -251,9 +267,17 @@ def solve_sparse_linear(equations, unknowns, where, *, residues=None):
     if split is None:
         return None
     residues = residues or Residues()
+    name = namer.name if namer is not None else (lambda expr: expr)
 
     def singular():
         return LawInversionError(f"{where}: the equations are singular in {', '.join(map(str, unknowns))}")
+
+    def value(entry):
+        # an entry is [terms, residue]: its terms summed (and named) once, when used
+        terms = entry[0]
+        if len(terms) != 1 or not terms[0].is_Atom:
+            entry[0] = [name(sympy.Add(*terms))]
+        return entry[0][0]
 
     if len(equations) != len(unknowns):
         raise singular()
@@ -267,11 +291,11 @@ def solve_sparse_linear(equations, unknowns, where, *, residues=None):
                 continue  # cancels
             if r is None:
                 raise singular()
-            row[u] = (k, r)
+            row[u] = [[k], r]
             columns[u].add(i)
         rows.append(row)
         c = residues.of(constant)
-        constants.append((constant, c) if c != 0 else (sympy.S.Zero, 0))
+        constants.append([[constant], c] if c != 0 else [[sympy.S.Zero], 0])
     order = {u: k for k, u in enumerate(unknowns)}
     heap = [(len(rows_of), order[u], u) for u, rows_of in columns.items()]
     heapq.heapify(heap)
@@ -284,35 +308,46 @@ def solve_sparse_linear(equations, unknowns, where, *, residues=None):
             continue  # a stale entry of the heap
         if count == 0:
             raise singular()
-        r = min(columns[u], key=lambda i: (len(rows[i]), not rows[i][u][0].is_Number, i))
+        r = min(columns[u], key=lambda i: (len(rows[i]), not value(rows[i][u]).is_Number, i))
         pivot_row = rows[r]
-        a, a_res = pivot_row.pop(u)
+        a_entry = pivot_row.pop(u)
+        a, a_res = value(a_entry), a_entry[1]
         inverse = pow(a_res, -1, PRIME)
         reciprocal = _reciprocal(a)
-        others = list(pivot_row.items())
-        c_expr, c_res = constants[r]
+        others = [(j, (value(entry), entry[1])) for j, entry in pivot_row.items()]
+        c_expr, c_res = value(constants[r]), constants[r][1]
         touched = {j for j, _ in others}
         for j in touched:
             columns[j].discard(r)
         columns[u].discard(r)
         for i in list(columns[u]):
             row = rows[i]
-            b, b_res = row.pop(u)
+            b_entry = row.pop(u)
+            b, b_res = value(b_entry), b_entry[1]
             factor = b if a == 1 else -b if a == -1 else b * reciprocal
             f_res = b_res * inverse % PRIME
             for j, (k, k_res) in others:
-                new_res = ((row[j][1] if j in row else 0) - f_res * k_res) % PRIME
+                entry = row.get(j)
+                new_res = ((entry[1] if entry is not None else 0) - f_res * k_res) % PRIME
                 if new_res == 0:
-                    if j in row:
+                    if entry is not None:
                         del row[j]
                         columns[j].discard(i)
                     continue
-                row[j] = ((row[j][0] if j in row else sympy.S.Zero) - factor * k, new_res)
+                if entry is None:
+                    row[j] = [[-factor * k], new_res]
+                else:
+                    entry[0].append(-factor * k)
+                    entry[1] = new_res
                 columns[j].add(i)
             if c_res:
-                d_expr, d_res = constants[i]
-                new_res = (d_res - f_res * c_res) % PRIME
-                constants[i] = (d_expr - factor * c_expr, new_res) if new_res else (sympy.S.Zero, 0)
+                d_entry = constants[i]
+                new_res = (d_entry[1] - f_res * c_res) % PRIME
+                if new_res:
+                    d_entry[0].append(-factor * c_expr)
+                    d_entry[1] = new_res
+                else:
+                    constants[i] = [[sympy.S.Zero], 0]
         columns[u] = set()
         done.add(u)
         pivots.append((u, a, others, c_expr))
@@ -322,6 +357,6 @@ def solve_sparse_linear(equations, unknowns, where, *, residues=None):
         raise singular()
     solution = {}
     for u, a, others, c_expr in reversed(pivots):
-        value = sympy.Add(c_expr, *[k * solution[j] for j, (k, _) in others])
-        solution[u] = -value if a == 1 else value if a == -1 else -value * _reciprocal(a)
+        total = sympy.Add(c_expr, *[k * solution[j] for j, (k, _) in others])
+        solution[u] = name(-total if a == 1 else total if a == -1 else -total * _reciprocal(a))
     return solution

@@ -1,0 +1,327 @@
+"""Named intermediate values: results of linear size that do not nest without bound.
+
+The exact solution of a long algebraic chain (a resistive ladder of hundreds
+of cells) is a continued fraction: written flat it nests a few levels per
+cell, past what sympy can traverse, and every sympy operation on it (the
+assumption queries made by each ``Mul`` and ``Pow``) walks its whole depth.
+The sparse elimination (:mod:`bondgraph.sparse_linear`) therefore names the
+large coefficients and values it makes: an :class:`Intermediate` is a sympy
+symbol standing for its *definition*, an expression of the model's symbols
+and of earlier intermediates.  A result then refers to a few intermediates,
+and :func:`definitions` lists those it needs, in causal order (each
+definition uses only intermediates listed before it): the local assignments
+of generated code, the "where" lines of a report.
+
+An intermediate behaves as its definition wherever the value matters:
+``free_symbols`` are its definition's (so the parameters and states an
+expression uses are found), ``diff`` differentiates through it, ``xreplace``
+and ``subs`` of a symbol it depends on substitute into it (naming the
+substituted definition again when it stays large, so that the result keeps
+linear size), and numeric evaluation evaluates it.  Each of these walks the
+intermediates in causal order, never recursively through the chain, so a
+chain of thousands of intermediates is fine.  :func:`expand` writes an
+expression flat, for consumers that want flat expressions when they are
+small (:func:`flat_size` says how large they would be).
+
+Examples
+--------
+>>> import sympy
+>>> a, b, x = sympy.symbols("a b x")
+>>> w = Intermediate(a*x + b, "w1")
+>>> expr = 2*w + 1
+>>> expr.free_symbols == {a, b, x}
+True
+>>> sympy.diff(expr, x)
+2*a
+>>> expr.xreplace({a: 3, b: 0, x: 2})
+13
+>>> expand(expr)
+2*a*x + 2*b + 1
+>>> [(str(v), d) for v, d in definitions([expr])]
+[('_w1', a*x + b)]
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterable
+
+import sympy
+
+__all__ = ["Intermediate", "Namer", "definitions", "has_intermediates", "expand", "flat_size", "substitute"]
+
+#: Expressions with more tree nodes than this are named by :class:`Namer`.
+NAME_FROM = 12
+
+_active = threading.local()
+
+
+def _smaller_than(expr, limit):
+    for count, _ in enumerate(sympy.preorder_traversal(expr)):
+        if count >= limit:
+            return False
+    return True
+
+
+class Intermediate(sympy.Dummy):
+    """A symbol standing for its *definition* (see the module docstring).
+
+    Parameters
+    ----------
+    definition : sympy.Expr
+        An expression of model symbols and of earlier intermediates.
+    name : str
+        What it prints as (with sympy's leading underscore of dummies).
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> w = Intermediate(x**2 + 1, "w")
+    >>> w.definition, (3*w).free_symbols, (3*w).diff(x)
+    (x**2 + 1, {x}, 6*x)
+    """
+
+    def __new__(cls, definition, name="w"):
+        obj = super().__new__(cls, name)
+        obj.definition = sympy.sympify(definition)
+        obj._free = frozenset(obj.definition.free_symbols)
+        obj._uses = tuple(obj.definition.atoms(Intermediate))
+        obj._derivatives = {}
+        obj._numeric = {}
+        return obj
+
+    def __reduce__(self):
+        return (type(self), (self.definition, self.name))
+
+    @property
+    def free_symbols(self):
+        return set(self._free)
+
+    def closure(self):
+        """This intermediate and every one its definition uses, in causal order."""
+        seen = {self}
+        stack = [self]
+        while stack:
+            for w in stack.pop()._uses:
+                if w not in seen:
+                    seen.add(w)
+                    stack.append(w)
+        return sorted(seen, key=lambda w: w.dummy_index)
+
+    # ------------------------------------------------------------ substitution
+    def xreplace(self, rule, hack2=False):
+        return self._xreplace(rule)[0]
+
+    def _xreplace(self, rule):
+        if self in rule:
+            return rule[self], True
+        if not rule:
+            return self, False
+        memos = getattr(_active, "memos", None)
+        if memos is None:
+            memos = _active.memos = {}
+        memo = memos.get(id(rule))
+        if memo is not None and self in memo:
+            return memo[self]
+        symbols_only = all(type(k) is sympy.Symbol for k in rule)
+        if memo is None and not _may_change(self, rule, symbols_only):
+            return self, False
+        outermost = memo is None
+        if outermost:
+            memo = memos[id(rule)] = {}
+        try:
+            for w in self.closure():
+                if w in memo:
+                    continue
+                if w in rule:
+                    memo[w] = (rule[w], True)
+                elif not _may_change(w, rule, symbols_only):
+                    memo[w] = (w, False)
+                else:
+                    value, changed = w.definition._xreplace(rule)
+                    memo[w] = (_renamed(value, w.name), True) if changed else (w, False)
+            return memo[self]
+        finally:
+            if outermost:
+                del memos[id(rule)]
+
+    def _eval_subs(self, old, new):
+        if old in self._free or old in self.closure():
+            return self._xreplace({old: new})[0]
+        return None
+
+    # ------------------------------------------------------------ calculus
+    def _eval_derivative(self, s):
+        if s not in self._free:
+            return sympy.S.Zero
+        for w in self.closure():
+            if s not in w._derivatives:
+                d = sympy.diff(w.definition, s) if s in w._free else sympy.S.Zero
+                w._derivatives[s] = _renamed(d, f"{w.name}_d")
+        return self._derivatives[s]
+
+    def _eval_derivative_n_times(self, s, n):
+        # the default loop over _eval_derivative (a symbol's own shortcut says 0)
+        return sympy.Basic._eval_derivative_n_times(self, s, n)
+
+    def _eval_evalf(self, prec):
+        if self._free:
+            return None
+        for w in self.closure():
+            if prec not in w._numeric:
+                w._numeric[prec] = w.definition.evalf(prec)
+        return self._numeric[prec]
+
+
+def _may_change(w, rule, symbols_only):
+    """Whether replacing by *rule* may change the value of *w* (a necessary condition)."""
+    free = w._free
+    if symbols_only:
+        if len(free) < len(rule):
+            return any(s in rule for s in free)
+        return any(k in free for k in rule)
+    for k in rule:
+        if isinstance(k, Intermediate) or not isinstance(k, sympy.Basic):
+            return True
+        needs = k.free_symbols
+        if not needs or needs <= free:
+            return True
+    return False
+
+
+def _renamed(expr, name):
+    """*expr* itself when small, else a new intermediate for it."""
+    if isinstance(expr, Intermediate) or _smaller_than(expr, NAME_FROM):
+        return expr
+    return Intermediate(expr, name)
+
+
+class Namer:
+    """Names large expressions ``w1, w2, ...`` as they are made (see :func:`Namer.name`).
+
+    Parameters
+    ----------
+    prefix : str
+    limit : int
+        Expressions of at most this many tree nodes are left as they are.
+    visible : tuple of types
+        Expressions containing one of these stay unnamed (what later steps
+        look for, such as the toolkit's time derivatives ``Dt``).
+
+    Examples
+    --------
+    >>> x, y = sympy.symbols("x y")
+    >>> namer = Namer()
+    >>> namer.name(x + 1)
+    x + 1
+    >>> w = namer.name(sum(sympy.symbols("a0:9")) * x + y)
+    >>> isinstance(w, Intermediate), str(w)
+    (True, '_w1')
+    """
+
+    def __init__(self, prefix="w", limit=NAME_FROM, visible=()):
+        self.prefix = prefix
+        self.limit = limit
+        self.visible = tuple(visible)
+        self.count = 0
+
+    def name(self, expr):
+        """*expr* itself when it has at most ``limit`` tree nodes, else a new :class:`Intermediate`."""
+        if expr.is_Atom or _smaller_than(expr, self.limit) or (self.visible and expr.has(*self.visible)):
+            return expr
+        self.count += 1
+        return Intermediate(expr, f"{self.prefix}{self.count}")
+
+
+def definitions(exprs: Iterable[sympy.Basic]):
+    """``(intermediate, definition)`` of every intermediate *exprs* need, in causal order.
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> w1 = Intermediate(x + 1, "w1"); w2 = Intermediate(w1**2 + w1, "w2")
+    >>> [str(w) for w, _ in definitions([w2 - x])]
+    ['_w1', '_w2']
+    """
+    found = set()
+    for expr in exprs:
+        for w in expr.atoms(Intermediate):
+            if w not in found:
+                found.update(w.closure())
+    return [(w, w.definition) for w in sorted(found, key=lambda w: w.dummy_index)]
+
+
+def has_intermediates(exprs: Iterable[sympy.Basic]) -> bool:
+    """Whether any of *exprs* refers to an intermediate.
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> has_intermediates([x + 1]), has_intermediates([Intermediate(x + 1, "w")])
+    (False, True)
+    """
+    return any(e.has(Intermediate) for e in exprs)
+
+
+def expand(expr):
+    """*expr* written flat (every intermediate replaced by its expanded definition).
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> expand(Intermediate(x + 1, "w") * x)
+    x*(x + 1)
+    """
+    return substitute([expr], {})[0]
+
+
+def substitute(exprs, rule):
+    """``expr.xreplace(rule)`` of each of *exprs*, with every intermediate written flat.
+
+    Examples
+    --------
+    >>> x, y = sympy.symbols("x y")
+    >>> substitute([Intermediate(x + y, "w") + 1], {y: 2})
+    [x + 3]
+    """
+    exprs = list(exprs)
+    flat = dict(rule)
+    for w, definition in definitions(exprs):
+        flat[w] = definition.xreplace(flat)
+    return [e.xreplace(flat) for e in exprs]
+
+
+def flat_size(exprs, *, most=None):
+    """The number of tree nodes of *exprs* written flat (counting stops past *most*).
+
+    Computed on the shared structure, each subexpression once, without
+    writing anything flat.
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> w = Intermediate(x + 1, "w")
+    >>> flat_size([w * w]), flat_size([(x + 1) * (x + 1)])
+    (5, 5)
+    """
+    sizes = {}
+    total = 0
+    for expr in exprs:
+        stack = [expr]
+        while stack:
+            node = stack[-1]
+            if node in sizes:
+                stack.pop()
+                continue
+            children = (node.definition,) if isinstance(node, Intermediate) else node.args
+            pending = [a for a in children if a not in sizes]
+            if pending:
+                stack.extend(pending)
+                continue
+            stack.pop()
+            own = 0 if isinstance(node, Intermediate) else 1
+            sizes[node] = own + sum(sizes[a] for a in children)
+        total += sizes[expr]
+        if most is not None and total > most:
+            return total
+    return total
