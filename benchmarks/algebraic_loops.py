@@ -15,8 +15,8 @@ Three families of models, timed from the built graph to the result:
 For each family the sizes double until one run exceeds the budget (the
 time of the last run is reported, and the sizes not reached are listed).
 The size of each result is counted with shared subexpressions once (the
-number of distinct subexpressions): linear in N when the elimination keeps
-the result linear.  sympy's cache is cleared before every run.
+number of distinct subexpressions, the definitions of named intermediate
+values included): linear in N when the elimination keeps the result linear.  sympy's cache is cleared before every run.
 
 Usage::
 
@@ -25,6 +25,7 @@ Usage::
 
 import argparse
 import json
+import os
 import sys
 import time
 
@@ -34,14 +35,19 @@ import inversion
 from bondgraph import C, TF, BondGraph, De, Df, I, OneJunction, R, Se, ZeroJunction, state_equations
 
 
-def resistive_ladder(n):
+def resistive_ladder(n, series=lambda k: 1.0 + k % 3, shunt=lambda k: 2.0 + k % 5):
+    """``Se u -> 1 S1 (R Rs1) -> 0 P1 (R Rp1) -> 1 S2 ... -> 0 Pn (De y)``: SCAP leaves every R free.
+
+    *series* and *shunt* give the values of ``Rs<k>`` and ``Rp<k>`` (also used by
+    tests/bondgraph/test_algebraic_loops.py, which checks the result against nodal analysis).
+    """
     bg = BondGraph(f"resistive_ladder_{n}")
     bg.add(Se("u"))
     previous = "u"
     for k in range(1, n + 1):
         bg.add(OneJunction(f"S{k}"), R(f"Rs{k}"), ZeroJunction(f"P{k}"), R(f"Rp{k}"))
-        bg.add_parameter(f"Rs{k}", 1.0 + k % 3)
-        bg.add_parameter(f"Rp{k}", 2.0 + k % 5)
+        bg.add_parameter(f"Rs{k}", series(k))
+        bg.add_parameter(f"Rp{k}", shunt(k))
         for a, b in [(previous, f"S{k}"), (f"S{k}", f"Rs{k}"), (f"S{k}", f"P{k}"), (f"P{k}", f"Rp{k}")]:
             bg.connect(a, b)
         previous = f"P{k}"
@@ -50,19 +56,21 @@ def resistive_ladder(n):
     return bg
 
 
-def capacitors(n):
-    bg = BondGraph(f"capacitors_{n}", parameters={"R0": 1.0})
+def capacitors(n, capacitance=lambda k: 1.0 + k % 7, resistance=1.0):
+    """``Se u -> 1 J (R R0) -> 0 K (C1 ... Cn, De y)``: all but one capacitor in derivative causality."""
+    bg = BondGraph(f"capacitors_{n}", parameters={"R0": resistance})
     bg.add(Se("u"), OneJunction("J"), R("R0"), ZeroJunction("K"), De("y"))
     for a, b in [("u", "J"), ("J", "R0"), ("J", "K"), ("K", "y")]:
         bg.connect(a, b)
     for k in range(1, n + 1):
         bg.add(C(f"C{k}"))
-        bg.add_parameter(f"C{k}", 1.0 + k % 7)
+        bg.add_parameter(f"C{k}", capacitance(k))
         bg.connect("K", f"C{k}")
     return bg
 
 
 def transformer_chain(n):
+    """``Se u -> 1 J0 (I m0) -> TF T1 -> 1 J1 -> ... -> TF Tn -> 1 Jn (R Rl, Df v)``."""
     bg = BondGraph(f"transformers_{n}", parameters={"m0": 1.0, "Rl": 1.0})
     bg.add(Se("u"), OneJunction("J0"), I("m0"))
     bg.connect("u", "J0")
@@ -91,14 +99,17 @@ def shared_size(exprs):
     return len(seen)
 
 
+def equations_size(eqs):
+    """Distinct subexpressions of the rates, outputs and named intermediates of *eqs*."""
+    return shared_size(list(eqs.rhs) + list(eqs.outputs.values()) + [e for _, e in eqs.intermediates])
+
+
 def run_ladder(n):
-    eqs = state_equations(resistive_ladder(n))
-    return shared_size(eqs.outputs.values())
+    return equations_size(state_equations(resistive_ladder(n)))
 
 
 def run_capacitors(n):
-    eqs = state_equations(capacitors(n))
-    return shared_size(list(eqs.rhs) + list(eqs.outputs.values()))
+    return equations_size(state_equations(capacitors(n)))
 
 
 def run_transformers(n):
@@ -131,9 +142,10 @@ def measure(family, max_n, budget, out=sys.stdout):
         except RecursionError:
             size, error = None, "RecursionError (the result nests deeper than Python's recursion limit)"
         seconds = time.perf_counter() - start
-        rows.append({"n": n, "seconds": seconds, "result_size": size, "error": error})
-        print(f"{family}: {n} {unit}: {seconds:.2f} s, result size {size}" + (f" ({error})" if error else ""),
-              file=out, flush=True)
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+        rows.append({"n": n, "seconds": seconds, "result_size": size, "error": error, "load_average": load})
+        print(f"{family}: {n} {unit}: {seconds:.2f} s, result size {size}" + (f" ({error})" if error else "")
+              + (f" (load average {load:.1f})" if load is not None else ""), file=out, flush=True)
         over = seconds > budget or error is not None
     return {"unit": unit, "runs": rows, "not_run": skipped}
 

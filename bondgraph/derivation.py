@@ -39,7 +39,7 @@ import sympy
 
 from .elements import t
 from .exceptions import EquationError, LawInversionError
-from .intermediates import Namer, definitions, flat_size, substitute
+from .intermediates import Intermediate, Namer, definitions, flat_size, substitute
 from .relations import Dt, solve_linear
 from .sparse_linear import Residues, solve_sparse_linear
 
@@ -276,12 +276,30 @@ def _total_derivative(arg, rates):
             if rate is not None and s in real:
                 total += sympy.diff(a, real[s]) * rate
         return total.xreplace(back)
-    total = sympy.diff(arg, t)
-    for s in arg.free_symbols:
+    free = arg.free_symbols
+    total = sympy.diff(arg, t) if t in free else sympy.S.Zero
+    for s in free:
         rate = rates.get(s)
         if rate is not None:
-            total += sympy.diff(arg, s) * rate
+            total += _monomial_derivative(arg, s) * rate
     return total
+
+
+def _monomial_derivative(arg, s):
+    """``d arg / d s``, directly for a monomial (``k * arg / s`` when *arg* is a product of
+    numbers and integer powers of symbols with ``s**k`` among them): the derivative of every
+    linear law, without sympy's general machinery (a millisecond per call)."""
+    factors = arg.args if arg.is_Mul else (arg,)
+    exponent = None
+    for f in factors:
+        base, power = (f.base, f.exp) if f.is_Pow else (f, sympy.S.One)
+        if not (base.is_Symbol or base.is_Number) or not power.is_Integer or isinstance(base, Intermediate):
+            return sympy.diff(arg, s)
+        if base == s:
+            exponent = power
+    if exponent is None:
+        return sympy.diff(arg, s)
+    return exponent * arg / s
 
 
 def expand_time_derivatives(expr, rates):
@@ -441,6 +459,8 @@ class Derivation:
         solved, those left implicit, their equations, the loops through a
         time derivative.
     notes : list of str
+    intermediates : list of (symbol, expression)
+        Named intermediate values the results refer to (large loop solutions).
     """
 
     def __init__(self, *, values, raw_rates, rates, input_rates, loops, unresolved, differential, notes,
@@ -454,6 +474,15 @@ class Derivation:
         self.unresolved = unresolved
         self.differential = differential
         self.notes = notes
+
+    @property
+    def intermediates(self):
+        """``(intermediate, definition)`` pairs the values and rates refer to, in causal order.
+
+        Empty unless an algebraic loop's solution was too large to write flat
+        (:data:`FLAT_LIMIT`); see :mod:`bondgraph.intermediates`.
+        """
+        return definitions(list(self.values.values()) + list((self.rates or {}).values()))
 
     @property
     def explicit(self):

@@ -32,7 +32,7 @@ from .derivation import expand_time_derivatives, refuses_deep_nesting, substitut
 from .elements import Detector, t
 from .exceptions import EquationError, ModelError
 from .freshness import FreshAttribute
-from .intermediates import Intermediate, definitions
+from .intermediates import Intermediate, definitions, has_intermediates
 from .relations import Dt
 from .signal_table import SignalTable
 
@@ -62,7 +62,7 @@ def _dt_as_derivative(expr, bg):
 def _local_assignments(exprs):
     """For ``lambdify(..., cse=...)``: the intermediates *exprs* use as the generated function's
     local assignments, in causal order; False when they use none."""
-    if not any(e.has(Intermediate) for e in exprs):
+    if not has_intermediates(exprs):
         return False
     return lambda given: (definitions(given), given)
 

@@ -56,6 +56,18 @@ NAME_FROM = 12
 _active = threading.local()
 
 
+def _unknown_facts():
+    from sympy.core.assumptions import _assume_defined
+
+    symbol = sympy.Dummy("template")
+    for fact in sorted(_assume_defined):
+        getattr(symbol, "is_" + fact)
+    return symbol._assumptions
+
+
+_UNKNOWN_FACTS = _unknown_facts()
+
+
 def _smaller_than(expr, limit):
     for count, _ in enumerate(sympy.preorder_traversal(expr)):
         if count >= limit:
@@ -83,6 +95,9 @@ class Intermediate(sympy.Dummy):
 
     def __new__(cls, definition, name="w"):
         obj = super().__new__(cls, name)
+        # nothing is assumed of an intermediate: every fact is unknown (None); copied from one
+        # symbol that sympy asked them all once, instead of deduced again for each new symbol
+        obj._assumptions = _UNKNOWN_FACTS.copy()
         obj.definition = sympy.sympify(definition)
         obj._free = frozenset(obj.definition.free_symbols)
         obj._uses = tuple(obj.definition.atoms(Intermediate))
@@ -146,7 +161,7 @@ class Intermediate(sympy.Dummy):
                 del memos[id(rule)]
 
     def _eval_subs(self, old, new):
-        if old in self._free or old in self.closure():
+        if old in self._free or isinstance(old, Intermediate):
             return self._xreplace({old: new})[0]
         return None
 
@@ -154,6 +169,8 @@ class Intermediate(sympy.Dummy):
     def _eval_derivative(self, s):
         if s not in self._free:
             return sympy.S.Zero
+        if s in self._derivatives:  # the inner intermediates' derivatives, met while taking an outer one
+            return self._derivatives[s]
         for w in self.closure():
             if s not in w._derivatives:
                 d = sympy.diff(w.definition, s) if s in w._free else sympy.S.Zero
@@ -167,6 +184,8 @@ class Intermediate(sympy.Dummy):
     def _eval_evalf(self, prec):
         if self._free:
             return None
+        if prec in self._numeric:
+            return self._numeric[prec]
         for w in self.closure():
             if prec not in w._numeric:
                 w._numeric[prec] = w.definition.evalf(prec)
@@ -244,11 +263,27 @@ def definitions(exprs: Iterable[sympy.Basic]):
     ['_w1', '_w2']
     """
     found = set()
-    for expr in exprs:
-        for w in expr.atoms(Intermediate):
-            if w not in found:
-                found.update(w.closure())
+    for w in _outermost(exprs):
+        if w not in found:
+            found.update(w.closure())
     return [(w, w.definition) for w in sorted(found, key=lambda w: w.dummy_index)]
+
+
+def _outermost(exprs):
+    """The intermediates *exprs* refer to directly, each shared subexpression visited once
+    (sympy's ``atoms`` visits a subexpression once per occurrence)."""
+    seen, found = set(), []
+    stack = list(exprs)
+    while stack:
+        node = stack.pop()
+        if node in seen:
+            continue
+        seen.add(node)
+        if isinstance(node, Intermediate):
+            found.append(node)
+        else:
+            stack.extend(node.args)
+    return found
 
 
 def has_intermediates(exprs: Iterable[sympy.Basic]) -> bool:
@@ -260,7 +295,7 @@ def has_intermediates(exprs: Iterable[sympy.Basic]) -> bool:
     >>> has_intermediates([x + 1]), has_intermediates([Intermediate(x + 1, "w")])
     (False, True)
     """
-    return any(e.has(Intermediate) for e in exprs)
+    return bool(_outermost(exprs))
 
 
 def expand(expr):

@@ -8,6 +8,8 @@ its shared subexpressions counted once (no clock).
 """
 
 import random
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,35 +23,30 @@ from bondgraph.sparse_linear import Residues, linear_coefficients, solve_sparse_
 
 from ..oracle import linear_formulation
 
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _builders():
+    """The model builders of benchmarks/algebraic_loops.py (one builder for the benchmark and the tests)."""
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    try:
+        import algebraic_loops
+    finally:
+        sys.path.remove(str(REPO / "benchmarks"))
+    return algebraic_loops
+
+
+_BUILDERS = _builders()
+
 
 def resistive_ladder(n):
     """``Se u -> 1 S1 (R Rs1) -> 0 P1 (R Rp1) -> 1 S2 ... -> 0 Pn (De y)``: SCAP leaves every R free."""
-    bg = BondGraph(f"resistive_ladder_{n}")
-    bg.add(Se("u"))
-    previous = "u"
-    for k in range(1, n + 1):
-        bg.add(OneJunction(f"S{k}"), R(f"Rs{k}"), ZeroJunction(f"P{k}"), R(f"Rp{k}"))
-        bg.add_parameter(f"Rs{k}", 1.0 + 0.37 * k)
-        bg.add_parameter(f"Rp{k}", 2.0 + 0.61 * k)
-        for a, b in [(previous, f"S{k}"), (f"S{k}", f"Rs{k}"), (f"S{k}", f"P{k}"), (f"P{k}", f"Rp{k}")]:
-            bg.connect(a, b)
-        previous = f"P{k}"
-    bg.add(De("y"))
-    bg.connect(previous, "y")
-    return bg
+    return _BUILDERS.resistive_ladder(n, series=lambda k: 1.0 + 0.37 * k, shunt=lambda k: 2.0 + 0.61 * k)
 
 
 def capacitors_on_one_junction(n):
     """``Se u -> 1 J (R R0) -> 0 K (C1 ... Cn, De y)``: all but one capacitor in derivative causality."""
-    bg = BondGraph(f"capacitors_{n}", parameters={"R0": 0.7})
-    bg.add(Se("u"), OneJunction("J"), R("R0"), ZeroJunction("K"), De("y"))
-    for a, b in [("u", "J"), ("J", "R0"), ("J", "K"), ("K", "y")]:
-        bg.connect(a, b)
-    for k in range(1, n + 1):
-        bg.add(C(f"C{k}"))
-        bg.add_parameter(f"C{k}", 0.5 + 0.23 * k)
-        bg.connect("K", f"C{k}")
-    return bg
+    return _BUILDERS.capacitors(n, capacitance=lambda k: 0.5 + 0.23 * k, resistance=0.7)
 
 
 def shared_size(exprs):
@@ -79,16 +76,17 @@ def test_resistive_ladder_gives_the_oracle_gain(n):
 
 
 def test_ladder_work_is_linear_in_the_cells():
-    """24 cells (an algebraic loop of 190 variables): the result, shared parts once, grows linearly.
+    """Up to 48 cells (an algebraic loop of 382 variables): the result, shared parts and the
+    definitions of its named intermediates once, grows by the same amount per cell.
 
     The dense solve this replaces grew about 25-fold per cell (1261 operations at 3 cells, 34224 at 4).
     """
     sizes = {}
-    for n in (8, 24):
+    for n in (12, 24, 48):
         eqs = state_equations(resistive_ladder(n))
-        sizes[n] = shared_size([eqs.outputs["y"]])
-    assert sizes[24] <= 3.5 * sizes[8] + 40, sizes
-    assert sizes[24] <= 12 * 24, sizes
+        sizes[n] = shared_size([eqs.outputs["y"]] + [e for _, e in eqs.intermediates])
+    assert sizes[48] - sizes[24] <= 2 * (sizes[24] - sizes[12]) + 20, sizes
+    assert sizes[48] <= 14 * 48, sizes
 
 
 @pytest.mark.parametrize("n", [2, 5, 12])
@@ -184,3 +182,64 @@ def test_oracle_agrees_on_the_linear_system_directly():
         e = eqs.causal_model.derivation.value(sympy.Symbol(f"e_{bond}"))
         assert numeric(e.xreplace({sympy.Symbol("u"): sympy.Integer(1)}), bg) == pytest.approx(z[2 * k], rel=1e-10, abs=1e-12)
     assert np.isfinite(z).all()
+
+
+# ---------------------------------------------------------------- long ladders against nodal analysis
+
+
+def _nodal_ladder_voltages(series, shunt, u):
+    """Node voltages of the ladder by nodal analysis (numpy), shared with nothing in the toolkit.
+
+    Node 0 is the source (voltage u); node k (1..n) joins Rs_k (from node k - 1), Rp_k (to ground)
+    and Rs_{k+1}: KCL (V_{k-1} - V_k)/Rs_k = V_k/Rp_k + (V_k - V_{k+1})/Rs_{k+1}.
+    """
+    n = len(series)
+    G = np.zeros((n, n))
+    b = np.zeros(n)
+    for k in range(n):
+        g_in, g_shunt = 1.0 / series[k], 1.0 / shunt[k]
+        G[k, k] += g_in + g_shunt
+        if k == 0:
+            b[0] += g_in * u
+        else:
+            G[k, k - 1] -= g_in
+            G[k - 1, k] -= g_in
+            G[k - 1, k - 1] += g_in
+    return np.linalg.solve(G, b)
+
+
+@pytest.mark.parametrize("n, seed", [(30, 1), (60, 2)])
+def test_long_ladders_agree_with_nodal_analysis_at_random_values(n, seed):
+    """Named intermediates (the result is too large to write flat) evaluate to the nodal solution,
+    by substitution and through the generated numeric function alike."""
+    eqs = state_equations(resistive_ladder(n))
+    assert eqs.intermediates, "a ladder of this length keeps named intermediates"
+    assert shared_size([eqs.outputs["y"]] + [e for _, e in eqs.intermediates]) <= 14 * n
+    rng = np.random.default_rng(seed)
+    series, shunt, u = rng.uniform(0.2, 5.0, n), rng.uniform(0.2, 5.0, n), rng.uniform(-2.0, 2.0)
+    values = {f"Rs{k + 1}": series[k] for k in range(n)} | {f"Rp{k + 1}": shunt[k] for k in range(n)}
+    want = _nodal_ladder_voltages(series, shunt, u)[-1]
+    point = {sympy.Symbol(name): sympy.Float(v, 30) for name, v in values.items()} | {sympy.Symbol("u"): u}
+    assert complex(eqs.outputs["y"].xreplace(point).evalf(20)) == pytest.approx(want, rel=1e-9)
+    assert eqs.output_function(values)(0.0, [], [u])["y"] == pytest.approx(want, rel=1e-9)
+    # every parameter is found through the intermediates; the report and the JSON list them in order
+    assert len(eqs.parameters) == 2 * n
+    names = [name for name, _ in eqs.as_dict()["intermediates"]]
+    assert names == [str(w) for w, _ in eqs.intermediates] and f"{names[0]} = " in str(eqs)
+
+
+def test_loop_variables_of_a_long_ladder_are_the_nodal_voltages():
+    """Every node voltage (the effort on the bond into Rp_k) against nodal analysis."""
+    n = 40
+    bg = resistive_ladder(n)
+    eqs = state_equations(bg)
+    derivation = eqs.causal_model.derivation
+    assert derivation.intermediates
+    series = [1.0 + 0.37 * k for k in range(1, n + 1)]
+    shunt = [2.0 + 0.61 * k for k in range(1, n + 1)]
+    want = _nodal_ladder_voltages(series, shunt, 1.0)
+    point = {sympy.Symbol(k): sympy.Float(v, 30) for k, v in bg.parameters.items()} | {sympy.Symbol("u"): 1}
+    for k in (1, n // 2, n):
+        (bond,) = [b for b in bg.bonds.values() if b.head == f"Rp{k}"]
+        e = derivation.value(bond.effort).xreplace(point)
+        assert complex(e.evalf(20)) == pytest.approx(want[k - 1], rel=1e-9)
