@@ -32,7 +32,7 @@ from .derivation import expand_time_derivatives, refuses_deep_nesting, substitut
 from .elements import Detector, t
 from .exceptions import EquationError, ModelError
 from .freshness import FreshAttribute
-from .intermediates import Intermediate, definitions, has_intermediates
+from .intermediates import Intermediate, definitions, local_assignments
 from .relations import Dt
 from .signal_table import SignalTable
 
@@ -57,14 +57,6 @@ def _dt_as_derivative(expr, bg):
         funcs = {s: sympy.Function(s.name)(t) for s in arg.free_symbols if s.name not in params and s != t}
         rep[d] = sympy.Derivative(arg.xreplace(funcs), t)
     return expr.xreplace(rep)
-
-
-def _local_assignments(exprs):
-    """For ``lambdify(..., cse=...)``: the intermediates *exprs* use as the generated function's
-    local assignments, in causal order; False when they use none."""
-    if not has_intermediates(exprs):
-        return False
-    return lambda given: (definitions(given), given)
 
 
 def _symbols_and_derivatives(exprs):
@@ -307,7 +299,7 @@ class StateEquations:
         sub = {s: x[i, 0] for i, s in enumerate(self.states)}
         sub.update({s: u[i, 0] for i, s in enumerate(self.inputs)})
         rhs = [e.xreplace(sub) for e in rhs]
-        func = sympy.lambdify((t, x, u), rhs, modules="numpy", cse=_local_assignments(rhs) or True)
+        func = sympy.lambdify((t, x, u), rhs, modules="numpy", cse=local_assignments(rhs, default=True))
         n = len(self.states)
 
         def f(time, state, inputs=None):
@@ -332,7 +324,7 @@ class StateEquations:
         exprs = substitute_parameters([self.outputs[k] for k in names], values, self.graph,
                                       f"model {self.graph.name!r}")
         func = sympy.lambdify((t, self.states, self.inputs), exprs, modules="numpy",
-                              cse=_local_assignments(exprs))
+                              cse=local_assignments(exprs))
         n_inputs = len(self.inputs)
 
         def h(time, state, inputs=None):

@@ -48,7 +48,8 @@ from collections.abc import Iterable
 
 import sympy
 
-__all__ = ["Intermediate", "Namer", "definitions", "has_intermediates", "expand", "flat_size", "substitute"]
+__all__ = ["Intermediate", "Namer", "definitions", "has_intermediates", "local_assignments", "xreplace_all",
+           "expand", "flat_size", "substitute"]
 
 #: Expressions with more tree nodes than this are named by :class:`Namer`.
 NAME_FROM = 12
@@ -296,6 +297,44 @@ def has_intermediates(exprs: Iterable[sympy.Basic]) -> bool:
     (False, True)
     """
     return bool(_outermost(exprs))
+
+
+def xreplace_all(exprs, rule):
+    """``[e.xreplace(rule) for e in exprs]`` with the intermediates they share substituted once, so
+    that the results share them too (separate calls would make a copy of each per expression).
+
+    Examples
+    --------
+    >>> x, y = sympy.symbols("x y")
+    >>> w = Intermediate(x**2 + x + 1, "w")
+    >>> a, b = xreplace_all([w + 1, 2 * w], {x: y})
+    >>> a.atoms(Intermediate) == b.atoms(Intermediate) != {w}
+    True
+    """
+    memos = getattr(_active, "memos", None)
+    if memos is None:
+        memos = _active.memos = {}
+    memos[id(rule)] = {}
+    try:
+        return [e.xreplace(rule) for e in exprs]
+    finally:
+        del memos[id(rule)]
+
+
+def local_assignments(exprs, default=False):
+    """The ``cse`` argument of ``sympy.lambdify`` for *exprs*: their intermediates as the
+    generated function's local assignments, in causal order; *default* when they have none.
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> w = Intermediate(x**2 + x + 1, "w")
+    >>> sympy.lambdify([x], [w + 1, w * x], cse=local_assignments([w + 1, w * x]))(2.0)
+    [8.0, 14.0]
+    """
+    if not has_intermediates(exprs):
+        return default
+    return lambda given: (definitions(given), list(given))
 
 
 def expand(expr):

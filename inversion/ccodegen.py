@@ -232,9 +232,15 @@ def c_statements(targets, exprs, printer, table, *, indent="    ", what="result"
         a = bgi_x0 + 1;
         b = 2*bgi_x0;
     """
+    from bondgraph.intermediates import definitions
+
+    lines = []
+    for sym, expr in definitions(exprs):  # named intermediate values (long algebraic loops), in causal order
+        text = printer.code(expr, f"{what} ({', '.join(targets)})")
+        printer.texts[sym] = table.fresh("w")
+        lines.append(f"{indent}const double {printer.texts[sym]} = {text};")
     subs, reduced = sympy.cse(list(exprs), symbols=sympy.numbered_symbols("x", cls=sympy.Dummy),
                               order="none")
-    lines = []
     for sym, expr in subs:
         text = printer.code(expr, f"{what} ({', '.join(targets)})")
         printer.texts[sym] = table.fresh("x")

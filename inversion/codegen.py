@@ -60,6 +60,7 @@ from bondgraph.elements import to_expression
 from bondgraph.exceptions import CodegenError
 from bondgraph.expressions import PYTHON_COMPILER_LOCK
 from bondgraph.files import write_atomic
+from bondgraph.intermediates import definitions
 
 from .constants import check_constant, double_parts
 from .naming import NameTable, NameTablePrinter
@@ -433,12 +434,22 @@ class _ModuleWriter:
         if extra:
             raise CodegenError(f"{where}: no argument for {', '.join(sorted(_clip(s, 80) for s in extra))}")
         arg_names = [self.table.name(a) for a in args]
-        exprs, calls = _user_calls(exprs, where)
+        # named intermediate values (long algebraic loops): local assignments first, in causal order
+        named = definitions(exprs)
+        values, calls = _user_calls([_integral_floats(d) for _, d in named] + exprs, where)
+        named = list(zip([w for w, _ in named], values[:len(named)]))
+        exprs = values[len(named):]
         call_names = [self.table.name(func, hint) for func, hint, _ in calls]
         dummies = (sympy.Dummy(f"_cse{i}") for i in itertools.count())  # cse skips names in use
         subs, reduced = sympy.cse(exprs, symbols=dummies, order="none")
         limiter = _ShapeLimiter(self.table)
         statements = []
+        for w, definition in named:
+            definition = limiter.bound(definition)
+            statements += limiter.statements
+            limiter.statements = []
+            self.table.fresh("w", obj=w)
+            statements.append((w, definition))
         for sym, rhs in subs:
             rhs = limiter.bound(rhs)
             statements += limiter.statements

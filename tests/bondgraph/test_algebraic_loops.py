@@ -243,3 +243,57 @@ def test_loop_variables_of_a_long_ladder_are_the_nodal_voltages():
         (bond,) = [b for b in bg.bonds.values() if b.head == f"Rp{k}"]
         e = derivation.value(bond.effort).xreplace(point)
         assert complex(e.evalf(20)) == pytest.approx(want[k - 1], rel=1e-9)
+
+
+def _rc_terminated_ladder(n):
+    """The ladder with a capacitor ``Cend`` on its last node: one state behind a long loop."""
+    bg = resistive_ladder(n)
+    bg.add(C("Cend"))
+    bg.add_parameter("Cend", 0.8)
+    bg.connect(f"P{n}", "Cend")
+    return bg
+
+
+def test_rates_behind_a_long_loop_drive_every_numeric_consumer():
+    """dq/dt of the capacitor behind a 30-cell ladder, kept with named intermediates, against nodal
+    analysis (the capacitor's voltage q/C as a known node voltage): the numpy right-hand side, the
+    generated Python function, python-control's linearisation and its nonlinear system."""
+    control = pytest.importorskip("control")
+    from bondgraph.control_export import linearize, to_control
+    from inversion.codegen import compile_function
+
+    n = 30
+    bg = _rc_terminated_ladder(n)
+    eqs = state_equations(bg)
+    assert [s.name for s in eqs.states] == ["q_Cend"] and eqs.intermediates
+    series = [1.0 + 0.37 * k for k in range(1, n + 1)]
+    shunt = [2.0 + 0.61 * k for k in range(1, n + 1)]
+
+    def nodal_rate(q, u):
+        # nodes 1..n-1 unknown, node n held at q/Cend; the capacitor takes what Rs_n brings minus Rp_n
+        vn = q / 0.8
+        G = np.zeros((n - 1, n - 1))
+        b = np.zeros(n - 1)
+        for k in range(n - 1):
+            G[k, k] += 1 / series[k] + 1 / shunt[k] + 1 / series[k + 1]
+            if k == 0:
+                b[0] += u / series[0]
+            else:
+                G[k, k - 1] -= 1 / series[k]
+                G[k - 1, k] -= 1 / series[k]
+        b[-1] += vn / series[n - 1]
+        volts = np.linalg.solve(G, b)
+        return (volts[-1] - vn) / series[n - 1] - vn / shunt[n - 1]
+
+    f = eqs.rhs_function()
+    for q, u in [(0.3, 1.0), (-0.7, 0.4)]:
+        assert f(0.0, [q], [u])[0] == pytest.approx(nodal_rate(q, u), rel=1e-9)
+    values = {sympy.Symbol(k): v for k, v in bg.parameters.items()}
+    rate = eqs.rhs[0].xreplace(values)
+    generated = compile_function({"rate": rate}, [sympy.Symbol("q_Cend"), sympy.Symbol("u")])
+    assert float(generated(0.3, 1.0)["rate"]) == pytest.approx(nodal_rate(0.3, 1.0), rel=1e-9)
+    ss = linearize(eqs, [0.0], [0.0])
+    assert ss.A[0, 0] == pytest.approx(nodal_rate(1.0, 0.0), rel=1e-9)
+    assert ss.B[0, 0] == pytest.approx(nodal_rate(0.0, 1.0), rel=1e-9)
+    system = to_control(eqs)
+    assert float(system.updfcn(0.0, [0.3], [1.0], {})[0]) == pytest.approx(nodal_rate(0.3, 1.0), rel=1e-9)
