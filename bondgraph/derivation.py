@@ -44,7 +44,7 @@ from .relations import Dt, solve_linear
 from .sparse_linear import Residues, solve_sparse_linear
 
 __all__ = ["Derivation", "derive", "substitute_in_order", "expand_time_derivatives", "input_rates",
-           "refuses_deep_nesting"]
+           "refuses_deep_nesting", "partial_derivative"]
 
 
 _Function = TypeVar("_Function", bound=Callable[..., Any])
@@ -281,25 +281,41 @@ def _total_derivative(arg, rates):
     for s in free:
         rate = rates.get(s)
         if rate is not None:
-            total += _monomial_derivative(arg, s) * rate
+            total += partial_derivative(arg, s) * rate
     return total
 
 
-def _monomial_derivative(arg, s):
-    """``d arg / d s``, directly for a monomial (``k * arg / s`` when *arg* is a product of
-    numbers and integer powers of symbols with ``s**k`` among them): the derivative of every
-    linear law, without sympy's general machinery (a millisecond per call)."""
-    factors = arg.args if arg.is_Mul else (arg,)
-    exponent = None
-    for f in factors:
-        base, power = (f.base, f.exp) if f.is_Pow else (f, sympy.S.One)
-        if not (base.is_Symbol or base.is_Number) or not power.is_Integer or isinstance(base, Intermediate):
-            return sympy.diff(arg, s)
-        if base == s:
-            exponent = power
-    if exponent is None:
-        return sympy.diff(arg, s)
-    return exponent * arg / s
+def partial_derivative(expr, s):
+    """``d expr / d s``, differentiating only the parts of *expr* that contain *s*.
+
+    Sums term by term, products by the product rule over the factors that
+    contain *s* (each other factor is left as it is), integer powers by the
+    power rule; anything else by ``sympy.diff``.  sympy's own product rule
+    differentiates every factor of a product: the product of the ratios of
+    a chain of thousands of transformers is quadratic to differentiate that
+    way, linear here.
+
+    Examples
+    --------
+    >>> x, y = sympy.symbols("x y")
+    >>> partial_derivative(3*x**2*y + y - 2/x, x)
+    6*x*y + 2/x**2
+    >>> partial_derivative(y*(x + 1)**3*sympy.sin(x*y), x)
+    y**2*(x + 1)**3*cos(x*y) + 3*y*(x + 1)**2*sin(x*y)
+    """
+    if s not in expr.free_symbols:
+        return sympy.S.Zero
+    if expr == s:
+        return sympy.S.One
+    if expr.is_Add:
+        return sympy.Add(*[partial_derivative(term, s) for term in expr.args])
+    if expr.is_Mul:
+        args = expr.args
+        return sympy.Add(*[sympy.Mul(*args[:i], *args[i + 1:]) * partial_derivative(f, s)
+                           for i, f in enumerate(args) if s in f.free_symbols])
+    if expr.is_Pow and expr.exp.is_Integer:
+        return expr.exp * expr.base ** (expr.exp - 1) * partial_derivative(expr.base, s)
+    return sympy.diff(expr, s)
 
 
 def expand_time_derivatives(expr, rates):

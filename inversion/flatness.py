@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import sympy
 
+from bondgraph.derivation import partial_derivative
 from bondgraph.elements import to_expression
 from bondgraph.exceptions import InversionError
 
@@ -38,7 +39,7 @@ def lie_derivative(expr: sympy.Expr, states: Sequence[sympy.Symbol],
     >>> lie_derivative(x**2, [x, v], [v, 0])
     2*v*x
     """
-    return sympy.Add(*[sympy.diff(expr, s) * f for s, f in zip(states, rhs)])
+    return sympy.Add(*[partial_derivative(expr, s) * f for s, f in zip(states, rhs)])
 
 
 def _generic_point(exprs, rng, *, exact=False):
@@ -168,11 +169,11 @@ def lie_analysis(states: Sequence[sympy.Symbol], rhs: Sequence[sympy.Expr],
             k += 1
             current = lie_derivative(current, states, rhs)
             seq.append(current)
-            if any(not _is_zero(sympy.diff(current, u), states + inputs) for u in inputs if current.has(u)):
+            if any(not _is_zero(partial_derivative(current, u), states + inputs) for u in inputs if current.has(u)):
                 degree = k
         degrees.append(degree)
         derivs.append(seq)
-        rows.append([sympy.diff(seq[-1], u) for u in inputs] if degree is not None else [0] * len(inputs))
+        rows.append([partial_derivative(seq[-1], u) for u in inputs] if degree is not None else [0] * len(inputs))
     matrix = sympy.Matrix(rows) if rows else sympy.zeros(0, len(inputs))
     rank = _generic_rank(matrix)
     return LieAnalysis(states, rhs, inputs, outputs, degrees, derivs, matrix, rank)
