@@ -10,10 +10,10 @@ Measured, per call (one sample):
 * ``C through ctypes``: the same C function called from Python, raw (argument
   and result structs allocated once) and through the convenience wrappers
   (:meth:`inversion.ccodegen.CompiledModule.function`, which returns a dict,
-  and :class:`pneumatic_case.c_controller.CompiledController`);
+  and :class:`pneumatic_case.control.c_controller.CompiledController`);
 * ``numpy, scalar call``: :meth:`InverseModel.to_numpy` called on one sample
   (Python floats), and the Python controller step
-  (:class:`pneumatic_case.controller.FlatnessController`);
+  (:class:`pneumatic_case.control.controller.FlatnessController`);
 * ``numpy, vectorised``: the same numpy function on a batch of samples,
   divided by the batch size.
 
@@ -148,7 +148,7 @@ def build_step(directory, controller):
 
 def _controller_samples(rng, n):
     """References and readings near the working point (as the closed loop sees them)."""
-    from pneumatic_case.inversion_study import inverse_model
+    from pneumatic_case.cylinder.inversion_study import inverse_model
 
     y = -0.05 + np.cumsum(rng.normal(0, 2e-5, n))
     K = rng.uniform(2000, 3000, n)
@@ -207,10 +207,10 @@ def main(argv=None):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1")
 
-    from pneumatic_case.c_controller import CompiledController
-    from pneumatic_case.controller import FlatnessController
-    from pneumatic_case.inversion_study import inverse_model
-    from pneumatic_case.scenarios import figure7
+    from pneumatic_case.control.c_controller import CompiledController
+    from pneumatic_case.control.controller import FlatnessController
+    from pneumatic_case.cylinder.inversion_study import inverse_model
+    from pneumatic_case.bench.scenarios import figure7
 
     cc = find_compiler()
     rng = np.random.default_rng(0)

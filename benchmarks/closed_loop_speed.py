@@ -12,7 +12,7 @@ friction, sensor noise, valve delay) with the improved and the paper's law,
 and the first release's plant (tanh friction, no noise, no delay) with the
 paper's law, to show what the fair plant costs.
 
-The wall time of a run is the one :func:`pneumatic_case.simulation.simulate`
+The wall time of a run is the one :func:`pneumatic_case.bench.simulation.simulate`
 measures around its sampling loop (controller, sensors and plant
 integration); the controller's code generation at the start of each run is
 timed separately as ``setup_s``.
@@ -42,7 +42,7 @@ def benchmark(*, repeat=3, scenarios=("fig7", "fig8"), configurations=CONFIGURAT
     repeat : int, optional
         Runs per scenario; the median is reported.
     scenarios : sequence of str, optional
-        Names among :func:`pneumatic_case.scenarios.scenarios`.
+        Names among :func:`pneumatic_case.bench.scenarios.scenarios`.
     configurations : sequence of (str, str, str), optional
         ``(label, plant, law)`` with plant ``"fair"`` or ``"first release"``.
 
@@ -57,10 +57,10 @@ def benchmark(*, repeat=3, scenarios=("fig7", "fig8"), configurations=CONFIGURAT
         (median time outside the loop) and ``simulated_s``.
     """
     from pneumatic_case.cli import first_release_plant
-    from pneumatic_case.parameters import CylinderParameters
-    from pneumatic_case.plant import Plant, PlantParameters
-    from pneumatic_case.scenarios import scenarios as all_scenarios
-    from pneumatic_case.simulation import simulate
+    from pneumatic_case.cylinder.parameters import CylinderParameters
+    from pneumatic_case.bench.plant import Plant, PlantParameters
+    from pneumatic_case.bench.scenarios import scenarios as all_scenarios
+    from pneumatic_case.bench.simulation import simulate
 
     params = CylinderParameters()
     available = all_scenarios()

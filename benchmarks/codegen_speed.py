@@ -21,7 +21,7 @@ batch of trajectory samples by:
   (the hand code is timed that way too);
 * ``hand numpy``: the closed forms (7), (14) and (15) of the reference note
   (with the erratum-corrected plus sign in (15)) written by hand in numpy,
-  with the parameters of :class:`pneumatic_case.parameters.CylinderParameters`.
+  with the parameters of :class:`pneumatic_case.cylinder.parameters.CylinderParameters`.
 
 Only the four outputs common to all are compared; the implementations
 must agree to ``rtol = 1e-9`` (with ``atol = 1e-9 * max |value|`` for the
@@ -66,7 +66,7 @@ RANGES = {
 def case_study_inverse():
     """The inverse model of the brief: (y, pressure_N) imposed, then K for pressure_N."""
     import inversion
-    from pneumatic_case.models import control_model, stiffness_expression
+    from pneumatic_case.cylinder.models import control_model, stiffness_expression
 
     return inversion.invert(control_model(), ["q_P", "q_N"], ["y", "pressure_N"]).with_output(
         "pressure_N", stiffness_expression(), "K")
@@ -106,7 +106,7 @@ def plain_expressions(inv, names, *, distribute=True):
 
 def hand_numpy(params=None):
     """q_P, q_N, P_P, P_N from (7), (14) and (15) (plus sign in (15)), in numpy."""
-    from pneumatic_case.parameters import CylinderParameters
+    from pneumatic_case.cylinder.parameters import CylinderParameters
 
     p = params if params is not None else CylinderParameters()
     S_P, S_N, k, M, b = p.S_P, p.S_N, p.k, p.M, p.b

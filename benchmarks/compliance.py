@@ -2,7 +2,7 @@
 
     PYTHONPATH=. python benchmarks/compliance.py [--duration 3]
 
-Prints :func:`pneumatic_case.compliance.compliance_study` (the nominal plant: stick-slip friction, noise,
+Prints :func:`pneumatic_case.studies.compliance.compliance_study` (the nominal plant: stick-slip friction, noise,
 valve lag and delay) and the wall time.
 """
 
@@ -16,7 +16,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog="compliance", description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=3.0, help="seconds per run (default 3)")
     args = parser.parse_args(argv)
-    from pneumatic_case.compliance import compliance_lines, compliance_study
+    from pneumatic_case.studies.compliance import compliance_lines, compliance_study
 
     start = time.perf_counter()
     rows = compliance_study(duration=args.duration)

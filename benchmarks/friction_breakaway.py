@@ -28,11 +28,11 @@ import argparse
 
 import numpy as np
 
-from pneumatic_case.controller import FlatnessController
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.plant import PlantParameters
-from pneumatic_case.scenarios import figure7, figure8
-from pneumatic_case.simulation import metrics, simulate
+from pneumatic_case.control.controller import FlatnessController
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.bench.plant import PlantParameters
+from pneumatic_case.bench.scenarios import figure7, figure8
+from pneumatic_case.bench.simulation import metrics, simulate
 
 BREAKAWAY_WINDOWS = ((0.5, 0.75), (2.5, 2.75))
 
@@ -86,7 +86,7 @@ def main(argv=None):
 
 def print_sizing(seal):
     """Fastest move and smallest valve of the 32 mm cylinder, with and without the friction margin."""
-    from pneumatic_case.sizing import fastest_move, size_cylinder
+    from pneumatic_case.studies.sizing import fastest_move, size_cylinder
 
     print("sizing, 32 mm bore / 12 mm rod, K_d 2500 N/m:")
     print(f"{'friction levels':16} {'margin':6} {'fastest 12 g/s':>14} {'fastest 5 g/s':>13} {'q_max for 1 s':>13}")

@@ -1,8 +1,8 @@
 """Wall time of a Monte Carlo of closed-loop runs against perturbed plants.
 
-Runs :func:`pneumatic_case.robustness.monte_carlo` as ``python -m
+Runs :func:`pneumatic_case.studies.robustness.monte_carlo` as ``python -m
 pneumatic_case robustness`` does by default: ``--runs`` random plants (every
-factor of :data:`pneumatic_case.robustness.FACTOR_RANGES` drawn at once,
+factor of :data:`pneumatic_case.studies.robustness.FACTOR_RANGES` drawn at once,
 seeded) on the full 5 s figure 8 scenario, one closed-loop run per plant and
 law (default 50 plants x both laws = 100 runs), on a process pool of
 ``--workers`` processes; the wall time includes the pool's start, the
@@ -34,7 +34,7 @@ def benchmark(*, runs=50, laws=("paper", "improved"), workers=2, seed=0, calibra
         process and its finished workers: the work itself, whatever the
         load), ``cpu_s_per_run``, ``all_bounds_met`` (fraction per law).
     """
-    from pneumatic_case.robustness import RobustnessStudy, _failures, monte_carlo
+    from pneumatic_case.studies.robustness import RobustnessStudy, _failures, monte_carlo
 
     def cpu():
         own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)

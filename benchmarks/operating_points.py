@@ -2,7 +2,7 @@
 
 Three models:
 
-* the case study's control model inverted for (y, K) (``pneumatic_case.inversion_study.inverse_model``):
+* the case study's control model inverted for (y, K) (``pneumatic_case.cylinder.inversion_study.inverse_model``):
   flat, so its operating point is the inverse evaluated at rest and its stable
   inverse is the evaluation itself (no zero dynamics);
 * a ladder of 25 RLC cells (50 states, ``benchmarks/ladder.py``) with the
@@ -81,7 +81,7 @@ def _numeric_route(func):
 
 
 def benchmark(repeat=3, samples=2001):
-    from pneumatic_case.inversion_study import inverse_model
+    from pneumatic_case.cylinder.inversion_study import inverse_model
 
     results = {}
     t0 = time.perf_counter()

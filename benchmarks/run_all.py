@@ -21,7 +21,7 @@ bondgraphtools_...py   N = 4 to 32, then doubling within budget  N = 2, 4
 
 It also times, inline, the case study's structural analysis and inversion
 from cold (sympy's cache cleared, the ``lru_cache`` of
-:func:`pneumatic_case.inversion_study.inverse_model` emptied):
+:func:`pneumatic_case.cylinder.inversion_study.inverse_model` emptied):
 ``structural_reports()`` (control and thermal models) and
 ``inverse_model()`` (flow and polynomial servo models), each timed once and
 then run again under :mod:`tracemalloc` for its peak memory.
@@ -171,7 +171,7 @@ def machine_info():
 def _cold():
     from sympy.core.cache import clear_cache
 
-    from pneumatic_case import inversion_study
+    from pneumatic_case.cylinder import inversion_study
 
     inversion_study.inverse_model.cache_clear()
     clear_cache()
@@ -197,7 +197,7 @@ def _timed(func):
 def case_study_timings(out=sys.stdout):
     """Cold timings and peak traced memory of the case study's analysis and inversion."""
     t0 = time.perf_counter()
-    from pneumatic_case import inversion_study
+    from pneumatic_case.cylinder import inversion_study
 
     import_s = time.perf_counter() - t0
     steps = {
@@ -277,7 +277,7 @@ def _section_case_study(data):
     lines += _table(["step", "wall (s)", "CPU (s)", "peak traced memory (MiB)"],
                     [[f"`{r['step']}`", _f(r["wall_s"], 2), _f(r["cpu_s"], 2), _mib(r["peak_traced_bytes"])]
                      for r in data["rows"]])
-    lines += ["", f"Import of `pneumatic_case.inversion_study`: {data['import_s']:.2f} s. Inverse model: "
+    lines += ["", f"Import of `pneumatic_case.cylinder.inversion_study`: {data['import_s']:.2f} s. Inverse model: "
               f"inputs {', '.join(data['inputs'])}, output orders "
               + ", ".join(f"{k} {v}" for k, v in data["orders"].items()) + "."]
     return lines

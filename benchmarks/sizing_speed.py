@@ -7,7 +7,7 @@ Two figures:
   bound), called on one array of moves (``--durations`` move durations x 802
   samples each, the up and down strokes) -- the pressures (7) and the flows
   (14)-(15) of every sample; median over ``--repeat`` calls;
-* ``sweep``: the whole sizing sweep of :func:`pneumatic_case.sizing.sizing_study`
+* ``sweep``: the whole sizing sweep of :func:`pneumatic_case.studies.sizing.sizing_study`
   on the default grid (7 ISO cylinders x 25 valves x 96 durations: the
   inverse, the valve capacities and the model (16) voltages for every valve,
   the frontier), run in this process (``workers=1``), samples per second of
@@ -47,10 +47,10 @@ def benchmark(*, durations=1000, repeat=5):
     """
     import numpy as np
 
-    from pneumatic_case.feasibility import _numeric_parameters
-    from pneumatic_case.inversion_study import inverse_model
-    from pneumatic_case.parameters import CylinderParameters
-    from pneumatic_case.sizing import move_signals, sizing_study
+    from pneumatic_case.studies.feasibility import _numeric_parameters
+    from pneumatic_case.cylinder.inversion_study import inverse_model
+    from pneumatic_case.cylinder.parameters import CylinderParameters
+    from pneumatic_case.studies.sizing import move_signals, sizing_study
 
     t0 = time.perf_counter()
     f = inverse_model().to_numpy(parameters=_numeric_parameters(CylinderParameters()))

@@ -8,7 +8,7 @@ Three figures (median of ``--repeat`` runs, each derivation in a cold sympy cach
 * ``derive_flows``: the same for the mass flows ``q_P``, ``q_N`` (the two-step
   route's first step), for comparison;
 * per-sample evaluation on a fig8 grid of ``--samples`` points: the one-step
-  route (:func:`pneumatic_case.voltage_inversion.one_step_voltages`) against
+  route (:func:`pneumatic_case.cylinder.voltage_inversion.one_step_voltages`) against
   the two-step route (generated flow inverse, then (16) solved for u).
 
     PYTHONPATH=. python benchmarks/voltage_inverse.py [--repeat 3] [--samples 100000] [--json FILE]
@@ -27,7 +27,7 @@ def _derive(servo):
     from sympy.core.cache import clear_cache
 
     import inversion
-    from pneumatic_case.models import control_model, stiffness_expression
+    from pneumatic_case.cylinder.models import control_model, stiffness_expression
 
     clear_cache()
     bg = control_model(servo=servo)
@@ -39,11 +39,11 @@ def _derive(servo):
 
 def benchmark(*, repeat=3, samples=100_000):
     """Measure both derivations and both evaluation routes; return a dict of figures."""
-    from pneumatic_case.feasibility import feasibility
-    from pneumatic_case.parameters import CylinderParameters
-    from pneumatic_case.scenarios import figure8
-    from pneumatic_case.servovalve import fit_polynomial_model
-    from pneumatic_case.voltage_inversion import one_step_voltages
+    from pneumatic_case.studies.feasibility import feasibility
+    from pneumatic_case.cylinder.parameters import CylinderParameters
+    from pneumatic_case.bench.scenarios import figure8
+    from pneumatic_case.bench.servovalve import fit_polynomial_model
+    from pneumatic_case.cylinder.voltage_inversion import one_step_voltages
 
     result = {}
     for servo, key in (("valve", "derive_voltages_s"), ("flow", "derive_flows_s")):

@@ -39,7 +39,7 @@ def inverse_mass_flows(*, friction: bool = False) -> dict[str, sympy.Expr]:
     >>> inverse_mass_flows(friction=True)["q_P"].has(sympy.Symbol("F_s"))
     True
     """
-    from .inversion_study import inverse_model
+    from .cylinder.inversion_study import inverse_model
 
     inv = inverse_model(friction="smooth" if friction else None)
     return {"q_P": inv.inputs["q_P"], "q_N": inv.inputs["q_N"]}

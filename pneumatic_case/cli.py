@@ -13,7 +13,7 @@ simulations); the results go to standard output:
    against the hand-derived (14)-(15) (with the erratum of the paper's (15));
 3. the fit of the servovalve model (16);
 4. the feasibility of both scenarios (required pressures, flows, voltages);
-5. the plant (:class:`~pneumatic_case.plant.PlantParameters`: Karnopp
+5. the plant (:class:`~pneumatic_case.bench.plant.PlantParameters`: Karnopp
    stick-slip friction, sensor noise and quantisation, valve dynamics and
    delay), built once, and every assumed value the closed loop uses: the
    gains of both laws and the rule that chose them, the plant's
@@ -63,7 +63,7 @@ __all__ = ["main", "build_parser", "hand_derivation_check", "thermal_comparison"
 _STATUS_OK = 0
 _STATUS_ERROR = 2
 
-#: Keys of :func:`pneumatic_case.simulation.metrics` written to the JSON file.
+#: Keys of :func:`pneumatic_case.bench.simulation.metrics` written to the JSON file.
 METRIC_KEYS = ("max_position_error_m", "steady_position_error_m", "max_stiffness_error_N_per_m",
                "steady_stiffness_error_N_per_m", "pressure_range_bar", "input_range_V")
 
@@ -140,7 +140,7 @@ class _Progress:
 
 
 def _numeric(params):
-    from .models import CONTROL_PARAMETERS
+    from .cylinder.models import CONTROL_PARAMETERS
 
     return params.numeric(CONTROL_PARAMETERS)
 
@@ -150,7 +150,7 @@ def hand_derivation_check(params, *, n_points=8, seed=0):
 
     Both are evaluated at *n_points* random points ``(y, y', y'', y''', K, K')``
     with the numeric parameters of *params*; so is ``q_P`` as printed in the
-    paper (:func:`pneumatic_case.reference_model.printed_q_P_paper`).
+    paper (:func:`pneumatic_case.cylinder.reference_model.printed_q_P_paper`).
 
     Parameters
     ----------
@@ -167,15 +167,15 @@ def hand_derivation_check(params, *, n_points=8, seed=0):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
     >>> check = hand_derivation_check(CylinderParameters(), n_points=3)
     >>> max(check["max_rel_diff"].values()) < 1e-9, check["printed_max_rel_diff"] > 1e-3
     (True, True)
     """
     import sympy
 
-    from .inversion_study import inverse_model
-    from .reference_model import hand_mass_flows, printed_q_P_paper, reference_signals
+    from .cylinder.inversion_study import inverse_model
+    from .cylinder.reference_model import hand_mass_flows, printed_q_P_paper, reference_signals
 
     t, y_f, K_f = reference_signals()
     names = ("y", "y_d1", "y_d2", "y_d3", "K", "K_d1")
@@ -308,7 +308,7 @@ def results_table(metrics_by_scenario, *, criteria=PAPER_OUTCOME):
     Parameters
     ----------
     metrics_by_scenario : mapping of str to dict
-        Column name (scenario, law) to :func:`pneumatic_case.simulation.metrics`.
+        Column name (scenario, law) to :func:`pneumatic_case.bench.simulation.metrics`.
     criteria : sequence, optional
         Rows ``(metric key, label, kind, bound, scale, unit)``, kind one of
         ``"<"``, ``"<="``, ``"within"`` (inclusive range) and ``"inside"``
@@ -369,11 +369,11 @@ def first_release_plant(params):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
     >>> first_release_plant(CylinderParameters()).friction_model
     'tanh'
     """
-    from .plant import PlantParameters
+    from .bench.plant import PlantParameters
 
     return PlantParameters(cylinder=params, friction_model="tanh", position_noise_std=0.0, pressure_noise_std=0.0,
                            valve_delay=0.0)
@@ -395,14 +395,14 @@ def assumption_lines(params, plant_params):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.plant import PlantParameters
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.bench.plant import PlantParameters
     >>> lines = assumption_lines(CylinderParameters(), PlantParameters())
     >>> any("lambda_K = 150" in line for line in lines)
     True
     """
-    from .controller import improved_gains, paper_gains
-    from .simulation import INITIAL_OFFSET
+    from .control.controller import improved_gains, paper_gains
+    from .bench.simulation import INITIAL_OFFSET
 
     p = params
     paper = paper_gains(p)
@@ -462,7 +462,7 @@ def explanation_runs(scenarios, params, *, scenario="fig8", duration=None):
     list of (str, float, dict)
         ``(variant label, lambda_K, metrics)`` for :data:`EXPLANATION_VARIANTS`.
     """
-    from .simulation import metrics, simulate
+    from .bench.simulation import metrics, simulate
 
     sc = scenarios[scenario]
     base = first_release_plant(params)
@@ -589,7 +589,7 @@ def build_parser():
         epilog=f"commands:\n{commands}\n\n" + textwrap.fill(
             "Each command has its own --help ("
             + ", ".join(f"'{prog} {name} --help'" for name in COMMAND_HELP) + "); 'python -m "
-            "pneumatic_case.c_controller' writes the controller as C.", 79),
+            "pneumatic_case.control.c_controller' writes the controller as C.", 79),
     )
     parser.add_argument("--out", default="out", metavar="DIR",
                         help="directory for the figures (default: out/, created if needed)")
@@ -601,7 +601,7 @@ def build_parser():
 
 
 def _scenarios(quick):
-    from .scenarios import figure7, figure8
+    from .bench.scenarios import figure7, figure8
 
     out = {}
     for scenario in (figure7(), figure8()):
@@ -613,13 +613,13 @@ def _scenarios(quick):
 
 
 def _run(args, out, err):
-    from .feasibility import feasibility
+    from .studies.feasibility import feasibility
     from .figures import write_figures
-    from .inversion_study import inverse_model, structural_reports
-    from .parameters import CylinderParameters
-    from .plant import PlantParameters
-    from .servovalve import fit_polynomial_model
-    from .simulation import metrics, plant_for, simulate
+    from .cylinder.inversion_study import inverse_model, structural_reports
+    from .cylinder.parameters import CylinderParameters
+    from .bench.plant import PlantParameters
+    from .bench.servovalve import fit_polynomial_model
+    from .bench.simulation import metrics, plant_for, simulate
 
     from .figures import figure_files
 
@@ -689,7 +689,7 @@ def _run(args, out, err):
         emit(str(res))
 
     progress.stage("inversion to the valve voltages in one step")
-    from .voltage_inversion import compare_routes, voltage_report
+    from .cylinder.voltage_inversion import compare_routes, voltage_report
 
     t0 = time.perf_counter()
     voltage_structure = voltage_report()
@@ -707,7 +707,7 @@ def _run(args, out, err):
     emit(f"  (structure, Lie degrees with the voltages as inputs: {voltage_time:.2f} s)")
 
     progress.stage("the plants and the controllers: every assumed value, the drawn plant")
-    from .robustness import HEADLINE_SEED, draw_lines, draw_plant, measured_valve_model, perturbed_plant
+    from .studies.robustness import HEADLINE_SEED, draw_lines, draw_plant, measured_valve_model, perturbed_plant
 
     t0 = time.perf_counter()
     plant_params = PlantParameters(cylinder=params)
@@ -722,13 +722,13 @@ def _run(args, out, err):
     for line in assumption_lines(params, plant_params):
         emit(line)
     emit(_wrap(f"The headline plant ('drawn') departs from the nominal one by a draw (seed {HEADLINE_SEED}) from "
-               "the stated tolerances (pneumatic_case.robustness.FACTOR_RANGES, ERROR_RANGES: the Monte Carlo's); "
+               "the stated tolerances (pneumatic_case.studies.robustness.FACTOR_RANGES, ERROR_RANGES: the Monte Carlo's); "
                "the controller keeps the nominal model except what the bench's calibration identifies "
-               "(pneumatic_case.calibration: sensor offsets and gains, position zero, dead volumes) and its valve "
+               "(pneumatic_case.bench.calibration: sensor offsets and gains, position zero, dead volumes) and its valve "
                "model, fitted to bench flow measurements (1 % + 0.02 g/s noise) of the plant's valve:"))
     for line in draw_lines(draw):
         emit("    " + line)
-    from .calibration import calibrate
+    from .bench.calibration import calibrate
 
     identified = calibrate(drawn_params, seed=0, params=params)
     emit(_wrap("Identified on the drawn plant (true in brackets): pressure offsets " + ", ".join(
@@ -741,7 +741,7 @@ def _run(args, out, err):
             identified.dead_volumes, drawn_params.cylinder.dead_volumes))))
 
     progress.stage("simulations (nominal and drawn plants: improved law, the paper's law; open loop)")
-    from .calibration import deployed_controller
+    from .bench.calibration import deployed_controller
 
     # (plant, calibrated): the deployed controller is built from the bench's calibration of its plant
     setups = {"nominal": ("nominal", True), "drawn": ("drawn", True), "drawn, uncalibrated": ("drawn", False)}
@@ -813,11 +813,11 @@ def _run(args, out, err):
                    f"as MR): max |u difference| {du:.1e} V against the two-step route; max |e_y| "
                    f"{1e3 * mb['max_position_error_m']:.2f} mm, max |e_K| {mb['max_stiffness_error_N_per_m']:.1f} N/m"))
 
-    from .tolerances import tolerance_lines
+    from .studies.tolerances import tolerance_lines
 
     heading("6b. Tolerances: how precisely each error must be known for the stiffness bounds")
     emit(_wrap("At rest the improved law puts its estimates on the set-points; an error alone then leaves this "
-               "steady stiffness error (pneumatic_case.tolerances, exact at the holds y = +-0.15 m, K_d 2000 / "
+               "steady stiffness error (pneumatic_case.studies.tolerances, exact at the holds y = +-0.15 m, K_d 2000 / "
                "2500 N/m, worst). Columns: the error that spends the 2 N/m (steady) or the 45 N/m (max) bound "
                "alone; the stated raw tolerance and the stiffness error it leaves; the residue after the bench's "
                "calibration and its stiffness error."))

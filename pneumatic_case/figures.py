@@ -29,9 +29,9 @@ import numpy as np
 
 from bondgraph.files import write_atomic
 
-from .feasibility import plot_feasibility
-from .parameters import CylinderParameters
-from .servovalve import fit_polynomial_model, net_mass_flow
+from .studies.feasibility import plot_feasibility
+from .cylinder.parameters import CylinderParameters
+from .bench.servovalve import fit_polynomial_model, net_mass_flow
 
 __all__ = [
     "PAPER_BOUNDS",

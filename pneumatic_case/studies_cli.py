@@ -7,14 +7,14 @@
     ... [--executor process|dask] [--scheduler ADDRESS]
 
 ``sizing`` sweeps the ISO cylinders, the valve capacity and the move
-duration through the inverse model alone (:mod:`pneumatic_case.sizing`),
+duration through the inverse model alone (:mod:`pneumatic_case.studies.sizing`),
 checks points of the frontier by closed-loop simulation and writes
 ``sizing.png``.  ``robustness`` runs the one-at-a-time and Monte Carlo
-studies (:mod:`pneumatic_case.robustness`) and writes
+studies (:mod:`pneumatic_case.studies.robustness`) and writes
 ``robustness_one_at_a_time.png`` and ``robustness_monte_carlo.png``.  The
 tasks run on a process pool of ``--workers`` processes (default: one per
 core); from Python, pass any ``concurrent.futures.Executor`` instead, a Dask
-client's ``get_executor()`` included (:mod:`pneumatic_case.sweeps`).
+client's ``get_executor()`` included (:mod:`bondgraph.sweeps`).
 ``--quick`` runs a reduced study (for tests).  Results go to standard
 output, progress to standard error.
 
@@ -149,9 +149,9 @@ def _sizing(args, out, err):
     import numpy as np
 
     from .figures import save_figure
-    from .sizing import DEFAULT_CAPACITIES, DEFAULT_DURATIONS, ISO_CYLINDERS, check_frontier, sizing_study
-    from .study_figures import sizing_figure
-    from .sweeps import sweep_executor
+    from .studies.sizing import DEFAULT_CAPACITIES, DEFAULT_DURATIONS, ISO_CYLINDERS, check_frontier, sizing_study
+    from .studies.study_figures import sizing_figure
+    from bondgraph.sweeps import sweep_executor
 
     start = time.perf_counter()
     durations = DEFAULT_DURATIONS if not args.quick else tuple(np.round(np.geomspace(0.2, 4.0, 24), 4))
@@ -206,9 +206,9 @@ def _sizing(args, out, err):
 
 def _robustness(args, out, err):
     from .figures import save_figure
-    from .robustness import FACTOR_RANGES, LAWS, check_study_arguments, robustness_study
-    from .study_figures import monte_carlo_figure, robustness_figure
-    from .sweeps import sweep_executor
+    from .studies.robustness import FACTOR_RANGES, LAWS, check_study_arguments, robustness_study
+    from .studies.study_figures import monte_carlo_figure, robustness_figure
+    from bondgraph.sweeps import sweep_executor
 
     start = time.perf_counter()
     runs = args.runs if args.runs is not None else (5 if args.quick else 50)

@@ -44,21 +44,21 @@ def _no_work(*args, **kwargs):
 @pytest.fixture
 def no_work(monkeypatch):
     """The sweeps never start: a refusal must come before them."""
-    import pneumatic_case.robustness as robustness
-    import pneumatic_case.sizing as sizing
+    import pneumatic_case.studies.robustness as robustness
+    import pneumatic_case.studies.sizing as sizing
 
     monkeypatch.setattr(robustness, "run_sweep", _no_work)
     monkeypatch.setattr(sizing, "run_sweep", _no_work)
 
 
 def _figure7():
-    from pneumatic_case.scenarios import figure7
+    from pneumatic_case.bench.scenarios import figure7
 
     return figure7()
 
 
 def _simulate(**options):
-    from pneumatic_case.simulation import simulate
+    from pneumatic_case.bench.simulation import simulate
 
     return lambda m: simulate(options.pop("scenario", None) or _figure7(), **{"duration": 0.01, **options})
 
@@ -72,21 +72,21 @@ def _lazy(module, name):
     return get
 
 
-sizing_study = _lazy("pneumatic_case.sizing", "sizing_study")
-size_cylinder = _lazy("pneumatic_case.sizing", "size_cylinder")
-move_signals = _lazy("pneumatic_case.sizing", "move_signals")
-run_sweep = _lazy("pneumatic_case.sweeps", "run_sweep")
-robustness_study = _lazy("pneumatic_case.robustness", "robustness_study")
-monte_carlo = _lazy("pneumatic_case.robustness", "monte_carlo")
-one_at_a_time = _lazy("pneumatic_case.robustness", "one_at_a_time")
+sizing_study = _lazy("pneumatic_case.studies.sizing", "sizing_study")
+size_cylinder = _lazy("pneumatic_case.studies.sizing", "size_cylinder")
+move_signals = _lazy("pneumatic_case.studies.sizing", "move_signals")
+run_sweep = _lazy("bondgraph.sweeps", "run_sweep")
+robustness_study = _lazy("pneumatic_case.studies.robustness", "robustness_study")
+monte_carlo = _lazy("pneumatic_case.studies.robustness", "monte_carlo")
+one_at_a_time = _lazy("pneumatic_case.studies.robustness", "one_at_a_time")
 save_figure = _lazy("pneumatic_case.figures", "save_figure")
 write_figures = _lazy("pneumatic_case.figures", "write_figures")
-feasibility = _lazy("pneumatic_case.feasibility", "feasibility")
-FlatnessController = _lazy("pneumatic_case.controller", "FlatnessController")
+feasibility = _lazy("pneumatic_case.studies.feasibility", "feasibility")
+FlatnessController = _lazy("pneumatic_case.control.controller", "FlatnessController")
 
 
 def _sweep_executor(**options):
-    from pneumatic_case.sweeps import sweep_executor
+    from bondgraph.sweeps import sweep_executor
 
     with sweep_executor(**options):
         pass
@@ -222,7 +222,7 @@ def _studies(*argv):
 
 
 def _c_controller(*argv):
-    from pneumatic_case import c_controller
+    from pneumatic_case.control import c_controller
 
     return c_controller.main(list(argv))
 
@@ -261,10 +261,10 @@ CLI_ROWS = [
 @pytest.mark.parametrize("label, run, fragments", CLI_ROWS, ids=[row[0] for row in CLI_ROWS])
 def test_command_lines_refuse_on_one_line_before_any_work(label, run, fragments, tmp_path, capsys, monkeypatch):
     import inversion.inverse
-    import pneumatic_case.c_controller as cc
-    import pneumatic_case.robustness as robustness
-    import pneumatic_case.sizing as sizing
-    import pneumatic_case.sweeps as sweeps
+    import pneumatic_case.control.c_controller as cc
+    import pneumatic_case.studies.robustness as robustness
+    import pneumatic_case.studies.sizing as sizing
+    import bondgraph.sweeps as sweeps
 
     for module, name in [(sweeps, "sweep_executor"), (sizing, "sizing_study"), (robustness, "robustness_study"),
                          (cc, "compare"), (inversion.inverse, "invert")]:

@@ -540,7 +540,7 @@ def test_case_study_checks_its_outputs_before_the_run(tmp_path, monkeypatch, cap
     def no_run(*args, **kwargs):
         raise AssertionError("the case study started before its outputs were checked")
 
-    import pneumatic_case.inversion_study as study
+    import pneumatic_case.cylinder.inversion_study as study
 
     monkeypatch.setattr(study, "structural_reports", no_run)
     monkeypatch.setattr(study, "inverse_model", no_run)

@@ -880,8 +880,8 @@ def test_quadratic_damper_round_trip():
 
 
 def test_case_study_control_model_round_trip():
-    from pneumatic_case.inversion_study import inverse_model
-    from pneumatic_case.models import control_model, stiffness_expression
+    from pneumatic_case.cylinder.inversion_study import inverse_model
+    from pneumatic_case.cylinder.models import control_model, stiffness_expression
 
     bg = control_model()
     eqs = state_equations(bg)

@@ -20,7 +20,7 @@ import sympy
 from bondgraph.exceptions import BondGraphError, CodegenError, TrajectoryError
 from inversion.codegen import NonFiniteResult, compile_function
 from inversion.trajectories import constant, piecewise, polynomial_segment, rest_to_rest
-from pneumatic_case.inversion_study import inverse_model
+from pneumatic_case.cylinder.inversion_study import inverse_model
 
 #: Binary-exact parameters: V_P = 0.125 + 0.5 (0.25 + y) is zero at y = -0.5.
 EXACT = {"S_P": 0.5, "V_Pd": 0.125, "l": 0.5, "S_N": 0.25, "V_Nd": 0.0625}

@@ -283,7 +283,7 @@ def _studies(command):
 
 
 def _c_controller(argv):
-    from pneumatic_case import c_controller
+    from pneumatic_case.control import c_controller
 
     return c_controller.main(["--duration", "0.01", *argv])
 
@@ -302,11 +302,11 @@ def _run_all(argv):
 
 
 def _stop_work(monkeypatch):
-    import pneumatic_case.c_controller as cc
-    import pneumatic_case.inversion_study as study
-    import pneumatic_case.robustness as robustness
-    import pneumatic_case.sizing as sizing
-    import pneumatic_case.sweeps as sweeps
+    import pneumatic_case.control.c_controller as cc
+    import pneumatic_case.cylinder.inversion_study as study
+    import pneumatic_case.studies.robustness as robustness
+    import pneumatic_case.studies.sizing as sizing
+    import bondgraph.sweeps as sweeps
 
     for module, name in [(study, "structural_reports"), (study, "inverse_model"), (sizing, "sizing_study"),
                          (robustness, "robustness_study"), (sweeps, "sweep_executor"), (cc, "compare")]:
@@ -320,7 +320,7 @@ COMMANDS = {
     "python -m pneumatic_case sizing": (_studies("sizing"), [("--out", "sizing.png"), ("--json", "sizing.json")]),
     "python -m pneumatic_case robustness": (_studies("robustness"), [("--out", "robustness_monte_carlo.png"),
                                                                      ("--json", "robustness.json")]),
-    "python -m pneumatic_case.c_controller": (_c_controller, [("--out", "pneumatic_controller.c"),
+    "python -m pneumatic_case.control.c_controller": (_c_controller, [("--out", "pneumatic_controller.c"),
                                                               ("--out", "pneumatic_controller.h")]),
     "benchmarks/run_all.py": (_run_all, [("--out", "RESULTS.md"), ("--json", "all.json")]),
 }
@@ -346,7 +346,7 @@ def test_every_command_checks_every_output_before_any_work(command, option, name
     hazard.check_left_alone(target, elsewhere / "outside.txt")
 
 
-@pytest.mark.parametrize("command", [c for c in COMMANDS if c != "python -m pneumatic_case.c_controller"])
+@pytest.mark.parametrize("command", [c for c in COMMANDS if c != "python -m pneumatic_case.control.c_controller"])
 def test_two_outputs_of_one_command_cannot_be_one_file(command, folders, capsys, monkeypatch):
     out, _, _ = folders
     main, outputs = COMMANDS[command]
@@ -362,9 +362,9 @@ def test_two_outputs_of_one_command_cannot_be_one_file(command, folders, capsys,
 
 def test_c_controller_replaces_a_planted_link_instead_of_following_it(folders, capsys, monkeypatch):
     """The command's final write (its module, generated for real) through a planted link."""
-    import pneumatic_case.c_controller as cc
-    from pneumatic_case.controller import FlatnessController
-    from pneumatic_case.scenarios import figure7
+    import pneumatic_case.control.c_controller as cc
+    from pneumatic_case.control.controller import FlatnessController
+    from pneumatic_case.bench.scenarios import figure7
 
     out, elsewhere, _ = folders
     exported = cc.controller_to_c(FlatnessController(figure7(), law="paper"))

@@ -168,7 +168,7 @@ def test_analyze_without_lie_and_inverse():
 
 @pytest.fixture(scope="module")
 def cylinder_report():
-    from pneumatic_case.models import control_model, stiffness_expression
+    from pneumatic_case.cylinder.models import control_model, stiffness_expression
 
     return analyze(control_model(), inputs=["q_P", "q_N"], outputs=["y", "K"],
                    expression_outputs={"K": stiffness_expression()})

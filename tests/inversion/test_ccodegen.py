@@ -233,7 +233,7 @@ def test_round_trip_through_the_compiled_forward_model(name, c_build):
 
 
 def test_case_study_inverse(c_build):
-    from pneumatic_case.inversion_study import inverse_model
+    from pneumatic_case.cylinder.inversion_study import inverse_model
 
     inverse = inverse_model()
     compiled = c_build(inverse_to_c(inverse)).function("inverse")

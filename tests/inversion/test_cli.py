@@ -56,7 +56,7 @@ def import_file(path, module_name):
 def cylinder_file(tmp_path_factory):
     """The case-study control model written as a model file."""
     from bondgraph.io import save
-    from pneumatic_case.models import control_model
+    from pneumatic_case.cylinder.models import control_model
 
     path = tmp_path_factory.mktemp("models") / "cylinder.toml"
     save(control_model(), path)
@@ -144,7 +144,7 @@ def test_codegen_to_standard_output(capsys):
 
 
 def test_codegen_with_output_and_parameters(capsys, tmp_path, cylinder_file):
-    from pneumatic_case.models import control_model, stiffness_expression
+    from pneumatic_case.cylinder.models import control_model, stiffness_expression
 
     target = tmp_path / "cylinder_inverse.py"
     status, out, err = run(capsys, "codegen", cylinder_file, "--inputs", "q_P,q_N",

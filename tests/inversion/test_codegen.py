@@ -257,7 +257,7 @@ def test_inverse_source_module_needs_only_numpy(tmp_path, tank_inverse):
 
 
 def test_inverse_source_module_gives_the_numbers_of_to_numpy(tmp_path):
-    from pneumatic_case.models import control_model, stiffness_expression
+    from pneumatic_case.cylinder.models import control_model, stiffness_expression
 
     inv = invert(control_model(), ["q_P", "q_N"], ["y", "pressure_N"]).with_output(
         "pressure_N", stiffness_expression(), "K")

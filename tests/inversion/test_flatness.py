@@ -132,7 +132,7 @@ def test_linearising_law_needs_affine_inputs():
 
 @pytest.fixture(scope="module")
 def cylinder():
-    from pneumatic_case.models import control_model, stiffness_expression
+    from pneumatic_case.cylinder.models import control_model, stiffness_expression
 
     bg = control_model()
     eqs = state_equations(bg)
@@ -150,7 +150,7 @@ def test_cylinder_outputs_are_flat(cylinder):
 
 
 def test_cylinder_linearising_law_matches_the_inverse_numerically(cylinder):
-    from pneumatic_case.models import stiffness_expression
+    from pneumatic_case.cylinder.models import stiffness_expression
 
     bg, eqs, lie = cylinder
     law = linearising_law(lie, new_inputs=sympy.symbols("j dK"))

@@ -223,8 +223,8 @@ def test_point_to_point_and_rest_to_rest_share_their_endpoints(exported, runs, k
 
 @pytest.fixture(scope="module")
 def cylinder():
-    from pneumatic_case.inversion_study import inverse_model
-    from pneumatic_case.models import stiffness_expression
+    from pneumatic_case.cylinder.inversion_study import inverse_model
+    from pneumatic_case.cylinder.models import stiffness_expression
 
     inverse = inverse_model()  # outputs y and the stiffness K, set by with_output
     fs = to_flatsys(inverse, output_expressions={"K": stiffness_expression()})

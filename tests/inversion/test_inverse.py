@@ -301,7 +301,7 @@ def test_evaluate_zero_dynamics_start_from_z0():
 
 @pytest.fixture(scope="module")
 def cylinder_inverse():
-    from pneumatic_case.models import control_model, stiffness_expression
+    from pneumatic_case.cylinder.models import control_model, stiffness_expression
 
     bg = control_model()
     inv = invert(bg, ["q_P", "q_N"], ["y", "pressure_N"]).with_output(
@@ -320,7 +320,7 @@ def test_cylinder_round_trip(cylinder_inverse):
     bg, inv = cylinder_inverse
     trajectories = {"y": rest_to_rest(0.1, 0.6, -0.1, 0.1, smoothness=3),
                     "K": rest_to_rest(0.2, 0.7, 2500.0, 4000.0, smoothness=2)}
-    from pneumatic_case.models import stiffness_expression
+    from pneumatic_case.cylinder.models import stiffness_expression
 
     error, _, us = round_trip(bg, inv, trajectories, 0.8, samples=161,
                               expression_outputs={"K": stiffness_expression()})
@@ -329,7 +329,7 @@ def test_cylinder_round_trip(cylinder_inverse):
 
 
 def test_cylinder_pressures_match_the_hand_derivation(cylinder_inverse):
-    from pneumatic_case.reference_model import hand_mass_flows, hand_pressures
+    from pneumatic_case.cylinder.reference_model import hand_mass_flows, hand_pressures
 
     _, inv = cylinder_inverse
     y, K = inv.output_functions["y"], inv.output_functions["K"]
@@ -419,7 +419,7 @@ def test_check_limits_low_bound_and_nothing_to_report():
 
 
 def test_cylinder_pressures_leave_the_supply_range_on_a_fast_move(cylinder_inverse):
-    from pneumatic_case.parameters import CylinderParameters
+    from pneumatic_case.cylinder.parameters import CylinderParameters
 
     _, inv = cylinder_inverse
     p = CylinderParameters()

@@ -111,7 +111,7 @@ def test_cross_pairs_of_two_by_two_cross_both_carts():
 
 
 def test_shortest_path_order_through_an_expression_output():
-    from pneumatic_case.models import control_model, stiffness_expression
+    from pneumatic_case.cylinder.models import control_model, stiffness_expression
 
     cg = CausalGraph(control_model(), expression_outputs={"K": stiffness_expression()})
     assert cg.shortest_path("q_P", "y").order == 3
@@ -123,7 +123,7 @@ def test_shortest_path_order_through_an_expression_output():
 
 
 def test_pneumatic_path_orders_equal_lie_relative_degrees():
-    from pneumatic_case.models import control_model, stiffness_expression
+    from pneumatic_case.cylinder.models import control_model, stiffness_expression
 
     eqs = state_equations(control_model())
     us = sympy.symbols("q_P q_N")

@@ -1,12 +1,12 @@
 """The control model assembled from library parts is today's hand-built one.
 
-(a) Its state equations equal those of :func:`pneumatic_case.models.control_model`
+(a) Its state equations equal those of :func:`pneumatic_case.cylinder.models.control_model`
 exactly (sympy identity), once its flat state names are mapped onto today's:
 the mapping is read off the models (a state shown by a detector both models
 have, and otherwise the one storage of each element kind), not written by hand.
 (b) Its inverse for the outputs (y, K) equals today's inverse and the
 hand-derived pressures (7) and mass flows (14)-(15) of
-:mod:`pneumatic_case.reference_model` at random points.
+:mod:`pneumatic_case.cylinder.reference_model` at random points.
 """
 
 import numpy as np
@@ -18,10 +18,10 @@ import inversion
 from bondgraph import state_equations
 from bondgraph.components import path_of
 from bondgraph.io import load, save
-from pneumatic_case.assembly import CYLINDER, control_model_from_parts
-from pneumatic_case.inversion_study import inverse_model
-from pneumatic_case.models import CONTROL_PARAMETERS, control_model, stiffness_expression
-from pneumatic_case.reference_model import hand_mass_flows, hand_pressures, reference_signals
+from pneumatic_case.cylinder.assembly import CYLINDER, control_model_from_parts
+from pneumatic_case.cylinder.inversion_study import inverse_model
+from pneumatic_case.cylinder.models import CONTROL_PARAMETERS, control_model, stiffness_expression
+from pneumatic_case.cylinder.reference_model import hand_mass_flows, hand_pressures, reference_signals
 
 
 def storage_kinds(bg, eqs):

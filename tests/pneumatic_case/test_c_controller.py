@@ -8,11 +8,11 @@ import pytest
 
 from bondgraph.exceptions import CodegenError, ModelError
 from inversion.codegen import NonFiniteResult
-from pneumatic_case.c_controller import CompiledController, controller_to_c, main
-from pneumatic_case.controller import FlatnessController
-from pneumatic_case.scenarios import figure7
-from pneumatic_case.inversion_study import inverse_model
-from pneumatic_case.simulation import metrics, simulate
+from pneumatic_case.control.c_controller import CompiledController, controller_to_c, main
+from pneumatic_case.control.controller import FlatnessController
+from pneumatic_case.bench.scenarios import figure7
+from pneumatic_case.cylinder.inversion_study import inverse_model
+from pneumatic_case.bench.simulation import metrics, simulate
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None,
                                 reason="no C compiler 'cc' on the PATH: the generated C cannot be built")
@@ -78,8 +78,8 @@ def test_compiled_law_equals_the_symbolic_law(scenario, build_dir):
     import mpmath
     import sympy
 
-    from pneumatic_case.c_controller import _law_expressions
-    from pneumatic_case.controller import W_K, W_Y
+    from pneumatic_case.control.c_controller import _law_expressions
+    from pneumatic_case.control.controller import W_K, W_Y
 
     ctrl = CompiledController(scenario, law="paper", directory=build_dir)
     g, p, valve = ctrl.gains, ctrl.params, ctrl.python_controller.valve

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from bondgraph.exceptions import ModelError
-from pneumatic_case.calibration import (
+from pneumatic_case.bench.calibration import (
     BenchReferences,
     CalibratedController,
     Calibration,
@@ -18,9 +18,9 @@ from pneumatic_case.calibration import (
     measured_valve_model,
     pressure_sensor_log,
 )
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.plant import PlantParameters
-from pneumatic_case.servovalve import net_mass_flow
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.bench.plant import PlantParameters
+from pneumatic_case.bench.servovalve import net_mass_flow
 
 NOMINAL = CylinderParameters()
 #: A bench with every error at the edge of its tolerance and dead volumes 20 % / 15 % off the data sheet.
@@ -94,7 +94,7 @@ def test_calibrate_and_the_deployed_controller():
     assert cal.dead_volumes == pytest.approx((1.8e-5, 1.275e-5), rel=5e-3)
     params = cal.controller_parameters(NOMINAL)
     assert (params.V_Pd, params.V_Nd) == cal.dead_volumes and params.M == NOMINAL.M
-    from pneumatic_case.scenarios import figure7
+    from pneumatic_case.bench.scenarios import figure7
 
     ctrl, again = deployed_controller(figure7(), "improved", BENCH, 4)
     assert isinstance(ctrl, CalibratedController) and again == cal

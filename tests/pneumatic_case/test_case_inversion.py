@@ -7,12 +7,12 @@ import sympy
 import pneumatic_case
 from bondgraph import state_equations
 from inversion import lie_derivative
-from pneumatic_case.controller import W_K, W_Y, control_analysis, flatness_law
-from pneumatic_case.inversion_study import inverse_model, structural_reports
-from pneumatic_case.models import control_model, stiffness_expression, thermal_model
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.plant import Plant, friction_expression, orifice_flow_expression
-from pneumatic_case.reference_model import (
+from pneumatic_case.control.controller import W_K, W_Y, control_analysis, flatness_law
+from pneumatic_case.cylinder.inversion_study import inverse_model, structural_reports
+from pneumatic_case.cylinder.models import control_model, stiffness_expression, thermal_model
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.bench.plant import Plant, friction_expression, orifice_flow_expression
+from pneumatic_case.cylinder.reference_model import (
     control_model_rhs,
     hand_mass_flows,
     hand_pressures,
@@ -20,8 +20,8 @@ from pneumatic_case.reference_model import (
     reference_signals,
     thermal_plant_rhs,
 )
-from pneumatic_case.friction import stribeck_friction
-from pneumatic_case.servovalve import orifice_mass_flow, static_flows
+from pneumatic_case.bench.friction import stribeck_friction
+from pneumatic_case.bench.servovalve import orifice_mass_flow, static_flows
 
 PARAMETER_NAMES = {"S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M", "b", "F_ext"}
 

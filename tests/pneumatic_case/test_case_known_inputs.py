@@ -12,8 +12,8 @@ import sympy
 
 import inversion
 from bondgraph.elements import t
-from pneumatic_case.models import control_model, stiffness_expression, thermal_model
-from pneumatic_case.parameters import CylinderParameters
+from pneumatic_case.cylinder.models import control_model, stiffness_expression, thermal_model
+from pneumatic_case.cylinder.parameters import CylinderParameters
 
 
 def case_inverse(servo, known_inputs=()):

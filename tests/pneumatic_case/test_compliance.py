@@ -3,9 +3,9 @@
 import pytest
 
 from bondgraph.exceptions import ModelError
-from pneumatic_case.compliance import ComplianceController, compliance_lines, force_step_run
-from pneumatic_case.controller import FlatnessController
-from pneumatic_case.compliance import rest_scenario
+from pneumatic_case.studies.compliance import ComplianceController, compliance_lines, force_step_run
+from pneumatic_case.control.controller import FlatnessController
+from pneumatic_case.studies.compliance import rest_scenario
 
 RUN = {"duration": 2.2, "step_time": 0.8}
 

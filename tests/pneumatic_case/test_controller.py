@@ -6,10 +6,10 @@ import sympy
 
 from bondgraph.exceptions import ModelError
 from inversion.trajectories import constant
-from pneumatic_case.controller import LAWS, FlatnessController, improved_gains, paper_gains
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.scenarios import Scenario
-from pneumatic_case.simulation import initial_pressures
+from pneumatic_case.control.controller import LAWS, FlatnessController, improved_gains, paper_gains
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.bench.scenarios import Scenario
+from pneumatic_case.bench.simulation import initial_pressures
 
 PARAMS = CylinderParameters()
 HOLD = Scenario("hold", 1.0, constant(-0.15), constant(2500.0), "rest")

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from bondgraph.exceptions import ModelError
-from pneumatic_case.controller import FlatnessController
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.scenarios import figure7, figure8
-from pneumatic_case.simulation import simulate
+from pneumatic_case.control.controller import FlatnessController
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.bench.scenarios import figure7, figure8
+from pneumatic_case.bench.simulation import simulate
 
 
 @pytest.mark.parametrize("scenario", [figure7(), figure8()], ids=["fig7", "fig8"])

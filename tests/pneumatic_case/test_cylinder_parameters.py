@@ -1,4 +1,4 @@
-"""Tests of pneumatic_case.parameters."""
+"""Tests of pneumatic_case.cylinder.parameters."""
 
 import dataclasses
 import math
@@ -8,7 +8,7 @@ import pytest
 import sympy
 
 from bondgraph.exceptions import ModelError, ValidationError
-from pneumatic_case.parameters import SYMBOL_NAMES, CylinderParameters
+from pneumatic_case.cylinder.parameters import SYMBOL_NAMES, CylinderParameters
 
 
 @pytest.fixture

@@ -1,16 +1,16 @@
-"""Tests of pneumatic_case.friction."""
+"""Tests of pneumatic_case.bench.friction."""
 
 import numpy as np
 import pytest
 
 from bondgraph.exceptions import ModelError
-from pneumatic_case.friction import (
+from pneumatic_case.bench.friction import (
     friction_with_stiction,
     stribeck_curve,
     stribeck_friction,
     stribeck_friction_derivative,
 )
-from pneumatic_case.parameters import CylinderParameters
+from pneumatic_case.cylinder.parameters import CylinderParameters
 
 PARAMS = CylinderParameters()
 V = np.linspace(-0.5, 0.5, 201)

@@ -12,10 +12,10 @@ import pneumatic_case
 from bondgraph import state_equations
 from bondgraph.exceptions import ModelError
 from inversion import lie_analysis
-from pneumatic_case.inversion_study import inverse_model
-from pneumatic_case.models import control_model, smooth_friction_parameters, stiffness_expression
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.reference_model import hand_mass_flows, hand_pressures, reference_signals
+from pneumatic_case.cylinder.inversion_study import inverse_model
+from pneumatic_case.cylinder.models import control_model, smooth_friction_parameters, stiffness_expression
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.cylinder.reference_model import hand_mass_flows, hand_pressures, reference_signals
 
 SEAL = CylinderParameters(F_coulomb=25.0, F_static=40.0)
 
@@ -123,7 +123,7 @@ def test_friction_parameters_from_the_plant_levels():
 def test_compiled_inverse_finite_at_speed():
     """The compiled inverse stays finite at any speed (no exp(+v^2) overflow), and at rest a
     constant stiffness needs no flow; the pressures' net force carries F_f(v) exactly."""
-    from pneumatic_case.feasibility import _numeric_parameters
+    from pneumatic_case.studies.feasibility import _numeric_parameters
 
     values = _numeric_parameters(SEAL) | smooth_friction_parameters(SEAL)
     f = inverse_model(friction="smooth").to_numpy(parameters=values)
@@ -141,7 +141,7 @@ def test_compiled_inverse_finite_at_speed():
 # -- the controller's friction feedforward -------------------------------------------------------
 
 def test_feedforward_friction_matches_hand_law_and_its_derivative():
-    from pneumatic_case.controller import _smooth_friction_function
+    from pneumatic_case.control.controller import _smooth_friction_function
 
     f = _smooth_friction_function(SEAL, 1.0)
     v_s = v_st = 0.01
@@ -156,10 +156,10 @@ def test_feedforward_friction_matches_hand_law_and_its_derivative():
 def test_smooth_feedforward_in_closed_loop_cuts_breakaway_saturation():
     """Seal 25 N / 40 N in the plant, fig7's first breakaway (0.5 s): today's improved law
     (10 N Coulomb feedforward) saturates a valve, the smooth feedforward does not."""
-    from pneumatic_case.controller import FlatnessController
-    from pneumatic_case.plant import PlantParameters
-    from pneumatic_case.scenarios import figure7
-    from pneumatic_case.simulation import simulate
+    from pneumatic_case.control.controller import FlatnessController
+    from pneumatic_case.bench.plant import PlantParameters
+    from pneumatic_case.bench.scenarios import figure7
+    from pneumatic_case.bench.simulation import simulate
 
     scenario, plant = figure7(), PlantParameters(cylinder=SEAL)
 
@@ -177,8 +177,8 @@ def test_smooth_feedforward_in_closed_loop_cuts_breakaway_saturation():
 
 
 def test_open_loop_feedforward_uses_the_inverse_with_friction():
-    from pneumatic_case.controller import FlatnessController
-    from pneumatic_case.scenarios import figure7
+    from pneumatic_case.control.controller import FlatnessController
+    from pneumatic_case.bench.scenarios import figure7
 
     sc = figure7()
     d = {"y": 0.0, "v": 0.2, "a": 0.0, "j": 0.0, "K": 2500.0, "dK": 0.0}
@@ -193,7 +193,7 @@ def test_open_loop_feedforward_uses_the_inverse_with_friction():
 # -- sizing with the friction margin ------------------------------------------------------------
 
 def test_sizing_with_friction_margin():
-    from pneumatic_case.sizing import size_cylinder
+    from pneumatic_case.studies.sizing import size_cylinder
 
     durations = (0.8, 1.0, 1.5)
     frictionless = CylinderParameters(F_coulomb=0.0, F_static=0.0)
@@ -208,9 +208,9 @@ def test_sizing_with_friction_margin():
 
 def test_c_export_refuses_the_smooth_feedforward():
     from bondgraph.exceptions import CodegenError
-    from pneumatic_case.c_controller import controller_to_c
-    from pneumatic_case.controller import FlatnessController
-    from pneumatic_case.scenarios import figure7
+    from pneumatic_case.control.c_controller import controller_to_c
+    from pneumatic_case.control.controller import FlatnessController
+    from pneumatic_case.bench.scenarios import figure7
 
     controller = FlatnessController(figure7(), SEAL, law="improved", friction_compensation="smooth")
     with pytest.raises(CodegenError, match="smooth"):

@@ -10,9 +10,9 @@ import pytest
 
 from inversion.trajectories import constant
 from pneumatic_case.cli import JOB_CRITERIA, METRIC_KEYS, explanation_lines, main, results_table
-from pneumatic_case.feasibility import FeasibilityResult, Violation, feasibility
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.scenarios import figure7
+from pneumatic_case.studies.feasibility import FeasibilityResult, Violation, feasibility
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.bench.scenarios import figure7
 
 FIGURES = ("fig7_closed_loop.png", "fig8_closed_loop.png", "valve_fit.png", "feasibility.png",
            "open_loop_drift.png")

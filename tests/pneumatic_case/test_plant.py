@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from bondgraph.exceptions import ModelError, ValidationError
-from pneumatic_case.friction import friction_with_stiction, stribeck_curve
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.plant import PERTURBATIONS, Plant, PlantParameters
-from pneumatic_case.simulation import initial_pressures, plant_for
+from pneumatic_case.bench.friction import friction_with_stiction, stribeck_curve
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.bench.plant import PERTURBATIONS, Plant, PlantParameters
+from pneumatic_case.bench.simulation import initial_pressures, plant_for
 
 NOMINAL = CylinderParameters()
 

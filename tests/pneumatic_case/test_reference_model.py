@@ -1,12 +1,12 @@
-"""Tests of pneumatic_case.reference_model: the hand-written reference equations."""
+"""Tests of pneumatic_case.cylinder.reference_model: the hand-written reference equations."""
 
 import numpy as np
 import pytest
 import sympy
 
 from bondgraph.exceptions import ModelError
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.reference_model import (
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.cylinder.reference_model import (
     SYMBOL_NAMES,
     control_model_rhs,
     hand_force,

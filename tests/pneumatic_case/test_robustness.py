@@ -6,7 +6,7 @@ import math
 import pytest
 
 from bondgraph.exceptions import ModelError
-from pneumatic_case.robustness import ERROR_RANGES, FACTOR_RANGES, _draws, monte_carlo, robustness_run, robustness_study
+from pneumatic_case.studies.robustness import ERROR_RANGES, FACTOR_RANGES, _draws, monte_carlo, robustness_run, robustness_study
 
 #: Long enough for the first move (0.5 to 1.5 s) and a little hold.
 DURATION = 1.7

@@ -1,4 +1,4 @@
-"""Tests of pneumatic_case.scenarios: the desired trajectories of figures 7 and 8."""
+"""Tests of pneumatic_case.bench.scenarios: the desired trajectories of figures 7 and 8."""
 
 import math
 
@@ -8,9 +8,9 @@ import sympy
 
 from bondgraph.exceptions import TrajectoryError
 from inversion.trajectories import constant
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.reference_model import hand_mass_flows, hand_pressures, reference_signals
-from pneumatic_case.scenarios import MOVES, Scenario, figure7, figure8, position_profile, scenarios
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.cylinder.reference_model import hand_mass_flows, hand_pressures, reference_signals
+from pneumatic_case.bench.scenarios import MOVES, Scenario, figure7, figure8, position_profile, scenarios
 
 PARAMS = CylinderParameters()
 

@@ -1,11 +1,11 @@
-"""Tests of pneumatic_case.sensors."""
+"""Tests of pneumatic_case.bench.sensors."""
 
 import numpy as np
 import pytest
 
 from bondgraph.exceptions import ModelError
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.sensors import (
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.bench.sensors import (
     DerivativeFilter,
     PositionSensor,
     PressureSensor,
@@ -110,7 +110,7 @@ def test_derivative_filter_reset_and_validation():
 
 
 def test_measurement_chain_quantises_like_the_sensors():
-    from pneumatic_case.sensors import MeasurementChain
+    from pneumatic_case.bench.sensors import MeasurementChain
 
     position, pressure = PositionSensor(5e-6), PressureSensor(12, 0.0, 10e5)
     chain = MeasurementChain(position, pressure)
@@ -120,7 +120,7 @@ def test_measurement_chain_quantises_like_the_sensors():
 
 
 def test_measurement_chain_noise_has_the_given_spread_and_is_seeded():
-    from pneumatic_case.sensors import MeasurementChain
+    from pneumatic_case.bench.sensors import MeasurementChain
 
     def readings(seed):
         chain = MeasurementChain(None, None, position_noise_std=2e-6, pressure_noise_std=300.0, seed=seed)
@@ -135,15 +135,15 @@ def test_measurement_chain_noise_has_the_given_spread_and_is_seeded():
 
 
 def test_measurement_chain_rejects_negative_noise():
-    from pneumatic_case.sensors import MeasurementChain
+    from pneumatic_case.bench.sensors import MeasurementChain
 
     with pytest.raises(ModelError, match="pressure_noise_std must be finite and >= 0"):
         MeasurementChain(None, None, pressure_noise_std=-1.0)
 
 
 def test_sensor_offsets_and_gain_errors_are_applied_before_the_adc():
-    from pneumatic_case.plant import PlantParameters
-    from pneumatic_case.sensors import MeasurementChain
+    from pneumatic_case.bench.plant import PlantParameters
+    from pneumatic_case.bench.sensors import MeasurementChain
 
     plant = PlantParameters(quantise=False, position_noise_std=0.0, pressure_noise_std=0.0).with_errors(
         pressure_offset=(3e3, -2e3), pressure_gain=(0.004, -0.005), position_offset=1e-3)

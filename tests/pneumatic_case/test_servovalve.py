@@ -1,4 +1,4 @@
-"""Tests of pneumatic_case.servovalve: orifices, static characteristic, lag, polynomial model."""
+"""Tests of pneumatic_case.bench.servovalve: orifices, static characteristic, lag, polynomial model."""
 
 import math
 
@@ -7,8 +7,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from bondgraph.exceptions import ModelError
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.servovalve import (
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.bench.servovalve import (
     PolynomialValveModel,
     ValveDynamics,
     enthalpy_flows,
@@ -264,7 +264,7 @@ def test_valve_imperfections_shape_the_characteristic():
 
 
 def test_model_fitted_to_bench_measurements_is_not_the_plants_law():
-    from pneumatic_case.servovalve import bench_flow_measurements
+    from pneumatic_case.bench.servovalve import bench_flow_measurements
 
     real = PARAMS.replace(valve_dead_band=0.2, valve_null_offset=-0.15, valve_gain_asymmetry=0.08)
     P, u, q = bench_flow_measurements(real, seed=4)

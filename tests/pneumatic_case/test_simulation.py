@@ -7,11 +7,11 @@ import pytest
 
 from bondgraph.exceptions import ModelError
 from inversion.trajectories import constant
-from pneumatic_case.controller import FlatnessController
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.plant import PlantParameters
-from pneumatic_case.scenarios import Scenario, figure7
-from pneumatic_case.simulation import INITIAL_OFFSET, initial_pressures, metrics, plant_for, simulate
+from pneumatic_case.control.controller import FlatnessController
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.bench.plant import PlantParameters
+from pneumatic_case.bench.scenarios import Scenario, figure7
+from pneumatic_case.bench.simulation import INITIAL_OFFSET, initial_pressures, metrics, plant_for, simulate
 
 PARAMS = CylinderParameters()
 HOLD = Scenario("hold", 1.0, constant(-0.15), constant(2500.0), "rest")
@@ -187,8 +187,8 @@ def test_scenario_shortened_by_duration_keeps_the_sampling():
 
 def test_metrics_of_a_run_shorter_than_the_transient_window_say_so():
     from bondgraph.exceptions import ModelError
-    from pneumatic_case.scenarios import figure7
-    from pneumatic_case.simulation import metrics, simulate
+    from pneumatic_case.bench.scenarios import figure7
+    from pneumatic_case.bench.simulation import metrics, simulate
 
     run = simulate(figure7(), duration=0.1)
     with pytest.raises(ModelError, match="before the tracking window"):

@@ -9,8 +9,8 @@ import pytest
 
 from bondgraph.exceptions import ModelError
 from inversion.trajectories import rest_to_rest
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.sizing import (check_frontier, fastest_move, move_signals, size_cylinder, sizing_study)
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.studies.sizing import (check_frontier, fastest_move, move_signals, size_cylinder, sizing_study)
 from pneumatic_case.studies_cli import main
 
 

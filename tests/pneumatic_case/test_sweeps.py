@@ -5,8 +5,8 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import pytest
 
 from bondgraph.exceptions import BondGraphError
-from pneumatic_case.sizing import sizing_study
-from pneumatic_case.sweeps import SweepError, run_sweep, sweep_executor
+from pneumatic_case.studies.sizing import sizing_study
+from bondgraph.sweeps import SweepError, run_sweep, sweep_executor
 
 CYLINDERS = ((0.032, 0.012), (0.040, 0.016))
 DURATIONS = (0.4, 0.7, 1.0, 2.0)
@@ -32,7 +32,7 @@ def test_thread_and_process_pools_give_identical_tables():
 
 def test_closed_loop_sweep_is_the_same_on_threads_and_processes():
     """Seeded noise and perturbed plants travel in the task arguments: no executor changes a run."""
-    from pneumatic_case.robustness import monte_carlo
+    from pneumatic_case.studies.robustness import monte_carlo
 
     with ThreadPoolExecutor(max_workers=2) as pool:
         threads = monte_carlo(2, laws=("improved",), duration=0.6, seed=11, executor=pool)
@@ -107,7 +107,7 @@ def test_progress_counts_every_task(options):
 def test_a_dask_local_cluster_gives_the_process_pools_table():
     """The [distributed] extra: a small sweep on a LocalCluster (threads, one worker) = the process pool's."""
     pytest.importorskip("dask.distributed")
-    from pneumatic_case.sweeps import dask_executor
+    from bondgraph.sweeps import dask_executor
 
     with dask_executor(workers=1, processes=False) as pool:
         on_dask = _study(executor=pool)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from pneumatic_case.plant import PlantParameters
-from pneumatic_case.scenarios import figure7
-from pneumatic_case.simulation import simulate
-from pneumatic_case.tolerances import ERRORS, stiffness_bias, tolerance_lines, tolerance_table
+from pneumatic_case.bench.plant import PlantParameters
+from pneumatic_case.bench.scenarios import figure7
+from pneumatic_case.bench.simulation import simulate
+from pneumatic_case.studies.tolerances import ERRORS, stiffness_bias, tolerance_lines, tolerance_table
 
 
 @pytest.mark.parametrize("errors, plant_errors", [

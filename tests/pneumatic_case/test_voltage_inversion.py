@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 import sympy
 
-from pneumatic_case.models import control_model
-from pneumatic_case.scenarios import figure7, figure8
-from pneumatic_case.servovalve import fit_polynomial_model
-from pneumatic_case.parameters import CylinderParameters
-from pneumatic_case.voltage_inversion import compare_routes, one_step_voltages, voltage_inverse, voltage_report
+from pneumatic_case.cylinder.models import control_model
+from pneumatic_case.bench.scenarios import figure7, figure8
+from pneumatic_case.bench.servovalve import fit_polynomial_model
+from pneumatic_case.cylinder.parameters import CylinderParameters
+from pneumatic_case.cylinder.voltage_inversion import compare_routes, one_step_voltages, voltage_inverse, voltage_report
 
 
 def test_orders_and_conditions_with_the_voltages_as_inputs():
@@ -41,7 +41,7 @@ def test_one_step_equals_the_two_step_route(scenario):
 
 def test_one_step_voltages_reproduce_the_flows_through_16():
     # the voltages, put back into (16), give the flows the flow inverse asks for
-    from pneumatic_case.feasibility import feasibility
+    from pneumatic_case.studies.feasibility import feasibility
 
     p = CylinderParameters()
     valve = fit_polynomial_model(p)

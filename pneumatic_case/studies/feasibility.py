@@ -1,6 +1,6 @@
 """Feasibility of a desired (y, K) trajectory, checked before any control.
 
-The toolkit's inverse of the control model (:func:`pneumatic_case.inversion_study.inverse_model`)
+The toolkit's inverse of the control model (:func:`pneumatic_case.cylinder.inversion_study.inverse_model`)
 turns the desired position and stiffness, with their analytic derivatives,
 into the chamber pressures (7) and the servo mass flows (14)-(15); the
 controller's servovalve model (16) turns the flows into voltages.  The
@@ -10,7 +10,7 @@ trajectory is feasible when, all along it,
   chamber above the supply nor pull it below the exhaust);
 * each flow stays within the valve's capacity at that pressure: between the
   static characteristic's net flows at ``u = -u_max`` and ``u = +u_max``
-  (:func:`pneumatic_case.servovalve.static_flows`, gas at ``T_S``);
+  (:func:`pneumatic_case.bench.servovalve.static_flows`, gas at ``T_S``);
 * the voltages of (16), unsaturated, stay within ``[-u_max, u_max]``;
 * the position stays within the stroke ``[-l/2, l/2]``.
 
@@ -21,7 +21,7 @@ of a frictionless load (friction shifts them by about ``F_f / S_X``, some
 
 Examples
 --------
->>> from pneumatic_case.scenarios import figure7
+>>> from pneumatic_case.bench.scenarios import figure7
 >>> result = feasibility(figure7())
 >>> result.feasible, result.t.size
 (True, 5001)
@@ -35,9 +35,9 @@ import numpy as np
 
 from inversion.inverse import InverseEvaluation
 
-from .inversion_study import inverse_model
-from .parameters import CylinderParameters
-from .servovalve import fit_polynomial_model, static_flows
+from ..cylinder.inversion_study import inverse_model
+from ..cylinder.parameters import CylinderParameters
+from ..bench.servovalve import fit_polynomial_model, static_flows
 
 __all__ = ["Violation", "FeasibilityResult", "feasibility", "plot_feasibility"]
 
@@ -194,7 +194,7 @@ class FeasibilityResult:
 
 
 def _numeric_parameters(params):
-    from .models import CONTROL_PARAMETERS
+    from ..cylinder.models import CONTROL_PARAMETERS
 
     return params.numeric(CONTROL_PARAMETERS)
 
@@ -235,7 +235,7 @@ def feasibility(scenario, params=None, valve_model=None, *, step=1e-3):
 
     >>> from dataclasses import replace
     >>> from inversion.trajectories import constant
-    >>> from pneumatic_case.scenarios import figure7
+    >>> from pneumatic_case.bench.scenarios import figure7
     >>> stiff = replace(figure7(), name="stiff", K=constant(20000.0))
     >>> result = feasibility(stiff)
     >>> result.feasible, {"P_P", "P_N"} <= {v.quantity for v in result.violations}
@@ -246,7 +246,7 @@ def feasibility(scenario, params=None, valve_model=None, *, step=1e-3):
     """
     from bondgraph.arguments import require_instance
 
-    from .scenarios import Scenario
+    from ..bench.scenarios import Scenario
 
     require_instance(scenario, Scenario, "feasibility: scenario", expected="a Scenario")
     p = params if params is not None else CylinderParameters()

@@ -1,7 +1,7 @@
 """The case study's flatness controller exported as C99, and run in the loop from Python.
 
 :func:`controller_to_c` writes the complete sampled controller of
-:class:`~pneumatic_case.controller.FlatnessController` (trajectory
+:class:`~pneumatic_case.control.controller.FlatnessController` (trajectory
 derivatives and sensor readings in, valve voltages out) as a C99 module:
 
 * a ``struct <prefix>_state`` (velocity-filter state, and for the improved
@@ -12,8 +12,8 @@ derivatives and sensor readings in, valve voltages out) as a C99 module:
   order of ``struct <prefix>_output``;
 * the linearising law (19)-(22), the stiffness (5) and the model's
   acceleration are printed from the very sympy expressions the Python
-  controller compiles (:func:`~pneumatic_case.controller.flatness_law`,
-  :func:`~pneumatic_case.models.stiffness_expression`, the control model's
+  controller compiles (:func:`~pneumatic_case.control.controller.flatness_law`,
+  :func:`~pneumatic_case.cylinder.models.stiffness_expression`, the control model's
   state equations), bound to the same parameter values, through
   :mod:`inversion.ccodegen` (common subexpressions shared between the
   estimates and the law: those that do not depend on ``w_y, w_K`` are
@@ -32,15 +32,15 @@ flags) and has the Python controller's call signature, so
 ``simulate(scenario, controller=CompiledController(scenario))`` runs the C
 code in the loop.  The command::
 
-    python -m pneumatic_case.c_controller --out DIR [--law paper|improved] [--duration S]
+    python -m pneumatic_case.control.c_controller --out DIR [--law paper|improved] [--duration S]
 
 writes the C files and compares a closed-loop run of the compiled and the
 Python controllers.
 
 Examples
 --------
->>> from pneumatic_case.scenarios import figure7
->>> from pneumatic_case.controller import FlatnessController
+>>> from pneumatic_case.bench.scenarios import figure7
+>>> from pneumatic_case.control.controller import FlatnessController
 >>> module = controller_to_c(FlatnessController(figure7(), law="paper"))
 >>> print(module.prototypes["step"])  # doctest: +NORMALIZE_WHITESPACE
 int pneumatic_controller_step(struct pneumatic_controller_state *state,
@@ -66,7 +66,7 @@ from inversion.codegen import NonFiniteResult
 from inversion.naming import NameTable
 
 from .controller import W_K, W_Y, FlatnessController, control_analysis, flatness_law
-from .models import stiffness_expression
+from ..cylinder.models import stiffness_expression
 
 __all__ = ["ControllerModule", "controller_to_c", "CompiledController", "main"]
 
@@ -139,7 +139,7 @@ DEFAULT_PREFIX = "pneumatic_controller"
 
 
 def controller_to_c(controller, *, prefix=DEFAULT_PREFIX):
-    """C99 module of a :class:`~pneumatic_case.controller.FlatnessController`.
+    """C99 module of a :class:`~pneumatic_case.control.controller.FlatnessController`.
 
     Parameters
     ----------
@@ -369,7 +369,7 @@ class CompiledController:
     Parameters
     ----------
     scenario, params, law, gains, valve_model, derivative_cutoff, friction_compensation
-        As for :class:`~pneumatic_case.controller.FlatnessController`
+        As for :class:`~pneumatic_case.control.controller.FlatnessController`
         (which is built first: its gains, filter and valve model are the
         ones compiled in; it is kept as ``python_controller``).
     directory : path, optional
@@ -381,7 +381,7 @@ class CompiledController:
 
     Examples
     --------
-    >>> from pneumatic_case.scenarios import figure7
+    >>> from pneumatic_case.bench.scenarios import figure7
     >>> ctrl = CompiledController(figure7(), law="paper")
     >>> ctrl.reset(-0.15)
     >>> d = {"y": -0.15, "v": 0.0, "a": 0.0, "j": 0.0, "K": 2500.0, "dK": 0.0}
@@ -468,7 +468,7 @@ def compare(scenario, *, law="paper", duration=0.5, directory=None, plant_params
         ``python`` and ``compiled`` (the metrics of each run), ``max_voltage_difference_V``,
         ``max_position_difference_m``, ``runs`` (both runs).
     """
-    from .simulation import metrics, simulate
+    from ..bench.simulation import metrics, simulate
 
     compiled = CompiledController(scenario, law=law, directory=directory)
     common = {"duration": duration, "plant_params": plant_params}
@@ -483,10 +483,10 @@ def compare(scenario, *, law="paper", duration=0.5, directory=None, plant_params
 
 
 def _run(args, out):
-    from .scenarios import figure7, figure8
+    from ..bench.scenarios import figure7, figure8
 
     scenario = {"fig7": figure7, "fig8": figure8}[args.scenario]()
-    from .simulation import check_duration
+    from ..bench.simulation import check_duration
 
     check_duration(args.duration, what="--duration")  # finite, > 0, a run that fits in memory
     # before the runs: the directory and both files it receives (no link followed, nothing special replaced)
@@ -506,8 +506,8 @@ def _run(args, out):
 
 
 def build_parser():
-    """The ``python -m pneumatic_case.c_controller`` command line."""
-    parser = CommandParser(prog="python -m pneumatic_case.c_controller",
+    """The ``python -m pneumatic_case.control.c_controller`` command line."""
+    parser = CommandParser(prog="python -m pneumatic_case.control.c_controller",
                            description="Write the case study's flatness controller as C99 and run the closed "
                                        "loop with the compiled controller beside the Python one.",
                            epilog="Exit status: 0 when the recorded voltages agree to 1e-9 V, 1 when they do "

@@ -19,7 +19,7 @@ Sympy symbols are plain ``sympy.Symbol(name)`` (no assumptions) named
 Examples
 --------
 >>> import sympy
->>> from pneumatic_case.reference_model import hand_pressures, hand_stiffness, reference_signals
+>>> from pneumatic_case.cylinder.reference_model import hand_pressures, hand_stiffness, reference_signals
 >>> t, y, K = reference_signals()
 >>> P_P, P_N = hand_pressures(y, K, t)
 >>> sympy.simplify(hand_stiffness(y, P_P, P_N) - K)
@@ -90,8 +90,8 @@ def thermal_chamber_states(x, params):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.reference_model import thermal_chamber_states, thermal_initial_state
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.cylinder.reference_model import thermal_chamber_states, thermal_initial_state
     >>> p = CylinderParameters()
     >>> x0 = thermal_initial_state(0.0, 3e5, 2e5, 293.15, p)
     >>> [round(float(z), 6) for z in thermal_chamber_states(x0, p)]
@@ -136,8 +136,8 @@ def thermal_plant_rhs(t, x, inputs, params):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.reference_model import thermal_initial_state, thermal_plant_rhs
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.cylinder.reference_model import thermal_initial_state, thermal_plant_rhs
     >>> p = CylinderParameters()
     >>> x0 = thermal_initial_state(0.0, 3e5, 3e5, p.T_cyl, p)
     >>> dx = thermal_plant_rhs(0.0, x0, [0.0, 0.0, 0.0, 0.0, 0.0], p)
@@ -193,8 +193,8 @@ def thermal_initial_state(y0, P_P0, P_N0, T0, params):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.reference_model import thermal_initial_state
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.cylinder.reference_model import thermal_initial_state
     >>> x0 = thermal_initial_state(0.0, 3e5, 3e5, 293.15, CylinderParameters())
     >>> round(float(x0[2]) * 1e3, 4)
     0.7704
@@ -238,8 +238,8 @@ def control_model_rhs(t, x, q, params, *, F_f=0.0):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.reference_model import control_model_rhs
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.cylinder.reference_model import control_model_rhs
     >>> p = CylinderParameters()
     >>> dx = control_model_rhs(0.0, [0.0, 0.0, 3e5, 3e5], [1e-3, 0.0], p)
     >>> round(float(dx[2]) / 1e5, 3)
@@ -271,7 +271,7 @@ def reference_symbols():
     Examples
     --------
     >>> import sympy
-    >>> from pneumatic_case.reference_model import reference_symbols
+    >>> from pneumatic_case.cylinder.reference_model import reference_symbols
     >>> reference_symbols()['T_S'] == sympy.Symbol('T_S')
     True
     """
@@ -288,7 +288,7 @@ def reference_signals():
 
     Examples
     --------
-    >>> from pneumatic_case.reference_model import reference_signals
+    >>> from pneumatic_case.cylinder.reference_model import reference_signals
     >>> reference_signals()
     (t, y(t), K(t))
     """
@@ -322,7 +322,7 @@ def hand_volumes(y, syms=None):
     Examples
     --------
     >>> import sympy
-    >>> from pneumatic_case.reference_model import hand_volumes
+    >>> from pneumatic_case.cylinder.reference_model import hand_volumes
     >>> hand_volumes(sympy.Symbol('y'))[0]
     S_P*(l/2 + y) + V_Pd
     """
@@ -349,7 +349,7 @@ def hand_stiffness(y, P_P, P_N, syms=None):
     Examples
     --------
     >>> import sympy
-    >>> from pneumatic_case.reference_model import hand_stiffness
+    >>> from pneumatic_case.cylinder.reference_model import hand_stiffness
     >>> y, P_P, P_N = sympy.symbols('y P_P P_N')
     >>> hand_stiffness(y, P_P, P_N).has(sympy.Symbol('k'))
     True
@@ -367,7 +367,7 @@ def hand_force(y, t, syms=None, dry_friction=None):
 
     Examples
     --------
-    >>> from pneumatic_case.reference_model import hand_force, reference_signals
+    >>> from pneumatic_case.cylinder.reference_model import hand_force, reference_signals
     >>> t, y, K = reference_signals()
     >>> hand_force(y, t)
     F_ext + M*Derivative(y(t), (t, 2)) + b*Derivative(y(t), t)
@@ -404,7 +404,7 @@ def hand_pressures(y_func, K_func, t, syms=None, dry_friction=None):
     Examples
     --------
     >>> import sympy
-    >>> from pneumatic_case.reference_model import hand_pressures, reference_signals, reference_symbols
+    >>> from pneumatic_case.cylinder.reference_model import hand_pressures, reference_signals, reference_symbols
     >>> t, y, K = reference_signals()
     >>> s = reference_symbols()
     >>> P_P, P_N = hand_pressures(y, K, t)
@@ -475,7 +475,7 @@ def hand_mass_flows(y_func, K_func, t, syms=None, dry_friction=None):
     At rest with a constant stiffness the servos deliver nothing:
 
     >>> import sympy
-    >>> from pneumatic_case.reference_model import hand_mass_flows
+    >>> from pneumatic_case.cylinder.reference_model import hand_mass_flows
     >>> t = sympy.Symbol('t')
     >>> hand_mass_flows(sympy.Rational(1, 10), 2500 + 0 * t, t)
     (0, 0)
@@ -510,7 +510,7 @@ def printed_q_P_paper(y_func, K_func, t, syms=None):
     Examples
     --------
     >>> import sympy
-    >>> from pneumatic_case.reference_model import hand_mass_flows, printed_q_P_paper, reference_signals
+    >>> from pneumatic_case.cylinder.reference_model import hand_mass_flows, printed_q_P_paper, reference_signals
     >>> t, y, K = reference_signals()
     >>> sympy.simplify(printed_q_P_paper(y, K, t) - hand_mass_flows(y, K, t)[0]) == 0
     False

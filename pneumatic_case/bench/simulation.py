@@ -1,19 +1,19 @@
 """Closed-loop (and open-loop) simulation of the cylinder against the plant.
 
 The controller runs every ``Ts`` (1 ms) with a zero-order hold on the
-voltages; between samples the plant (:class:`pneumatic_case.plant.Plant`) is
+voltages; between samples the plant (:class:`pneumatic_case.bench.plant.Plant`) is
 integrated by fixed-step RK4. The controller and the plant have separate
 parameters: the controller is built from ``params`` (the nominal bench), the
-plant from ``plant_params`` (:class:`~pneumatic_case.plant.PlantParameters`:
+plant from ``plant_params`` (:class:`~pneumatic_case.bench.plant.PlantParameters`:
 the bench as it is, with stick-slip friction, sensor noise and quantisation,
 valve dynamics and delay). The controller sees the plant only through its
-sensors (:class:`~pneumatic_case.sensors.MeasurementChain`), and the run
+sensors (:class:`~pneumatic_case.bench.sensors.MeasurementChain`), and the run
 starts from the bench at rest, not on the desired state, unless
 ``start_on_desired=True``.
 
 Examples
 --------
->>> from pneumatic_case.scenarios import figure7
+>>> from pneumatic_case.bench.scenarios import figure7
 >>> res = simulate(figure7(), duration=0.05)
 >>> res.t.size, res.controller
 (51, 'improved')
@@ -28,9 +28,9 @@ import numpy as np
 from bondgraph.exceptions import ModelError
 from bondgraph.resources import check_memory, check_real, check_seed
 
-from .controller import LAWS, FlatnessController
-from .inversion_study import inverse_model
-from .parameters import CylinderParameters
+from ..control.controller import LAWS, FlatnessController
+from ..cylinder.inversion_study import inverse_model
+from ..cylinder.parameters import CylinderParameters
 from .plant import Plant, PlantParameters
 from .sensors import MeasurementChain
 
@@ -102,7 +102,7 @@ def initial_pressures(y0, K0, params):
 
 
 def _numeric(params):
-    from .models import CONTROL_PARAMETERS
+    from ..cylinder.models import CONTROL_PARAMETERS
 
     return params.numeric(CONTROL_PARAMETERS)
 
@@ -201,7 +201,7 @@ def simulate(scenario, *, params=None, plant_params=None, plant=None, controller
         Reuse a built plant (its parameters are then *plant_params*, which
         must not also be given, unless equal).
     controller : {"improved", "paper"} or controller object
-        The law of :class:`~pneumatic_case.controller.FlatnessController`,
+        The law of :class:`~pneumatic_case.control.controller.FlatnessController`,
         or an object called as ``controller(d, y, P_P, P_N) -> (u_P, u_N,
         info)`` with a ``reset(y0)`` method (``info`` with ``q_P, q_N,
         K_hat, v_hat``).

@@ -19,7 +19,7 @@ Two forms are provided:
 * :func:`friction_with_stiction` is a Karnopp stick-slip model for the
   plant: within ``|v| < v_eps`` the friction balances the applied force up to
   ``F_s`` (the load sticks), outside it is the Stribeck curve. The plant
-  (:class:`pneumatic_case.plant.Plant`, ``friction_model="karnopp"``)
+  (:class:`pneumatic_case.bench.plant.Plant`, ``friction_model="karnopp"``)
   integrates this law with the stick/slip switching done between steps: a
   load that sticks gets exactly zero velocity (no residual creep inside the
   band) and stays at rest while the applied force is within ``F_s``;
@@ -29,8 +29,8 @@ Two forms are provided:
 
 Examples
 --------
->>> from pneumatic_case.parameters import CylinderParameters
->>> from pneumatic_case.friction import stribeck_friction
+>>> from pneumatic_case.cylinder.parameters import CylinderParameters
+>>> from pneumatic_case.bench.friction import stribeck_friction
 >>> p = CylinderParameters()
 >>> [round(float(f), 3) for f in stribeck_friction([-1.0, 0.0, 1.0], p)]
 [-10.0, 0.0, 10.0]
@@ -78,8 +78,8 @@ def stribeck_curve(v, params):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.friction import stribeck_curve
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.bench.friction import stribeck_curve
     >>> stribeck_curve([0.0, 1.0], CylinderParameters()).round(6).tolist()
     [15.0, 10.0]
     """
@@ -109,8 +109,8 @@ def stribeck_friction(v, params, v_eps=DEFAULT_V_EPS):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.friction import stribeck_friction
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.bench.friction import stribeck_friction
     >>> p = CylinderParameters()
     >>> round(float(stribeck_friction(1e-3, p)), 2), round(float(stribeck_friction(-1e-3, p, v_eps=0)), 2)
     (14.95, -14.95)
@@ -141,8 +141,8 @@ def stribeck_friction_derivative(v, params, v_eps=DEFAULT_V_EPS):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.friction import stribeck_friction_derivative
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.bench.friction import stribeck_friction_derivative
     >>> round(float(stribeck_friction_derivative(0.0, CylinderParameters())))
     150000
     """
@@ -194,8 +194,8 @@ def friction_with_stiction(v, applied_force, params, v_eps=DEFAULT_V_EPS):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.friction import friction_with_stiction
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.bench.friction import friction_with_stiction
     >>> p = CylinderParameters()
     >>> friction_with_stiction(0.0, [5.0, -12.0, 40.0], p).tolist()
     [5.0, -12.0, 15.0]
@@ -214,8 +214,8 @@ def stribeck_curve_scalar(v, params):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.friction import stribeck_curve_scalar
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.bench.friction import stribeck_curve_scalar
     >>> stribeck_curve_scalar(0.0, CylinderParameters()), round(stribeck_curve_scalar(1.0, CylinderParameters()), 9)
     (15.0, 10.0)
     """
@@ -256,8 +256,8 @@ def lugre_friction(v, z, params, stiffness, damping):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.friction import lugre_friction
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.bench.friction import lugre_friction
     >>> p = CylinderParameters()
     >>> F, dz = lugre_friction(0.5, 10.0 / 1e5, p, 1e5, 1300.0)  # steady sliding: z = g(v) / sigma_0
     >>> round(F, 6), abs(dz) < 1e-12

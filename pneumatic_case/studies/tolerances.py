@@ -11,7 +11,7 @@ the steady stiffness error that error alone leaves (dry friction within its
 static band, the noise and the transients are left out).
 
 :func:`stiffness_bias` computes it with the toolkit's generated code of (5)
-(:func:`~pneumatic_case.models.stiffness_expression` compiled by
+(:func:`~pneumatic_case.cylinder.models.stiffness_expression` compiled by
 :func:`inversion.codegen.compile_scalar_function`); :func:`tolerance_table`
 turns it into a sensitivity by a central finite difference and the
 tolerance that spends the whole bound on that one error, at the scenarios'
@@ -29,13 +29,13 @@ import numpy as np
 
 from inversion.codegen import compile_scalar_function
 
-from .models import stiffness_expression
-from .parameters import CylinderParameters
+from ..cylinder.models import stiffness_expression
+from ..cylinder.parameters import CylinderParameters
 
 __all__ = ["ERRORS", "stiffness_bias", "tolerance_table", "tolerance_lines"]
 
 #: Error name -> (description, unit shown, scale to it, stated raw tolerance, residue after calibration).
-#: The residues are the calibration's (pneumatic_case.calibration): references 50 Pa and 200 Pa (gain
+#: The residues are the calibration's (pneumatic_case.bench.calibration): references 50 Pa and 200 Pa (gain
 #: 0.04 %), the end stop read to 5 um, the dead volumes to 0.2 % (tests/pneumatic_case/test_calibration.py).
 ERRORS = {
     "pressure_offset_P": ("pressure sensor P offset", "kPa", 1e-3, 5e3, 100.0),

@@ -2,7 +2,7 @@
 
 The paper's main argument is that the inverse model alone tells the designer
 what the components must deliver.  Here the inverse of the control model
-(:func:`pneumatic_case.inversion_study.inverse_model`), compiled to vectorised
+(:func:`pneumatic_case.cylinder.inversion_study.inverse_model`), compiled to vectorised
 numpy by the toolkit (``InverseModel.to_numpy``), is evaluated on whole grids
 of moves at once, and a design point (cylinder bore, valve capacity
 ``q_max``, move duration ``T``) is **feasible** when, at every sample of the
@@ -11,7 +11,7 @@ move (rest positions included):
 * both chamber pressures (7) stay within ``[P_E, P_S]`` (1 and 7 bar);
 * both mass flows (14)-(15) stay within the valve's capacity at that
   pressure (the static characteristic's net flows at ``u = +-u_max``,
-  :func:`pneumatic_case.servovalve.static_flows`, gas at ``T_S``);
+  :func:`pneumatic_case.bench.servovalve.static_flows`, gas at ``T_S``);
 * both voltages of the controller's valve model (16), unsaturated, stay
   within ``+-u_max``.
 
@@ -69,11 +69,11 @@ from bondgraph.resources import check_count, check_memory, check_real, check_wor
 from inversion.trajectories import rest_to_rest_coefficients
 
 from .feasibility import _numeric_parameters
-from .inversion_study import inverse_model
-from .models import FEEDFORWARD_SMOOTHING_RATIO, smooth_friction_parameters
-from .parameters import CylinderParameters
-from .servovalve import fit_polynomial_model, static_flows
-from .sweeps import run_sweep
+from ..cylinder.inversion_study import inverse_model
+from ..cylinder.models import FEEDFORWARD_SMOOTHING_RATIO, smooth_friction_parameters
+from ..cylinder.parameters import CylinderParameters
+from ..bench.servovalve import fit_polynomial_model, static_flows
+from bondgraph.sweeps import run_sweep
 
 __all__ = [
     "ISO_CYLINDERS",
@@ -548,7 +548,7 @@ def sizing_study(cylinders=ISO_CYLINDERS, durations=DEFAULT_DURATIONS, capacitie
     stiffness, base, samples
         As for :func:`size_cylinder`.
     executor, workers
-        As for :func:`pneumatic_case.sweeps.run_sweep`.
+        As for :func:`bondgraph.sweeps.run_sweep`.
 
     Returns
     -------
@@ -596,7 +596,7 @@ def check_scenario(duration, *, stiffness=2500.0, y_low=-0.15, y_high=0.15, hold
     """
     from inversion.trajectories import constant
 
-    from .scenarios import Scenario, position_profile
+    from ..bench.scenarios import Scenario, position_profile
 
     up = (hold, hold + duration)
     down = (up[1] + pause, up[1] + pause + duration)
@@ -633,8 +633,8 @@ def closed_loop_check(bore, rod, q_max, duration, stiffness=2500.0, base=None, l
     >>> check["bounds_met"], check["saturated"]
     (True, False)
     """
-    from .plant import PlantParameters
-    from .simulation import metrics, simulate
+    from ..bench.plant import PlantParameters
+    from ..bench.simulation import metrics, simulate
 
     base = base if base is not None else CylinderParameters()
     fields = {k: v for k, v in base.as_dict().items() if k not in ("bore", "rod_diameter", "S_P", "S_N", "q_max")}
@@ -715,7 +715,7 @@ def check_frontier(points, *, inside=1.15, outside=0.8, stiffness=2500.0, base=N
         without any saturation (:func:`saturation_free_move`; some 8 runs a
         point).
     executor, workers
-        As for :func:`pneumatic_case.sweeps.run_sweep`.
+        As for :func:`bondgraph.sweeps.run_sweep`.
 
     Returns
     -------

@@ -33,9 +33,9 @@ import numpy as np
 from bondgraph.exceptions import ModelError
 from inversion.trajectories import constant
 
-from .controller import FlatnessController
-from .parameters import CylinderParameters
-from .scenarios import Scenario
+from ..control.controller import FlatnessController
+from ..cylinder.parameters import CylinderParameters
+from ..bench.scenarios import Scenario
 
 __all__ = ["ComplianceController", "force_step_run", "compliance_study", "compliance_lines", "rest_scenario"]
 
@@ -114,7 +114,7 @@ def force_step_run(K_d, law, *, compliance=False, force=20.0, step_time=1.0, dur
         positive), ``expected_m_per_N`` (``1 / K_d``), ``K_d``, ``law``,
         ``compliance_law``.
     """
-    from .simulation import simulate
+    from ..bench.simulation import simulate
 
     if not 0 < step_time < duration:
         raise ModelError(f"force_step_run: step_time must be inside (0, duration) (got {step_time!r})")

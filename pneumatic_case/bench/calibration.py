@@ -2,7 +2,7 @@
 
 Before the controller runs, four bench procedures identify what the plant's
 sensors and parts really are; the controller is then built from the
-identified values (the Monte Carlo of :mod:`pneumatic_case.robustness`
+identified values (the Monte Carlo of :mod:`pneumatic_case.studies.robustness`
 evaluates that controller):
 
 1. **pressure sensors against vent and supply** (:func:`pressure_sensor_log`,
@@ -20,11 +20,11 @@ evaluates that controller):
    at the wall temperature), corrected, are fitted by
    ``P = C / (V_Xd + S_X (l/2 +- y))``;
 4. **the valve map from flow measurements**: (16) fitted to bench flows of
-   the plant's own valve (:func:`pneumatic_case.robustness.measured_valve_model`).
+   the plant's own valve (:func:`pneumatic_case.studies.robustness.measured_valve_model`).
 
 The logs are simulated from the **plant** (its true parameters and its
 sensors' errors, noise and quantisation through
-:class:`~pneumatic_case.sensors.MeasurementChain`); the compression test
+:class:`~pneumatic_case.bench.sensors.MeasurementChain`); the compression test
 integrates the chamber's mass and energy balance with the wall heat exchange
 (so it is not exactly isothermal); the references have their own errors
 (:class:`BenchReferences`, assumed: a 50 Pa barometer and a 0.02 % of 10 bar
@@ -35,7 +35,7 @@ the control model).  Every fit is :func:`scipy.optimize.least_squares`.
 
 Examples
 --------
->>> from pneumatic_case.plant import PlantParameters
+>>> from pneumatic_case.bench.plant import PlantParameters
 >>> plant = PlantParameters().with_errors(pressure_offset=(3e3, -2e3), position_offset=1e-3)
 >>> cal = calibrate(plant, seed=1)
 >>> [abs(o - t) < 150.0 for o, t in zip(cal.pressure_offsets, (3e3, -2e3))], round(cal.position_offset * 1e3, 2)
@@ -54,7 +54,7 @@ import sympy
 from bondgraph.exceptions import ModelError
 from inversion.codegen import compile_scalar_function
 
-from .parameters import CylinderParameters
+from ..cylinder.parameters import CylinderParameters
 from .sensors import MeasurementChain
 
 __all__ = ["BenchReferences", "Calibration", "CalibratedController", "measured_valve_model", "deployed_controller", "pressure_sensor_log",
@@ -372,8 +372,8 @@ class CalibratedController:
 
     Examples
     --------
-    >>> from pneumatic_case.controller import FlatnessController
-    >>> from pneumatic_case.scenarios import figure7
+    >>> from pneumatic_case.control.controller import FlatnessController
+    >>> from pneumatic_case.bench.scenarios import figure7
     >>> ctrl = CalibratedController(FlatnessController(figure7()), Calibration(position_offset=1e-3))
     >>> ctrl.reset(-0.15)
     >>> d = {"y": -0.15, "v": 0.0, "a": 0.0, "j": 0.0, "K": 2500.0, "dK": 0.0}
@@ -403,12 +403,12 @@ def measured_valve_model(plant_params, seed):
 
     The flows come from the plant's valve (its dead band, null offset,
     asymmetry) with the flow meter's noise
-    (:func:`~pneumatic_case.servovalve.bench_flow_measurements`, seeded):
+    (:func:`~pneumatic_case.bench.servovalve.bench_flow_measurements`, seeded):
     the model is not the plant's law.
 
     Examples
     --------
-    >>> from pneumatic_case.plant import PlantParameters
+    >>> from pneumatic_case.bench.plant import PlantParameters
     >>> measured_valve_model(PlantParameters(), 0).pressure_range
     (100000.0, 700000.0)
     """
@@ -438,7 +438,7 @@ def deployed_controller(scenario, law, plant_params, seed, *, calibrated=True, n
     calibrated : bool, optional
     nominal : CylinderParameters, optional
     **options
-        Passed to :class:`~pneumatic_case.controller.FlatnessController`.
+        Passed to :class:`~pneumatic_case.control.controller.FlatnessController`.
 
     Returns
     -------
@@ -447,13 +447,13 @@ def deployed_controller(scenario, law, plant_params, seed, *, calibrated=True, n
 
     Examples
     --------
-    >>> from pneumatic_case.plant import PlantParameters
-    >>> from pneumatic_case.scenarios import figure7
+    >>> from pneumatic_case.bench.plant import PlantParameters
+    >>> from pneumatic_case.bench.scenarios import figure7
     >>> ctrl, cal = deployed_controller(figure7(), "improved", PlantParameters(), 0)
     >>> type(ctrl).__name__, abs(cal.dead_volumes[0] / 1.5e-5 - 1) < 0.01
     ('CalibratedController', True)
     """
-    from .controller import FlatnessController
+    from ..control.controller import FlatnessController
 
     nominal = CylinderParameters() if nominal is None else nominal
     valve = measured_valve_model(plant_params, seed)

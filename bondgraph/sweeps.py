@@ -112,7 +112,7 @@ def run_sweep(function, arguments, *, executor=None, workers=None, progress=None
     >>> run_sweep(max, [5], workers=1)
     Traceback (most recent call last):
     ...
-    pneumatic_case.sweeps.SweepError: sweep task 0: arguments must be a tuple (got int)
+    bondgraph.sweeps.SweepError: sweep task 0: arguments must be a tuple (got int)
     """
     _check_task_function(function)
     if isinstance(arguments, (str, bytes)) or not hasattr(arguments, "__iter__"):

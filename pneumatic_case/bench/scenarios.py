@@ -14,7 +14,7 @@ velocity, acceleration and jerk at both ends, C^3), hold 1 s, move back in
 
 Examples
 --------
->>> from pneumatic_case.scenarios import figure7, figure8
+>>> from pneumatic_case.bench.scenarios import figure7, figure8
 >>> fig7, fig8 = figure7(), figure8()
 >>> fig7.duration, float(fig7.y(1.0)), float(fig8.K(1.0))
 (5.0, 0.0, 3000.0)
@@ -60,7 +60,7 @@ class Scenario:
     Examples
     --------
     >>> from inversion.trajectories import constant
-    >>> from pneumatic_case.scenarios import Scenario
+    >>> from pneumatic_case.bench.scenarios import Scenario
     >>> Scenario('still', 1.0, constant(0.0), constant(2500.0), 'rest').differentiability()
     (inf, inf)
     """
@@ -86,7 +86,7 @@ class Scenario:
 
         Examples
         --------
-        >>> from pneumatic_case.scenarios import figure8
+        >>> from pneumatic_case.bench.scenarios import figure8
         >>> figure8().differentiability()
         (3, 0)
         """
@@ -97,7 +97,7 @@ class Scenario:
 
         Examples
         --------
-        >>> from pneumatic_case.scenarios import figure7
+        >>> from pneumatic_case.bench.scenarios import figure7
         >>> len(figure7().times(1e-3))
         5001
         """
@@ -123,7 +123,7 @@ class Scenario:
 
         Examples
         --------
-        >>> from pneumatic_case.scenarios import figure8
+        >>> from pneumatic_case.bench.scenarios import figure8
         >>> signals = figure8().evaluate([0.5, 1.0])
         >>> signals['dK'].tolist(), signals['v'].round(6).tolist()
         ([4000.0, 0.0], [0.0, 0.65625])
@@ -163,7 +163,7 @@ def position_profile(y_low=-0.15, y_high=0.15, *, moves=MOVES, duration=5.0, smo
 
     Examples
     --------
-    >>> from pneumatic_case.scenarios import position_profile
+    >>> from pneumatic_case.bench.scenarios import position_profile
     >>> y = position_profile()
     >>> [float(y(t)) for t in (0.0, 2.0, 5.0)], y.smoothness
     ([-0.15, 0.15, -0.15], 3)
@@ -195,7 +195,7 @@ def figure7():
 
     Examples
     --------
-    >>> from pneumatic_case.scenarios import figure7
+    >>> from pneumatic_case.bench.scenarios import figure7
     >>> figure7().differentiability()
     (3, inf)
     """
@@ -217,7 +217,7 @@ def figure8():
 
     Examples
     --------
-    >>> from pneumatic_case.scenarios import figure8
+    >>> from pneumatic_case.bench.scenarios import figure8
     >>> K = figure8().K
     >>> [float(K(t)) for t in (0.0, 1.0, 2.0, 3.0, 4.5)]
     [2000.0, 3000.0, 2000.0, 3000.0, 2000.0]
@@ -254,7 +254,7 @@ def scenarios():
 
     Examples
     --------
-    >>> from pneumatic_case.scenarios import scenarios
+    >>> from pneumatic_case.bench.scenarios import scenarios
     >>> sorted(scenarios())
     ['fig7', 'fig8']
     """

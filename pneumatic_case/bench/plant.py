@@ -2,11 +2,11 @@
 
 The plant is an independent model of the bench: the state equations of the
 thermal model (1)-(4) come from the toolkit (:func:`bondgraph.state_equations`
-on :func:`pneumatic_case.models.thermal_model`), never from the controller's
+on :func:`pneumatic_case.cylinder.models.thermal_model`), never from the controller's
 polytropic model; around them, in plain Python/sympy:
 
 * each servovalve's static characteristic, two ISO 6358 orifices (the same
-  law as :func:`pneumatic_case.servovalve.static_flows`, written here as a
+  law as :func:`pneumatic_case.bench.servovalve.static_flows`, written here as a
   sympy expression so that it joins the generated code; a test checks the
   two agree), with the enthalpy carried in (``c_p T_S``) and out
   (``c_p T_X``);
@@ -19,7 +19,7 @@ polytropic model; around them, in plain Python/sympy:
 
 Its parameters, :class:`PlantParameters`, are separate from the
 controller's: the controller is built from a nominal
-:class:`~pneumatic_case.parameters.CylinderParameters`, the plant from a
+:class:`~pneumatic_case.cylinder.parameters.CylinderParameters`, the plant from a
 possibly perturbed copy (:meth:`PlantParameters.perturbed`) plus what the
 controller never knows exactly: the friction model, sensor noise and
 quantisation, the valve transport delay.
@@ -52,8 +52,8 @@ from bondgraph.exceptions import ModelError, ValidationError
 from inversion.codegen import compile_scalar_function
 
 from .friction import lugre_friction, stribeck_curve_scalar
-from .models import thermal_model
-from .parameters import ISO_RHO_REF, ISO_T_REF, CylinderParameters, _iso_factor
+from ..cylinder.models import thermal_model
+from ..cylinder.parameters import ISO_RHO_REF, ISO_T_REF, CylinderParameters, _iso_factor
 
 __all__ = ["Plant", "PlantParameters", "FRICTION_MODELS", "PERTURBATIONS", "ERRORS", "orifice_flow_expression",
            "friction_expression", "default_plant"]
@@ -166,7 +166,7 @@ class PlantParameters:
         Position sensor zero offset (m): it reads ``y + offset``.
     valve_hysteresis : float
         Width (V) of the servovalves' input hysteresis (a play between the
-        command and the spool, :class:`~pneumatic_case.servovalve.CommandHysteresis`).
+        command and the spool, :class:`~pneumatic_case.bench.servovalve.CommandHysteresis`).
         The static imperfections (dead band, null offset, flow-gain
         asymmetry) are fields of ``cylinder``.
 

@@ -37,10 +37,10 @@ from bondgraph.exceptions import ModelError
 from inversion import lie_analysis, linearising_law
 from inversion.codegen import compile_scalar_function
 
-from .models import FEEDFORWARD_SMOOTHING_RATIO, control_model, smooth_friction_force, smooth_friction_parameters, stiffness_expression
-from .parameters import CylinderParameters
-from .sensors import DerivativeFilter
-from .servovalve import fit_polynomial_model
+from ..cylinder.models import FEEDFORWARD_SMOOTHING_RATIO, control_model, smooth_friction_force, smooth_friction_parameters, stiffness_expression
+from ..cylinder.parameters import CylinderParameters
+from ..bench.sensors import DerivativeFilter
+from ..bench.servovalve import fit_polynomial_model
 
 __all__ = ["flatness_law", "control_analysis", "voltage_law", "voltage_analysis", "FlatnessController", "LAWS",
            "ROUTES", "paper_gains", "improved_gains"]
@@ -98,7 +98,7 @@ def _smooth_friction_function(params, smoothing_ratio=None):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
     >>> F, dF = _smooth_friction_function(CylinderParameters(F_coulomb=25.0, F_static=40.0))(1.0, 0.0)
     >>> round(F, 9), dF
     (25.0, 0.0)
@@ -121,7 +121,7 @@ def paper_gains(params):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
     >>> paper_gains(CylinderParameters())["lambda_y"]
     64000.0
     """
@@ -145,7 +145,7 @@ def improved_gains(params, *, position_pole=None, integral_pole=None, stiffness_
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
     >>> g = improved_gains(CylinderParameters(), position_pole=40.0, integral_pole=10.0,
     ...                    stiffness_pole=30.0, stiffness_integral_pole=10.0)
     >>> [g[k] for k in ("lambda_a", "lambda_v", "lambda_y", "lambda_i", "lambda_K", "lambda_Ki")]
@@ -164,7 +164,7 @@ class FlatnessController:
 
     Parameters
     ----------
-    scenario : pneumatic_case.scenarios.Scenario
+    scenario : pneumatic_case.bench.scenarios.Scenario
         Desired ``y`` (C^3) and ``K`` trajectories.
     params : CylinderParameters, optional
         The controller's (nominal) knowledge of the bench.
@@ -201,7 +201,7 @@ class FlatnessController:
         one whose voltage has its sign is kept.
     friction_compensation : bool or "smooth", optional
         ``"smooth"``: the friction of the control model with its smooth
-        Coulomb/Stribeck element (:func:`pneumatic_case.models.smooth_friction_force`,
+        Coulomb/Stribeck element (:func:`pneumatic_case.cylinder.models.smooth_friction_force`,
         levels ``F_coulomb``, ``F_static`` of *params*) along the desired
         velocity, ``F_f(v_d)`` added to the force and ``F_f'(v_d) a_d`` to its
         rate, the terms the inverse with friction carries
@@ -220,7 +220,7 @@ class FlatnessController:
     Notes
     -----
     The controller receives **measured** values (the plant's sensors,
-    :class:`pneumatic_case.sensors.MeasurementChain`, quantise them and add
+    :class:`pneumatic_case.bench.sensors.MeasurementChain`, quantise them and add
     noise); it estimates the velocity by a filtered derivative of the
     measured position and the acceleration from the measured pressures
     through its model. Voltages are clipped to ``+-u_max`` (what the DAC can
@@ -239,7 +239,7 @@ class FlatnessController:
             raise ModelError(f"FlatnessController law must be one of {', '.join(LAWS)} (got {law!r})")
         from bondgraph.arguments import require_instance
 
-        from .scenarios import Scenario
+        from ..bench.scenarios import Scenario
 
         require_instance(scenario, Scenario, "FlatnessController: scenario", expected="a Scenario")
         if params is not None:
@@ -315,7 +315,7 @@ class FlatnessController:
         self._saturated = False
         self._feedforward = None
         if not feedback:
-            from .inversion_study import inverse_model
+            from ..cylinder.inversion_study import inverse_model
 
             values = {k: float(getattr(p, k)) for k in ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M",
                                                         "b")} | {"F_ext": float(p.F_ext)}

@@ -6,11 +6,11 @@ friction ``b``, the dry friction (Coulomb and static levels together), the
 dead volumes, the valve capacity (its sonic conductance), the valve
 bandwidth, and the supply pressure and temperature (the valves' orifices
 stay the same: changing ``P_S`` or ``T_S`` does not rescale them), through
-:meth:`pneumatic_case.plant.PlantParameters.perturbed`.  The plant keeps its
+:meth:`pneumatic_case.bench.plant.PlantParameters.perturbed`.  The plant keeps its
 own nominal departures from the control model (stick-slip friction, sensor
 noise and quantisation, valve delay, a start off the desired state; see
-:func:`pneumatic_case.simulation.simulate`).  Two studies, both sweeps of independent closed-loop runs
-(:func:`pneumatic_case.sweeps.run_sweep`):
+:func:`pneumatic_case.bench.simulation.simulate`).  Two studies, both sweeps of independent closed-loop runs
+(:func:`bondgraph.sweeps.run_sweep`):
 
 * **one at a time** (:func:`one_at_a_time`): each factor over a few values,
   the others nominal, both scenarios (figures 7 and 8);
@@ -39,9 +39,9 @@ import numpy as np
 from bondgraph.exceptions import ModelError
 from bondgraph.resources import MAX_SEED, check_count, check_memory, check_seed
 
-from .parameters import CylinderParameters
-from .calibration import measured_valve_model  # noqa: F401  (re-exported: the Monte Carlo's valve map)
-from .sweeps import run_sweep
+from ..cylinder.parameters import CylinderParameters
+from ..bench.calibration import measured_valve_model  # noqa: F401  (re-exported: the Monte Carlo's valve map)
+from bondgraph.sweeps import run_sweep
 
 __all__ = [
     "FACTOR_RANGES",
@@ -143,7 +143,7 @@ def check_study_arguments(runs=None, seed=0, duration=None, laws=()):
 
     ``runs`` is bounded by memory (:data:`BYTES_PER_RUN` per run and law, at most half the memory
     available), ``seed`` and the last plant's seed ``seed + runs - 1`` by numpy's ``0 <= seed < 2**64``,
-    ``duration`` by :func:`pneumatic_case.simulation.check_duration`.
+    ``duration`` by :func:`pneumatic_case.bench.simulation.check_duration`.
 
     Returns
     -------
@@ -164,7 +164,7 @@ def check_study_arguments(runs=None, seed=0, duration=None, laws=()):
         if runs and seed + runs - 1 > MAX_SEED:
             raise ModelError(f"seed + runs - 1 (the last plant's seed) must be at most 2**64 - 1 (got {seed + runs - 1})")
     if duration is not None:
-        from .simulation import check_duration
+        from ..bench.simulation import check_duration
 
         duration = check_duration(duration)
     return runs, seed, duration
@@ -190,7 +190,7 @@ def perturbed_plant(factors, nominal=None):
     >>> pp.cylinder.M, pp.pressure_offsets
     (25.5, (1000.0, -2000.0))
     """
-    from .plant import PlantParameters
+    from ..bench.plant import PlantParameters
 
     factors = _check_factors(factors)
     nominal = CylinderParameters() if nominal is None else nominal
@@ -199,8 +199,8 @@ def perturbed_plant(factors, nominal=None):
 
 
 def _simulate(scenario, law, factors, seed, duration, calibrated=True):
-    from .calibration import deployed_controller
-    from .simulation import simulate
+    from ..bench.calibration import deployed_controller
+    from ..bench.simulation import simulate
 
     nominal = CylinderParameters()
     plant_params = perturbed_plant(factors, nominal)
@@ -227,24 +227,24 @@ def robustness_run(scenario_name, law, factors, seed, duration=None, calibrated=
     calibrated : bool, optional
         True (default): the deployed controller, built from the bench's
         calibration and identification of this plant
-        (:func:`pneumatic_case.calibration.deployed_controller`); False: the
+        (:func:`pneumatic_case.bench.calibration.deployed_controller`); False: the
         nominal model (the valve map still measured).
 
     Returns
     -------
     dict
         ``scenario, law, factors, seed, calibrated, calibration`` (the
-        identified values, or None), the :func:`~pneumatic_case.simulation.metrics`
+        identified values, or None), the :func:`~pneumatic_case.bench.simulation.metrics`
         under ``metrics``, ``met`` (criterion -> True/False/None),
         ``all_met``, ``saturated_fraction`` (samples with an input at the
         limit), the errors of the initial convergence left out of the
-        maxima (``initial_max_*``, see :func:`~pneumatic_case.simulation.metrics`)
+        maxima (``initial_max_*``, see :func:`~pneumatic_case.bench.simulation.metrics`)
         and ``worst_ratio`` (largest error / bound over the four
         error bounds).
     """
-    from .cli import JOB_CRITERIA, PAPER_OUTCOME, results_table
-    from .scenarios import scenarios
-    from .simulation import metrics
+    from ..cli import JOB_CRITERIA, PAPER_OUTCOME, results_table
+    from ..bench.scenarios import scenarios
+    from ..bench.simulation import metrics
 
     known = scenarios()
     if scenario_name not in known:
@@ -281,7 +281,7 @@ def one_at_a_time(*, perturbations=None, laws=None, scenario_names=("fig7", "fig
     duration : float, optional
     seed : int, optional
     executor, workers, progress
-        As for :func:`pneumatic_case.sweeps.run_sweep`.
+        As for :func:`bondgraph.sweeps.run_sweep`.
 
     Returns
     -------

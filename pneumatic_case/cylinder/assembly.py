@@ -1,14 +1,14 @@
 """The case study's control model assembled from library parts.
 
 :func:`control_model_from_parts` builds the polytropic control model (12),
-(13), (17) of :func:`pneumatic_case.models.control_model` from
+(13), (17) of :func:`pneumatic_case.cylinder.models.control_model` from
 :mod:`bondgraph.library` parts: the double-acting ``pneumatic/cylinder``
 (two chambers whose volumes follow the rod position, two
 ``pneumatic/piston`` parts), the load ``mechanical/mass`` and the viscous
 friction ``mechanical/damper``; the servovalves are mass-flow sources and
 the external force an effort source, as in the hand-built model.  Every part
 parameter is tied to the outer parameter of the same name as in
-:data:`~pneumatic_case.models.CONTROL_PARAMETERS`, so the flat laws use the
+:data:`~pneumatic_case.cylinder.models.CONTROL_PARAMETERS`, so the flat laws use the
 paper's names; the states are the parts' own (``cylinder__y``,
 ``cylinder__P_P``, ``cylinder__P_N``, ``p_load__mass``).  The servovalves
 may be mass-flow sources or ``pneumatic/servovalve`` parts.
@@ -46,14 +46,14 @@ def control_model_from_parts(params: CylinderParameters | None = None, *, servo:
     ----------
     params : CylinderParameters, optional
         Numeric defaults of the outer parameters (those of
-        :data:`~pneumatic_case.models.CONTROL_PARAMETERS`).
+        :data:`~pneumatic_case.cylinder.models.CONTROL_PARAMETERS`).
     servo : {"flow", "polynomial"}
         ``"flow"``: the servovalves are mass-flow sources ``servo_P``,
         ``servo_N`` with inputs ``q_P``, ``q_N``.  ``"polynomial"``: each an
         instance ``servo_X`` of ``pneumatic/servovalve``, the static law (16)
         ``q = phi(P) + psi(P) u`` with inputs ``servo_P__u``, ``servo_N__u``;
         the two valves are alike (the part's functions ``phi``, ``psi`` are
-        shared by its instances, where :func:`~pneumatic_case.models.control_model`
+        shared by its instances, where :func:`~pneumatic_case.cylinder.models.control_model`
         gives each valve its own ``phi_X``, ``psi_X``).
     name : str
 

@@ -8,7 +8,7 @@ quantised position, and its outputs are held constant between samples
 
 Examples
 --------
->>> from pneumatic_case.sensors import PositionSensor, quantize
+>>> from pneumatic_case.bench.sensors import PositionSensor, quantize
 >>> float(quantize(0.123456, 0.001))
 0.123
 >>> float(PositionSensor(5e-6).measure(1.2e-5))
@@ -54,7 +54,7 @@ def quantize(x, step):
 
     Examples
     --------
-    >>> from pneumatic_case.sensors import quantize
+    >>> from pneumatic_case.bench.sensors import quantize
     >>> quantize([0.4, 0.6, -1.2], 0.5).tolist()
     [0.5, 0.5, -1.0]
     """
@@ -77,8 +77,8 @@ class PositionSensor:
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.sensors import PositionSensor
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.bench.sensors import PositionSensor
     >>> sensor = PositionSensor.from_parameters(CylinderParameters())
     >>> sensor.measure([0.0, 3e-6, -0.1500026]).round(9).tolist()
     [0.0, 5e-06, -0.150005]
@@ -118,7 +118,7 @@ class PressureSensor:
 
     Examples
     --------
-    >>> from pneumatic_case.sensors import PressureSensor
+    >>> from pneumatic_case.bench.sensors import PressureSensor
     >>> sensor = PressureSensor(12, 0.0, 10e5)
     >>> sensor.lsb
     244.140625
@@ -149,7 +149,7 @@ class PressureSensor:
 
         Examples
         --------
-        >>> from pneumatic_case.sensors import PressureSensor
+        >>> from pneumatic_case.bench.sensors import PressureSensor
         >>> int(PressureSensor(12, 0.0, 10e5).code(1e5))
         410
         """
@@ -162,7 +162,7 @@ class PressureSensor:
 
         Examples
         --------
-        >>> from pneumatic_case.sensors import PressureSensor
+        >>> from pneumatic_case.bench.sensors import PressureSensor
         >>> PressureSensor(12, 0.0, 10e5).measure_scalar(1e5)
         100097.65625
         """
@@ -175,7 +175,7 @@ class PressureSensor:
 
         Examples
         --------
-        >>> from pneumatic_case.sensors import PressureSensor
+        >>> from pneumatic_case.bench.sensors import PressureSensor
         >>> PressureSensor(12, 0.0, 10e5).measure([1e5, 11e5]).tolist()
         [100097.65625, 999755.859375]
         """
@@ -204,7 +204,7 @@ def sample_times(t_end, Ts):
 
     Examples
     --------
-    >>> from pneumatic_case.sensors import sample_times
+    >>> from pneumatic_case.bench.sensors import sample_times
     >>> sample_times(0.003, 1e-3).tolist()
     [0.0, 0.001, 0.002, 0.003]
     >>> len(sample_times(5.0, 1e-3))
@@ -236,7 +236,7 @@ class ZeroOrderHold:
 
     Examples
     --------
-    >>> from pneumatic_case.sensors import ZeroOrderHold
+    >>> from pneumatic_case.bench.sensors import ZeroOrderHold
     >>> hold = ZeroOrderHold(1e-3, [0.0, 1.0, 2.0])
     >>> hold([0.0, 0.0005, 0.001, 0.0019, 0.5]).tolist()
     [0.0, 0.0, 1.0, 1.0, 2.0]
@@ -256,7 +256,7 @@ class ZeroOrderHold:
 
         Examples
         --------
-        >>> from pneumatic_case.sensors import ZeroOrderHold
+        >>> from pneumatic_case.bench.sensors import ZeroOrderHold
         >>> ZeroOrderHold(0.1, [1.0, 2.0]).index([0.0, 0.3]).tolist()
         [0, 1]
         """
@@ -295,7 +295,7 @@ class DerivativeFilter:
     Examples
     --------
     >>> import numpy as np
-    >>> from pneumatic_case.sensors import DerivativeFilter
+    >>> from pneumatic_case.bench.sensors import DerivativeFilter
     >>> f = DerivativeFilter(1e-3, 50.0)
     >>> estimates = [f.update(0.2 * k * 1e-3) for k in range(200)]
     >>> round(estimates[-1], 9)
@@ -335,7 +335,7 @@ class DerivativeFilter:
 
         Examples
         --------
-        >>> from pneumatic_case.sensors import DerivativeFilter
+        >>> from pneumatic_case.bench.sensors import DerivativeFilter
         >>> f = DerivativeFilter(1e-3, 50.0)
         >>> f.reset(0.1)
         >>> abs(f.update(0.1)) < 1e-12
@@ -348,7 +348,7 @@ class DerivativeFilter:
 
         Examples
         --------
-        >>> from pneumatic_case.sensors import DerivativeFilter
+        >>> from pneumatic_case.bench.sensors import DerivativeFilter
         >>> f = DerivativeFilter(1e-3, 50.0, order=1)
         >>> f.update(0.0), round(f.update(1e-3), 3)
         (0.0, 0.272)
@@ -374,7 +374,7 @@ class DerivativeFilter:
         Examples
         --------
         >>> import numpy as np
-        >>> from pneumatic_case.sensors import DerivativeFilter
+        >>> from pneumatic_case.bench.sensors import DerivativeFilter
         >>> f = DerivativeFilter(1e-3, 50.0)
         >>> v = f.filter(0.3 * 1e-3 * np.arange(300))
         >>> round(float(v[-1]), 9)
@@ -418,7 +418,7 @@ class MeasurementChain:
 
     Examples
     --------
-    >>> from pneumatic_case.sensors import MeasurementChain, PositionSensor, PressureSensor
+    >>> from pneumatic_case.bench.sensors import MeasurementChain, PositionSensor, PressureSensor
     >>> chain = MeasurementChain(PositionSensor(5e-6), PressureSensor(12, 0.0, 10e5))
     >>> chain.read(1.2e-5, 1e5, 2e5)
     (1e-05, 100097.65625, 199951.171875)
@@ -449,12 +449,12 @@ class MeasurementChain:
 
     @classmethod
     def from_plant_parameters(cls, plant_params, *, seed=0):
-        """The chain of a :class:`pneumatic_case.plant.PlantParameters`.
+        """The chain of a :class:`pneumatic_case.bench.plant.PlantParameters`.
 
         Examples
         --------
-        >>> from pneumatic_case.plant import PlantParameters
-        >>> from pneumatic_case.sensors import MeasurementChain
+        >>> from pneumatic_case.bench.plant import PlantParameters
+        >>> from pneumatic_case.bench.sensors import MeasurementChain
         >>> MeasurementChain.from_plant_parameters(PlantParameters(quantise=False)).position_sensor is None
         True
         """

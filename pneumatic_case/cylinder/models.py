@@ -1,7 +1,7 @@
 """The electropneumatic cylinder as (pseudo-)bond graphs.
 
 Two models, built with :mod:`bondgraph` and with parameter defaults from
-:class:`pneumatic_case.parameters.CylinderParameters`:
+:class:`pneumatic_case.cylinder.parameters.CylinderParameters`:
 
 * :func:`control_model` — the polytropic model (12), (13), (17): states
   ``y`` (position, an integrated flow detector), ``p_M`` (momentum of the
@@ -100,7 +100,7 @@ def smooth_friction_force(v):
     controller's friction feedforward.
 
     The Stribeck bell is ``sech**2 = 1 - tanh**2`` rather than the plant's
-    Gaussian ``exp(-(v/v_st)**2)`` (:mod:`pneumatic_case.friction`; the two
+    Gaussian ``exp(-(v/v_st)**2)`` (:mod:`pneumatic_case.bench.friction`; the two
     agree at rest and differ by 0.05 of ``F_s - F_c`` at ``v = v_st``): the
     inversion's rational normalisation turns ``exp(-x)`` into ``1/exp(x)``,
     and the inverse then overflows (inf * 0) at any speed above about
@@ -130,7 +130,7 @@ def smooth_friction_parameters(params=None, smoothing_ratio=None):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
     >>> smooth_friction_parameters(CylinderParameters(F_coulomb=25.0, F_static=40.0))
     {'F_c': 25.0, 'F_s': 40.0, 'v_s': 0.0025, 'v_st': 0.01}
     """

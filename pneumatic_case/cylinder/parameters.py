@@ -9,7 +9,7 @@ Override them with :meth:`CylinderParameters.replace`.
 
 Examples
 --------
->>> from pneumatic_case.parameters import CylinderParameters
+>>> from pneumatic_case.cylinder.parameters import CylinderParameters
 >>> params = CylinderParameters()
 >>> round(params.S_P * 1e4, 3), round(params.F_ext, 2)
 (8.042, 11.46)
@@ -167,7 +167,7 @@ class CylinderParameters:
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
     >>> p = CylinderParameters()
     >>> p.l, p.M, p.P_S, p.P_E, p.u_max
     (0.5, 17.0, 700000.0, 100000.0, 10.0)
@@ -303,7 +303,7 @@ class CylinderParameters:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
         >>> p = CylinderParameters.from_bore(0.040, 0.016)
         >>> round(p.S_P * 1e4, 4), round(p.S_N * 1e4, 4)
         (12.5664, 10.5558)
@@ -333,7 +333,7 @@ class CylinderParameters:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
         >>> CylinderParameters().replace(k=1.4, K_th=0.0).k
         1.4
         """
@@ -344,7 +344,7 @@ class CylinderParameters:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
         >>> d = CylinderParameters().as_dict()
         >>> d['M'], len(d) == len(CylinderParameters.assumed | CylinderParameters.from_paper)
         (17.0, True)
@@ -391,7 +391,7 @@ class CylinderParameters:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
         >>> p = CylinderParameters()
         >>> abs(p.S_N * p.V_P(0.1) + p.S_P * p.V_N(0.1) - p.D) < 1e-20
         True
@@ -413,7 +413,7 @@ class CylinderParameters:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
         >>> round(CylinderParameters().valve_conductance * 1e9, 3)
         14.467
         """
@@ -432,7 +432,7 @@ class CylinderParameters:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
         >>> p = CylinderParameters()
         >>> bool(abs(p.V_P(-0.25) - p.V_Pd) < 1e-20)
         True
@@ -444,7 +444,7 @@ class CylinderParameters:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
         >>> p = CylinderParameters()
         >>> bool(abs(p.V_N(0.25) - p.V_Nd) < 1e-20)
         True
@@ -459,7 +459,7 @@ class CylinderParameters:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
         >>> p = CylinderParameters()
         >>> round(p.A_P(0.0) * 1e4, 2)
         267.41
@@ -475,7 +475,7 @@ class CylinderParameters:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
         >>> p = CylinderParameters()
         >>> round(p.A_N(0.0) * 1e4, 2)
         359.4
@@ -499,7 +499,7 @@ class CylinderParameters:
         Examples
         --------
         >>> import sympy
-        >>> from pneumatic_case.parameters import CylinderParameters
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
         >>> CylinderParameters.symbols()['S_P'] == sympy.Symbol('S_P')
         True
         """
@@ -515,7 +515,7 @@ class CylinderParameters:
         Examples
         --------
         >>> import sympy
-        >>> from pneumatic_case.parameters import CylinderParameters
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
         >>> subs = CylinderParameters().numeric_substitutions()
         >>> (sympy.Symbol('M') * sympy.Symbol('b')).subs(subs)
         1190.00000000000

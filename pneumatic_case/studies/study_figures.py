@@ -2,12 +2,12 @@
 
 Examples
 --------
->>> from pneumatic_case.sizing import sizing_study
+>>> from pneumatic_case.studies.sizing import sizing_study
 >>> study = sizing_study([(0.032, 0.012)], (0.5, 1.0, 2.0), (6e-3, 12e-3), workers=1)
 >>> fig = sizing_figure(study)
 >>> len(fig.axes)
 2
->>> from pneumatic_case.robustness import robustness_study
+>>> from pneumatic_case.studies.robustness import robustness_study
 >>> robust = robustness_study(runs=1, perturbations={"M": (2.0,)}, laws=("paper",), duration=0.6, workers=1,
 ...                           one_at_a_time_scenarios=("fig7",))
 >>> len(robustness_figure(robust).axes), len(monte_carlo_figure(robust).axes)
@@ -41,7 +41,7 @@ def sizing_figure(study, *, nominal_bore=0.032):
     Parameters
     ----------
     study : SizingStudy
-        With ``study.checks`` filled by :func:`pneumatic_case.sizing.check_frontier`
+        With ``study.checks`` filled by :func:`pneumatic_case.studies.sizing.check_frontier`
         to mark the checked points.
     nominal_bore : float, optional
         The bore whose feasible region is shaded (m).

@@ -13,8 +13,8 @@ least squares (:func:`fit_polynomial_model`).
 
 Examples
 --------
->>> from pneumatic_case.parameters import CylinderParameters
->>> from pneumatic_case.servovalve import static_flows
+>>> from pneumatic_case.cylinder.parameters import CylinderParameters
+>>> from pneumatic_case.bench.servovalve import static_flows
 >>> params = CylinderParameters()
 >>> q_in, q_out = static_flows(10.0, params.P_atm, None, params)
 >>> round(float(q_in) * 1e3, 3)
@@ -31,7 +31,7 @@ from numpy.polynomial import Polynomial
 from scipy.optimize import lsq_linear
 
 from bondgraph.exceptions import ModelError
-from pneumatic_case.parameters import ISO_RHO_REF, ISO_T_REF
+from pneumatic_case.cylinder.parameters import ISO_RHO_REF, ISO_T_REF
 
 __all__ = [
     "orifice_mass_flow",
@@ -76,7 +76,7 @@ def orifice_mass_flow(p_up, p_down, T_up, conductance, b_cr, *, rho_ref=ISO_RHO_
 
     Examples
     --------
-    >>> from pneumatic_case.servovalve import orifice_mass_flow
+    >>> from pneumatic_case.bench.servovalve import orifice_mass_flow
     >>> C = 1.4467e-8
     >>> choked = orifice_mass_flow(7e5, [0.5e5, 2e5], 293.15, C, 0.3)
     >>> bool(choked[0] == choked[1]), float(orifice_mass_flow(7e5, 7e5, 293.15, C, 0.3))
@@ -117,8 +117,8 @@ def orifice_openings(u, params):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.servovalve import orifice_openings
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.bench.servovalve import orifice_openings
     >>> a_in, a_out = orifice_openings([-20.0, 0.0, 5.0], CylinderParameters())
     >>> a_in.tolist(), a_out.tolist()
     ([0.01, 0.01, 0.505], [1.0, 0.01, 0.01])
@@ -155,8 +155,8 @@ def static_flows(u, P, T_chamber, params):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.servovalve import static_flows
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.bench.servovalve import static_flows
     >>> p = CylinderParameters()
     >>> q_in, q_out = static_flows(0.0, p.P_S, None, p)
     >>> float(q_in), float(q_out) > 0.0
@@ -193,8 +193,8 @@ def enthalpy_flows(q_in, q_out, T_chamber, params):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.servovalve import enthalpy_flows
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.bench.servovalve import enthalpy_flows
     >>> p = CylinderParameters()
     >>> H_in, H_out = enthalpy_flows(1e-3, 1e-3, 250.0, p)
     >>> round(float(H_in - H_out), 2)
@@ -224,8 +224,8 @@ def net_mass_flow(u, P, params, *, T_chamber=None):
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.servovalve import net_mass_flow
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.bench.servovalve import net_mass_flow
     >>> p = CylinderParameters()
     >>> q = net_mass_flow([-10.0, 0.0, 10.0], 4e5, p)
     >>> bool(q[0] < 0 < q[2])
@@ -295,7 +295,7 @@ def bench_flow_measurements(params, *, seed=0, pressures=None, voltages=None, re
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
     >>> P, u, q = bench_flow_measurements(CylinderParameters(), seed=1)
     >>> q.shape, bool(abs(q[0, -1] - 12e-3) < 1e-3)
     ((31, 41), True)
@@ -333,7 +333,7 @@ class ValveDynamics:
 
     Examples
     --------
-    >>> from pneumatic_case.servovalve import ValveDynamics
+    >>> from pneumatic_case.bench.servovalve import ValveDynamics
     >>> lag = ValveDynamics(80.0, 0.7, 10.0)
     >>> lag.derivative([0.0, 0.0], 1.0).round(1).tolist()
     [0.0, 252661.9]
@@ -358,8 +358,8 @@ class ValveDynamics:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
-        >>> from pneumatic_case.servovalve import ValveDynamics
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+        >>> from pneumatic_case.bench.servovalve import ValveDynamics
         >>> ValveDynamics.from_parameters(CylinderParameters()).frequency
         80.0
         """
@@ -398,7 +398,7 @@ class ValveDynamics:
 
         Examples
         --------
-        >>> from pneumatic_case.servovalve import ValveDynamics
+        >>> from pneumatic_case.bench.servovalve import ValveDynamics
         >>> ValveDynamics(80.0, 0.7, 10.0).derivative([2.0, 0.0], 2.0).tolist()
         [0.0, 0.0]
         """
@@ -413,7 +413,7 @@ class ValveDynamics:
 
         Examples
         --------
-        >>> from pneumatic_case.servovalve import ValveDynamics
+        >>> from pneumatic_case.bench.servovalve import ValveDynamics
         >>> float(ValveDynamics(80.0, 0.7, 10.0).output([-3.0, 1.0]))
         -3.0
         """
@@ -425,7 +425,7 @@ class ValveDynamics:
 
         Examples
         --------
-        >>> from pneumatic_case.servovalve import ValveDynamics
+        >>> from pneumatic_case.bench.servovalve import ValveDynamics
         >>> ValveDynamics(80.0, 0.7, 10.0).steady_state(4.0).tolist()
         [4.0, 0.0]
         """
@@ -446,7 +446,7 @@ class ValveDynamics:
 
         Examples
         --------
-        >>> from pneumatic_case.servovalve import ValveDynamics
+        >>> from pneumatic_case.bench.servovalve import ValveDynamics
         >>> Ad, Bd = ValveDynamics(80.0, 0.7, 10.0).discretise(1.0)
         >>> Bd.ravel().round(6).tolist()
         [1.0, 0.0]
@@ -549,8 +549,8 @@ class PolynomialValveModel:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
-        >>> from pneumatic_case.servovalve import fit_polynomial_model
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+        >>> from pneumatic_case.bench.servovalve import fit_polynomial_model
         >>> model = fit_polynomial_model(CylinderParameters())
         >>> model.clamped_pressure(12e5), model.clamped_pressure(3e5)
         (700000.0, 300000.0)
@@ -565,8 +565,8 @@ class PolynomialValveModel:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
-        >>> from pneumatic_case.servovalve import fit_polynomial_model
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+        >>> from pneumatic_case.bench.servovalve import fit_polynomial_model
         >>> model = fit_polynomial_model(CylinderParameters())
         >>> bool(model.phi(1e5) > 0 > model.phi(7e5))
         True
@@ -578,8 +578,8 @@ class PolynomialValveModel:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
-        >>> from pneumatic_case.servovalve import fit_polynomial_model
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+        >>> from pneumatic_case.bench.servovalve import fit_polynomial_model
         >>> model = fit_polynomial_model(CylinderParameters())
         >>> bool(model.psi(4e5, 1) > 0 and model.psi(4e5, -1) > 0)
         True
@@ -593,8 +593,8 @@ class PolynomialValveModel:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
-        >>> from pneumatic_case.servovalve import fit_polynomial_model
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+        >>> from pneumatic_case.bench.servovalve import fit_polynomial_model
         >>> model = fit_polynomial_model(CylinderParameters())
         >>> bool(model.flow(0.0, 3e5) == model.phi(3e5))
         True
@@ -627,8 +627,8 @@ class PolynomialValveModel:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
-        >>> from pneumatic_case.servovalve import fit_polynomial_model
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+        >>> from pneumatic_case.bench.servovalve import fit_polynomial_model
         >>> model = fit_polynomial_model(CylinderParameters())
         >>> u = model.voltage(model.flow([-4.0, 2.5], 3e5), 3e5)
         >>> u.round(12).tolist()
@@ -660,8 +660,8 @@ class PolynomialValveModel:
 
         Examples
         --------
-        >>> from pneumatic_case.parameters import CylinderParameters
-        >>> from pneumatic_case.servovalve import fit_polynomial_model
+        >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+        >>> from pneumatic_case.bench.servovalve import fit_polynomial_model
         >>> model = fit_polynomial_model(CylinderParameters())
         >>> abs(model.voltage_scalar(2e-3, 3e5) - float(model.voltage(2e-3, 3e5))) < 1e-12
         True
@@ -782,8 +782,8 @@ def fit_polynomial_model(
 
     Examples
     --------
-    >>> from pneumatic_case.parameters import CylinderParameters
-    >>> from pneumatic_case.servovalve import fit_polynomial_model
+    >>> from pneumatic_case.cylinder.parameters import CylinderParameters
+    >>> from pneumatic_case.bench.servovalve import fit_polynomial_model
     >>> model = fit_polynomial_model(CylinderParameters())
     >>> stats = model.statistics
     >>> round(stats.max_relative_error, 2), round(stats.rms_relative_error, 3)

@@ -30,10 +30,10 @@ import sympy
 
 import inversion
 
-from .feasibility import feasibility
+from ..studies.feasibility import feasibility
 from .models import control_model, stiffness_expression
 from .parameters import CylinderParameters
-from .servovalve import fit_polynomial_model
+from ..bench.servovalve import fit_polynomial_model
 
 __all__ = ["voltage_inverse", "voltage_report", "one_step_voltages", "compare_routes"]
 

@@ -1,0 +1,1 @@
+"""Design studies: feasibility, sizing by inversion, robustness and Monte Carlo, tolerances, compliance, and their figures."""
