@@ -44,11 +44,11 @@ from typing import TYPE_CHECKING, Any, TypeAlias, Union
 
 import sympy
 
-from .exceptions import ExpressionError, ModelError
+from ..exceptions import ExpressionError, ModelError
 
 if TYPE_CHECKING:
-    from .graph import Bond
-    from .relations import Port, Relation
+    from ..graph import Bond
+    from ..relations import Port, Relation
 
 #: What an expression argument may be: text in the model's names, a number or a sympy expression.
 ExpressionLike: TypeAlias = Union[str, int, float, sympy.Basic]
@@ -100,7 +100,7 @@ _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 def _check_name(name, what="element"):
     if not isinstance(name, str) or not _NAME_RE.fullmatch(name) or keyword.iskeyword(name):
-        from .expressions import quote
+        from ..expressions import quote
 
         if not isinstance(name, str):
             raise ModelError(f"{what} name must be a string (got {type(name).__name__})")
@@ -109,7 +109,7 @@ def _check_name(name, what="element"):
             f"{what} name {shown} is not valid: use ASCII letters, digits and '_', "
             "starting with a letter"
         )
-    from .expressions import reserved_name_problem
+    from ..expressions import reserved_name_problem
 
     problem = reserved_name_problem(name, what)
     if problem is not None:
@@ -133,7 +133,7 @@ class _AnyName(dict):
     """Name table for expressions typed in Python: any identifier is a symbol."""
 
     def __contains__(self, name):
-        from .expressions import KNOWN_CONSTANTS
+        from ..expressions import KNOWN_CONSTANTS
 
         return isinstance(name, str) and not name.startswith("__") and name not in KNOWN_CONSTANTS
 
@@ -151,13 +151,13 @@ def _called_names(text):
     if len(text) > 10_000:
         return {}
     try:
-        from .expressions import PYTHON_COMPILER_LOCK
+        from ..expressions import PYTHON_COMPILER_LOCK
 
         with PYTHON_COMPILER_LOCK:
             tree = ast.parse(text.strip(), mode="eval")
     except (SyntaxError, ValueError, RecursionError, MemoryError):
         return {}
-    from .expressions import KNOWN_FUNCTIONS
+    from ..expressions import KNOWN_FUNCTIONS
 
     return {
         node.func.id: sympy.Function(node.func.id)
@@ -190,7 +190,7 @@ def to_expression(value, where):
     if isinstance(value, float):
         return sympy.Float(value)
     if isinstance(value, str):
-        from .expressions import parse_expression
+        from ..expressions import parse_expression
 
         return parse_expression(value, names=_AnyName(), functions=_called_names(value), where=where)
     raise ExpressionError(
@@ -597,7 +597,7 @@ class SeSf(Element):
 
     def relations(self, ports):
         (p,) = ports
-        from .relations import Relation
+        from ..relations import Relation
 
         out = [p.set_effort(self.effort), p.set_flow(self.flow)]
         if self.signal is not None:
@@ -654,7 +654,7 @@ class Detector(Element):
         return set()
 
     def relations(self, ports):
-        from .relations import Relation
+        from ..relations import Relation
 
         (p,) = ports
         conjugate = "flow" if self.detects == "effort" else "effort"
@@ -764,7 +764,7 @@ class DeDf(Element):
         return source.value.xreplace(source._local_map(ports)) - p.variable(source.imposes), None
 
     def relations(self, ports):
-        from .relations import Relation, solve_with_condition
+        from ..relations import Relation, solve_with_condition
 
         (p,) = ports
         out = [Relation(sympy.Symbol(f"e_{self.name}"), p.effort, "alg", self.name),
@@ -855,7 +855,7 @@ class SignalDetector(Element):
         Returns ``(residual, other)``: *other* is the port variable the
         element still imposes (None on a one-port), absent from *residual*.
         """
-        from .exceptions import CausalityError, LawInversionError
+        from ..exceptions import CausalityError, LawInversionError
 
         unknown = [(p, var) for p in ports for var in ("effort", "flow") if not p.receives(var)]
         if len(unknown) > 1:
@@ -878,7 +878,7 @@ class SignalDetector(Element):
         return free[0], other
 
     def relations(self, ports):
-        from .relations import Relation, solve_with_condition
+        from ..relations import Relation, solve_with_condition
 
         u = sympy.Symbol(self.signal)
         residual, other = self.signal_equation(ports)
@@ -916,7 +916,7 @@ class Junction(Element):
         strong = [p for p in ports if p.receives(self.common)]
         weak = [p for p in ports if not p.receives(self.summed)]
         if len(strong) != 1 or len(weak) != 1:
-            from .exceptions import CausalityError
+            from ..exceptions import CausalityError
 
             raise CausalityError(f"junction '{self.name}' has no valid causality (assignment incomplete)")
         s, w = strong[0], weak[0]
@@ -930,7 +930,7 @@ class Junction(Element):
         def sign(p):
             return 1 if p.bond.head == self.name else -1
 
-        from .relations import Relation
+        from ..relations import Relation
 
         out = [Relation(common(p), common(s), "alg", self.name) for p in ports if p is not s]
         # sum of the signed variables is zero: the weak bond's is minus the others' (one Add, no Mul)
@@ -1184,7 +1184,7 @@ class R(Element):
         return [rhs.xreplace(m) - m[sympy.Symbol(lhs)]]
 
     def relations(self, ports):
-        from .relations import inverted_law, solve_with_condition
+        from ..relations import inverted_law, solve_with_condition
 
         (p,) = ports
         lhs, rhs = self.law
@@ -1305,7 +1305,7 @@ class RField(Element):
         return attrs
 
     def relations(self, ports):
-        from .exceptions import CausalityError
+        from ..exceptions import CausalityError
 
         m = self._local_map(ports)
         if all(p.receives("flow" if self.output_of(p.port) == "effort" else "effort") for p in ports):
@@ -1328,8 +1328,8 @@ class RField(Element):
         (so that an orifice law ``f = a*sqrt(e_a - e_b)`` needs only be solved
         for the pressure); what is left is solved as one system.
         """
-        from .exceptions import CausalityError, LawInversionError
-        from .relations import solve_linear, solve_with_condition
+        from ..exceptions import CausalityError, LawInversionError
+        from ..relations import solve_linear, solve_with_condition
 
         unknown = {}  # local symbol -> (port view, "effort"/"flow")
         for p in ports:
@@ -1468,7 +1468,7 @@ class Storage(Element):
         return out
 
     def relations(self, ports):
-        from .relations import Dt, Relation, inverted_law
+        from ..relations import Dt, Relation, inverted_law
 
         out_var = "effort" if self.input_variable == "f" else "flow"
         in_var = "flow" if out_var == "effort" else "effort"
@@ -1513,8 +1513,8 @@ class Storage(Element):
         with a placeholder for each fixed state's derivative), the states
         left integral and the placeholders.
         """
-        from .exceptions import CausalityError, LawInversionError
-        from .relations import solve_linear
+        from ..exceptions import CausalityError, LawInversionError
+        from ..relations import solve_linear
 
         where = f"element '{self.name}' ({self.kind}) in derivative causality"
         states = [sympy.Symbol(s) for s in self._states]
