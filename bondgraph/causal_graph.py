@@ -2,7 +2,7 @@
 
 Each element, once its bonds have strokes, says how it computes the
 variables it imposes from the variables it receives
-(:meth:`bondgraph.elements.Element.relations`).  A :class:`Relation` holds
+(:meth:`bondgraph.elements.base.Element.relations`).  A :class:`Relation` holds
 the computed variable (a global symbol: ``e_b3``, ``f_b3``, a state, a
 signal), the expression and its kind (algebraic, or the rate of a state).
 Derivatives needed by derivative causality appear as ``Dt(expression)``.

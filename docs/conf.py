@@ -34,7 +34,9 @@ exclude_patterns = ["_build", "**/.ipynb_checkpoints", "README.md"]
 
 autosummary_generate = True
 autosummary_imported_members = True
-autodoc_default_options = {"members": True, "inherited-members": False}
+# the template gives each automodule its members; a "members" default here would
+# override the list a package page names (autodoc lets a bool default win)
+autodoc_default_options = {"inherited-members": False}
 autodoc_typehints = "none"
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
@@ -52,3 +54,29 @@ html_static_path = []
 templates_path = ["_templates"]
 html_title = "bondgraph-inversion"
 suppress_warnings = ["myst.header"]
+
+
+def _own_members(package):
+    """The names of *package*'s ``__all__`` it defines itself, not one of its submodules.
+
+    A package that gathers families of classes from its submodules (the
+    elements, one module a family) documents each class on its submodule's
+    page only: two pages documenting the same class as a re-export would
+    both claim its canonical name.  The package page lists the others in its
+    tables.
+    """
+    import importlib
+    import inspect
+
+    module = importlib.import_module(package)
+
+    def from_submodule(value):
+        defined_in = getattr(value, "__module__", "") or ""
+        return ((inspect.isclass(value) or inspect.isfunction(value))
+                and defined_in.startswith(package + "."))
+
+    return [name for name in module.__all__ if not from_submodule(getattr(module, name))]
+
+
+#: package -> the members its API page documents (the rest: on their submodules' pages)
+autosummary_context = {"own_members": {"bondgraph.elements": _own_members("bondgraph.elements")}}

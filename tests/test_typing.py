@@ -37,7 +37,7 @@ PUBLIC_MODULES = [
 PUBLIC_CLASSES = [
     "bondgraph.graph.BondGraph",
     "bondgraph.graph.Bond",
-    "bondgraph.elements.Element",
+    "bondgraph.elements.base.Element",
     "bondgraph.causality.CausalAssignment",
     "bondgraph.causal_model.CausalModel",
     "bondgraph.equations.StateEquations",
