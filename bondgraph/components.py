@@ -15,6 +15,11 @@ Parameters of an instance keep the component's defaults unless overridden:
 by a number (the flat parameter ``sd1__k`` takes it as its default) or by an
 expression of the outer model's parameters (substituted into the copied
 laws: no flat parameter then).  Two instances of one part are independent.
+A part's functions (``phi(P)`` of the servovalve) are the model's functions
+of the same name unless an instance binds them to other ones, by the same
+overrides: ``parameters={"phi": "phi_P"}`` makes the instance's laws call the
+outer model's function ``phi_P`` (declared there if new), so two instances
+of one part may have different functions.
 
 Limits (the same spirit as the model-file limits of :mod:`bondgraph.io`):
 components nest at most :data:`MAX_COMPONENT_DEPTH` levels, and a flattened
@@ -50,6 +55,7 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import sympy
+from sympy.core.function import UndefinedFunction
 
 from .elements import ELEMENT_TYPES
 from .exceptions import ExpressionError, ModelError
@@ -95,7 +101,8 @@ class Instance:
         The component, as given (a copy).
     parameters : dict
         The overrides as given: parameter name -> float or sympy expression
-        of the outer model's parameters.
+        of the outer model's parameters; function name -> the name (str) of
+        the outer model's function the instance calls instead.
     source : tuple or None
         Where the part came from: ``("file", path)``, ``("library", name)``
         or None (built in Python).
@@ -190,6 +197,19 @@ def part_problems(bg: BondGraph) -> list[str]:
     return out
 
 
+def _function_override(name, key, value):
+    """The outer function name a part's function *key* is bound to (a str)."""
+    where = f"instance '{name}' function '{key}'"
+    if isinstance(value, UndefinedFunction):  # sympy.Function("phi_2")
+        value = str(value)
+    if not isinstance(value, str) or not value.isascii() or not value.isidentifier() \
+            or value.startswith("__") or keyword.iskeyword(value):
+        shown = repr(value) if isinstance(value, str) else type(value).__name__
+        raise ComponentError(f"{where}: the value must be the name of a function of the outer "
+                             f"model, e.g. '{key}_2' (got {shown:.100})")
+    return value
+
+
 def _override(name, key, value, outer):
     """An override as a float or a sympy expression of the outer parameters."""
     where = f"instance '{name}' parameter '{key}'"
@@ -233,18 +253,22 @@ def _override(name, key, value, outer):
 _FILE_KEYS: dict[type, tuple[str, ...]] = {}
 
 
-def _copy_element(element, new_name, prefix, mapping, names):
+def _copy_element(element, new_name, prefix, mapping, names, functions=None):
     """*element* under *new_name* with every global name of its laws renamed.
 
     *mapping* maps global symbols to their flat symbol or override
-    expression, *names* global names to flat names (one table per instance).
+    expression, *names* global names to flat names (one table per instance),
+    *functions* the part's functions to the outer ones its laws call instead.
     """
     def rename_name(text):
         return names.get(text, prefix + text)
 
     def rename(value):
         if isinstance(value, sympy.Basic):
-            return value.xreplace(mapping)
+            value = value.xreplace(mapping)
+            for old, new in (functions or {}).items():
+                if value.has(old):
+                    value = value.replace(old, new)
         return value
 
     attributes = dict(element.attributes())
@@ -307,12 +331,15 @@ def add_instance(bg: BondGraph, name: str, part: BondGraph,
         raise ComponentError(f"instance '{name}': the flattened model would hold more than "
                              f"{MAX_ELEMENTS} elements or {MAX_BONDS} bonds")
     given = dict(parameters or {})
-    unknown = [key for key in given if key not in part.parameters]
+    unknown = [key for key in given if key not in part.parameters and key not in part.functions]
     if unknown:
         known = ", ".join(part.parameters) or "none"
+        listed = f"; functions: {', '.join(sorted(part.functions))}" if part.functions else ""
         raise ComponentError(f"instance '{name}': component '{part.name}' has no parameter "
-                             f"{', '.join(repr(k) for k in unknown)} (parameters: {known})")
-    overrides = {key: _override(name, key, value, bg) for key, value in given.items()}
+                             f"{', '.join(repr(k) for k in unknown)} (parameters: {known}{listed})")
+    functions = {key: _function_override(name, key, given[key]) for key in given if key in part.functions}
+    overrides = {key: _override(name, key, value, bg) for key, value in given.items()
+                 if key not in functions}
     prefix = name + SEPARATOR
     mapping, flat_parameters = {}, {}
     for key, default in part.parameters.items():
@@ -338,10 +365,22 @@ def add_instance(bg: BondGraph, name: str, part: BondGraph,
         raise ComponentError(f"instance '{name}': name(s) {', '.join(clash[:5])} already used in "
                              f"model '{bg.name}'")
     names = {str(k): v.name for k, v in mapping.items() if isinstance(v, sympy.Symbol)}
-    copies = [_copy_element(e, prefix + e.name, prefix, mapping, names) for e in part]
-    instance = Instance(name, part.copy(), {k: given[k] if isinstance(given[k], sympy.Basic)
+    from .expressions import reserved_name_problem
+
+    called = {key: target for key, target in functions.items() if key != target}
+    for target in sorted(set(called.values()) - bg.functions):
+        if target in existing or target in new_names:
+            raise ComponentError(f"instance '{name}': function name '{target}' is already a name "
+                                 f"(parameter, element or signal) of model '{bg.name}'")
+        problem = reserved_name_problem(target, "function")
+        if problem is not None:
+            raise ComponentError(f"instance '{name}': {problem}")
+    renamed = {sympy.Function(key): sympy.Function(target) for key, target in called.items()}
+    copies = [_copy_element(e, prefix + e.name, prefix, mapping, names, renamed) for e in part]
+    instance = Instance(name, part.copy(), {k: functions[k] if k in functions
+                                            else given[k] if isinstance(given[k], sympy.Basic)
                                             else overrides[k] for k in given}, source)
-    for fname in sorted(part.functions - bg.functions):
+    for fname in sorted({functions.get(f, f) for f in part.functions} - bg.functions):
         bg.add_function(fname)
     for flat, value in flat_parameters.items():
         bg.add_parameter(flat, value)

@@ -560,7 +560,10 @@ class BondGraph:
         parameters : mapping, optional
             Overrides of the component's parameters: a number, or an
             expression (text or sympy) of this model's parameters.  The others
-            keep the component's defaults, per instance.
+            keep the component's defaults, per instance.  A function of the
+            component (``phi``) may be bound to a function of this model by
+            its name (``{"phi": "phi_P"}``); unbound, it is this model's
+            function of the same name.
 
         Returns
         -------

@@ -153,7 +153,9 @@ def _component_lines(entry):
     if entry.overrides:
         lines += ["", "[component.parameters]"]
         for key, value in entry.overrides.items():
-            if isinstance(value, sympy.Basic):
+            if isinstance(value, str):  # the outer function a part's function is bound to
+                text = _toml_string(value)
+            elif isinstance(value, sympy.Basic):
                 text = _toml_string(_text(value, f"instance '{entry.name}' parameter '{key}'"))
             else:
                 text = _toml_number(value, f"{entry.name}.{key}")

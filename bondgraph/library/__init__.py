@@ -91,12 +91,18 @@ def load(name: str) -> BondGraph:
 
 
 def describe(name: str) -> dict[str, Any]:
-    """One part as a dict: name, description (first line), ports, parameters with units.
+    """One part as a dict: name, description (first line), ports, parameters with units, functions.
+
+    The functions are those the part's laws call (an instance may bind each
+    to a function of its own, like a parameter override: ``parameters={"phi":
+    "phi_P"}``).
 
     Examples
     --------
-    >>> d = describe("mechanical/mass"); d["ports"], d["parameters"]
-    (['a'], [('m', 1.0, 'kg')])
+    >>> d = describe("mechanical/mass"); d["ports"], d["parameters"], d["functions"]
+    (['a'], [('m', 1.0, 'kg')], [])
+    >>> describe("pneumatic/servovalve")["functions"]
+    ['phi', 'psi']
     """
     part = load(name)
     first = part.description.strip().splitlines()[0] if part.description.strip() else ""
@@ -105,6 +111,7 @@ def describe(name: str) -> dict[str, Any]:
         "description": first,
         "ports": list(part.ports),
         "parameters": [(p, v, part.units.get(p, "")) for p, v in part.parameters.items()],
+        "functions": sorted(part.functions),
     }
 
 
@@ -124,4 +131,6 @@ def listing() -> str:
         shown = [f"{p} = {'no default' if v is None else f'{v:g}'}{f' {u}' if u else ''}"
                  for p, v, u in d["parameters"]]
         lines.append(f"    parameters: {', '.join(shown) or 'none'}")
+        if d["functions"]:
+            lines.append(f"    functions: {', '.join(d['functions'])} (each instance may bind its own)")
     return "\n".join(lines)
