@@ -105,6 +105,7 @@ class Instance:
         the outer model's function the instance calls instead.
     source : tuple or None
         Where the part came from: ``("file", path)``, ``("library", name)``
+        (read from a file, or given unchanged by :func:`bondgraph.library.load`)
         or None (built in Python).
     elements, bonds : dict flat name -> object
         What the instance put in the model (to detect later changes).
@@ -377,6 +378,11 @@ def add_instance(bg: BondGraph, name: str, part: BondGraph,
             raise ComponentError(f"instance '{name}': {problem}")
     renamed = {sympy.Function(key): sympy.Function(target) for key, target in called.items()}
     copies = [_copy_element(e, prefix + e.name, prefix, mapping, names, renamed) for e in part]
+    if source is None:  # a part bondgraph.library.load gave, unchanged: saved by its name
+        from .library import name_of
+
+        library_name = name_of(part)
+        source = None if library_name is None else ("library", library_name)
     instance = Instance(name, part.copy(), {k: functions[k] if k in functions
                                             else given[k] if isinstance(given[k], sympy.Basic)
                                             else overrides[k] for k in given}, source)

@@ -6,6 +6,9 @@ Parts live in one folder per domain (``electrical``, ``mechanical``,
 the sign convention at its ports; its parameters carry units.  A model file
 uses one with ``[[component]]`` ``library = "mechanical/spring_damper"``,
 Python with ``bg.add_instance("sd1", bondgraph.library.load("mechanical/spring_damper"))``.
+A part loaded by :func:`load` remembers its name while it is unchanged
+(:func:`name_of`), so that an instance of it is saved as ``library = "..."``
+like one read from a file.
 
 Examples
 --------
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import os
 import re
+import weakref
 from typing import TYPE_CHECKING, Any
 
 from ..exceptions import ModelError
@@ -29,7 +33,7 @@ from ..exceptions import ModelError
 if TYPE_CHECKING:
     from ..graph import BondGraph
 
-__all__ = ["FOLDER", "names", "load", "path_of", "describe", "listing"]
+__all__ = ["FOLDER", "names", "load", "name_of", "path_of", "describe", "listing"]
 
 #: The folder holding the parts.
 FOLDER = os.path.dirname(os.path.abspath(__file__))
@@ -87,7 +91,36 @@ def load(name: str) -> BondGraph:
     """
     from ..io import load as load_file
 
-    return load_file(path_of(name))
+    part = load_file(path_of(name))
+    _LOADED[part] = (name, _fingerprint(part))
+    return part
+
+
+#: part loaded by :func:`load` -> (its name, its fingerprint then); parts are not kept alive
+_LOADED: weakref.WeakKeyDictionary[BondGraph, tuple[str, tuple[Any, ...]]] = weakref.WeakKeyDictionary()
+
+
+def _fingerprint(part):
+    """What a change of *part* changes: its version and the tables changed without it."""
+    return (part.version, part.name, part.description, tuple(part.parameters.items()),
+            tuple(sorted(part.units.items())), tuple(sorted(part.functions)),
+            tuple(part.ports.items()), tuple(sorted(part.port_domains.items())))
+
+
+def name_of(part: BondGraph) -> str | None:
+    """The library name of *part* if :func:`load` gave it and it is unchanged since, else None.
+
+    Examples
+    --------
+    >>> part = load("mechanical/mass"); name_of(part)
+    'mechanical/mass'
+    >>> part.add_parameter("g", 9.81); name_of(part) is None
+    True
+    """
+    loaded = _LOADED.get(part)
+    if loaded is None or loaded[1] != _fingerprint(part):
+        return None
+    return loaded[0]
 
 
 def describe(name: str) -> dict[str, Any]:

@@ -18,6 +18,7 @@ from hypothesis import HealthCheck, Phase, given, note, settings
 from hypothesis import strategies as st
 
 import bondgraph.io
+import bondgraph.library
 import inversion
 from bondgraph import BondGraph, RField, assign_causality, make_element, state_equations
 from bondgraph.elements import MR, R
@@ -184,9 +185,21 @@ def test_two_port_ports_are_written_and_read_back(kind, port_of_inward_bond):
     assert state_equations(again).as_dict() == state_equations(bg).as_dict()
 
 
+#: library parts an outer model may also use, added in Python: (name, port, overrides)
+LIBRARY_PARTS = [
+    ("mechanical/spring_damper", "a", {"k": 0.5}),
+    ("electrical/resistor", "p", {}),
+    ("pneumatic/servovalve", "p", {"phi": "phi_z"}),  # a function bound per instance
+]
+
+
 @st.composite
 def composite_models(draw):
-    """A decorated random model used as a component, once or twice, inside an outer model."""
+    """A decorated random model used as a component, once or twice, inside an outer model.
+
+    The outer model may also hold an instance ``z`` of a library part, made
+    in Python from :func:`bondgraph.library.load`: it is saved by its name.
+    """
     part, sources, detectors = draw(decorated_models())
     junction = draw(st.sampled_from([e.name for e in part if e.kind in ("0", "1")]))
     part.add_port("a", junction)
@@ -200,9 +213,15 @@ def composite_models(draw):
             key = draw(st.sampled_from(numeric))
             overrides[key] = draw(st.sampled_from([0.75, 1.25, "2*g_out", "g_out + R_out"]))
         bg.add_instance(instance, part, parameters=overrides)
+    library_part = draw(st.sampled_from([None, *LIBRARY_PARTS]))
+    if library_part is not None:
+        name, port, overrides = library_part
+        bg.add_instance("z", bondgraph.library.load(name), parameters=overrides)
     bg.connect("x.a", "R_out")
     if "y" in names:
         bg.connect("y.a", "x.a") if draw(st.booleans()) else bg.connect("x.a", "y.a")
+    if library_part is not None:
+        bg.connect("x.a", f"z.{port}")
     return bg, [f"x__{s}" for s in sources], [f"x__{d}" for d in detectors]
 
 
@@ -213,15 +232,50 @@ def test_save_and_load_keep_the_physics_of_random_composite_models(tmp_path):
     @given(case=composite_models())
     def run(case):
         bg, sources, detectors = case
-        folder = tmp_path / f"case{counts['models']}"
+        counts["calls"] += 1  # a folder for each call (hypothesis replays a failing case)
+        folder = tmp_path / f"case{counts['calls']}"
         folder.mkdir()
         bondgraph.io.save(bg, folder / "outer.toml")
-        note((folder / "outer.toml").read_text())
+        text = (folder / "outer.toml").read_text()
+        note(text)
+        # the random part is written beside the model once; a library part is named, not copied
+        assert sorted(f.name for f in folder.iterdir()) == sorted({"outer.toml", f"{bg.instances['x'].part.name}.toml"})
         again = bondgraph.io.load(folder / "outer.toml")
         assert sorted(again.instances) == sorted(bg.instances)
+        if "z" in bg.instances:
+            name = bg.instances["z"].source[1]
+            assert f'library = "{name}"' in text
+            assert again.instances["z"].source == ("library", name)
+            assert again.instances["z"].parameters == bg.instances["z"].parameters
+            counts["library"] += 1
         assert dumps(again, flat=True) == dumps(bg, flat=True)
         assert_same_physics(bg, again, sources, detectors, counts)
         counts["models"] += 1
 
     run()
-    assert counts["models"] >= 10 and counts["equations"] >= 1, counts
+    assert counts["models"] >= 10 and counts["equations"] >= 1 and counts["library"] >= 3, counts
+
+
+def test_a_library_part_is_saved_by_name_only_while_unchanged(tmp_path):
+    """Loaded and used as is: ``library = "..."``; changed after loading: its file is written beside."""
+    bg = BondGraph("outer")
+    bg.add(make_element("Se", "F"), make_element("1", "J"))
+    kept, changed = (bondgraph.library.load("mechanical/spring_damper") for _ in range(2))
+    changed.add_parameter("k2", 2.0)
+    bg.add_instance("kept", kept)
+    bg.add_instance("changed", changed)
+    for tail, head in [("F", "J"), ("J", "kept.a"), ("J", "changed.a")]:
+        bg.connect(tail, head)
+    assert bg.instances["kept"].source == ("library", "mechanical/spring_damper")
+    assert bg.instances["changed"].source is None
+    bondgraph.io.save(bg, tmp_path / "outer.toml")
+    text = (tmp_path / "outer.toml").read_text()
+    assert 'name = "kept"\nlibrary = "mechanical/spring_damper"' in text
+    assert 'name = "changed"\nfile = "spring_damper.toml"' in text
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["outer.toml", "spring_damper.toml"]
+    again = bondgraph.io.load(tmp_path / "outer.toml")
+    assert state_equations(again).as_dict() == state_equations(bg).as_dict()
+    # a parameter table changed in place is a change too
+    mutated = bondgraph.library.load("mechanical/spring_damper")
+    mutated.parameters["k"] = 5.0
+    assert bondgraph.library.name_of(mutated) is None
