@@ -78,6 +78,9 @@ class StructuralReport:
     reason : str
         Why the problem is not invertible (empty otherwise).
     notes : list of str
+    units : dict str -> str
+        The unit of each parameter, state, input, output and known input of
+        the model that has one (``M = {value = 2.3, unit = "kg"}``, ``[units]``).
     """
 
     model: str
@@ -102,9 +105,16 @@ class StructuralReport:
     other_operating_points: list[OperatingPoint]
     reason: str
     notes: list[str]
+    units: dict[str, str]
 
     def __init__(self, **fields: Any) -> None:
+        self.units = {}
         self.__dict__.update(fields)
+
+    def _named(self, name: str) -> str:
+        """*name* with its unit, ``M [kg]``, or *name* alone."""
+        unit = self.units.get(name)
+        return f"{name} [{unit}]" if unit else name
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary."""
@@ -136,8 +146,10 @@ class StructuralReport:
             "conditions": ({k: condition_text(v) for k, v in self.inverse.conditions.items()}
                            if self.inverse else {}),
             "orders": dict(self.orders),
-            "known_inputs": self.known_inputs_description(),
+            "known_inputs": {name: {**entry, "unit": self.units[name]} if name in self.units else entry
+                             for name, entry in self.known_inputs_description().items()},
             "notes": self.notes,
+            "units": dict(self.units),
         }
         point = getattr(self, "operating_point", None)
         d["operating_point"] = point.as_dict() if point is not None else None
@@ -171,9 +183,15 @@ class StructuralReport:
         return json.dumps(self.as_dict(), **kwargs)
 
     def __str__(self):
+        named = self._named
         lines = [f"Structural analysis of {self.model!r}",
-                 f"  states ({self.n_states}): {', '.join(self.states)}",
-                 f"  inputs: {', '.join(self.inputs)};  outputs: {', '.join(self.outputs)}"]
+                 f"  states ({self.n_states}): {', '.join(map(named, self.states))}",
+                 f"  inputs: {', '.join(map(named, self.inputs))};  "
+                 f"outputs: {', '.join(map(named, self.outputs))}"]
+        shown = set(self.states) | set(self.inputs) | set(self.outputs) | set(self.known_inputs)
+        parameters = [name for name in self.units if name not in shown]
+        if parameters:
+            lines.append(f"  parameters: {', '.join(map(named, parameters))}")
         for name, kind in self.actuators.items():
             lines.append(f"    input {name}: {kind}")
         lines.append("  least-order causal paths:")
@@ -195,9 +213,10 @@ class StructuralReport:
                     lines.append(f"  {differentiability(name, k)}")
         if self.inverse is not None:
             for name, k in self.inverse.known_input_orders.items():
-                lines.append(f"  {differentiability(name, k, known=True)} (not inverted: its trajectory is given)")
+                lines.append(f"  {differentiability(named(name), k, known=True)} (not inverted: its "
+                             "trajectory is given)")
         elif self.known_inputs:
-            lines.append(f"  known inputs (not inverted): {', '.join(self.known_inputs)}")
+            lines.append(f"  known inputs (not inverted): {', '.join(map(named, self.known_inputs))}")
         if not self.invertible:
             lines.append(f"  structurally invertible: no — {self.reason}")
         if len(self.pairings) > 1:
@@ -280,6 +299,26 @@ def _paired_paths(cg, pairing):
 
 
 @refuses_deep_nesting("structural analysis")
+def _listed_units(bg, cg, listed, inputs):
+    """The units of the *listed* names and of the model's parameters, for those that have one.
+
+    An input given by its element's name takes the unit of its input signal.
+    """
+    units = {}
+    for name in listed:
+        unit = bg.units.get(name)
+        if unit is None and name in inputs and name in bg.graph:
+            try:
+                signal = cg.input_signal(name)
+            except BondGraphError:
+                signal = None
+            unit = bg.units.get(signal.name) if signal is not None else None
+        if unit:
+            units[name] = unit
+    units.update({name: bg.units[name] for name in bg.parameters if bg.units.get(name)})
+    return units
+
+
 def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
             expression_outputs: Mapping[str, str | sympy.Expr] | None = None, lie: bool = True,
             derive_inverse: bool = True, at: Mapping[str, float] | None = None,
@@ -428,8 +467,9 @@ def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
         points = inverse.operating_points(at, start=start)
     elif at is not None:
         notes.append("no operating point: the inverse model was not derived")
+    units = _listed_units(bg, cg, [*states, *inputs, *outputs, *known_inputs], inputs)
     return StructuralReport(
-        known_inputs=known_inputs,
+        known_inputs=known_inputs, units=units,
         operating_point=points[0] if points else None, other_operating_points=points[1:],
         model=bg.name, n_states=n, states=states, inputs=inputs, outputs=outputs,
         pair_paths=pair_paths, path_set=ps, invertible=invertible, total_order=total,

@@ -336,7 +336,7 @@ def build_parser():
     report.add_argument("--json", action="store_true",
                         help="print the report as a JSON object (keys n_states, inputs, outputs, "
                              "paths, total_order, invertible, flat, zero_dynamics_dimension, "
-                             "zero_dynamics_storage, pairings, reason, lie, inverse, ...)")
+                             "zero_dynamics_storage, pairings, reason, lie, inverse, units (name -> unit), ...)")
     report.add_argument("--output-expr", action="append", default=[], metavar="[DETECTOR:]NAME=EXPR",
                         help=_OUTPUT_EXPR_HELP)
     report.add_argument("--at", action="append", default=[], metavar="NAME=VALUE",

@@ -83,12 +83,18 @@ class OperatingPoint:
         Eigenvalues of the linearised zero dynamics and the minimum-phase verdict.
     method : str
         "symbolic", "numeric" or "none" (no zero dynamics).
+    units : dict str -> str
+        The units of the names above that have one (from the model).
     """
 
     def __init__(self, *, model: str, outputs: dict[str, float], known_inputs: dict[str, float],
                  parameters: dict[str, float], inputs: dict[str, float], states: dict[str, float],
-                 free_states: list[str], verdict: PhaseVerdict, method: str) -> None:
+                 free_states: list[str], verdict: PhaseVerdict, method: str,
+                 units: Mapping[str, str] | None = None) -> None:
         self.model = model
+        given = dict(units or {})
+        listed = [*outputs, *known_inputs, *parameters, *inputs, *states]
+        self.units = {name: given[name] for name in listed if given.get(name)}
         self.outputs = outputs
         self.known_inputs = known_inputs
         self.parameters = parameters
@@ -110,7 +116,8 @@ class OperatingPoint:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready: ``outputs``, ``known_inputs``, ``inputs``, ``states``,
-        ``zero_dynamics_eigenvalues`` ([[re, im], ...]) and ``minimum_phase``."""
+        ``zero_dynamics_eigenvalues`` ([[re, im], ...]), ``minimum_phase`` and
+        ``units`` (name -> unit, for the names that have one)."""
         return {
             "outputs": dict(self.outputs),
             "known_inputs": dict(self.known_inputs),
@@ -118,11 +125,13 @@ class OperatingPoint:
             "states": dict(self.states),
             "zero_dynamics_eigenvalues": self.verdict.eigenvalue_pairs(),
             "minimum_phase": self.verdict.minimum_phase,
+            "units": dict(self.units),
         }
 
     def __str__(self):
         def show(values):
-            return ", ".join(f"{k} = {v:.6g}" for k, v in values.items()) or "none"
+            return ", ".join(f"{k} = {v:.6g}" + (f" {self.units[k]}" if k in self.units else "")
+                             for k, v in values.items()) or "none"
 
         lines = [f"operating point of {self.model!r}: {show(self.outputs)}"]
         if self.known_inputs:
@@ -418,7 +427,8 @@ def operating_points(inverse: InverseModel, at: Mapping[str, float], *,
         verdict = phase_verdict(matrix, zd.names(), labels)
         out.append(OperatingPoint(model=inverse.graph.name, outputs=outputs, known_inputs=known,
                                   parameters=dict(overrides), inputs=inputs, states=states,
-                                  free_states=free, verdict=verdict, method=method))
+                                  free_states=free, verdict=verdict, method=method,
+                                  units=inverse.graph.units))
     return out
 
 

@@ -195,7 +195,7 @@ def test_report_at_json(tmp_path, capsys):
     data = json.loads(capsys.readouterr().out)
     op = data["operating_point"]
     assert set(op) == {"outputs", "known_inputs", "inputs", "states", "zero_dynamics_eigenvalues",
-                       "minimum_phase"}
+                       "minimum_phase", "units"}
     assert op["outputs"] == {"v": 24.0} and op["known_inputs"] == {}
     assert op["inputs"]["d"] == pytest.approx(0.5)
     assert op["zero_dynamics_eigenvalues"][0][0] == pytest.approx(2500.0)
