@@ -334,41 +334,18 @@ def tidy(expr, *, rational_only=False, limit=400):
     return expr
 
 
-def explicit_rates(raw, inputs_rates, where):
-    """The state rates free of ``Dt``: the one place derivative causality is resolved.
+def _expand_known(expr, states, known_states, known):
+    """*expr* with the ``Dt`` of expressions whose states all have explicit rates taken (innermost first)."""
+    while True:
+        ready = [d for d in expr.atoms(Dt)
+                 if not d.args[0].has(Dt) and (d.args[0].free_symbols & states) <= known_states]
+        if not ready:
+            return expr
+        expr = expr.xreplace({d: _total_derivative(d.args[0], known) for d in ready})
 
-    Parameters
-    ----------
-    raw : dict state -> expression
-        Rates after substitution, possibly with ``Dt(g)`` terms.
-    inputs_rates : dict symbol -> expression
-        Rates of the time-varying symbols that are not states (inputs).
-    where : str
 
-    Returns
-    -------
-    dict state -> expression
-
-    Raises
-    ------
-    LawInversionError
-        The derivatives cannot be made explicit (singular or nested).
-    """
-    states = set(raw)
-    rates = dict(raw)
-
-    def expand_known(expr, known_states, known):
-        # derivatives of expressions whose states all have explicit rates:
-        # taken at once, innermost first (so nested derivatives are right)
-        while True:
-            ready = [d for d in expr.atoms(Dt)
-                     if not d.args[0].has(Dt) and (d.args[0].free_symbols & states) <= known_states]
-            if not ready:
-                return expr
-            expr = expr.xreplace({d: _total_derivative(d.args[0], known) for d in ready})
-
-    rates = {s: expand_known(e, set(), inputs_rates) for s, e in rates.items()}
-    # states whose rates became explicit make further derivatives explicit
+def _propagate(rates, states, inputs_rates):
+    """Expand every derivative that the explicit rates make explicit, until nothing changes."""
     changed = True
     while changed:
         changed = False
@@ -380,18 +357,20 @@ def explicit_rates(raw, inputs_rates, where):
         for s, e in rates.items():
             if s in explicit:
                 continue
-            new = expand_known(e, set(explicit), known)
+            new = _expand_known(e, states, set(explicit), known)
             if new is not e and new != e:
                 rates[s] = new
                 changed = True
-    # what is left couples derivatives of states whose rates need them: a
-    # system linear in the unknown derivatives (one per Dt term)
+    return rates
+
+
+def _is_nested(expr):
+    return any(d.args[0].has(Dt) for d in expr.atoms(Dt))
+
+
+def _solve_first_order(rates, inputs_rates, where):
+    """Rates whose ``Dt`` terms are all first derivatives: the sparse system they form, solved."""
     atoms = sorted({d for e in rates.values() for d in e.atoms(Dt)}, key=sympy.default_sort_key)
-    if any(d.args[0].has(Dt) for d in atoms):
-        raise LawInversionError(
-            f"{where}: the state rates need second derivatives of states whose own rates need "
-            "them (nested derivative causality in a loop); they are left implicit"
-        )
     unknowns = [sympy.Dummy(f"D{k}") for k in range(len(atoms))]
     as_unknowns = dict(zip(atoms, unknowns))
     rates_d = {s: e.xreplace(as_unknowns) for s, e in rates.items()}
@@ -412,6 +391,198 @@ def explicit_rates(raw, inputs_rates, where):
         solution = solve_linear(equations, unknowns, where)
     solution = {u: tidy(v) for u, v in solution.items()}
     return {s: tidy(e.xreplace(solution)) for s, e in rates_d.items()}
+
+
+def _name_states(states, elements):
+    return ", ".join(f"{s} ('{elements[s]}')" if s in elements else str(s)
+                     for s in sorted(states, key=str))
+
+
+def _solve_nested_block(block, explicit, inputs_rates, where, elements):
+    """One loop of states whose rates need higher derivatives of each other's (a Pantelides-style step).
+
+    Every state ``s`` of the loop gets jet unknowns ``s', s'', ...``; each
+    ``Dt`` is replaced, innermost first, by its total derivative through
+    them (so ``Dt(Dt(g))`` is ``g_s s'' + g_ss s'^2 + ...``), and the rates
+    give one equation per state, affine in the first derivatives.  Solved
+    for those, the higher derivatives must cancel (their coefficients
+    vanish identically, tested exactly modulo a prime).  Returns the rates
+    free of higher derivatives and, for the other states, their rates in
+    the higher derivatives (written back as ``Dt``), which the caller
+    expands through the rates just found.  When no rate is free of them the
+    loop has dynamics of its own beyond its integral states
+    (:class:`LawInversionError`); a loop singular in its first derivatives
+    too.
+    """
+    jets = {}
+
+    def jet(s, k):
+        if k == 0:
+            return s
+        if (s, k) not in jets:
+            jets[s, k] = sympy.Dummy(f"{s}_d{k}")
+        return jets[s, k]
+
+    order = {}
+    for (s, k), symbol in list(jets.items()):
+        order[symbol] = (s, k)
+    known = dict(inputs_rates)
+    known.update(explicit)
+
+    def rates_of(expr):
+        out = {}
+        for sym in expr.free_symbols:
+            if sym in block:
+                out[sym] = jet(sym, 1)
+            elif sym in order:
+                s, k = order[sym]
+                out[sym] = jet(s, k + 1)
+                order[out[sym]] = (s, k + 1)
+            elif sym in known:
+                out[sym] = known[sym]
+        for s in block:
+            order.setdefault(jet(s, 1), (s, 1))
+        return out
+
+    def to_jets(expr):
+        while True:
+            inner = [d for d in expr.atoms(Dt) if not d.args[0].has(Dt)]
+            if not inner:
+                return expr
+            expr = expr.xreplace({d: _total_derivative(d.args[0], rates_of(d.args[0])) for d in inner})
+
+    states = sorted(block, key=str)
+    first = [jet(s, 1) for s in states]
+    for f, s in zip(first, states):
+        order[f] = (s, 1)
+    equations = [jet(s, 1) - to_jets(block[s]) for s in states]
+    label = f"{where}: nested derivative causality in a loop through {_name_states(states, elements)}"
+    try:
+        solution = solve_sparse_linear(equations, first, label)
+        if solution is None:
+            solution = solve_linear(equations, first, label)
+    except LawInversionError:
+        raise LawInversionError(f"{label}: singular in their first derivatives") from None
+    residues = Residues()
+    higher = [sym for sym, (_, k) in order.items() if k >= 2]
+    as_dt = {}
+    for sym in higher:
+        state, k = order[sym]
+        expr = state
+        for _ in range(k):
+            expr = Dt(expr)
+        as_dt[sym] = expr
+    resolved, kept = {}, {}
+    for s, f in zip(states, first):
+        value = solution[f]
+        for h in higher:
+            if h in value.free_symbols and residues.of(sympy.diff(value, h)) == 0:
+                value = value.xreplace({h: 0})
+        if value.free_symbols & set(higher):
+            kept[s] = value.xreplace(as_dt)
+        else:
+            resolved[s] = tidy(value)
+    if not resolved:
+        s, value = next(iter(kept.items()))
+        s_h, k = order[next(h for h in higher if h in solution[jet(s, 1)].free_symbols)]
+        raise LawInversionError(
+            f"{label}: the rate of {s} keeps the derivative of order {k} of {s_h}, so the loop "
+            "has dynamics beyond its integral states (not an ODE in them)")
+    return resolved, kept
+
+
+def explicit_rates(raw, inputs_rates, where, *, elements=None, notes=None):
+    """The state rates free of ``Dt``: the one place derivative causality is resolved.
+
+    Derivatives of expressions whose states have explicit rates are taken
+    first (innermost first).  What remains couples derivatives of states
+    whose rates need them.  When those are first derivatives only, they
+    form one sparse linear system (:func:`_solve_first_order`).  When some
+    are nested (the rate of a state needs the second derivative of states
+    whose own rates need first derivatives: derivative causality on a path
+    downstream of a derivative-causality loop), the states are split into
+    loops (strongly connected through their ``Dt`` terms) and solved
+    innermost first: each loop's rates once the loops it needs are
+    explicit, so that every higher derivative is the derivative of a true,
+    solved rate; a loop nested within itself is solved through the jets of
+    its states (:func:`_solve_nested_block`).
+
+    Parameters
+    ----------
+    raw : dict state -> expression
+        Rates after substitution, possibly with ``Dt(g)`` terms.
+    inputs_rates : dict symbol -> expression
+        Rates of the time-varying symbols that are not states (inputs).
+    where : str
+    elements : dict state -> str, optional
+        The element of each state, named in error messages.
+    notes : list, optional
+        Appended with a sentence when nested derivative causality was solved.
+
+    Returns
+    -------
+    dict state -> expression
+
+    Raises
+    ------
+    LawInversionError
+        The derivatives cannot be made explicit (a singular system, or a
+        loop with dynamics beyond its integral states); names the states.
+
+    Examples
+    --------
+    ``x`` and ``z`` both need ``z'`` (a derivative-causality loop); ``w``
+    needs ``z''``, the derivative of the loop's solved rate:
+
+    >>> x, z, w, u, du = sympy.symbols("x z w u du")
+    >>> rates = explicit_rates({z: u - z + Dt(x - z) / 2, x: -x, w: Dt(Dt(z))}, {u: du}, "demo")
+    >>> rates[z]
+    (2*u - x - 2*z)/3
+    >>> sympy.expand(rates[w] - (2*du - 2*rates[z] + x) / 3)
+    0
+    """
+    states = set(raw)
+    elements = elements or {}
+    rates = {s: _expand_known(e, states, set(), inputs_rates) for s, e in raw.items()}
+    rates = _propagate(rates, states, inputs_rates)
+    if not any(_is_nested(e) for e in rates.values()):
+        if all(not e.has(Dt) for e in rates.values()):
+            return rates
+        return _solve_first_order(rates, inputs_rates, where)
+    # nested derivatives: the loops of states coupled through their Dt terms, innermost first
+    solved_loops = []
+    while True:
+        pending = {s: e for s, e in rates.items() if e.has(Dt)}
+        if not pending:
+            break
+        graph = nx.DiGraph()
+        graph.add_nodes_from(pending)
+        for s, e in pending.items():
+            for d in e.atoms(Dt):
+                for needed in d.free_symbols & set(pending):
+                    graph.add_edge(needed, s)
+        condensed = nx.condensation(graph)
+        explicit = {s: e for s, e in rates.items() if s not in pending}
+        for component in condensed.nodes:
+            if condensed.in_degree(component):
+                continue  # needs a loop not solved yet
+            block = {s: pending[s] for s in condensed.nodes[component]["members"]}
+            if any(_is_nested(e) for e in block.values()):
+                # solved as far as the loop closes at first order; the rest (rates that need the
+                # higher derivatives of the states just solved) goes round again
+                solved, kept = _solve_nested_block(block, explicit, inputs_rates, where, elements)
+                rates.update(kept)
+            else:
+                solved = _solve_first_order({**explicit, **block}, inputs_rates, where)
+                solved = {s: solved[s] for s in block}
+            solved_loops.append(sorted(block, key=str))
+            rates.update(solved)
+        rates = _propagate(rates, states, inputs_rates)
+    if notes is not None:
+        notes.append("nested derivative causality solved innermost first (" + "; ".join(
+            _name_states(loop, elements) for loop in solved_loops)
+            + "): higher derivatives taken through the solved rates")
+    return rates
 
 
 class Derivation:
@@ -485,8 +656,10 @@ def derive(rels, *, inputs=(), where="model", derivative_elements=()):
     raw = {r.target: r.expr.xreplace(values) for r in rels if r.kind == "rate"}
     known_inputs = input_rates(inputs)
     notes = []
+    elements = {r.target: r.element for r in rels if r.kind == "rate"}
     try:
-        rates = explicit_rates(raw, known_inputs, f"{where}: state derivatives")
+        rates = explicit_rates(raw, known_inputs, f"{where}: state derivatives", elements=elements,
+                               notes=notes)
     except LawInversionError as exc:
         rates = None
         notes.append(f"left implicit: {exc}")
