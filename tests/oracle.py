@@ -23,10 +23,12 @@ Sign conventions (bonds point in the power direction, tail to head):
   flow and its power-in efforts sum to zero.
 
 Besides the formulation, this module holds hypothesis strategies drawing
-random linear and nonlinear bond graphs (see :func:`linear_models` and
-:func:`nonlinear_models`), aimed at what is hard for an inversion: long
-paths, relative degree two or more, zero dynamics, derivative causality and
-bonds pointing every way.
+random linear and nonlinear bond graphs (see :func:`linear_models`,
+:func:`nonlinear_models`, :func:`linear_models_with_fields` and
+:func:`linear_models_with_derivative_loops`), aimed at what is hard for an
+inversion: long paths, relative degree two or more, zero dynamics,
+derivative causality (in loops, nested), fields on the path and bonds
+pointing every way.
 """
 
 import dataclasses
@@ -48,6 +50,7 @@ __all__ = [
     "DrawnModel",
     "linear_models",
     "nonlinear_models",
+    "linear_models_with_derivative_loops",
 ]
 
 LINEAR_KINDS = ("Se", "Sf", "R", "C", "I", "TF", "GY", "0", "1", "De", "Df")
@@ -820,3 +823,63 @@ def linear_models_with_fields(draw, *, max_storage=8, n_sources=(1, 1), n_detect
     except CausalityError:
         assume(False)
     return DrawnModel(bg, drawn.sources, drawn.detectors, distance=drawn.distance)
+
+
+# ---------------------------------------------------------------- derivative-causality loops
+
+
+@st.composite
+def linear_models_with_derivative_loops(draw, *, random_directions=True):
+    """Random linear chains whose inverse has derivative causality in a loop, often nested.
+
+    A chain of junctions of one kind (1: masses, or 0: capacitor nodes),
+    each with its storage element, joined by links of the other kind that
+    hold a storage element each (springs, or inductors); the detector sits
+    at the first node, the source at the last, so that the inversion puts
+    the chain in derivative causality.  One link is doubled (two springs
+    side by side, two inductors in parallel): the inversion takes one
+    into derivative causality and leaves the other integral, whose rate
+    then needs its own (a derivative-causality loop).  Links farther from
+    the detector may hold a storage element of the node kind (an inertia on
+    a spring's node, a capacitor in series with an inductor), whose rate
+    needs the *second* derivative of the loop's state (nested derivative
+    causality); some links end in a transformer, some nodes hold a damper.
+    Bond directions are random unless *random_directions* is false.
+
+    Returns
+    -------
+    DrawnModel
+    """
+    from hypothesis import assume
+
+    from bondgraph import assign_causality
+    from bondgraph.exceptions import CausalityError
+
+    b = _Builder(draw, free_ports=two_port_ports_are_free(), random_directions=random_directions)
+    kind = draw(st.sampled_from(("1", "0")))
+    other = "0" if kind == "1" else "1"
+    nodes = [b.add(kind) for _ in range(draw(st.integers(3, 4)))]
+    for node in nodes:
+        b.leaf(_storage_for(kind), node, draw(_VALUE))
+        if draw(st.integers(0, 3)) == 0:
+            b.leaf("R", node, draw(_VALUE))
+    doubled = draw(st.integers(0, len(nodes) - 3))
+    for k in range(len(nodes) - 1):
+        for _ in range(2 if k == doubled else 1):
+            link = b.add(other)
+            b.bond(nodes[k], link)
+            if draw(st.integers(0, 4)) == 0:
+                b.two_port("TF", link, nodes[k + 1], draw(_VALUE))
+            else:
+                b.bond(link, nodes[k + 1])
+            b.leaf(_storage_for(other), link, draw(_VALUE))
+            if k > doubled and draw(st.integers(0, 2)):
+                b.leaf(_storage_for(kind), link, draw(_VALUE))
+    detector = b.leaf("Df" if kind == "1" else "De", nodes[0])
+    source = b.leaf("Se" if kind == "1" else "Sf", nodes[-1])
+    bg = b.build("random_derivative_loops")
+    try:
+        assign_causality(bg)
+    except CausalityError:
+        assume(False)
+    return DrawnModel(bg, [source], [detector], distance=len(nodes) - 1)

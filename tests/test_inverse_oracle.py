@@ -37,6 +37,7 @@ from .oracle import (
     OracleError,
     linear_formulation,
     linear_models,
+    linear_models_with_derivative_loops,
     nonlinear_models,
     two_port_ports_are_free,
 )
@@ -467,6 +468,25 @@ def test_square_mimo_inverses_are_the_inverse_of_the_oracle_transfer_matrix():
     run()
     assert outcomes["models with an inverse"] >= 0.8 * outcomes["models"], outcomes
     assert outcomes["refused"] <= 0.1 * outcomes["compared"], outcomes
+
+
+def test_inverses_through_derivative_causality_loops_are_the_inverse_of_the_oracle():
+    """Derivative-causality loops, mostly nested (issue 15): an inverse that matches G(s)^-1, never a refusal."""
+    outcomes = collections.Counter()
+
+    @property_settings(6)
+    @given(drawn=linear_models_with_derivative_loops())
+    def run(drawn):
+        note_model(drawn.bg)
+        inv = inversion.invert(drawn.bg, drawn.sources, drawn.detectors)
+        notes = inv.causal_model.derivation.notes
+        outcomes["nested"] += any("nested derivative causality solved" in n for n in notes)
+        assert any("derivative causality" in n and "solved" in n for n in notes), notes
+        assert_inverse_agrees(inv, drawn.sources, seed=len(drawn.bg.bonds))
+        outcomes["compared"] += 1
+
+    run()
+    assert outcomes["compared"] == 6 and outcomes["nested"] >= 2, outcomes
 
 
 # ------------------------------------------------------------------ reversing one bond
