@@ -16,6 +16,9 @@ integral causality), the derivatives form a small system linear in the
 unknown derivatives (the size of the number of such terms, not of the
 model); it is solved before anything else is expanded, so that nested
 derivatives (``d2z/dt2`` and higher) are always taken of the true rates.
+When a rate needs such a nested derivative of a state in a loop (nested
+derivative causality), the loops are solved innermost first, each once
+the loops it needs have explicit rates (see :func:`explicit_rates`).
 
 Examples
 --------

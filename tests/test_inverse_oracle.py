@@ -406,7 +406,7 @@ def inverse_cases(drawn, square):
                 yield list(us), list(ys), None
                 continue
             except InversionError as error:
-                # a limitation the toolkit states (e.g. nested derivative causality in a loop)
+                # a limitation the toolkit states (e.g. a loop with dynamics beyond its states)
                 yield list(us), list(ys), error
                 continue
             yield list(us), list(ys), inv
