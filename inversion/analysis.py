@@ -298,7 +298,6 @@ def _paired_paths(cg, pairing):
     return best
 
 
-@refuses_deep_nesting("structural analysis")
 def _listed_units(bg, cg, listed, inputs):
     """The units of the *listed* names and of the model's parameters, for those that have one.
 
@@ -319,6 +318,7 @@ def _listed_units(bg, cg, listed, inputs):
     return units
 
 
+@refuses_deep_nesting("structural analysis")
 def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
             expression_outputs: Mapping[str, str | sympy.Expr] | None = None, lie: bool = True,
             derive_inverse: bool = True, at: Mapping[str, float] | None = None,
