@@ -226,11 +226,18 @@ class _ProductPowers:
         return f"{ident}({', '.join(self._print(a) for a in expr.args)})"
 
 
+#: Settings of both Python printers.  Terms and factors are printed in sympy's own
+#: (deterministic) order of the arguments: sorting them for display ("order" left at its
+#: default) took most of the printing time of long sums and products, for nothing.
+_PRINTER_SETTINGS = {"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False,
+                     "order": "none"}
+
+
 class _VectorPrinter(NameTablePrinter, _ProductPowers, NumPyPrinter):
     """numpy printer for vectorised code."""
 
     def __init__(self, table, captures):
-        super().__init__({"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False})
+        super().__init__(_PRINTER_SETTINGS)
         self._name_table = table
         self._captures = captures
 
@@ -254,7 +261,7 @@ class _ScalarPrinter(NameTablePrinter, _ProductPowers, PythonCodePrinter):
     _math_module = "math"
 
     def __init__(self, table, captures):
-        super().__init__({"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False})
+        super().__init__(_PRINTER_SETTINGS)
         self._name_table = table
         self._captures = captures
 
@@ -385,7 +392,9 @@ class _ShapeLimiter:
         if all(k is a for (k, _), a in zip(kids, expr.args)):
             return expr, depth
         args = [k for k, _ in kids]
-        if isinstance(expr, (sympy.Add, sympy.Mul, sympy.Pow)):
+        if isinstance(expr, (sympy.Add, sympy.Mul, sympy.Pow, sympy.Function)):
+            # unevaluated: the parts were only renamed, and evaluating a function again
+            # (sin's search for multiples of pi, say) asks assumptions of its whole argument
             return expr.func(*args, evaluate=False), depth
         return expr.func(*args), depth
 

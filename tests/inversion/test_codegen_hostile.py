@@ -432,25 +432,37 @@ def test_name_table_never_gives_a_reserved_or_private_name(style, reserved):
 
 
 def test_a_3000_term_sum_and_product_compile_and_are_right(tmp_path):
+    # 3000 terms (factors) printed as one chain of binary operators exceed the depth
+    # Python's compiler recurses to; the terms are roots x**(1/k), cheap for sympy to print
+    # (a sum of sqrt(x + k) spent most of its time ordering the 3000 inner sums), the
+    # factors 1 + x/k, which sympy cannot merge (powers of x would become one power)
     x = sympy.Symbol("x")
-    total = sympy.Add(*[sympy.sqrt(x + i) for i in range(3000)])
+    roots = np.arange(2, 3002)
+    total = sympy.Add(*[x ** sympy.Rational(1, k) for k in roots])
     product = sympy.Mul(*[1 + x / (i + 1) for i in range(3000)], evaluate=False)
     xs = np.array([0.5, 2.0])
     f = compile_function({"sum": total, "product": product}, [x])
     out = f(xs)
-    np.testing.assert_allclose(out["sum"], np.sqrt(xs[:, None] + np.arange(3000)).sum(axis=1), rtol=1e-12)
+    np.testing.assert_allclose(out["sum"], (xs[:, None] ** (1.0 / roots)).sum(axis=1), rtol=1e-12)
     expected = np.prod(1 + xs[:, None] / np.arange(1, 3001), axis=1)
     np.testing.assert_allclose(out["product"], expected, rtol=1e-12)
+    # the same text, written as a standalone module, imports and gives the same numbers
     path = tmp_path / "long_sum.py"
-    write_module(path, generate_source({"sum": total}, [x]))
-    np.testing.assert_allclose(import_file(path, "long_sum").evaluate(xs)["sum"], out["sum"], rtol=1e-15)
+    write_module(path, f.source)
+    got = import_file(path, "long_sum").evaluate(xs)
+    np.testing.assert_allclose([got["sum"], got["product"]], [out["sum"], out["product"]], rtol=1e-15)
 
 
 def nested(depth):
+    """sin(x + sin(x + ... sin(x + x))): *depth* nested calls, one parenthesis each.
+
+    x comes first in every sum, so sympy's test of whether an argument is a number
+    stops at once instead of walking the whole tree below (quadratic in the depth).
+    """
     x = sympy.Symbol("x")
     e = x
-    for i in range(depth):
-        e = sympy.Add(sympy.sin(e, evaluate=False), sympy.Rational(1, i + 2), evaluate=False)
+    for _ in range(depth):
+        e = sympy.sin(sympy.Add(x, e, evaluate=False), evaluate=False)
     return x, e
 
 
@@ -466,8 +478,8 @@ def test_deep_nesting_compiles():
         sys.setrecursionlimit(limit)
     v = np.array([0.3, -1.0])
     ref = v.copy()
-    for i in range(210):
-        ref = np.sin(ref) + 1.0 / (i + 2)
+    for _ in range(210):
+        ref = np.sin(v + ref)
     np.testing.assert_allclose(f(v)["deep"], ref, rtol=1e-12)
     assert g(0.3)[0] == pytest.approx(ref[0], rel=1e-12)
 
@@ -481,7 +493,8 @@ def test_nesting_deeper_than_sympy_handles_is_a_clear_error():
 def test_an_expression_past_the_limit_is_refused_at_once():
     x = sympy.Symbol("x")
     symbols = sympy.symbols(f"a0:{MAX_EXPRESSION_NODES // 2}")
-    huge = sympy.Add(*[s * x for s in symbols], evaluate=False)
+    # unevaluated products: building 50,000 evaluated ones took most of the test's time
+    huge = sympy.Add(*[sympy.Mul(s, x, evaluate=False) for s in symbols], evaluate=False)
     with pytest.raises(CodegenError, match=r"too large .*MAX_EXPRESSION_NODES"):
         compile_function({"huge": huge}, [x, *symbols])
     with pytest.raises(CodegenError, match=r"too large"):
