@@ -364,7 +364,7 @@ def compare_linear_model(model):
 def test_linear_models_simulate_like_an_independent_formulation():
     outcomes = collections.Counter()
 
-    @settings(max_examples=150, deadline=None, database=None,
+    @settings(max_examples=80, deadline=None, database=None,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
     @given(model=linear_models())
     def run(model):

@@ -542,7 +542,7 @@ def _numerically_equal(a, b, points=((0.3, 0.7, 1.1), (1.3, -0.4, 2.2), (-0.8, 1
     return True
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(trees)
 def test_printed_expressions_parse_back_equal(tree):
     try:

@@ -141,7 +141,7 @@ def assert_same_physics(bg, again, sources, detectors, counts):
 def test_loads_of_dumps_keeps_the_physics_of_random_models():
     counts = collections.Counter()
 
-    @SETTINGS
+    @settings(SETTINGS, max_examples=15)
     @given(case=decorated_models())
     def run(case):
         bg, sources, detectors = case

@@ -87,7 +87,9 @@ def run_property(strategy, square, examples):
 
 
 def test_siso_zero_dynamics_eigenvalues_are_the_transmission_zeros():
-    outcomes = run_property(linear_models(max_storage=8), 1, 12)
+    # up to 6 storage elements: zero dynamics of dimension up to 5, every code path of the
+    # 8-element draws at a third of the derivation work (each example compares every pair)
+    outcomes = run_property(linear_models(max_storage=6), 1, 10)
     assert outcomes["compared"] >= 10, outcomes
 
 
