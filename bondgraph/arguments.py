@@ -7,6 +7,14 @@ function, the argument and what was expected, instead of an
 ``AttributeError`` from deep inside or, worse, a silent acceptance (the
 string ``"no"`` is true).
 
+The names users give the inversion entry points (:func:`~inversion.invert`,
+:func:`~inversion.analyze`, the code generators' options,
+:meth:`~inversion.InverseModel.evaluate`, ``to_flatsys``) pass through
+:func:`name_list` and :func:`name_mapping`: a string where a list of names
+is expected would be read as its characters (``invert(bg, "u", "h2")``
+looking for a detector ``h``), a string or a list where a mapping is
+expected would fail deep inside.
+
 Examples
 --------
 >>> require_mapping({"m": 2.0}, "parameters")
@@ -17,12 +25,16 @@ Traceback (most recent call last):
 bondgraph.exceptions.ModelError: parameters: expected a mapping of names to values (got str 'm=2')
 """
 
+from __future__ import annotations
+
 import os
 from collections.abc import Mapping
+from typing import Any
 
-from .exceptions import ModelError
+from .exceptions import InversionError, ModelError
 
-__all__ = ["describe", "require_graph", "require_mapping", "require_flag", "require_path", "require_instance"]
+__all__ = ["describe", "require_graph", "require_mapping", "require_flag", "require_path", "require_instance",
+           "name_list", "name_mapping"]
 
 
 def describe(value):
@@ -124,3 +136,83 @@ def require_path(value, what, *, error=ModelError):
     if "\0" in text:
         raise error(f"{what}: a path cannot contain NUL characters")
     return text
+
+
+def _text(value):
+    """*value*, a str or bytes, as text of at most 80 characters, for messages."""
+    text = value.decode("utf-8", "replace") if isinstance(value, bytes) else value
+    return text[:80]
+
+
+def name_mapping(value: Any, argument: str, where: str, *,
+                 error: type[Exception] = InversionError) -> dict[str, Any]:
+    """*value* as a dict keyed by names; a string or anything but a mapping is refused.
+
+    Parameters
+    ----------
+    value : mapping str -> object or None
+        None gives an empty dict.
+    argument, where : str
+        The argument's name and the function taking it, for the message.
+    error : type
+        The project exception raised.
+
+    Examples
+    --------
+    >>> name_mapping({"m": 2.0}, "parameters", "evaluate"), name_mapping(None, "parameters", "evaluate")
+    ({'m': 2.0}, {})
+    >>> name_mapping("m=2", "parameters", "evaluate")
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.InversionError: evaluate: parameters must be a mapping name -> value (got the string 'm=2')
+    """
+    if value is None:
+        return {}
+    if isinstance(value, (str, bytes)):
+        raise error(f"{where}: {argument} must be a mapping name -> value (got the string {_text(value)!r})")
+    if not hasattr(value, "keys") or not hasattr(value, "__getitem__"):
+        raise error(f"{where}: {argument} must be a mapping name -> value (got {type(value).__name__})")
+    out = {}
+    for key in value.keys():
+        if not isinstance(key, str):
+            raise error(f"{where}: {argument} must be keyed by names (strings); got the key "
+                        f"{str(key)[:80]!r} ({type(key).__name__})")
+        out[key] = value[key]
+    return out
+
+
+def name_list(names: Any, argument: str, where: str, *,
+              error: type[Exception] = InversionError) -> list[str]:
+    """*names* as a list of names; a single string is refused (it is not a list of names).
+
+    Parameters
+    ----------
+    names : iterable of str
+    argument : str
+        The argument's name, for the error message.
+    where : str
+        The function taking it, for the error message.
+    error : type
+        The project exception raised.
+
+    Examples
+    --------
+    >>> name_list(("F",), "inputs", "invert")
+    ['F']
+    >>> name_list("F", "inputs", "invert")
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.InversionError: invert: inputs must be a list of names, not the string 'F' (write ['F'])
+    """
+    if isinstance(names, (str, bytes)):
+        text = _text(names)
+        raise error(f"{where}: {argument} must be a list of names, not the string {text!r} (write [{text!r}])")
+    try:
+        out = list(names)
+    except TypeError:
+        raise error(f"{where}: {argument} must be a list of names (got {type(names).__name__})") from None
+    for name in out:
+        if not isinstance(name, str):
+            raise error(f"{where}: {argument} must be names (strings); got {str(name)[:80]!r} "
+                        f"({type(name).__name__})")
+    return out

@@ -27,13 +27,14 @@ from typing import TYPE_CHECKING, Any
 import networkx as nx
 import sympy
 
+from bondgraph.arguments import name_list, name_mapping
 from bondgraph.causal_model import CausalModel
 from bondgraph.derivation import refuses_deep_nesting
 from bondgraph.equations import state_equations
 from bondgraph.exceptions import BondGraphError, InversionError, NotInvertibleError
 
 from .flatness import lie_analysis
-from .inverse import condition_text, differentiability, name_list, name_mapping
+from .inverse import condition_text, differentiability
 from .notation import format_expression
 from .paths import CausalGraph
 

@@ -914,7 +914,7 @@ def inverse_to_source(inverse: InverseModel, path: os.PathLike[str] | str | None
                      error=CodegenError)
     for flag, value in (("bind_parameters", bind_parameters), ("check_finite", check_finite)):
         require_flag(value, f"inverse_to_source: {flag}", error=CodegenError)
-    from .inverse import name_mapping
+    from bondgraph.arguments import name_mapping
 
     units = name_mapping(units, "units", "inverse_to_source", error=CodegenError) or None
     writer, _, _, _, title = _inverse_module(inverse, parameters, bind_parameters, units, check_finite)

@@ -42,11 +42,12 @@ from bondgraph.control_export import (
     to_control,
     vector_function,
 )
+from bondgraph.arguments import name_mapping
 from bondgraph.elements import t
 from bondgraph.exceptions import InversionError
 
 from .flatness import lie_derivative
-from .inverse import InverseModel, derivative_order, name_mapping
+from .inverse import InverseModel, derivative_order
 
 if TYPE_CHECKING:
     import control.flatsys  # optional: imported at run time only when called

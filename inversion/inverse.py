@@ -39,12 +39,12 @@ from bondgraph.exceptions import (
     NotInvertibleError,
     TrajectoryError,
 )
+from bondgraph.arguments import name_list, name_mapping
 from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
 from bondgraph.freshness import FreshAttribute
 from bondgraph.relations import solve_one
 from bondgraph.signal_table import SignalTable
 
-from .arguments import name_list, name_mapping
 from .bicausal import bicausal_assignment, output_function, signal_slopes
 from .notation import format_expression, latex_expression
 from .paths import CausalGraph
@@ -65,7 +65,7 @@ if TYPE_CHECKING:
 
         def __call__(self, *args: Any) -> dict[str, Any]: ...
 
-__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list", "name_mapping",
+__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order",
            "differentiability", "condition_text"]
 
 

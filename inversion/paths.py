@@ -32,11 +32,11 @@ from typing import TYPE_CHECKING, Any
 import networkx as nx
 import sympy
 
+from bondgraph.arguments import name_list
 from bondgraph.causal_model import CausalModel
 from bondgraph.elements import MGY, MR, MTF, Detector, Source, Storage, to_expression
 from bondgraph.exceptions import InversionError, ModelError
 
-from .arguments import name_list
 
 if TYPE_CHECKING:
     from bondgraph.elements import Element
