@@ -153,6 +153,9 @@ def main(argv=None):
         build_parser().error("--max-n must be between 1 and 100000")
     if not 0 < args.budget <= 3600:
         build_parser().error("--budget must be in (0, 3600] seconds")
+    from bondgraph.files import check_output_option
+
+    check_output_option(build_parser(), args.json)  # before the work (the project's output policy)
     results = {family: measure(family, args.max_n, args.budget) for family in FAMILIES}
     if args.json:
         from bondgraph.files import write_atomic

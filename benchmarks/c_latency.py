@@ -196,13 +196,9 @@ def main(argv=None):
                         help="cross compiler to try on the generated sources (default arm-linux-gnueabihf-gcc)")
     parser.add_argument("--json", metavar="FILE")
     args = parser.parse_args(argv)
-    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
-        from bondgraph.files import OutputPathError, check_output_path
+    from bondgraph.files import check_output_option
 
-        try:
-            check_output_path(args.json, what="--json")
-        except OutputPathError as exc:
-            parser.error(str(exc))
+    check_output_option(parser, args.json)  # before the work (the project's output policy)
     for name in ("calls", "python_calls", "batch", "rounds"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1")

@@ -182,13 +182,9 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=0, help="seed of the random trees")
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
-    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
-        from bondgraph.files import OutputPathError, check_output_path
+    from bondgraph.files import check_output_option
 
-        try:
-            check_output_path(args.json, what="--json")
-        except OutputPathError as exc:
-            parser.error(str(exc))
+    check_output_option(parser, args.json)  # before the work (the project's output policy)
     targets = [n for n in TARGETS if n <= args.max_n]
     if not targets or (args.max_n not in targets and args.max_n < TARGETS[-1]):
         targets.append(args.max_n)

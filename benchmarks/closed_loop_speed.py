@@ -107,13 +107,9 @@ def main(argv=None):
     parser.add_argument("--repeat", type=int, default=3, help="runs per scenario (median reported; default 3)")
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
-    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
-        from bondgraph.files import OutputPathError, check_output_path
+    from bondgraph.files import check_output_option
 
-        try:
-            check_output_path(args.json, what="--json")
-        except OutputPathError as exc:
-            parser.error(str(exc))
+    check_output_option(parser, args.json)  # before the work (the project's output policy)
     if args.repeat < 1:
         parser.error(f"--repeat must be >= 1 (got {args.repeat})")
     result = benchmark(repeat=args.repeat)

@@ -199,13 +199,9 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=2003, help="seed of the random samples")
     parser.add_argument("--json", metavar="FILE", help="also write the figures as JSON to FILE")
     args = parser.parse_args(argv)
-    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
-        from bondgraph.files import OutputPathError, check_output_path
+    from bondgraph.files import check_output_option
 
-        try:
-            check_output_path(args.json, what="--json")
-        except OutputPathError as exc:
-            parser.error(str(exc))
+    check_output_option(parser, args.json)  # before the work (the project's output policy)
 
     from inversion.codegen import compile_function
 

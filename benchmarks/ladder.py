@@ -208,13 +208,9 @@ def main(argv=None):
     parser.add_argument("--no-memory", action="store_true",
                         help="skip the tracemalloc run of the largest ladder")
     args = parser.parse_args(argv)
-    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
-        from bondgraph.files import OutputPathError, check_output_path
+    from bondgraph.files import check_output_option
 
-        try:
-            check_output_path(args.json, what="--json")
-        except OutputPathError as exc:
-            parser.error(str(exc))
+    check_output_option(parser, args.json)  # before the work (the project's output policy)
     sizes = [n for n in SIZES if n <= args.max_n]
     if args.max_n not in sizes and args.max_n > 0:
         sizes.append(args.max_n)

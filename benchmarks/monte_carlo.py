@@ -66,13 +66,9 @@ def main(argv=None):
     parser.add_argument("--uncalibrated", action="store_true",
                         help="the nominal model without the bench's calibration (default: calibrated)")
     args = parser.parse_args(argv)
-    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
-        from bondgraph.files import OutputPathError, check_output_path
+    from bondgraph.files import check_output_option
 
-        try:
-            check_output_path(args.json, what="--json")
-        except OutputPathError as exc:
-            parser.error(str(exc))
+    check_output_option(parser, args.json)  # before the work (the project's output policy)
     if args.runs < 1 or args.workers < 1:
         parser.error("--runs and --workers must be >= 1")
     laws = tuple(name.strip() for name in args.laws.split(",") if name.strip())

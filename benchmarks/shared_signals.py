@@ -78,13 +78,15 @@ def main(argv=None):
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
+    from bondgraph.files import check_output_option, write_atomic
+
+    check_output_option(parser, args.json)  # before the work (the project's output policy)
     result = benchmark(sizes=args.sizes, repeat=args.repeat)
     for n, fig in result.items():
         print(f"ganged ladder, {n} cells: invert {fig['invert_s']:.3f} s, "
               f"of which the whole-relation condition {fig['condition_s']:.3f} s")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({str(k): v for k, v in result.items()}, fh, indent=2)
+        write_atomic(args.json, json.dumps({str(k): v for k, v in result.items()}, indent=2) + "\n")
     return 0
 
 

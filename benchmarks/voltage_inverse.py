@@ -78,13 +78,9 @@ def main(argv=None):
     parser.add_argument("--samples", type=int, default=100_000)
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
-    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
-        from bondgraph.files import OutputPathError, check_output_path
+    from bondgraph.files import check_output_option
 
-        try:
-            check_output_path(args.json, what="--json")
-        except OutputPathError as exc:
-            parser.error(str(exc))
+    check_output_option(parser, args.json)  # before the work (the project's output policy)
     r = benchmark(repeat=args.repeat, samples=args.samples)
     print(f"derivation, inputs u_P, u_N (servovalves as MR): {r['derive_voltages_s']:.3f} s")
     print(f"derivation, inputs q_P, q_N (flow sources):       {r['derive_flows_s']:.3f} s")

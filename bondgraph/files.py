@@ -44,7 +44,8 @@ import stat
 from .arguments import require_path
 from .exceptions import BondGraphError
 
-__all__ = ["OutputPathError", "check_output_path", "check_distinct_outputs", "read_regular_file", "write_atomic"]
+__all__ = ["OutputPathError", "check_output_path", "check_output_option", "check_distinct_outputs",
+           "read_regular_file", "write_atomic"]
 
 
 class OutputPathError(BondGraphError, ValueError):
@@ -177,6 +178,41 @@ def check_output_path(path, *, inputs=(), directory=False, files=(), what="outpu
     if directory and mode is not None:
         for name in names:
             check_output_path(os.path.join(text, name), inputs=inputs, what=what)
+
+
+def check_output_option(parser, path, what="--json"):
+    """Check, before any work, the output file a command-line option names; refuse it as a usage error.
+
+    :func:`check_output_path` for a script's own option (the benchmarks'
+    ``--json``): an output it must not write ends the script through
+    ``parser.error`` (the message on standard error, exit status 2), like
+    any other bad option.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The script's parser, which reports the refusal.
+    path : str, os.PathLike or None
+        The option's value; None or empty (the option not given): nothing to check.
+    what : str
+        The option, as messages name it.
+
+    Examples
+    --------
+    >>> import argparse, tempfile
+    >>> parser = argparse.ArgumentParser(prog="bench")
+    >>> check_output_option(parser, None)              # no --json: nothing to check
+    >>> check_output_option(parser, tempfile.mkdtemp())  # a directory is never written over
+    Traceback (most recent call last):
+    ...
+    SystemExit: 2
+    """
+    if not path:
+        return
+    try:
+        check_output_path(path, what=what)
+    except OutputPathError as exc:
+        parser.error(str(exc))
 
 
 def check_distinct_outputs(outputs):

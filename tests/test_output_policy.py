@@ -430,3 +430,59 @@ def test_a_fifo_swapped_in_while_writing_is_not_replaced(tmp_path):
 
 def test_distinct_outputs_are_accepted():
     check_distinct_outputs([("a", "x/one"), ("b", "x/two"), ("c", "y/one")])
+
+
+# ------------------------------------------------------------------ benchmarks' --json
+
+#: benchmark scripts with a --json option of their own; bondgraphtools_ladder's BondGraphTools
+#: side runs under an interpreter without this project, run_all checks --out and --json together
+BENCHMARKS_WITH_JSON = sorted(
+    path.name for path in (REPO / "benchmarks").glob("*.py")
+    if '"--json"' in path.read_text(encoding="utf-8") and path.name not in ("bondgraphtools_ladder.py", "run_all.py"))
+
+
+def _benchmark_module(name):
+    spec = importlib.util.spec_from_file_location(f"bench_{name[:-3]}_under_test", REPO / "benchmarks" / name)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_output_option_check_is_a_usage_error(tmp_path, capsys):
+    import argparse
+
+    from bondgraph.files import check_output_option
+
+    parser = argparse.ArgumentParser(prog="bench")
+    check_output_option(parser, None)
+    check_output_option(parser, tmp_path / "figures.json")
+    with pytest.raises(SystemExit) as stop:
+        check_output_option(parser, tmp_path)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("bench: error: --json") and str(tmp_path) in err
+
+
+@pytest.mark.parametrize("name", BENCHMARKS_WITH_JSON)
+def test_every_benchmark_checks_its_json_output_with_the_one_helper(name):
+    import ast
+
+    tree = ast.parse((REPO / "benchmarks" / name).read_text(encoding="utf-8"))
+    [main] = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "main"]
+    calls = {n.func.id for n in ast.walk(main) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
+    assert "check_output_option" in calls, f"{name}: main does not check --json before the work"
+    assert "check_output_path" not in calls, f"{name}: a copy of the --json check"
+
+
+@pytest.mark.parametrize("name, work", [("algebraic_loops.py", "measure"), ("shared_signals.py", "benchmark")])
+def test_benchmarks_refuse_a_json_output_before_the_work(name, work, tmp_path, monkeypatch, capsys):
+    # these two wrote --json unchecked, after the work (one with open(..., "w"), through symbolic links)
+    module = _benchmark_module(name)
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the benchmark started before checking --json")
+
+    monkeypatch.setattr(module, work, no_work)
+    with pytest.raises(SystemExit) as stop:
+        module.main(["--json", str(tmp_path)])  # a directory is never written over
+    assert stop.value.code == 2 and "--json" in capsys.readouterr().err
