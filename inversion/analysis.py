@@ -319,6 +319,10 @@ def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
         require_flag(value, f"analyze: {flag}", error=InversionError)
     inputs, outputs = name_list(inputs, "inputs", "analyze"), name_list(outputs, "outputs", "analyze")
     expression_outputs = name_mapping(expression_outputs, "expression_outputs", "analyze") or None
+    if at is not None:
+        at = name_mapping(at, "at", "analyze")
+    if start is not None:
+        start = name_mapping(start, "start", "analyze")
     model = CausalModel.of(bg)  # the one forward causality of this analysis
     cg = CausalGraph(model, expression_outputs=expression_outputs)
     actuators = {}
