@@ -460,7 +460,8 @@ class InverseModel:
             (``{"y": y_traj, "d": d_traj}``).  Each is called
             ``traj(time, derivative=k)`` and must return the k-th derivative
             analytically (see :mod:`inversion.trajectories`); a number is a
-            constant.
+            constant.  A key that is neither an output nor a known input is
+            refused (a misspelt name is not ignored).
         time : array
         parameters : mapping, optional
             Numeric parameter values (defaults from the model).
@@ -486,6 +487,11 @@ class InverseModel:
         self.check_fresh()
         time = time_grid(time, "evaluate: time")
         trajectories = name_mapping(trajectories, "trajectories", "evaluate", error=TrajectoryError)
+        signals = [*self.outputs, *self.known_inputs]
+        unknown = [name for name in trajectories if name not in signals]
+        if unknown:  # a misspelt name would otherwise be ignored, and the signal it meant missing or stale
+            raise TrajectoryError(f"evaluate: trajectory {unknown[0][:80]!r} names no signal of this inverse "
+                                  f"model (expected: {', '.join(signals)})")
         for name, traj in trajectories.items():  # before any work: a callable or a number
             if not callable(traj):
                 try:

@@ -388,6 +388,17 @@ def test_evaluate_names_a_missing_trajectory():
         inv.evaluate({"v1": constant(1.0)}, np.linspace(0.0, 1.0, 5))
 
 
+def test_evaluate_refuses_a_trajectory_that_names_no_signal():
+    # a misspelt key used to be ignored: here the known input F2 would silently be missing
+    inv = invert(load("two_by_two"), ["F1"], ["v1"])
+    assert list(inv.known_inputs) == ["F2"]
+    good = {"v1": constant(1.0), "F2": 0.5}
+    inv.evaluate(good, np.linspace(0.0, 1.0, 3))
+    for key in ("f2", "v2", "q_C1"):
+        with pytest.raises(TrajectoryError, match=rf"'{key}' names no signal .*expected: v1, F2\)"):
+            inv.evaluate({**good, key: 0.0}, np.linspace(0.0, 1.0, 3))
+
+
 def test_check_limits_reports_where_and_how_much():
     inv = invert(load("two_tanks_h2"), ["Q"], ["h2"])
     traj = rest_to_rest(1.0, 2.0, 0.2, 0.6, smoothness=3)
