@@ -13,6 +13,7 @@ True
 
 __all__ = [
     "BondGraphError",
+    "ArgumentTypeError",
     "ModelError",
     "ValidationError",
     "ExpressionError",
@@ -32,6 +33,10 @@ __all__ = [
 
 class BondGraphError(Exception):
     """Root of every error raised on purpose by the toolkit."""
+
+
+class ArgumentTypeError(BondGraphError, TypeError):
+    """An argument of the wrong type, where no conversion is meant (``loads(b"...")``: bytes, not text)."""
 
 
 class ModelError(BondGraphError, ValueError):

@@ -29,9 +29,9 @@ import tomllib
 
 import sympy
 
-from .arguments import require_path
+from .arguments import describe, require_path
 from .elements import ELEMENT_TYPES
-from .exceptions import ExpressionError, ModelError, ModelFileError
+from .exceptions import ArgumentTypeError, ExpressionError, ModelError, ModelFileError
 from .expressions import (
     KNOWN_CONSTANTS,
     KNOWN_FUNCTIONS,
@@ -156,8 +156,8 @@ def loads(text: str, *, source: str = "<string>",
     ------
     ModelFileError
         For any problem of the text; every problem found is listed.
-    TypeError
-        If *text* is not a str.
+    ArgumentTypeError
+        If *text* is not a str (a ``TypeError``: decode bytes first, or use :func:`load`).
 
     Examples
     --------
@@ -167,7 +167,8 @@ def loads(text: str, *, source: str = "<string>",
     bondgraph.exceptions.ModelFileError: m.toml, line 4, element 'R1': unknown key 'paramter' (allowed: name, type, parameter, law)
     """
     if not isinstance(text, str):
-        raise TypeError(f"loads() takes the model as str, got {type(text).__name__}")
+        raise ArgumentTypeError(f"loads: text: expected the model as str (got {describe(text)}; decode bytes "
+                                f"first, or read the file with load)")
     limit = file_limits.MAX_FILE_SIZE
     if len(text) > limit or len(text.encode("utf-8", "surrogatepass")) > limit:
         raise ModelFileError(_too_large(source, len(text.encode("utf-8", "surrogatepass"))))

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 import bondgraph.io as bio
 from bondgraph import C, BondGraph, Df, I, MSf, MTF, OneJunction, R, Se, ZeroJunction, load
-from bondgraph.exceptions import ModelError, ModelFileError
+from bondgraph.exceptions import ArgumentTypeError, BondGraphError, ModelError, ModelFileError
 from bondgraph.io import dumps, loads, save
 
 EXAMPLES = pathlib.Path(__file__).resolve().parents[2] / "examples"
@@ -565,8 +565,10 @@ def test_file_that_is_not_utf8_is_rejected(tmp_path):
 
 
 def test_loads_takes_text_only():
-    with pytest.raises(TypeError, match="str"):
-        loads(RC.encode())
+    for value in (RC.encode(), None, 3):
+        with pytest.raises(ArgumentTypeError, match=r"loads: text: expected the model as str") as refused:
+            loads(value)
+        assert isinstance(refused.value, BondGraphError) and isinstance(refused.value, TypeError)
 
 
 def test_bond_to_a_missing_field_port():
