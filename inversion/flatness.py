@@ -236,12 +236,30 @@ def _generic_rank(matrix, *, seed=1, trials=3):
     return best
 
 
+def _fresh_new_inputs(analysis, count):
+    """Symbols ``w1, w2, ...`` for the new inputs, each renamed ``w1_``, ``w1__``, ... while a
+    symbol of the model (a state, an input, a parameter) has its name: a user's ``w1`` must stay
+    the user's, not become the new input."""
+    taken = {str(s) for s in [*analysis.states, *analysis.inputs, *analysis.decoupling_matrix.free_symbols]}
+    taken |= {str(s) for seq in analysis.derivatives for e in seq for s in e.free_symbols}
+    names = []
+    for i in range(count):
+        name = f"w{i + 1}"
+        while name in taken:
+            name += "_"
+        taken.add(name)
+        names.append(sympy.Symbol(name))
+    return names
+
+
 def linearising_law(analysis: LieAnalysis, new_inputs: Sequence[sympy.Symbol] | None = None,
                     ) -> dict[sympy.Symbol, sympy.Expr]:
     """The input law that makes ``d^r_i y_i/dt^r_i = w_i`` (input-output linearisation).
 
     Requires outputs whose top derivatives are affine in the inputs and a
-    square, invertible decoupling matrix.
+    square, invertible decoupling matrix.  The new inputs are *new_inputs*,
+    or by default the symbols ``w1, w2, ...`` (one per output), each named
+    ``w1_`` (``w1__``, ...) instead when the model has a symbol of that name.
 
     Returns
     -------
@@ -270,7 +288,7 @@ def linearising_law(analysis: LieAnalysis, new_inputs: Sequence[sympy.Symbol] | 
                 raise InversionError(f"output derivative {top} is not affine in {u}")
         b.append(top.xreplace(zero))
     if new_inputs is None:
-        new_inputs = [sympy.Symbol(f"w{i + 1}") for i in range(m)]
+        new_inputs = _fresh_new_inputs(analysis, m)
     rhs = sympy.Matrix(new_inputs) - sympy.Matrix(b)
     sol = A.LUsolve(rhs)
     return {u: s for u, s in zip(analysis.inputs, sol)}

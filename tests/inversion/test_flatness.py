@@ -218,6 +218,28 @@ def test_decouplable_system_whose_decoupling_entries_cancel_has_a_linearising_la
     assert [sympy.simplify(e) for e in tops] == [w1, w2]
 
 
+def test_linearising_law_keeps_a_user_symbol_named_like_a_new_input():
+    # the mass parameter is called w1, the default name of the first new input: the two merged
+    from bondgraph import BondGraph, C, Df, I, OneJunction, R, Se
+    from inversion import analyze
+
+    bg = BondGraph("w1_mass", parameters={"w1": 2.0, "b": 0.5, "k": 0.1})
+    bg.add(Se("F"), OneJunction("J"), I("mass", parameter="w1"), R("damper", parameter="b"),
+           C("spring", parameter="k"), Df("v"))
+    for name in ("F", "mass", "damper", "spring", "v"):
+        bg.connect(*(("F", "J") if name == "F" else ("J", name)))
+    report = analyze(bg, ["F"], ["v"])
+    law = linearising_law(report.lie)
+    model_symbols = {*report.lie.states, *report.lie.inputs, *map(sympy.Symbol, bg.parameters)}
+    new = law[sympy.Symbol("F")].free_symbols - model_symbols
+    assert len(new) == 1, law  # one new input, distinct from the parameter w1
+    # independent route: with the new input = v'(t), the law is the bicausal inverse
+    inv = invert(bg, ["F"], ["v"])
+    states = {sympy.Symbol(k): v for k, v in inv.states.items()}
+    from_lie = law[sympy.Symbol("F")].xreplace({new.pop(): output_derivative("v", 1)}).xreplace(states)
+    assert sympy.simplify(from_lie - inv.inputs["F"]) == 0
+
+
 def two_masses_pushed_opposite_ways():
     """``F1 -> 1 J1 (I m1, Df v1)`` and ``1 J2 -> F2`` (the source's bond drawn into it), both masses ``m``.
 
