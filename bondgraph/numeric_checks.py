@@ -29,6 +29,14 @@ __all__ = ["time_grid", "time_span", "finite_vector", "BoundedRhs", "MAX_RHS_EVA
 #: huge time span or a stiff blow-up would otherwise run for ever).
 MAX_RHS_EVALUATIONS = 500_000
 
+#: With a time span given, an integration whose rates are evaluated this many
+#: times in a row within STALL_WINDOW (a fraction of the span) of one time is
+#: stuck at a singularity (a state reaching a value a law divides by: the
+#: step size shrinks to nothing) and is stopped there, instead of burning the
+#: whole MAX_RHS_EVALUATIONS bound without moving.
+STALL_EVALUATIONS = 2_000
+STALL_WINDOW = 1e-9
+
 
 def _finite(values, what):
     bad = np.flatnonzero(~np.isfinite(values))
@@ -86,6 +94,13 @@ def finite_vector(values, what, size):
 class BoundedRhs:
     """A right-hand side that refuses to be evaluated more than *limit* times.
 
+    With *span* (the integration's ``(t0, t1)``) it also stops at a
+    singularity, naming the time: rates that are not finite, or
+    :data:`STALL_EVALUATIONS` evaluations in a row within
+    :data:`STALL_WINDOW` of the span around one time (the solver's step
+    shrinking to nothing as a rate grows without bound).  *names* name the
+    states in these messages.
+
     Examples
     --------
     >>> f = BoundedRhs(lambda t, x: -x, "test", limit=2)
@@ -95,20 +110,54 @@ class BoundedRhs:
     Traceback (most recent call last):
     ...
     bondgraph.exceptions.EquationError: test: integration stopped after 2 evaluations of the rates (time span too long, or the solution blows up)
+    >>> g = BoundedRhs(lambda t, x: 1 / x, "test", span=(0.0, 1.0), names=["z"])
+    >>> g(0.25, np.array([0.0]))
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.EquationError: test: the rates are not finite at t = 0.25 (z = 0): a singularity of the model
     """
 
-    def __init__(self, function, what, *, limit=None):
+    def __init__(self, function, what, *, limit=None, span=None, names=None):
         self.function = function
         self.what = what
         self.limit = MAX_RHS_EVALUATIONS if limit is None else int(limit)
         self.count = 0
+        self.span = span
+        self.names = names
+        self._anchor = None
+        self._stalled = 0
 
     def __call__(self, t, x):
         self.count += 1
         if self.count > self.limit:
             raise EquationError(f"{self.what}: integration stopped after {self.limit} evaluations of the rates "
                                 "(time span too long, or the solution blows up)")
-        return self.function(t, x)
+        if self.span is None:
+            return self.function(t, x)
+        with np.errstate(all="ignore"):
+            rates = self.function(t, x)
+        self._check_singularity(t, x, np.asarray(rates, dtype=float))
+        return rates
+
+    def _states(self, x):
+        values = np.atleast_1d(np.asarray(x, dtype=float))
+        names = self.names or [f"x[{i}]" for i in range(values.size)]
+        return ", ".join(f"{n} = {v:.6g}" for n, v in zip(names, values))
+
+    def _check_singularity(self, t, x, rates):
+        if not np.all(np.isfinite(rates)):
+            raise EquationError(f"{self.what}: the rates are not finite at t = {t:.6g} ({self._states(x)}): "
+                                "a singularity of the model")
+        window = STALL_WINDOW * abs(self.span[1] - self.span[0])
+        if self._anchor is None or abs(t - self._anchor) > window:
+            self._anchor, self._stalled = t, 0
+            return
+        self._stalled += 1
+        if self._stalled >= STALL_EVALUATIONS:
+            raise EquationError(
+                f"{self.what}: the integration stalls at t = {t:.6g} ({self._states(x)}; rates up to "
+                f"{float(np.max(np.abs(rates))):.3g}): a singularity of the model, e.g. a state reaching a value "
+                "a law divides by")
 
 
 def substitute_parameters(exprs, values, bg, where):

@@ -603,7 +603,8 @@ class InverseModel:
             return vals
 
         rates = BoundedRhs(lambda tt, z: np.array(f(tt, z, *outputs_at(tt)), dtype=float),
-                           "zero dynamics of the inverse model")
+                           f"zero dynamics of the inverse of {self.graph.name!r}",
+                           span=(time[0], time[-1]), names=[str(z) for z in zsyms])
         if time.size == 1:
             return {z: np.array([x0[i]]) for i, z in enumerate(zsyms)}
         try:

@@ -476,3 +476,26 @@ def test_with_output_changes_the_imposed_output():
     h2 = V2 / C2
     expected = (C1 * R12 * C2 * h2.diff(t, 2) + (C1 * R12 / R2 + C1 + C2) * h2.diff(t) + h2 / R2)
     assert sympy.simplify(inv.inputs["Q"] - expected) == 0
+
+
+def test_causal_zero_dynamics_stop_at_a_singularity_naming_the_time(monkeypatch):
+    # the boost converter held at v = 24 V: L di/dt = Vs - L v**2/(Rl i) for the coil's momentum
+    # p = L i; below the equilibrium p* = L v**2/(Rl Vs) the current falls to 0 in finite time,
+    # where the rate is infinite: the solver's step shrank to nothing and the integration burnt its
+    # whole evaluation bound (about 400 s) without moving. The bound is lowered here so the
+    # test's work is bounded either way; the singularity must be reported well before it.
+    import bondgraph.numeric_checks as numeric_checks
+    from inversion.stable_inversion import DivergenceWarning
+
+    monkeypatch.setattr(numeric_checks, "MAX_RHS_EVALUATIONS", 40_000)
+    inv = invert(load("boost_converter"), ["d"], ["v"])
+    Vs, L, Rl, v, p0 = 12.0, 1e-3, 10.0, 24.0, 4e-3
+    a = L * v**2 / Rl
+    # independent route: dt = p dp/(Vs p - a) integrated by hand from p0 down to 0
+    t_zero = -p0 / Vs + a / Vs**2 * np.log(a / (a - Vs * p0))
+    with pytest.warns(DivergenceWarning), pytest.raises(InversionError, match="singularity") as stopped:
+        inv.evaluate({"v": v}, np.linspace(0.0, 5 * t_zero, 51), z0={"p_coil": p0})
+    message = str(stopped.value)
+    assert "'boost'" in message and "p_coil = " in message, message
+    reported = float(message.split("at t = ")[1].split(" ")[0])
+    assert reported == pytest.approx(t_zero, rel=1e-3), message
