@@ -23,7 +23,6 @@ Usage::
 import argparse
 import json
 import os
-import statistics
 import sys
 import time
 import warnings
@@ -35,6 +34,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import inversion  # noqa: E402
 from bondgraph import De  # noqa: E402
 from inversion.trajectories import constant, rest_to_rest  # noqa: E402
+from timing import median_time  # noqa: E402
 
 
 #: CPU seconds of each timed step (the machine is shared: wall times include waiting).
@@ -42,15 +42,10 @@ CPU = {}
 
 
 def _median(func, repeat, key=None):
-    times, cpu, value = [], [], None
-    for _ in range(repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
-        value = func()
-        times.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
+    wall, cpu, value = median_time(func, repeat)
     if key is not None:
-        CPU[key] = statistics.median(cpu)
-    return statistics.median(times), value
+        CPU[key] = cpu
+    return wall, value
 
 
 def ladder_inverse(cells=25):

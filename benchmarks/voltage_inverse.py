@@ -16,9 +16,14 @@ Three figures (median of ``--repeat`` runs, each derivation in a cold sympy cach
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from timing import median_time  # noqa: E402
 
 __all__ = ["benchmark", "main"]
 
@@ -54,19 +59,13 @@ def benchmark(*, repeat=3, samples=100_000):
     step = scenario.duration / samples
     one_step_voltages(scenario, p, valve, step=step)  # warm: compile once
     feasibility(scenario, p, valve, step=step)
-    one, two = [], []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        t, _ = one_step_voltages(scenario, p, valve, step=step)
-        one.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        feasibility(scenario, p, valve, step=step)
-        two.append(time.perf_counter() - t0)
+    one, _, (t, _) = median_time(lambda: one_step_voltages(scenario, p, valve, step=step), repeat)
+    two, _, _ = median_time(lambda: feasibility(scenario, p, valve, step=step), repeat)
     n = t.size
     result.update({
         "samples": int(n),
-        "one_step_us_per_sample": 1e6 * statistics.median(one) / n,
-        "two_step_us_per_sample": 1e6 * statistics.median(two) / n,
+        "one_step_us_per_sample": 1e6 * one / n,
+        "two_step_us_per_sample": 1e6 * two / n,
     })
     return result
 

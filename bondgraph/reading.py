@@ -556,6 +556,18 @@ class _Reader:
                 except ModelError as error:
                     self.problem(place, str(error))
 
+    def _string_keys(self, place, table, allowed):
+        """Report each key of *table* not in *allowed* and each value that is not a string; True if none."""
+        ok = True
+        for key, value in table.items():
+            if key not in allowed:
+                self.problem(place, f"unknown key {quote(key)} (allowed: {', '.join(allowed)})")
+                ok = False
+            elif not isinstance(value, str):
+                self.problem(place, f"'{key}' must be a string (got {_toml_type(value)})")
+                ok = False
+        return ok
+
     def _ports(self, bg, ports):
         for index, table in enumerate(ports, 1):
             line = self.lines.table("port", index - 1)
@@ -563,14 +575,7 @@ class _Reader:
             if not isinstance(table, dict):
                 self.problem(place, f"must be a table, written [[port]] (got {_toml_type(table)})")
                 continue
-            bad = False
-            for key, value in table.items():
-                if key not in _PORT_KEYS:
-                    self.problem(place, f"unknown key {quote(key)} (allowed: {', '.join(_PORT_KEYS)})")
-                    bad = True
-                elif not isinstance(value, str):
-                    self.problem(place, f"'{key}' must be a string (got {_toml_type(value)})")
-                    bad = True
+            bad = not self._string_keys(place, table, _PORT_KEYS)
             missing = [key for key in ("name", "element") if key not in table]
             for key in missing:
                 self.problem(place, f"missing key '{key}'")
@@ -1015,14 +1020,7 @@ class _Reader:
             if not isinstance(table, dict):
                 self.problem(place, f"must be a table, written [[bond]] (got {_toml_type(table)})")
                 continue
-            ok = True
-            for key, value in table.items():
-                if key not in _BOND_KEYS:
-                    self.problem(place, f"unknown key {quote(key)} (allowed: {', '.join(_BOND_KEYS)})")
-                    ok = False
-                elif not isinstance(value, str):
-                    self.problem(place, f"'{key}' must be a string (got {_toml_type(value)})")
-                    ok = False
+            ok = self._string_keys(place, table, _BOND_KEYS)
             for key in ("from", "to"):
                 if key not in table:
                     self.problem(place, f"missing key '{key}'")

@@ -131,14 +131,8 @@ class _System:
                 if var in self.pivots and row.get(var):
                     factor = row[var]
                     prow, prhs = self.pivots[var]
-                    for k, v in prow.items():
-                        row[k] = row.get(k, 0) - factor * v
-                        if not row[k]:
-                            del row[k]
-                    for k, v in prhs.items():
-                        rhs[k] = rhs.get(k, 0) - factor * v
-                        if not rhs[k]:
-                            del rhs[k]
+                    _add_multiple(row, prow, -factor)
+                    _add_multiple(rhs, prhs, -factor)
                     changed = True
         return row, rhs
 
@@ -154,24 +148,24 @@ class _System:
         for pvar, (prow, prhs) in self.pivots.items():  # keep every pivot row reduced
             if prow.get(var):
                 f = prow[var]
-                for k, v in row.items():
-                    prow[k] = prow.get(k, 0) - f * v
-                    if not prow[k]:
-                        del prow[k]
-                for k, v in rhs.items():
-                    prhs[k] = prhs.get(k, 0) - f * v
-                    if not prhs[k]:
-                        del prhs[k]
+                _add_multiple(prow, row, -f)
+                _add_multiple(prhs, rhs, -f)
         self.pivots[var] = (row, rhs)
         return None
 
 
+def _add_multiple(target, vector, scale):
+    """``target += scale * vector`` in place, for sparse vectors (dicts; zero entries dropped)."""
+    for k, v in vector.items():
+        target[k] = target.get(k, 0) + scale * v
+        if not target[k]:
+            del target[k]
+
+
 def _plus(a, b, scale=1):
+    """``a + scale * b``, a new sparse vector."""
     out = dict(a)
-    for k, v in b.items():
-        out[k] = out.get(k, 0) + scale * v
-        if not out[k]:
-            del out[k]
+    _add_multiple(out, b, scale)
     return out
 
 
@@ -419,6 +413,5 @@ def _law_text(bg, label):
 def _dimension_text(dims):
     parts = []
     for name, power in sorted(dims.items()):
-        power = -power if False else power
         parts.append(name if power == 1 else f"{name}^{power}")
     return "*".join(parts) or "nothing"
