@@ -12,7 +12,7 @@ friction, sensor noise, valve delay) with the improved and the paper's law,
 and the first release's plant (tanh friction, no noise, no delay) with the
 paper's law, to show what the fair plant costs.
 
-The wall time of a run is the one :func:`pneumatic_case.simulation.simulate`
+The wall time of a run is the one :func:`pneumatic_case.bench.simulation.simulate`
 measures around its sampling loop (controller, sensors and plant
 integration); the controller's code generation at the start of each run is
 timed separately as ``setup_s``.
@@ -42,7 +42,7 @@ def benchmark(*, repeat=3, scenarios=("fig7", "fig8"), configurations=CONFIGURAT
     repeat : int, optional
         Runs per scenario; the median is reported.
     scenarios : sequence of str, optional
-        Names among :func:`pneumatic_case.scenarios.scenarios`.
+        Names among :func:`pneumatic_case.bench.scenarios.scenarios`.
     configurations : sequence of (str, str, str), optional
         ``(label, plant, law)`` with plant ``"fair"`` or ``"first release"``.
 
@@ -57,10 +57,10 @@ def benchmark(*, repeat=3, scenarios=("fig7", "fig8"), configurations=CONFIGURAT
         (median time outside the loop) and ``simulated_s``.
     """
     from pneumatic_case.cli import first_release_plant
-    from pneumatic_case.parameters import CylinderParameters
-    from pneumatic_case.plant import Plant, PlantParameters
-    from pneumatic_case.scenarios import scenarios as all_scenarios
-    from pneumatic_case.simulation import simulate
+    from pneumatic_case.cylinder.parameters import CylinderParameters
+    from pneumatic_case.bench.plant import Plant, PlantParameters
+    from pneumatic_case.bench.scenarios import scenarios as all_scenarios
+    from pneumatic_case.bench.simulation import simulate
 
     params = CylinderParameters()
     available = all_scenarios()
@@ -107,13 +107,9 @@ def main(argv=None):
     parser.add_argument("--repeat", type=int, default=3, help="runs per scenario (median reported; default 3)")
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
-    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
-        from bondgraph.files import OutputPathError, check_output_path
+    from bondgraph.files import check_output_option
 
-        try:
-            check_output_path(args.json, what="--json")
-        except OutputPathError as exc:
-            parser.error(str(exc))
+    check_output_option(parser, args.json)  # before the work (the project's output policy)
     if args.repeat < 1:
         parser.error(f"--repeat must be >= 1 (got {args.repeat})")
     result = benchmark(repeat=args.repeat)

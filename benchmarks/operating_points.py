@@ -2,7 +2,7 @@
 
 Three models:
 
-* the case study's control model inverted for (y, K) (``pneumatic_case.inversion_study.inverse_model``):
+* the case study's control model inverted for (y, K) (``pneumatic_case.cylinder.inversion_study.inverse_model``):
   flat, so its operating point is the inverse evaluated at rest and its stable
   inverse is the evaluation itself (no zero dynamics);
 * a ladder of 25 RLC cells (50 states, ``benchmarks/ladder.py``) with the
@@ -23,7 +23,6 @@ Usage::
 import argparse
 import json
 import os
-import statistics
 import sys
 import time
 import warnings
@@ -35,6 +34,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import inversion  # noqa: E402
 from bondgraph import De  # noqa: E402
 from inversion.trajectories import constant, rest_to_rest  # noqa: E402
+from timing import median_time  # noqa: E402
 
 
 #: CPU seconds of each timed step (the machine is shared: wall times include waiting).
@@ -42,15 +42,10 @@ CPU = {}
 
 
 def _median(func, repeat, key=None):
-    times, cpu, value = [], [], None
-    for _ in range(repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
-        value = func()
-        times.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
+    wall, cpu, value = median_time(func, repeat)
     if key is not None:
-        CPU[key] = statistics.median(cpu)
-    return statistics.median(times), value
+        CPU[key] = cpu
+    return wall, value
 
 
 def ladder_inverse(cells=25):
@@ -81,7 +76,7 @@ def _numeric_route(func):
 
 
 def benchmark(repeat=3, samples=2001):
-    from pneumatic_case.inversion_study import inverse_model
+    from pneumatic_case.cylinder.inversion_study import inverse_model
 
     results = {}
     t0 = time.perf_counter()
@@ -137,13 +132,9 @@ def main(argv=None):
     parser.add_argument("--samples", type=int, default=2001)
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
-    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
-        from bondgraph.files import OutputPathError, check_output_path
+    from bondgraph.files import check_output_option
 
-        try:
-            check_output_path(args.json, what="--json")
-        except OutputPathError as exc:
-            parser.error(str(exc))
+    check_output_option(parser, args.json)  # before the work (the project's output policy)
     r = benchmark(repeat=args.repeat, samples=args.samples)
     print(f"case study (flat, y and K): operating point {r['case_study_operating_point_s']:.3f} s, "
           f"stable inverse on {r['samples']} samples {r['case_study_stable_inverse_s']:.3f} s")

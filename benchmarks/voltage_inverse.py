@@ -8,7 +8,7 @@ Three figures (median of ``--repeat`` runs, each derivation in a cold sympy cach
 * ``derive_flows``: the same for the mass flows ``q_P``, ``q_N`` (the two-step
   route's first step), for comparison;
 * per-sample evaluation on a fig8 grid of ``--samples`` points: the one-step
-  route (:func:`pneumatic_case.voltage_inversion.one_step_voltages`) against
+  route (:func:`pneumatic_case.cylinder.voltage_inversion.one_step_voltages`) against
   the two-step route (generated flow inverse, then (16) solved for u).
 
     PYTHONPATH=. python benchmarks/voltage_inverse.py [--repeat 3] [--samples 100000] [--json FILE]
@@ -16,9 +16,14 @@ Three figures (median of ``--repeat`` runs, each derivation in a cold sympy cach
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from timing import median_time  # noqa: E402
 
 __all__ = ["benchmark", "main"]
 
@@ -27,7 +32,7 @@ def _derive(servo):
     from sympy.core.cache import clear_cache
 
     import inversion
-    from pneumatic_case.models import control_model, stiffness_expression
+    from pneumatic_case.cylinder.models import control_model, stiffness_expression
 
     clear_cache()
     bg = control_model(servo=servo)
@@ -39,11 +44,11 @@ def _derive(servo):
 
 def benchmark(*, repeat=3, samples=100_000):
     """Measure both derivations and both evaluation routes; return a dict of figures."""
-    from pneumatic_case.feasibility import feasibility
-    from pneumatic_case.parameters import CylinderParameters
-    from pneumatic_case.scenarios import figure8
-    from pneumatic_case.servovalve import fit_polynomial_model
-    from pneumatic_case.voltage_inversion import one_step_voltages
+    from pneumatic_case.studies.feasibility import feasibility
+    from pneumatic_case.cylinder.parameters import CylinderParameters
+    from pneumatic_case.bench.scenarios import figure8
+    from pneumatic_case.bench.servovalve import fit_polynomial_model
+    from pneumatic_case.cylinder.voltage_inversion import one_step_voltages
 
     result = {}
     for servo, key in (("valve", "derive_voltages_s"), ("flow", "derive_flows_s")):
@@ -54,19 +59,13 @@ def benchmark(*, repeat=3, samples=100_000):
     step = scenario.duration / samples
     one_step_voltages(scenario, p, valve, step=step)  # warm: compile once
     feasibility(scenario, p, valve, step=step)
-    one, two = [], []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        t, _ = one_step_voltages(scenario, p, valve, step=step)
-        one.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        feasibility(scenario, p, valve, step=step)
-        two.append(time.perf_counter() - t0)
+    one, _, (t, _) = median_time(lambda: one_step_voltages(scenario, p, valve, step=step), repeat)
+    two, _, _ = median_time(lambda: feasibility(scenario, p, valve, step=step), repeat)
     n = t.size
     result.update({
         "samples": int(n),
-        "one_step_us_per_sample": 1e6 * statistics.median(one) / n,
-        "two_step_us_per_sample": 1e6 * statistics.median(two) / n,
+        "one_step_us_per_sample": 1e6 * one / n,
+        "two_step_us_per_sample": 1e6 * two / n,
     })
     return result
 
@@ -78,13 +77,9 @@ def main(argv=None):
     parser.add_argument("--samples", type=int, default=100_000)
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
-    if args.json:  # checked before the work (the project's output policy, bondgraph.files)
-        from bondgraph.files import OutputPathError, check_output_path
+    from bondgraph.files import check_output_option
 
-        try:
-            check_output_path(args.json, what="--json")
-        except OutputPathError as exc:
-            parser.error(str(exc))
+    check_output_option(parser, args.json)  # before the work (the project's output policy)
     r = benchmark(repeat=args.repeat, samples=args.samples)
     print(f"derivation, inputs u_P, u_N (servovalves as MR): {r['derive_voltages_s']:.3f} s")
     print(f"derivation, inputs q_P, q_N (flow sources):       {r['derive_flows_s']:.3f} s")
