@@ -56,8 +56,9 @@ _Function = TypeVar("_Function", bound=Callable[..., Any])
 def refuses_deep_nesting(what: str) -> Callable[[_Function], _Function]:
     """Decorator: a result nested deeper than sympy can traverse is a clear :class:`EquationError`.
 
-    Exact explicit solutions of long algebraic chains (a resistive ladder of
-    some hundreds of cells) nest a few levels per element; sympy walks
+    Exact explicit results of long chains of substitutions nest a few levels
+    per element (the solutions of long algebraic loops do not: they keep
+    named intermediates, :mod:`bondgraph.intermediates`); sympy walks
     expressions recursively and stops with a ``RecursionError`` from deep
     inside.  The decorated entry point reports it once, naming the model
     (its first argument) and the limitation, instead.
@@ -84,8 +85,8 @@ def refuses_deep_nesting(what: str) -> Callable[[_Function], _Function]:
                 name = getattr(model, "name", getattr(getattr(model, "graph", None), "name", "?"))
                 raise EquationError(
                     f"{what} of {name!r}: the expressions nest deeper than sympy can traverse (Python's "
-                    "recursion limit); a limitation of the toolkit on very long algebraic chains (a resistive "
-                    "ladder of about 150 cells or more), not of the model"
+                    "recursion limit); a limitation of the toolkit on very long chains of substitutions (the "
+                    "inverse of a long ladder), not of the model"
                 ) from None
 
         return guarded

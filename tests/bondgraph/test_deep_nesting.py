@@ -1,10 +1,12 @@
 """A result nested deeper than sympy can traverse is a clear EquationError, not a RecursionError.
 
-A resistive ladder of a few hundred cells has an exact explicit solution
-that nests a few levels per cell, past Python's recursion limit in sympy's
-own traversals.  Building one takes minutes, so the entry points are shown
-to turn the RecursionError into the toolkit's error by making the first step
-of each raise it.
+A long chain of substitutions (the inverse of a long ladder) makes an
+exact explicit result that nests a few levels per element, past Python's
+recursion limit in sympy's own traversals (the solutions of long algebraic
+loops keep named intermediates instead, tests/bondgraph/test_algebraic_loops.py).
+Building one takes minutes, so the entry points are shown to turn the
+RecursionError into the toolkit's error by making the first step of each
+raise it.
 """
 
 import pytest
