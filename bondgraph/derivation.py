@@ -253,7 +253,7 @@ def _solve_loop(assignments, where, residues=None):
 _COMPLEX_SENSITIVE = (sympy.Abs, sympy.sign, sympy.re, sympy.im, sympy.conjugate, sympy.arg)
 
 
-def _total_derivative(arg, rates):
+def _tree_derivative(arg, rates):
     if arg.has(*_COMPLEX_SENSITIVE):
         # every model variable is real: differentiate with real stand-ins, so
         # that d|x|/dt is sign(x) x' and not an expression in re(x), im(x)
@@ -277,7 +277,136 @@ def _total_derivative(arg, rates):
     return total
 
 
-def expand_time_derivatives(expr, rates):
+def _total_derivative(arg, rates):
+    """``d arg/dt`` through *rates*: sympy's on small expressions, the chain rule over shared nodes on large ones.
+
+    sympy differentiates an expression as the tree it prints as; the
+    derivatives that nested derivative causality needs are of expressions
+    whose subexpressions are shared many times (a solved rate used by every
+    derivative after it), where the tree is far larger than the expression.
+    Large expressions are differentiated node by node, each distinct node
+    once (sums, products and numeric powers by the chain rule, any other
+    function by sympy on that node alone).
+    """
+    if _smaller_than(arg, 400):
+        return _tree_derivative(arg, rates)
+    memo = {}
+    stack = [arg]
+    while stack:
+        node = stack[-1]
+        if node in memo:
+            stack.pop()
+            continue
+        if node.is_Add or node.is_Mul or (node.is_Pow and node.exp.is_Number):
+            parts = node.args if not node.is_Pow else (node.base,)
+            pending = [a for a in parts if a not in memo]
+            if pending:
+                stack.extend(pending)
+                continue
+            if node.is_Add:
+                memo[node] = sympy.Add(*[memo[a] for a in node.args])
+            elif node.is_Mul:
+                terms = []
+                for k, a in enumerate(node.args):
+                    if memo[a] != 0:
+                        terms.append(sympy.Mul(memo[a], *node.args[:k], *node.args[k + 1:]))
+                memo[node] = sympy.Add(*terms)
+            else:
+                memo[node] = node.exp * node.base ** (node.exp - 1) * memo[node.base] if memo[node.base] != 0 \
+                    else sympy.Integer(0)
+        elif node.is_Number:
+            memo[node] = sympy.Integer(0)
+        elif node.is_Symbol:
+            memo[node] = sympy.Integer(1) if node == t else rates.get(node, sympy.Integer(0))
+        else:
+            memo[node] = _tree_derivative(node, rates)
+        stack.pop()
+    return memo[arg]
+
+
+def _innermost_derivatives(expr):
+    """The ``Dt`` nodes of *expr* with no ``Dt`` inside, each distinct node visited once.
+
+    ``expr.atoms`` and ``has`` walk the tree an expression prints as, which
+    for the shared subexpressions of nested derivatives is far larger than
+    the expression itself.
+    """
+    has_dt, found = {}, set()
+    stack = [expr]
+    while stack:
+        node = stack[-1]
+        if node in has_dt:
+            stack.pop()
+            continue
+        pending = [a for a in node.args if a not in has_dt]
+        if pending:
+            stack.extend(pending)
+            continue
+        stack.pop()
+        inside = any(has_dt[a] for a in node.args)
+        if isinstance(node, Dt):
+            if not inside:
+                found.add(node)
+            has_dt[node] = True
+        else:
+            has_dt[node] = inside
+    return found
+
+
+def _derivative_nodes(expr):
+    """Every ``Dt`` node of *expr* (each distinct node visited once)."""
+    seen, found = set(), set()
+    stack = [expr]
+    while stack:
+        node = stack.pop()
+        if node in seen:
+            continue
+        seen.add(node)
+        if isinstance(node, Dt):
+            found.add(node)
+        stack.extend(node.args)
+    return found
+
+
+def _symbols_of(expr):
+    """``expr.free_symbols``, each distinct node visited once."""
+    seen, found = set(), set()
+    stack = [expr]
+    while stack:
+        node = stack.pop()
+        if node in seen:
+            continue
+        seen.add(node)
+        if node.is_Symbol:
+            found.add(node)
+        stack.extend(node.args)
+    return found
+
+
+def _replace_shared(expr, mapping):
+    """``expr.xreplace(mapping)``, each distinct node rebuilt once."""
+    memo = {}
+    stack = [expr]
+    while stack:
+        node = stack[-1]
+        if node in memo:
+            stack.pop()
+            continue
+        if node in mapping:
+            memo[node] = mapping[node]
+            stack.pop()
+            continue
+        pending = [a for a in node.args if a not in memo]
+        if pending:
+            stack.extend(pending)
+            continue
+        stack.pop()
+        args = [memo[a] for a in node.args]
+        memo[node] = node.func(*args) if any(x is not a for x, a in zip(args, node.args)) else node
+    return memo[expr]
+
+
+def expand_time_derivatives(expr, rates, memo=None):
     """Replace every ``Dt(g)`` by the total time derivative of ``g``.
 
     ``dg/dt = partial g/partial t + sum over s of partial g/partial s * rates[s]``,
@@ -286,6 +415,9 @@ def expand_time_derivatives(expr, rates):
     time-varying symbol (states, inputs).  Nested derivatives are expanded
     from the inside out, each through the same *rates*, so the rates must
     be explicit (free of ``Dt``) for higher derivatives to be right.
+    *memo* (a dict, optional) keeps each derivative taken, for the next
+    expressions expanded through the same *rates*: the values of a model
+    share most of their derivatives.
 
     Examples
     --------
@@ -293,13 +425,15 @@ def expand_time_derivatives(expr, rates):
     >>> expand_time_derivatives(Dt(x**2 + u), {x: dx})
     2*dx*x
     """
-    if not expr.has(Dt):
-        return expr
+    memo = {} if memo is None else memo
     while True:
-        inner = [d for d in expr.atoms(Dt) if not d.args[0].has(Dt)]
+        inner = _innermost_derivatives(expr)
         if not inner:
             return expr
-        expr = expr.xreplace({d: _total_derivative(d.args[0], rates) for d in inner})
+        for d in inner:
+            if d not in memo:
+                memo[d] = _total_derivative(d.args[0], rates)
+        expr = _replace_shared(expr, {d: memo[d] for d in inner})
 
 
 def input_rates(inputs):
@@ -340,11 +474,10 @@ def tidy(expr, *, rational_only=False, limit=400):
 def _expand_known(expr, states, known_states, known):
     """*expr* with the ``Dt`` of expressions whose states all have explicit rates taken (innermost first)."""
     while True:
-        ready = [d for d in expr.atoms(Dt)
-                 if not d.args[0].has(Dt) and (d.args[0].free_symbols & states) <= known_states]
+        ready = [d for d in _innermost_derivatives(expr) if (_symbols_of(d.args[0]) & states) <= known_states]
         if not ready:
             return expr
-        expr = expr.xreplace({d: _total_derivative(d.args[0], known) for d in ready})
+        expr = _replace_shared(expr, {d: _total_derivative(d.args[0], known) for d in ready})
 
 
 def _propagate(rates, states, inputs_rates):
@@ -352,7 +485,7 @@ def _propagate(rates, states, inputs_rates):
     changed = True
     while changed:
         changed = False
-        explicit = {s: e for s, e in rates.items() if not e.has(Dt)}
+        explicit = {s: e for s, e in rates.items() if not _derivative_nodes(e)}
         if len(explicit) == len(rates):
             return rates
         known = dict(inputs_rates)
@@ -368,15 +501,15 @@ def _propagate(rates, states, inputs_rates):
 
 
 def _is_nested(expr):
-    return any(d.args[0].has(Dt) for d in expr.atoms(Dt))
+    return len(_derivative_nodes(expr)) > len(_innermost_derivatives(expr))
 
 
 def _solve_first_order(rates, inputs_rates, where):
     """Rates whose ``Dt`` terms are all first derivatives: the sparse system they form, solved."""
-    atoms = sorted({d for e in rates.values() for d in e.atoms(Dt)}, key=sympy.default_sort_key)
+    atoms = sorted({d for e in rates.values() for d in _derivative_nodes(e)}, key=sympy.default_sort_key)
     unknowns = [sympy.Dummy(f"D{k}") for k in range(len(atoms))]
     as_unknowns = dict(zip(atoms, unknowns))
-    rates_d = {s: e.xreplace(as_unknowns) for s, e in rates.items()}
+    rates_d = {s: _replace_shared(e, as_unknowns) for s, e in rates.items()}
     # the rates that need derivatives are unknowns too, so that the system
     # stays as sparse as the model (a rate used by many derivatives is one
     # column, not copied into every equation)
@@ -434,7 +567,7 @@ def _solve_nested_block(block, explicit, inputs_rates, where, elements):
 
     def rates_of(expr):
         out = {}
-        for sym in expr.free_symbols:
+        for sym in _symbols_of(expr):
             if sym in block:
                 out[sym] = jet(sym, 1)
             elif sym in order:
@@ -449,10 +582,10 @@ def _solve_nested_block(block, explicit, inputs_rates, where, elements):
 
     def to_jets(expr):
         while True:
-            inner = [d for d in expr.atoms(Dt) if not d.args[0].has(Dt)]
+            inner = _innermost_derivatives(expr)
             if not inner:
                 return expr
-            expr = expr.xreplace({d: _total_derivative(d.args[0], rates_of(d.args[0])) for d in inner})
+            expr = _replace_shared(expr, {d: _total_derivative(d.args[0], rates_of(d.args[0])) for d in inner})
 
     states = sorted(block, key=str)
     first = [jet(s, 1) for s in states]
@@ -549,20 +682,20 @@ def explicit_rates(raw, inputs_rates, where, *, elements=None, notes=None):
     rates = {s: _expand_known(e, states, set(), inputs_rates) for s, e in raw.items()}
     rates = _propagate(rates, states, inputs_rates)
     if not any(_is_nested(e) for e in rates.values()):
-        if all(not e.has(Dt) for e in rates.values()):
+        if all(not _derivative_nodes(e) for e in rates.values()):
             return rates
         return _solve_first_order(rates, inputs_rates, where)
     # nested derivatives: the loops of states coupled through their Dt terms, innermost first
     solved_loops = []
     while True:
-        pending = {s: e for s, e in rates.items() if e.has(Dt)}
+        pending = {s: e for s, e in rates.items() if _derivative_nodes(e)}
         if not pending:
             break
         graph = nx.DiGraph()
         graph.add_nodes_from(pending)
         for s, e in pending.items():
-            for d in e.atoms(Dt):
-                for needed in d.free_symbols & set(pending):
+            for d in _derivative_nodes(e):
+                for needed in _symbols_of(d) & set(pending):
                     graph.add_edge(needed, s)
         condensed = nx.condensation(graph)
         explicit = {s: e for s, e in rates.items() if s not in pending}
@@ -618,6 +751,7 @@ class Derivation:
         self.unresolved = unresolved
         self.differential = differential
         self.notes = notes
+        self._derivatives = {}  # every Dt taken by expand (through the fixed rates)
 
     @property
     def explicit(self):
@@ -630,7 +764,7 @@ class Derivation:
             raise EquationError("the state rates are implicit: time derivatives cannot be expanded")
         known = dict(self.input_rates)
         known.update(self.rates)
-        return expand_time_derivatives(expr, known)
+        return expand_time_derivatives(expr, known, self._derivatives)
 
     def value(self, symbol):
         """The expanded value of a variable (the symbol itself when it is a base symbol)."""
