@@ -29,9 +29,9 @@ import tomllib
 
 import sympy
 
-from .arguments import require_path
+from .arguments import describe, require_path
 from .elements import ELEMENT_TYPES
-from .exceptions import ExpressionError, ModelError, ModelFileError
+from .exceptions import ArgumentTypeError, ExpressionError, ModelError, ModelFileError
 from .expressions import (
     KNOWN_CONSTANTS,
     KNOWN_FUNCTIONS,
@@ -156,8 +156,8 @@ def loads(text: str, *, source: str = "<string>",
     ------
     ModelFileError
         For any problem of the text; every problem found is listed.
-    TypeError
-        If *text* is not a str.
+    ArgumentTypeError
+        If *text* is not a str (a ``TypeError``: decode bytes first, or use :func:`load`).
 
     Examples
     --------
@@ -167,7 +167,8 @@ def loads(text: str, *, source: str = "<string>",
     bondgraph.exceptions.ModelFileError: m.toml, line 4, element 'R1': unknown key 'paramter' (allowed: name, type, parameter, law)
     """
     if not isinstance(text, str):
-        raise TypeError(f"loads() takes the model as str, got {type(text).__name__}")
+        raise ArgumentTypeError(f"loads: text: expected the model as str (got {describe(text)}; decode bytes "
+                                f"first, or read the file with load)")
     limit = file_limits.MAX_FILE_SIZE
     if len(text) > limit or len(text.encode("utf-8", "surrogatepass")) > limit:
         raise ModelFileError(_too_large(source, len(text.encode("utf-8", "surrogatepass"))))
@@ -555,6 +556,18 @@ class _Reader:
                 except ModelError as error:
                     self.problem(place, str(error))
 
+    def _string_keys(self, place, table, allowed):
+        """Report each key of *table* not in *allowed* and each value that is not a string; True if none."""
+        ok = True
+        for key, value in table.items():
+            if key not in allowed:
+                self.problem(place, f"unknown key {quote(key)} (allowed: {', '.join(allowed)})")
+                ok = False
+            elif not isinstance(value, str):
+                self.problem(place, f"'{key}' must be a string (got {_toml_type(value)})")
+                ok = False
+        return ok
+
     def _ports(self, bg, ports):
         for index, table in enumerate(ports, 1):
             line = self.lines.table("port", index - 1)
@@ -562,14 +575,7 @@ class _Reader:
             if not isinstance(table, dict):
                 self.problem(place, f"must be a table, written [[port]] (got {_toml_type(table)})")
                 continue
-            bad = False
-            for key, value in table.items():
-                if key not in _PORT_KEYS:
-                    self.problem(place, f"unknown key {quote(key)} (allowed: {', '.join(_PORT_KEYS)})")
-                    bad = True
-                elif not isinstance(value, str):
-                    self.problem(place, f"'{key}' must be a string (got {_toml_type(value)})")
-                    bad = True
+            bad = not self._string_keys(place, table, _PORT_KEYS)
             missing = [key for key in ("name", "element") if key not in table]
             for key in missing:
                 self.problem(place, f"missing key '{key}'")
@@ -1014,14 +1020,7 @@ class _Reader:
             if not isinstance(table, dict):
                 self.problem(place, f"must be a table, written [[bond]] (got {_toml_type(table)})")
                 continue
-            ok = True
-            for key, value in table.items():
-                if key not in _BOND_KEYS:
-                    self.problem(place, f"unknown key {quote(key)} (allowed: {', '.join(_BOND_KEYS)})")
-                    ok = False
-                elif not isinstance(value, str):
-                    self.problem(place, f"'{key}' must be a string (got {_toml_type(value)})")
-                    ok = False
+            ok = self._string_keys(place, table, _BOND_KEYS)
             for key in ("from", "to"):
                 if key not in table:
                     self.problem(place, f"missing key '{key}'")

@@ -27,13 +27,14 @@ from typing import TYPE_CHECKING, Any
 import networkx as nx
 import sympy
 
+from bondgraph.arguments import name_list, name_mapping
 from bondgraph.causal_model import CausalModel
 from bondgraph.derivation import refuses_deep_nesting
 from bondgraph.equations import state_equations
 from bondgraph.exceptions import BondGraphError, InversionError, NotInvertibleError
 
 from .flatness import lie_analysis
-from .inverse import condition_text, differentiability, name_list, name_mapping
+from .inverse import condition_text, differentiability
 from .notation import format_expression
 from .paths import CausalGraph
 
@@ -318,6 +319,10 @@ def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
         require_flag(value, f"analyze: {flag}", error=InversionError)
     inputs, outputs = name_list(inputs, "inputs", "analyze"), name_list(outputs, "outputs", "analyze")
     expression_outputs = name_mapping(expression_outputs, "expression_outputs", "analyze") or None
+    if at is not None:
+        at = name_mapping(at, "at", "analyze")
+    if start is not None:
+        start = name_mapping(start, "start", "analyze")
     model = CausalModel.of(bg)  # the one forward causality of this analysis
     cg = CausalGraph(model, expression_outputs=expression_outputs)
     actuators = {}
