@@ -575,8 +575,8 @@ class _ModuleWriter:
                 head.append(f"import {name} as {ident}")
         bound = [(ident, name) for ident, (kind, name) in self.captures.items() if kind == "builtin"]
         if bound:
-            head.append(", ".join(i for i, _ in bound) + " = " + ", ".join(n for _, n in bound)
-                        + ("," if len(bound) == 1 else ""))
+            comma = "," if len(bound) == 1 else ""  # one name: a one-element tuple on both sides
+            head.append(", ".join(i for i, _ in bound) + comma + " = " + ", ".join(n for _, n in bound) + comma)
         head += self.constants
         text = "\n".join(head) + "\n\n\n" + "\n\n".join(self.blocks)
         _check_generated(text)

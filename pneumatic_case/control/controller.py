@@ -93,6 +93,13 @@ def voltage_law():
     return linearising_law(analysis, [W_Y, W_K])
 
 
+def _smooth_friction_expressions(params, smoothing_ratio, v, a):
+    """``F_f(v)`` and ``dF_f/dt = F_f'(v) a`` of the control model's smooth friction, bound to *params*."""
+    force = smooth_friction_force(v).xreplace(
+        {sympy.Symbol(k): value for k, value in smooth_friction_parameters(params, smoothing_ratio).items()})
+    return force, sympy.diff(force, v) * a
+
+
 def _smooth_friction_function(params, smoothing_ratio=None):
     """``(v, a) -> (F_f(v), dF_f/dt = F_f'(v) a)`` of the control model's smooth friction, compiled.
 
@@ -104,9 +111,8 @@ def _smooth_friction_function(params, smoothing_ratio=None):
     (25.0, 0.0)
     """
     v, a = sympy.symbols("v a")
-    force = smooth_friction_force(v).xreplace(
-        {sympy.Symbol(k): value for k, value in smooth_friction_parameters(params, smoothing_ratio).items()})
-    return compile_scalar_function([force, sympy.diff(force, v) * a], [v, a], function_name="smooth_friction")
+    return compile_scalar_function(_smooth_friction_expressions(params, smoothing_ratio, v, a), [v, a],
+                                   function_name="smooth_friction")
 
 
 #: Controller laws of :class:`FlatnessController`.
@@ -264,83 +270,45 @@ class FlatnessController:
         self.friction_compensation = friction_compensation if friction_compensation == "smooth" else bool(
             friction_compensation)
         self.friction_smoothing = float(friction_smoothing)
-        self._smooth_friction = (_smooth_friction_function(p, self.friction_smoothing)
-                                 if friction_compensation == "smooth" else None)
-        eqs, analysis = control_analysis()
-        law_exprs = flatness_law()
-        pvals = {sympy.Symbol(k): v for k, v in eqs.graph.parameters.items() if v is not None}
-        override = {sympy.Symbol(k): float(getattr(p, k)) for k in ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k",
-                                                                 "r", "T_S", "M", "b")}
-        override[sympy.Symbol("F_ext")] = float(p.F_ext)
-        pvals.update(override)
-        x = list(eqs.states)  # p_M, y, P_P, P_N
-        self._state_names = [s.name for s in x]
-        K = stiffness_expression()
-        accel = eqs.rhs[self._state_names.index("p_M")] / sympy.Symbol("M")
-        exprs = [law_exprs[sympy.Symbol("q_P")], law_exprs[sympy.Symbol("q_N")], K, accel]
-        self._law = compile_scalar_function([e.xreplace(pvals) for e in exprs], x + [W_Y, W_K],
-                                            function_name="flatness_law")
-        self._voltages = None
-        if route == "voltages":
-            veqs, _ = voltage_analysis()
-            if [s.name for s in veqs.states] != self._state_names:
-                raise ModelError("the voltage model's states differ from the flow model's")
-            vlaw = voltage_law()
-            vvals = dict(pvals)
-            vvals[sympy.Symbol("P_S")] = float(p.P_S)
-            self._voltages = compile_scalar_function(
-                [vlaw[sympy.Symbol("u_P")].xreplace(vvals), vlaw[sympy.Symbol("u_N")].xreplace(vvals)],
-                x + [W_Y, W_K], function_name="voltage_law")
-            phi = self.valve._scalar_polynomials[0]
-            psi_pos, psi_neg = self.valve._scalar_polynomials[1:]
-            clamp, floor = self.valve.clamped_pressure, self.valve.psi_minimum
-
-            def horner(parts, minimum):
-                # the valve model's guards (PolynomialValveModel): the pressure clamped to the fitted
-                # range, psi kept at or above its fitted lower bound, so a spike cannot flip the command
-                off, scl, coef = parts
-
-                def value(P):
-                    z = off + scl * clamp(float(P))
-                    acc = 0.0
-                    for c in coef:
-                        acc = acc * z + c
-                    return acc if minimum is None or acc > minimum else minimum
-                return value
-
-            self._phi, self._psi_pos, self._psi_neg = horner(phi, None), horner(psi_pos, floor), horner(psi_neg, floor)
         self.velocity = DerivativeFilter(p.Ts, derivative_cutoff, order=2)
-        self._integral_y = 0.0
-        self._integral_K = 0.0
-        self._saturated = False
+        self.step_law = None
+        self.generated = None
         self._feedforward = None
-        if not feedback:
+        if feedback:
+            # the whole sampled step (filter, estimates, friction feedforward, feedback (23), integrators,
+            # valve inversion, clipping) is one symbolic description, generated as Python (the C export
+            # generates the same description as C: pneumatic_case.control.c_controller)
+            from inversion.sampled_law import sampled_law_to_python
+
+            from .law_description import controller_law
+
+            self.step_law = controller_law(self)
+            self.generated = sampled_law_to_python(self.step_law)
+        else:
             from ..cylinder.inversion_study import inverse_model
 
             values = {k: float(getattr(p, k)) for k in ("S_P", "S_N", "V_Pd", "V_Nd", "l", "k", "r", "T_S", "M",
                                                         "b")} | {"F_ext": float(p.F_ext)}
-            if self._smooth_friction is not None:
+            smooth = self.friction_compensation == "smooth"
+            if smooth:
                 values |= smooth_friction_parameters(p, self.friction_smoothing)
-            self._feedforward = inverse_model(friction="smooth" if self._smooth_friction else None).to_numpy(
-                parameters=values)
-
-    def _one_step(self, args, w_y, w_K):
-        """Voltages from the law in the voltages; per valve, the branch of psi consistent with the sign."""
-        phi, pos, neg = self._phi, self._psi_pos, self._psi_neg
-        uP, uN = self._voltages(*args, w_y, w_K, phi_P=phi, phi_N=phi, psi_P=pos, psi_N=pos)
-        if uP < 0 or uN < 0:
-            vP, vN = self._voltages(*args, w_y, w_K, phi_P=phi, phi_N=phi,
-                                    psi_P=neg if uP < 0 else pos, psi_N=neg if uN < 0 else pos)
-            uP, uN = (vP if uP < 0 else uP), (vN if uN < 0 else uN)
-        limit = self.valve.u_max
-        return min(max(uP, -limit), limit), min(max(uN, -limit), limit)
+            self._feedforward = inverse_model(friction="smooth" if smooth else None).to_numpy(parameters=values)
 
     def reset(self, y0):
         """Start the velocity filter at rest at *y0* and empty the integrators."""
         self.velocity.reset(y0)
-        self._integral_y = 0.0
-        self._integral_K = 0.0
-        self._saturated = False
+        if self.generated is not None:
+            self.generated.reset(float(y0))
+
+    @property
+    def states(self):
+        """The generated step's states by label (``filter_0``, ..., ``integral_y``, ``integral_K``, ``saturated``).
+
+        Empty for the open-loop controller and before the first :meth:`reset` or sample.
+        """
+        if self.generated is None or self.generated.state is None:
+            return {}
+        return {label: value for (label, _, _), value in zip(self.step_law.states, self.generated.state)}
 
     def __call__(self, d, y, P_P, P_N):
         """Voltages (u_P, u_N) and the estimates used.
@@ -348,7 +316,6 @@ class FlatnessController:
         *d* holds the desired ``y, v, a, j, K, dK`` at the sample (floats);
         *y*, *P_P*, *P_N* are the sensors' readings (m, Pa).
         """
-        p = self.params
         if not self.feedback:
             out = self._feedforward(d["y"], d["v"], d["a"], d["j"], d["K"], d["dK"])
             qP, qN = float(out["q_P"]), float(out["q_N"])
@@ -356,43 +323,8 @@ class FlatnessController:
             uP = float(self.valve.voltage(qP, PP))
             uN = float(self.valve.voltage(qN, PN))
             return uP, uN, {"q_P": qP, "q_N": qN, "K_hat": d["K"], "v_hat": d["v"], "a_hat": d["a"]}
-        y, PP, PN = float(y), float(P_P), float(P_N)
-        v = float(self.velocity.update(y))
-        x = {"p_M": p.M * v, "y": y, "P_P": PP, "P_N": PN}
-        args = [x[n] for n in self._state_names]
-        _, _, K, a = self._law(*args, 0.0, 0.0)
-        g = self.gains
-        e_y, e_K = y - d["y"], K - d["K"]
-        w_K = d["dK"] - g["lambda_K"] * e_K
-        if self._smooth_friction is not None:
-            # the control model's smooth Coulomb/Stribeck friction along the desired motion
-            F_hat, dF_hat = self._smooth_friction(d["v"], d["a"])
-            a = a - F_hat / p.M
-            w_y_ff = d["j"] + dF_hat / p.M
-        elif self.friction_compensation:
-            # Coulomb level of the nominal friction along the desired velocity, smoothed over the
-            # Stribeck velocity: the acceleration the pressures must give is a_d + F_hat / M
-            v0 = p.v_stribeck if p.v_stribeck > 0 else 0.01
-            th = math.tanh(d["v"] / v0)
-            F_hat = p.F_coulomb * th
-            dF_hat = p.F_coulomb * (1.0 - th * th) / v0 * d["a"]
-            a = a - F_hat / p.M
-            w_y_ff = d["j"] + dF_hat / p.M
-        else:
-            w_y_ff = d["j"]
-        w_y = w_y_ff - g["lambda_y"] * e_y - g["lambda_v"] * (v - d["v"]) - g["lambda_a"] * (a - d["a"])
-        if self.law == "improved":
-            if not self._saturated:
-                self._integral_y += p.Ts * e_y
-                self._integral_K += p.Ts * e_K
-            w_y -= g["lambda_i"] * self._integral_y
-            w_K -= g["lambda_Ki"] * self._integral_K
-        qP, qN, _, _ = self._law(*args, w_y, w_K)
-        if self._voltages is None:
-            uP = self.valve.voltage_scalar(qP, PP)
-            uN = self.valve.voltage_scalar(qN, PN)
-        else:
-            uP, uN = self._one_step(args, w_y, w_K)
-        limit = self.valve.u_max
-        self._saturated = abs(uP) >= limit or abs(uN) >= limit
+        if self.generated.state is None:
+            self.generated.reset(float(y))  # as the filter did: the first sample is taken as rest
+        uP, uN, qP, qN, K, v, a = self.generated.step(d["y"], d["v"], d["a"], d["j"], d["K"], d["dK"], float(y),
+                                                      float(P_P), float(P_N))
         return uP, uN, {"q_P": qP, "q_N": qN, "K_hat": K, "v_hat": v, "a_hat": a}

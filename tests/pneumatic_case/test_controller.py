@@ -62,7 +62,7 @@ def test_paper_law_has_no_memory_and_improved_law_integrates_the_error():
         outputs[law] = [ctrl(_desired(), y, P_P, P_N)[2]["q_P"] for _ in range(50)]
     assert outputs["paper"][0] == pytest.approx(outputs["paper"][-1], rel=1e-12)
     assert abs(outputs["improved"][-1] - outputs["improved"][0]) > 1e-3 * abs(outputs["improved"][0]) + 1e-9
-    assert ctrl._integral_y == pytest.approx(50 * PARAMS.Ts * 0.2e-3, rel=1e-9)
+    assert ctrl.states["integral_y"] == pytest.approx(50 * PARAMS.Ts * 0.2e-3, rel=1e-9)
 
 
 def test_anti_windup_freezes_the_integrators_while_saturated():
@@ -73,7 +73,7 @@ def test_anti_windup_freezes_the_integrators_while_saturated():
     voltages = [ctrl(_desired(), y, P_P, P_N)[:2] for _ in range(30)]
     assert all(max(abs(u) for u in pair) == PARAMS.u_max for pair in voltages)
     # only the first sample (before any saturated command) is integrated
-    assert ctrl._integral_y == pytest.approx(PARAMS.Ts * 20e-3, rel=1e-9)
+    assert ctrl.states["integral_y"] == pytest.approx(PARAMS.Ts * 20e-3, rel=1e-9)
 
 
 def test_commands_are_clipped_to_the_valve_range():
