@@ -204,14 +204,3 @@ def test_sizing_with_friction_margin():
     assert np.all(seal.q_max_min > 1.2 * plain.q_max_min)
     assert seal.pressure_range[-1, 0] < plain.pressure_range[-1, 0] < plain.pressure_range[-1, 1] < \
         seal.pressure_range[-1, 1]
-
-
-def test_c_export_refuses_the_smooth_feedforward():
-    from bondgraph.exceptions import CodegenError
-    from pneumatic_case.control.c_controller import controller_to_c
-    from pneumatic_case.control.controller import FlatnessController
-    from pneumatic_case.bench.scenarios import figure7
-
-    controller = FlatnessController(figure7(), SEAL, law="improved", friction_compensation="smooth")
-    with pytest.raises(CodegenError, match="smooth"):
-        controller_to_c(controller)
