@@ -665,23 +665,22 @@ class CompiledStep:
         self._state = self._State()
         self._out = self._Output()
         argtypes: list = [ctypes.POINTER(self._State)]
-        self._setters: list = []  # per flat input: (struct instance or None, field identifier)
-        self._arguments: list = [ctypes.byref(self._state)]
-        self._scalar_slots: list = []
+        self._layout: list = []  # per argument after the state: (struct type or None, first input, last input)
+        position = 0
         for item in law.inputs:
             if isinstance(item, InputStruct):
                 idents = [fields[item.label][label] for label, _ in item.fields]
-                instance = struct_type(names[item.label], idents)()
-                argtypes.append(ctypes.POINTER(type(instance)))
-                self._arguments.append(ctypes.byref(instance))
-                self._setters += [(instance, ident) for ident in idents]
+                kind = struct_type(names[item.label], idents)
+                argtypes.append(ctypes.POINTER(kind))
+                self._layout.append((kind, position, position + len(idents)))
+                position += len(idents)
             else:
                 argtypes.append(ctypes.c_double)
-                self._scalar_slots.append(len(self._arguments))
-                self._setters.append((None, len(self._arguments)))
-                self._arguments.append(0.0)
+                self._layout.append((None, position, position + 1))
+                position += 1
+        self._count = position
         argtypes.append(ctypes.POINTER(self._Output))
-        self._arguments.append(ctypes.byref(self._out))
+        self._state_ref, self._out_ref = ctypes.byref(self._state), ctypes.byref(self._out)
         lib = self.compiled.library
         self._init = getattr(lib, names["init"])
         self._init.argtypes = [ctypes.POINTER(self._State)] + [ctypes.c_double] * len(law.init_inputs)
@@ -692,6 +691,8 @@ class CompiledStep:
         self._state_idents = [fields["state"][label] for label, _, _ in law.states]
         self._out_idents = [fields["output"][label] for label, _ in law.outputs]
         self._labels = [label for label, _ in law.outputs]
+        # the output struct read as an array of doubles (the same layout: double fields only)
+        self._out_values = (ctypes.c_double * len(self._out_idents)).from_buffer(self._out)
         self._started = False
 
     @property
@@ -721,18 +722,14 @@ class CompiledStep:
         """One call of ``<prefix>_step``: the outputs as a tuple of floats."""
         if not self._started:
             raise ModelError(f"{_clip(self.law.name, 80)}: call reset before the first step")
-        if len(inputs) != len(self._setters):
-            raise ModelError(f"{_clip(self.law.name, 80)}: step takes {len(self._setters)} inputs "
-                             f"({len(inputs)} given)")
-        arguments = self._arguments
-        for (instance, slot), value in zip(self._setters, inputs):
-            if instance is None:
-                arguments[slot] = value
-            else:
-                setattr(instance, slot, value)
+        if len(inputs) != self._count:
+            raise ModelError(f"{_clip(self.law.name, 80)}: step takes {self._count} inputs ({len(inputs)} given)")
+        arguments = [self._state_ref]
+        for kind, first, last in self._layout:
+            arguments.append(inputs[first] if kind is None else ctypes.byref(kind(*inputs[first:last])))
+        arguments.append(self._out_ref)
         status = self._step(*arguments)
-        out = self._out
-        values = tuple(getattr(out, ident) for ident in self._out_idents)
+        values = tuple(self._out_values)
         if status:
             raise NonFiniteResult(f"{_clip(self.law.name, 80)}: output {_clip(self._labels[status - 1], 80)!r} "
                                   "is not finite")

@@ -58,13 +58,12 @@ def test_step_by_step_equals_the_python_controller(compiled, scenario):
         u_py, n_py, info_py = python(d, y, P_P, P_N)
         u_c, n_c, info_c = compiled(d, y, P_P, P_N)
         saturated += abs(u_py) >= 10.0 or abs(n_py) >= 10.0
-        # 1e-10: the Python scalar function prints the law's constants with 15 significant digits
-        # (the C with 17, exact), and the law cancels large terms: up to 3e-12 relative is measured
-        assert u_c == pytest.approx(u_py, rel=1e-10, abs=1e-12)
-        assert n_c == pytest.approx(n_py, rel=1e-10, abs=1e-12)
+        # both generated from one description, the same statements: measured equal to the last bit
+        assert u_c == pytest.approx(u_py, rel=1e-13, abs=1e-15)
+        assert n_c == pytest.approx(n_py, rel=1e-13, abs=1e-15)
         assert set(info_c) == set(info_py)
         for key in info_py:
-            assert info_c[key] == pytest.approx(info_py[key], rel=1e-10, abs=1e-14), key
+            assert info_c[key] == pytest.approx(info_py[key], rel=1e-13, abs=1e-16), key
     # the samples exercise both the clipped and the unclipped valve inversion (and the anti-windup)
     assert 0 < saturated < 200
 
