@@ -205,8 +205,8 @@ class SampledLaw:
         return tuple(s for _, s, _ in self.states)
 
     def _check(self):
-        roles: dict = {}
-        names: dict = {}
+        roles = {}
+        names = {}
 
         def define(sym, role):
             if sym in roles:
@@ -306,8 +306,8 @@ def _plan(law):
     exprs += [_integral_floats(e) for _, e in law.outputs]
     subs, reduced = sympy.cse(exprs, symbols=sympy.numbered_symbols("t", cls=sympy.Dummy), order="none")
     definition = dict(subs)
-    emitted: set = set()
-    statements: list = []
+    emitted = set()
+    statements = []
 
     def need(expr):
         for sym in sorted(expr.free_symbols & definition.keys() - emitted, key=lambda s: order[s]):
