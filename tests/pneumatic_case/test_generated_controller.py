@@ -165,10 +165,15 @@ def test_generated_step_equals_a_hand_written_step(law, friction):
     assert 0 < saturated < 120
 
 
+@pytest.fixture(scope="module")
+def paper_controller():
+    return FlatnessController(figure7(), law="paper")
+
+
 @pytest.mark.parametrize("prefix", ["math", "not valid", "x" * 40, "bgi_\u00e9", "stdio"])
-def test_bad_prefixes_are_refused(prefix):
+def test_bad_prefixes_are_refused(prefix, paper_controller):
     with pytest.raises(CodegenError, match="prefix"):
-        controller_to_c(FlatnessController(figure7(), law="paper"), prefix=prefix)
+        controller_to_c(paper_controller, prefix=prefix)
 
 
 def test_a_c_keyword_as_prefix_builds_and_steps_as_the_python(build_dir):
