@@ -363,6 +363,16 @@ class PythonStep:
     ------
     NonFiniteResult
         From :meth:`step`, when an output is not finite (or the arithmetic fails: a division by zero).
+
+    Examples
+    --------
+    >>> import sympy
+    >>> x, z, d = sympy.symbols("x z d")
+    >>> law = SampledLaw("delay", inputs=[x], parameters={}, states=[("z", z, 0)], assignments=[(d, z)],
+    ...                  updates={z: x}, outputs=[("delayed", d)])
+    >>> step = sampled_law_to_python(law); step.reset()
+    >>> step.step(1.0), step.step(2.0), step.state
+    ((0.0,), (1.0,), (2.0,))
     """
 
     def __init__(self, law, source, initial, step):
@@ -466,6 +476,15 @@ class _TernaryPrinter(CPrinter):
 @dataclasses.dataclass(frozen=True)
 class SampledLawModule:
     """A :class:`SampledLaw` as a C99 module.
+
+    Examples
+    --------
+    >>> import sympy
+    >>> x, y = sympy.symbols("x y")
+    >>> module = sampled_law_to_c(SampledLaw("double", inputs=[x], parameters={}, states=[],
+    ...                                      assignments=[(y, 2 * x)], updates={}, outputs=[("y", y)]))
+    >>> module.module.stem, module.names["step"], module.names["fields"]["output"]
+    ('double_', 'double_step', {'y': 'y'})
 
     Attributes
     ----------
@@ -649,6 +668,18 @@ class CompiledStep:
     ------
     NonFiniteResult
         From :meth:`step`, when the C step reports a non-finite output.
+
+    Examples
+    --------
+    >>> import sympy, tempfile
+    >>> x, z = sympy.symbols("x z")
+    >>> law = SampledLaw("running_sum", inputs=[x], parameters={}, states=[("z", z, 0)], assignments=[],
+    ...                  updates={z: z + x}, outputs=[("sum", z + x)])
+    >>> with tempfile.TemporaryDirectory() as folder:  # a private directory
+    ...     step = CompiledStep(sampled_law_to_c(law), folder)
+    ...     step.reset()
+    ...     print(step.step(1.5), step.step(2.0), step.state)
+    (1.5,) (3.5,) (3.5,)
     """
 
     def __init__(self, module: SampledLawModule, directory, *, compiler: str | None = None):
