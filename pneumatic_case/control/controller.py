@@ -233,6 +233,14 @@ class FlatnessController:
     output). Anti-windup of the improved law: the integrators are frozen at
     a sample whose previous command saturated either valve (conditional
     integration).
+
+    The closed-loop step is generated code: ``step_law`` is its symbolic
+    description (:func:`pneumatic_case.control.law_description.controller_law`),
+    ``generated`` the Python generated from it
+    (:func:`inversion.sampled_law.sampled_law_to_python`), the same description
+    the C export compiles (:func:`pneumatic_case.control.c_controller.controller_to_c`);
+    :attr:`states` shows its states. ``velocity`` is the velocity filter
+    whose coefficients the step uses (its own state is not advanced).
     """
 
     def __init__(self, scenario, params=None, *, law="paper", gains=None, valve_model=None, derivative_cutoff=60.0,
