@@ -69,7 +69,8 @@ from bondgraph.exceptions import CodegenError, ModelError
 from .ccodegen import CModule, CPrinter, build_shared_library, comment_text
 from .ccodegen import _literal as _c_literal
 from .ccodegen import _stem
-from .codegen import NonFiniteResult, _check_size, _clip, _docstring, _integral_floats, _ModuleWriter, _ScalarPrinter
+from .codegen import (_PRINTER_SETTINGS, NonFiniteResult, _check_size, _clip, _docstring, _integral_floats, _ModuleWriter,
+                      _ScalarPrinter)
 from .naming import NameTable
 
 __all__ = ["InputStruct", "SampledLaw", "PythonStep", "SampledLawModule", "CompiledStep", "sampled_law_to_python",
@@ -461,7 +462,15 @@ def sampled_law_to_python(law: SampledLaw) -> PythonStep:
 
 
 class _TernaryPrinter(CPrinter):
-    """:class:`~inversion.ccodegen.CPrinter` with a ``Piecewise`` on one line (nested conditional operators)."""
+    """:class:`~inversion.ccodegen.CPrinter` with a ``Piecewise`` on one line (nested conditional operators).
+
+    Terms and factors are printed in sympy's order of the arguments, as the Python printers of
+    :mod:`inversion.codegen` print them: both languages add and multiply in the same order.
+    """
+
+    def __init__(self, table, texts=None):
+        super().__init__(table, texts)
+        self._settings["order"] = _PRINTER_SETTINGS["order"]
 
     def _print_Piecewise(self, expr):
         if expr.args[-1].cond != True:  # noqa: E712 - sympy's true
