@@ -486,15 +486,6 @@ class _TernaryPrinter(CPrinter):
 class SampledLawModule:
     """A :class:`SampledLaw` as a C99 module.
 
-    Examples
-    --------
-    >>> import sympy
-    >>> x, y = sympy.symbols("x y")
-    >>> module = sampled_law_to_c(SampledLaw("double", inputs=[x], parameters={}, states=[],
-    ...                                      assignments=[(y, 2 * x)], updates={}, outputs=[("y", y)]))
-    >>> module.module.stem, module.names["step"], module.names["fields"]["output"]
-    ('double_', 'double_step', {'y': 'y'})
-
     Attributes
     ----------
     module : CModule
@@ -505,6 +496,15 @@ class SampledLawModule:
         C identifiers: ``state``, ``output`` and each input struct's label
         (struct tags), ``init``, ``step`` (functions), and ``fields``: for
         each struct a dict label -> field identifier.
+
+    Examples
+    --------
+    >>> import sympy
+    >>> x, y = sympy.symbols("x y")
+    >>> module = sampled_law_to_c(SampledLaw("double", inputs=[x], parameters={}, states=[],
+    ...                                      assignments=[(y, 2 * x)], updates={}, outputs=[("y", y)]))
+    >>> module.module.stem, module.names["step"], module.names["fields"]["output"]
+    ('double_', 'double_step', {'y': 'y'})
     """
 
     module: CModule
