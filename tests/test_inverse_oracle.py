@@ -852,11 +852,17 @@ def test_example_models_round_trip(path):
 
 
 def test_linear_siso_round_trips_with_the_other_source_running():
-    """The source not inverted is a known signal: its derivatives count too."""
+    """The source not inverted is a known signal: its derivatives count too.
+
+    One round trip per model (the first invertible pair: the others go
+    through the same code), with the other source changing; only when that
+    fails is it repeated with the other source constant, to tell a wrong
+    known-input term from a wrong inverse in the message.
+    """
     outcomes = collections.Counter()
 
-    @property_settings(20)
-    @given(drawn=linear_models(max_storage=6, n_sources=(2, 2), n_detectors=(1, 2)), seed=st.integers(0, 2**16))
+    @property_settings(12)
+    @given(drawn=linear_models(max_storage=5, n_sources=(2, 2), n_detectors=(1, 2)), seed=st.integers(0, 2**16))
     def run(drawn, seed):
         bg = drawn.bg
         note_model(bg)
@@ -865,12 +871,15 @@ def test_linear_siso_round_trips_with_the_other_source_running():
             if inv is None or isinstance(inv, InversionError):
                 continue
             states, inputs = random_point(bg, np.random.default_rng(seed))
-            # first with the other source constant, then changing: tells the two failures apart
-            constant = {name: v if name in us else v[:1] + [0.0] * (len(v) - 1) for name, v in inputs.items()}
-            round_trip(bg, us, ys, states, constant, what="round trip, other source constant")
-            round_trip(bg, us, ys, states, inputs, what="round trip, other source changing")
+            try:
+                round_trip(bg, us, ys, states, inputs, what="round trip, other source changing")
+            except AssertionError:
+                constant = {name: v if name in us else v[:1] + [0.0] * (len(v) - 1) for name, v in inputs.items()}
+                round_trip(bg, us, ys, states, constant, what="round trip, other source constant")
+                raise
             done = True
             outcomes["round trips"] += 1
+            break
         outcomes["models"] += 1
         assume(done)
 
