@@ -79,7 +79,7 @@ def _number(text):
         raise ValueError(f"expected a number (got {text!r})") from None
 
 
-_positive_int = _option_type(lambda text: check_count(_integer(text), "the value", minimum=1), "positive integer")
+_count = _option_type(lambda text: check_count(_integer(text), "the value", minimum=0), "non-negative integer")
 _workers = _option_type(lambda text: check_workers(_integer(text), "the number of workers"), "workers")
 _seed = _option_type(lambda text: check_seed(_integer(text), "the seed"), "seed")
 _positive_float = _option_type(lambda text: check_real(_number(text), "the value", positive=True), "positive number")
@@ -111,9 +111,9 @@ def build_parser():
             p.add_argument("--stiffness", type=_positive_float, default=2500.0,
                            help="desired stiffness, constant (N/m, default 2500)")
         else:
-            p.add_argument("--runs", type=_positive_int, default=None,
+            p.add_argument("--runs", type=_count, default=None,
                            help="Monte Carlo plants, each run with both laws (default 50: 100 closed-loop "
-                                "runs; 5 with --quick)")
+                                "runs; 5 with --quick; 0: the one-at-a-time study only)")
             p.add_argument("--seed", type=_seed, default=0,
                            help="seed of the Monte Carlo draws, 0 to 2**64 - 1 (default 0)")
             p.add_argument("--no-calibration", action="store_true",

@@ -1,12 +1,14 @@
 """Robustness of the closed loop to a plant that is not the controller's model.
 
-The controller always keeps the nominal parameters; only the plant is
-perturbed, by multiplicative factors on the load mass ``M``, the viscous
+Only the plant is perturbed, by multiplicative factors on the load mass ``M``, the viscous
 friction ``b``, the dry friction (Coulomb and static levels together), the
 dead volumes, the valve capacity (its sonic conductance), the valve
 bandwidth, and the supply pressure and temperature (the valves' orifices
 stay the same: changing ``P_S`` or ``T_S`` does not rescale them), through
-:meth:`pneumatic_case.bench.plant.PlantParameters.perturbed`.  The plant keeps its
+:meth:`pneumatic_case.bench.plant.PlantParameters.perturbed`, and by the sensor and valve errors
+of :data:`ERROR_RANGES`.  The controller keeps the nominal model except what the bench's
+calibration identifies on each plant (:func:`pneumatic_case.bench.calibration.deployed_controller`;
+``calibrated=False``: the nominal model, raw readings).  The plant keeps its
 own nominal departures from the control model (stick-slip friction, sensor
 noise and quantisation, valve delay, a start off the desired state; see
 :func:`pneumatic_case.bench.simulation.simulate`).  Two studies, both sweeps of independent closed-loop runs
@@ -18,12 +20,13 @@ noise and quantisation, valve delay, a start off the desired state; see
   log-uniformly within :data:`FACTOR_RANGES`' ranges, seeded, on figure 8
   (the harder scenario: the stiffness changes during the moves).
 
-Each run is judged against the paper's published bounds
-(:data:`pneumatic_case.cli.PAPER_OUTCOME`: max position error < 2.5 mm,
-steady < 1.2 mm, max stiffness error <= 45 N/m, steady < 2 N/m, pressures
-in [1, 7] bar, inputs within +-10 V); the voltages are saturated by the
-valves, so the input bound is judged on the commanded (clipped) value and
-the time spent saturated is reported beside it.
+Each run, of either study, is judged on the main job's criteria
+(:data:`pneumatic_case.cli.JOB_CRITERIA`): the paper's published bounds
+(max position error < 2.5 mm, steady < 1.2 mm, max stiffness error
+<= 45 N/m, steady < 2 N/m, pressures in [1, 7] bar, inputs within +-10 V,
+met by construction since the controller clips its commands) and no
+saturation after the initial convergence (``tracking_input_range_V``); the
+fraction of samples at the limit is reported beside them.
 
 Examples
 --------
@@ -61,11 +64,11 @@ __all__ = [
 ]
 
 #: Perturbation name -> (description, one-at-a-time factors, Monte Carlo range of the factor).
-#: The ranges are assumptions about how well a bench is known.  The dead
-#: volumes are drawn within 20-25 % only: the stiffness is not measured but
-#: inferred from the pressures through the nominal volumes, so a factor 2 on
-#: them (swept one at a time) already biases it by hundreds of N/m, and a
-#: wider draw would make every Monte Carlo run fail on that alone.
+#: The ranges are assumptions about how well a bench is known (the dead volumes from the
+#: drawings within 20-25 %).  The controller identifies the dead volumes on each plant (stepped
+#: compression test): one at a time, x0.5 and x2 are identified within 0.3 % and the improved law
+#: meets every bound; at x4 the identification is 1.5-2 % low (a thermal bias) and the steady
+#: stiffness error 16-19 N/m (README, "Sizing by inversion, robustness").
 FACTOR_RANGES = {
     "M": ("load mass", (0.5, 0.75, 1.5, 2.0), (0.8, 1.25)),
     "b": ("viscous friction", (0.5, 1.5, 2.0, 3.0), (0.5, 2.0)),

@@ -5,7 +5,9 @@ import math
 
 import pytest
 
+from bondgraph.commands import UsageError
 from bondgraph.exceptions import ModelError
+from pneumatic_case.cli import JOB_CRITERIA
 from pneumatic_case.studies.robustness import ERROR_RANGES, FACTOR_RANGES, _draws, monte_carlo, robustness_run, robustness_study
 
 #: Long enough for the first move (0.5 to 1.5 s) and a little hold.
@@ -72,7 +74,22 @@ def test_study_tables_and_statements():
     assert {r["draw"] for r in study.monte_carlo} == {0, 1}
     worst = study.worst_case()["one_at_a_time"]["paper"]
     assert worst["factors"] == {"b": 2.0}
-    json.dumps(study.as_dict(), allow_nan=False)
+    data = json.loads(json.dumps(study.as_dict(), allow_nan=False))
+    # both studies' rows, in the JSON too, carry the main job's criteria, saturation included
+    criteria = {key for key, *_ in JOB_CRITERIA}
+    assert "tracking_input_range_V" in criteria
+    for row in data["one_at_a_time"] + data["monte_carlo"]:
+        assert set(row["met"]) == criteria and criteria <= set(row["metrics"])
+        assert row["all_met"] == all(v is not False for v in row["met"].values())
+    assert [set(r["met"]) for r in data["bounds_table"]] == [criteria, criteria]
+
+
+def test_runs_zero_runs_the_one_at_a_time_study_alone():
+    from pneumatic_case.studies_cli import build_parser
+
+    assert build_parser().parse_args(["robustness", "--runs", "0"]).runs == 0
+    with pytest.raises(UsageError, match="--runs"):
+        build_parser().parse_args(["robustness", "--runs", "-1"])
 
 
 def test_monte_carlo_uses_the_same_plants_for_every_law():
