@@ -57,8 +57,8 @@ from bondgraph.files import check_distinct_outputs, check_output_path, write_ato
 
 __all__ = ["main", "build_parser", "hand_derivation_check", "thermal_comparison", "results_table",
            "assumption_lines", "explanation_runs", "explanation_lines", "first_release_plant",
-           "METRIC_KEYS", "PAPER_OUTCOME", "SATURATION_CRITERION", "JOB_CRITERIA", "QUICK_DURATION", "CONTROLLERS",
-           "EXPLANATION_VARIANTS"]
+           "fit_lines", "LINE_WIDTH", "METRIC_KEYS", "PAPER_OUTCOME", "SATURATION_CRITERION", "JOB_CRITERIA",
+           "QUICK_DURATION", "CONTROLLERS", "EXPLANATION_VARIANTS"]
 
 _STATUS_OK = 0
 _STATUS_ERROR = 2
@@ -266,10 +266,41 @@ def thermal_comparison(report):
     return text
 
 
-def _wrap(text, width=100, indent="  "):
+#: Width of every line the job prints (tables included).
+LINE_WIDTH = 100
+
+
+def _wrap(text, width=LINE_WIDTH, indent="  ", subsequent_indent=None):
     import textwrap
 
-    return textwrap.fill(text, width=width, initial_indent=indent, subsequent_indent=indent)
+    return textwrap.fill(text, width=width, initial_indent=indent,
+                         subsequent_indent=indent if subsequent_indent is None else subsequent_indent,
+                         break_long_words=False, break_on_hyphens=False)
+
+
+def fit_lines(text, width=LINE_WIDTH):
+    """*text* with every line wider than *width* wrapped, its indentation kept (plus four on continuations).
+
+    The main job passes everything it prints through it, the reports of the toolkit included, so no
+    printed line exceeds :data:`LINE_WIDTH` columns; a single word (a long path) is never broken.
+
+    Examples
+    --------
+    >>> print(fit_lines("  short\\n  " + "word " * 5, width=16))
+      short
+      word word word
+          word word
+    """
+    import re
+
+    out = []
+    for line in text.split("\n"):
+        if len(line) <= width:
+            out.append(line)
+            continue
+        indent = re.match(r"\s*", line).group(0)
+        out.append(_wrap(line.strip(), width, indent, indent + "    "))
+    return "\n".join(out)
 
 
 def _criterion_met(kind, bound, value):
@@ -441,7 +472,7 @@ def assumption_lines(params, plant_params):
                  "the first 0.3 s is the convergence from the initial offset, listed apart"))
     lines = []
     for name, value, why in rows:
-        lines.append(f"  {name}: {value}")
+        lines.append(_wrap(f"{name}: {value}", subsequent_indent="      "))
         lines.append(_wrap(f"({why})", indent="      "))
     return lines
 
@@ -498,8 +529,8 @@ def explanation_lines(explanations):
       it by -81 %: it is thermal. The max error (46.0 N/m) moves by at most +9 % with the heat exchange
       changed: it is not thermal.
     """
-    lines = ["  Paper's law on the first-release plant (tanh friction, no noise, no valve delay, start on the desired",
-             "  state), as in the first release's measurements:",
+    lines = ["  Paper's law on the first-release plant (tanh friction, no noise, no valve delay, start on the",
+             "  desired state), as in the first release's measurements:",
              f"  {'lambda_K':>8}  {'variant':30}  {'max |e_K|':>10}  {'steady |e_K|':>12}"]
     table = {}
     for label, lk, m in explanations:
@@ -639,7 +670,7 @@ def _run(args, out, err):
     progress = _Progress(err, 9)
 
     def emit(text=""):
-        out.write(text + "\n")
+        out.write(fit_lines(text) + "\n")
 
     def heading(text):
         emit()
@@ -664,8 +695,9 @@ def _run(args, out, err):
     for name, order in inv.orders.items():
         emit(f"  {name} enters with its derivatives up to order {order}")
     diffs = check["max_rel_diff"]
-    emit(f"  toolkit vs hand-derived (14)/(15) at {check['n_points']} random points (y, y', y'', y''', K, K'): "
-         + ", ".join(f"{k} max relative difference {v:.1e}" for k, v in diffs.items()))
+    emit(_wrap(f"toolkit vs hand-derived (14)/(15) at {check['n_points']} random points (y, y', y'', y''', K, "
+               "K'): " + ", ".join(f"{k} max relative difference {v:.1e}" for k, v in diffs.items()),
+               subsequent_indent="    "))
     same = all(v < 1e-9 for v in diffs.values())
     emit("  => the toolkit's q_P and q_N " + ("equal the hand-derived forms." if same else
                                               "DIFFER from the hand-derived forms."))
@@ -698,12 +730,12 @@ def _run(args, out, err):
     emit(str(voltage_structure))
     routes = {name: compare_routes(sc, params) for name, sc in scenarios.items()}
     for name, r in routes.items():
-        emit(f"  {name}: one-step u_P, u_N vs two-step (flows, then (16) solved for u): max |difference| "
-             f"{r['max_abs_difference_u_P']:.1e} / {r['max_abs_difference_u_N']:.1e} V "
-             f"(voltages up to {r['max_abs_u_P']:.2f} / {r['max_abs_u_N']:.2f} V)")
-        emit(f"    psi comes closest to 0 at {1e3 * r['min_psi_P']:.3f} g/(s V) (t = {r['t_min_psi_P']:.3f} s, "
-             f"servo P) and {1e3 * r['min_psi_N']:.3f} g/(s V) (t = {r['t_min_psi_N']:.3f} s, servo N): "
-             "the inverse exists all along")
+        emit(_wrap(f"{name}: one-step u_P, u_N vs two-step (flows, then (16) solved for u): max |difference| "
+                   f"{r['max_abs_difference_u_P']:.1e} / {r['max_abs_difference_u_N']:.1e} V "
+                   f"(voltages up to {r['max_abs_u_P']:.2f} / {r['max_abs_u_N']:.2f} V)", subsequent_indent="    "))
+        emit(_wrap(f"psi comes closest to 0 at {1e3 * r['min_psi_P']:.3f} g/(s V) (t = {r['t_min_psi_P']:.3f} s, "
+                   f"servo P) and {1e3 * r['min_psi_N']:.3f} g/(s V) (t = {r['t_min_psi_N']:.3f} s, servo N): "
+                   "the inverse exists all along", indent="    "))
     emit(f"  (structure, Lie degrees with the voltages as inputs: {voltage_time:.2f} s)")
 
     progress.stage("the plants and the controllers: every assumed value, the drawn plant")
@@ -841,8 +873,8 @@ def _run(args, out, err):
              f"{1e3 * closed_metrics[name]['max_position_error_m']:.2f} mm (final {1e3 * c['e_y'][-1]:+.2f} mm), "
              f"max |e_K| {closed_metrics[name]['max_stiffness_error_N_per_m']:.1f} N/m "
              f"(final {c['e_K'][-1]:+.1f} N/m)"))
-    emit("  Without feedback the inverse alone drifts: the control model omits dry friction and the heat "
-         "exchange,\n  and model (16) differs from the valve's characteristic; the feedback rejects these.")
+    emit(_wrap("Without feedback the inverse alone drifts: the control model omits dry friction and the heat "
+               "exchange, and model (16) differs from the valve's characteristic; the feedback rejects these."))
 
     heading("9. Timings")
     emit(f"  plant built in {plant_time:.2f} s (once, shared by every run)")
@@ -859,7 +891,9 @@ def _run(args, out, err):
                             feasibility_results=list(feasible.values()),
                             closed_runs=closed, open_runs=opened, reference_runs=runs["paper"])
     emit()
-    emit("Figures: " + ", ".join(written.values()))
+    emit("Figures:")
+    for path in written.values():
+        emit(f"  {path}")
     if args.json:
         data = {name: {key: closed_metrics[name][key] for key in METRIC_KEYS} for name in scenarios}
         data["extra"] = {

@@ -345,10 +345,17 @@ def calibrate(plant_params, *, seed=0, params=None, references=None):
     Returns
     -------
     Calibration
+        Frozen; the same object for the same arguments within a process (the procedures are
+        deterministic given the seed, and the main job calibrates each plant once per run).
     """
     params = CylinderParameters() if params is None else params
     if references is None:
         references = BenchReferences.draw(np.random.default_rng([seed, 18]))
+    return _calibrate(plant_params, int(seed), params, references)
+
+
+@functools.lru_cache(maxsize=16)
+def _calibrate(plant_params, seed, params, references):
     log = pressure_sensor_log(plant_params, seed=seed, references=references)
     (oP, gP), (oN, gN) = (identify_pressure_sensor(log[s], log["reference"]) for s in ("P", "N"))
     zero = identify_position_zero(end_stop_log(plant_params, seed=seed + 1), params.l)

@@ -96,9 +96,15 @@ def initial_pressures(y0, K0, params):
     >>> round(P_P / 1e5, 2), round(P_N / 1e5, 2)
     (2.43, 2.66)
     """
-    f = inverse_model().to_numpy(parameters=_numeric(params))
+    f = _rest_inverse(tuple(sorted(_numeric(params).items())))
     out = f(y0, 0.0, 0.0, 0.0, K0, 0.0)
     return float(out["P_P"]), float(out["P_N"])
+
+
+@functools.lru_cache(maxsize=16)
+def _rest_inverse(numeric_items):
+    """The vectorised inverse with these parameters bound, compiled once per process and parameter set."""
+    return inverse_model().to_numpy(parameters=dict(numeric_items))
 
 
 def _numeric(params):

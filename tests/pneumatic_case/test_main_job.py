@@ -83,6 +83,14 @@ def test_main_job_reports(job):
     assert "What sets the stiffness error of the paper's law (measured, not guessed)" in text
 
 
+def test_main_job_prints_no_line_wider_than_100_columns(job):
+    """Every printed line (tables, reports of the toolkit, paths) at most 100 columns (issue 18)."""
+    lines = job["stdout"].splitlines()
+    assert len(lines) > 300  # the whole report, not an early exit
+    wide = [(number, len(line), line[:60]) for number, line in enumerate(lines, 1) if len(line) > 100]
+    assert not wide, wide[:5]
+
+
 def test_main_job_shows_progress(job):
     assert "[1/9]" in job["stderr"] and "[9/9]" in job["stderr"] and "100%" in job["stderr"]
     assert "/8]" not in job["stderr"] and "[10/" not in job["stderr"]
