@@ -54,7 +54,7 @@ from bondgraph.exceptions import ModelError
 
 from .parameters import CylinderParameters
 
-__all__ = ["control_model", "thermal_model", "stiffness_expression", "smooth_friction_force",
+__all__ = ["control_model", "thermal_model", "supplied_servovalve", "stiffness_expression", "smooth_friction_force",
            "smooth_friction_parameters", "CONTROL_PARAMETERS", "FRICTION_PARAMETERS", "FRICTION_CHOICES"]
 
 #: Parameters of the control model, named as in the reference note.
@@ -196,6 +196,36 @@ def _connect_piston(bg, side, chamber):
         bg.connect("piston_N", chamber, head_port="vol")
 
 
+def supplied_servovalve(bg, side, params, *, supply_input=False):
+    """Servovalve *side* as a modulated resistor fed by the supply (``servo="valve"``); its outlet's name.
+
+    Adds ``Se:supply_X`` (the supply pressure ``P_S``, a parameter of *bg* or, with
+    *supply_input*, a signal), the 1-junction ``valve_X`` and ``MR:servo_X`` with the law (16)
+    written in the chamber pressure: the drop is ``e = P_S - P``, so
+    ``f = phi_X(P_S - e) + psi_X(P_S - e) u_X`` (``phi_X``, ``psi_X`` undefined functions,
+    ``u_X`` an input).  The caller bonds the returned outlet ``valve_X`` to the chamber's
+    mass port.
+
+    Examples
+    --------
+    >>> bg = BondGraph("valve_only")
+    >>> supplied_servovalve(bg, "P", CylinderParameters())
+    'valve_P'
+    >>> bg.input_names(), bg.parameters["P_S"]
+    (['u_P'], 700000.0)
+    """
+    for fn in (f"phi_{side}", f"psi_{side}"):
+        bg.add_function(fn)
+    if "P_S" not in bg.parameters and not supply_input:
+        bg.add_parameter("P_S", float(params.P_S))
+    law = f"f = phi_{side}(P_S - e) + psi_{side}(P_S - e)*u_{side}"
+    bg.add(Se(f"supply_{side}", value="P_S", inputs=["P_S"] if supply_input else []),
+           OneJunction(f"valve_{side}"), MR(f"servo_{side}", law=law, inputs=[f"u_{side}"]))
+    bg.connect(f"supply_{side}", f"valve_{side}")
+    bg.connect(f"valve_{side}", f"servo_{side}")
+    return f"valve_{side}"
+
+
 def control_model(params=None, *, servo="flow", name="cylinder_control", known_inputs=(), friction=None):
     """The polytropic control model as a pseudo-bond graph.
 
@@ -276,22 +306,10 @@ def control_model(params=None, *, servo="flow", name="cylinder_control", known_i
         else:
             raise ValueError(f"servo must be 'flow', 'polynomial' or 'valve' (got {servo!r})")
         if source is None:
-            # the servovalve as a modulated resistor between the supply and the
-            # chamber: its drop is e = P_S - P and its law is (16) written in
-            # the chamber pressure P = P_S - e
-            for fn in (f"phi_{side}", f"psi_{side}"):
-                bg.add_function(fn)
-            if "P_S" not in bg.parameters and "P_S" not in known:
-                bg.add_parameter("P_S", float(p.P_S))
-            law = f"f = phi_{side}(P_S - e) + psi_{side}(P_S - e)*u_{side}"
-            bg.add(Se(f"supply_{side}", value="P_S", inputs=["P_S"] if "P_S" in known else []),
-                   OneJunction(f"valve_{side}"),
-                   MR(f"servo_{side}", law=law, inputs=[f"u_{side}"]), ZeroJunction(f"J{side}"),
-                   De(f"pressure_{side}"),
+            valve = supplied_servovalve(bg, side, p, supply_input="P_S" in known)
+            bg.add(ZeroJunction(f"J{side}"), De(f"pressure_{side}"),
                    TF(f"piston_{side}", parameter=f"1/S_{side}" if side == "P" else f"S_{side}"))
-            bg.connect(f"supply_{side}", f"valve_{side}")
-            bg.connect(f"valve_{side}", f"servo_{side}")
-            bg.connect(f"valve_{side}", f"J{side}")
+            bg.connect(valve, f"J{side}")
             bg.connect(f"J{side}", chamber, head_port="mass")
             bg.connect(f"J{side}", f"pressure_{side}")
             _connect_piston(bg, side, chamber)
