@@ -39,12 +39,12 @@ from bondgraph.exceptions import (
     NotInvertibleError,
     TrajectoryError,
 )
+from bondgraph.arguments import name_list, name_mapping
 from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
 from bondgraph.freshness import FreshAttribute
 from bondgraph.relations import solve_one
 from bondgraph.signal_table import SignalTable
 
-from .arguments import name_list, name_mapping
 from .bicausal import bicausal_assignment, output_function, signal_slopes
 from .notation import format_expression, latex_expression
 from .paths import CausalGraph
@@ -65,7 +65,7 @@ if TYPE_CHECKING:
 
         def __call__(self, *args: Any) -> dict[str, Any]: ...
 
-__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "name_list", "name_mapping",
+__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order",
            "differentiability", "condition_text"]
 
 
@@ -460,7 +460,8 @@ class InverseModel:
             (``{"y": y_traj, "d": d_traj}``).  Each is called
             ``traj(time, derivative=k)`` and must return the k-th derivative
             analytically (see :mod:`inversion.trajectories`); a number is a
-            constant.
+            constant.  A key that is neither an output nor a known input is
+            refused (a misspelt name is not ignored).
         time : array
         parameters : mapping, optional
             Numeric parameter values (defaults from the model).
@@ -486,6 +487,11 @@ class InverseModel:
         self.check_fresh()
         time = time_grid(time, "evaluate: time")
         trajectories = name_mapping(trajectories, "trajectories", "evaluate", error=TrajectoryError)
+        signals = [*self.outputs, *self.known_inputs]
+        unknown = [name for name in trajectories if name not in signals]
+        if unknown:  # a misspelt name would otherwise be ignored, and the signal it meant missing or stale
+            raise TrajectoryError(f"evaluate: trajectory {unknown[0][:80]!r} names no signal of this inverse "
+                                  f"model (expected: {', '.join(signals)})")
         for name, traj in trajectories.items():  # before any work: a callable or a number
             if not callable(traj):
                 try:
@@ -597,7 +603,8 @@ class InverseModel:
             return vals
 
         rates = BoundedRhs(lambda tt, z: np.array(f(tt, z, *outputs_at(tt)), dtype=float),
-                           "zero dynamics of the inverse model")
+                           f"zero dynamics of the inverse of {self.graph.name!r}",
+                           span=(time[0], time[-1]), names=[str(z) for z in zsyms])
         if time.size == 1:
             return {z: np.array([x0[i]]) for i, z in enumerate(zsyms)}
         try:
