@@ -6,6 +6,9 @@ Parts live in one folder per domain (``electrical``, ``mechanical``,
 the sign convention at its ports; its parameters carry units.  A model file
 uses one with ``[[component]]`` ``library = "mechanical/spring_damper"``,
 Python with ``bg.add_instance("sd1", bondgraph.library.load("mechanical/spring_damper"))``.
+A part loaded by :func:`load` remembers its name while it is unchanged
+(:func:`name_of`), so that an instance of it is saved as ``library = "..."``
+like one read from a file.
 
 Examples
 --------
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import os
 import re
+import weakref
 from typing import TYPE_CHECKING, Any
 
 from ..exceptions import ModelError
@@ -29,7 +33,7 @@ from ..exceptions import ModelError
 if TYPE_CHECKING:
     from ..graph import BondGraph
 
-__all__ = ["FOLDER", "names", "load", "path_of", "describe", "listing"]
+__all__ = ["FOLDER", "names", "load", "name_of", "path_of", "describe", "listing"]
 
 #: The folder holding the parts.
 FOLDER = os.path.dirname(os.path.abspath(__file__))
@@ -87,16 +91,51 @@ def load(name: str) -> BondGraph:
     """
     from ..io import load as load_file
 
-    return load_file(path_of(name))
+    part = load_file(path_of(name))
+    _LOADED[part] = (name, _fingerprint(part))
+    return part
 
 
-def describe(name: str) -> dict[str, Any]:
-    """One part as a dict: name, description (first line), ports, parameters with units.
+#: part loaded by :func:`load` -> (its name, its fingerprint then); parts are not kept alive
+_LOADED: weakref.WeakKeyDictionary[BondGraph, tuple[str, tuple[Any, ...]]] = weakref.WeakKeyDictionary()
+
+
+def _fingerprint(part):
+    """What a change of *part* changes: its version and the tables changed without it."""
+    return (part.version, part.name, part.description, tuple(part.parameters.items()),
+            tuple(sorted(part.units.items())), tuple(sorted(part.functions)),
+            tuple(part.ports.items()), tuple(sorted(part.port_domains.items())))
+
+
+def name_of(part: BondGraph) -> str | None:
+    """The library name of *part* if :func:`load` gave it and it is unchanged since, else None.
 
     Examples
     --------
-    >>> d = describe("mechanical/mass"); d["ports"], d["parameters"]
-    (['a'], [('m', 1.0, 'kg')])
+    >>> part = load("mechanical/mass"); name_of(part)
+    'mechanical/mass'
+    >>> part.add_parameter("g", 9.81); name_of(part) is None
+    True
+    """
+    loaded = _LOADED.get(part)
+    if loaded is None or loaded[1] != _fingerprint(part):
+        return None
+    return loaded[0]
+
+
+def describe(name: str) -> dict[str, Any]:
+    """One part as a dict: name, description (first line), ports, parameters with units, functions.
+
+    The functions are those the part's laws call (an instance may bind each
+    to a function of its own, like a parameter override: ``parameters={"phi":
+    "phi_P"}``).
+
+    Examples
+    --------
+    >>> d = describe("mechanical/mass"); d["ports"], d["parameters"], d["functions"]
+    (['a'], [('m', 1.0, 'kg')], [])
+    >>> describe("pneumatic/servovalve")["functions"]
+    ['phi', 'psi']
     """
     part = load(name)
     first = part.description.strip().splitlines()[0] if part.description.strip() else ""
@@ -105,6 +144,7 @@ def describe(name: str) -> dict[str, Any]:
         "description": first,
         "ports": list(part.ports),
         "parameters": [(p, v, part.units.get(p, "")) for p, v in part.parameters.items()],
+        "functions": sorted(part.functions),
     }
 
 
@@ -124,4 +164,6 @@ def listing() -> str:
         shown = [f"{p} = {'no default' if v is None else f'{v:g}'}{f' {u}' if u else ''}"
                  for p, v, u in d["parameters"]]
         lines.append(f"    parameters: {', '.join(shown) or 'none'}")
+        if d["functions"]:
+            lines.append(f"    functions: {', '.join(d['functions'])} (each instance may bind its own)")
     return "\n".join(lines)
