@@ -71,9 +71,9 @@ def control_model_from_parts(params: CylinderParameters | None = None, *, servo:
         ``servo_N`` with inputs ``q_P``, ``q_N``.  ``"polynomial"``: each an
         instance ``servo_X`` of ``pneumatic/servovalve``, the static law (16)
         ``q = phi(P) + psi(P) u`` with inputs ``servo_P__u``, ``servo_N__u``;
-        the two valves are alike (the part's functions ``phi``, ``psi`` are
-        shared by its instances, where :func:`~pneumatic_case.cylinder.models.control_model`
-        gives each valve its own ``phi_X``, ``psi_X``).  ``"valve"``: each
+        each instance binds the part's ``phi``, ``psi`` to its own ``phi_X``,
+        ``psi_X``, as :func:`~pneumatic_case.cylinder.models.control_model` gives
+        each valve.  ``"valve"``: each
         a modulated resistor ``servo_X`` between ``Se:supply_X`` (``P_S``)
         and the chamber, the law (16) in the chamber pressure with its own
         ``phi_X``, ``psi_X``, inputs ``u_P``, ``u_N``: the elements of
@@ -133,7 +133,8 @@ def control_model_from_parts(params: CylinderParameters | None = None, *, servo:
         elif servo == "valve":
             valve = supplied_servovalve(bg, side, p, supply_input="P_S" in known)
         else:
-            bg.add_instance(f"servo_{side}", library.load("pneumatic/servovalve"))
+            bg.add_instance(f"servo_{side}", library.load("pneumatic/servovalve"),
+                            parameters={"phi": f"phi_{side}", "psi": f"psi_{side}"})
             valve = f"servo_{side}.p"
         bg.add(ZeroJunction(f"J{side}"), De(f"pressure_{side}"))
         bg.connect(valve, f"J{side}")

@@ -133,13 +133,6 @@ def test_inverse_equals_todays_and_the_hand_derived_7_14_15(models):
         assert a == pytest.approx(c, rel=1e-9)
 
 
-def alike_valves(expr):
-    """*expr* of today's model with both valves' functions made one (phi_P, phi_N -> phi)."""
-    phi, psi = sympy.Function("phi"), sympy.Function("psi")
-    return expr.replace(sympy.Function("phi_P"), phi).replace(sympy.Function("phi_N"), phi) \
-        .replace(sympy.Function("psi_P"), psi).replace(sympy.Function("psi_N"), psi)
-
-
 def test_servovalve_parts_give_todays_polynomial_model_and_voltages():
     parts, today = control_model_from_parts(servo="polynomial"), control_model(servo="polynomial")
     parts_eqs, today_eqs = state_equations(parts), state_equations(today)
@@ -153,7 +146,8 @@ def test_servovalve_parts_give_todays_polynomial_model_and_voltages():
     rename = {sympy.Symbol(a): sympy.Symbol(b) for a, b in {**names, **inputs}.items()}
     expected = dict(zip((s.name for s in today_eqs.states), today_eqs.rhs))
     for state, rhs in zip(parts_eqs.states, parts_eqs.rhs):
-        assert sympy.simplify(rhs.xreplace(rename) - alike_valves(expected[names[state.name]])) == 0
+        assert sympy.simplify(rhs.xreplace(rename) - expected[names[state.name]]) == 0
+    assert set(parts.functions) == set(today.functions) == {"phi_P", "psi_P", "phi_N", "psi_N"}
 
     inv = inversion.invert(parts, list(inputs), [f"{CYLINDER}__y", "pressure_N"])
     K = stiffness_expression().xreplace({sympy.Symbol(b): sympy.Symbol(a) for a, b in names.items()})
@@ -163,7 +157,7 @@ def test_servovalve_parts_give_todays_polynomial_model_and_voltages():
     theirs = inverse_model(servo="polynomial")
     for ours, their in inputs.items():
         got = inv.inputs[ours].xreplace(to_today)
-        assert sympy.simplify(got - alike_valves(theirs.inputs[their])) == 0, ours
+        assert sympy.simplify(got - theirs.inputs[their]) == 0, ours
 
 
 @pytest.mark.parametrize("flat", [False, True])
