@@ -42,6 +42,7 @@ import sympy
 
 from .elements import t
 from .exceptions import EquationError, LawInversionError
+from .expression_walks import distinct_nodes, fold_shared
 from .intermediates import Intermediate, Namer, definitions, flat_size, substitute
 from .relations import Dt, solve_linear
 from .sparse_linear import Residues, solve_sparse_linear
@@ -376,85 +377,50 @@ def _innermost_derivatives(expr):
     for the shared subexpressions of nested derivatives is far larger than
     the expression itself.
     """
-    has_dt, found = {}, set()
-    stack = [expr]
-    while stack:
-        node = stack[-1]
-        if node in has_dt:
-            stack.pop()
-            continue
-        pending = [a for a in node.args if a not in has_dt]
-        if pending:
-            stack.extend(pending)
-            continue
-        stack.pop()
-        inside = any(has_dt[a] for a in node.args)
+    found = set()
+
+    def has_dt(node, inside):
         if isinstance(node, Dt):
-            if not inside:
+            if not any(inside):
                 found.add(node)
-            has_dt[node] = True
-        else:
-            has_dt[node] = inside
+            return True
+        return any(inside)
+
+    fold_shared(expr, has_dt)
     return found
 
 
 def _derivative_nodes(expr):
     """Every ``Dt`` node of *expr* (each distinct node visited once)."""
-    seen, found = set(), set()
-    stack = [expr]
-    while stack:
-        node = stack.pop()
-        if node in seen:
-            continue
-        seen.add(node)
-        if isinstance(node, Dt):
-            found.add(node)
-        stack.extend(node.args)
-    return found
+    return {node for node in distinct_nodes([expr]) if isinstance(node, Dt)}
 
 
 def _symbols_of(expr):
-    """``expr.free_symbols``, each distinct node visited once."""
-    seen, found = set(), set()
-    stack = [expr]
-    while stack:
-        node = stack.pop()
-        if node in seen:
-            continue
-        seen.add(node)
+    """``expr.free_symbols``, each distinct node visited once (a named intermediate through its definition)."""
+    found = set()
+    for node in distinct_nodes([expr]):
         if isinstance(node, Intermediate):
             found |= node.free_symbols
         elif node.is_Symbol:
             found.add(node)
-        stack.extend(node.args)
     return found
 
 
 def _replace_shared(expr, mapping):
     """``expr.xreplace(mapping)``, each distinct node rebuilt once."""
-    memo = {}
-    stack = [expr]
-    while stack:
-        node = stack[-1]
-        if node in memo:
-            stack.pop()
-            continue
+
+    def children(node):
+        # a replaced node and a named intermediate (substituted into its definition) are valued alone
+        return () if node in mapping or isinstance(node, Intermediate) else node.args
+
+    def rebuilt(node, args):
         if node in mapping:
-            memo[node] = mapping[node]
-            stack.pop()
-            continue
-        if isinstance(node, Intermediate):  # substituted into its definition (bondgraph.intermediates)
-            memo[node] = node.xreplace(mapping)
-            stack.pop()
-            continue
-        pending = [a for a in node.args if a not in memo]
-        if pending:
-            stack.extend(pending)
-            continue
-        stack.pop()
-        args = [memo[a] for a in node.args]
-        memo[node] = node.func(*args) if any(x is not a for x, a in zip(args, node.args)) else node
-    return memo[expr]
+            return mapping[node]
+        if isinstance(node, Intermediate):
+            return node.xreplace(mapping)
+        return node.func(*args) if any(x is not a for x, a in zip(args, node.args)) else node
+
+    return fold_shared(expr, rebuilt, children)
 
 
 def expand_time_derivatives(expr, rates, memo=None):

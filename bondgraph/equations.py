@@ -31,6 +31,7 @@ from .causality import CausalAssignment, assign_causality
 from .derivation import expand_time_derivatives, refuses_deep_nesting, substitute_in_order
 from .elements import Detector, t
 from .exceptions import EquationError, ModelError
+from .expression_walks import distinct_nodes
 from .freshness import FreshAttribute
 from .intermediates import Intermediate, definitions, local_assignments
 from .relations import Dt
@@ -63,24 +64,20 @@ def _symbols_and_derivatives(exprs):
     """Free symbols and ``Derivative`` subexpressions of *exprs*, each shared subexpression
     visited once (sympy's own walks visit a subexpression once per occurrence), through the
     definitions of named intermediates."""
-    seen: set[sympy.Basic] = set()
     symbols: set[sympy.Basic] = set()
     derivatives: set[sympy.Basic] = set()
-    stack = list(exprs)
-    while stack:
-        node = stack.pop()
-        if node in seen:
-            continue
-        seen.add(node)
+
+    def children(node):
         if isinstance(node, Intermediate):
-            stack.append(node.definition)
-        elif isinstance(node, sympy.Derivative):
+            return (node.definition,)
+        return () if isinstance(node, sympy.Derivative) or node.is_Symbol else node.args
+
+    for node in distinct_nodes(exprs, children):
+        if isinstance(node, sympy.Derivative):
             derivatives.add(node)
             symbols |= node.free_symbols
-        elif node.is_Symbol:
+        elif node.is_Symbol and not isinstance(node, Intermediate):
             symbols.add(node)
-        else:
-            stack.extend(node.args)
     return symbols, derivatives
 
 

@@ -48,6 +48,8 @@ from collections.abc import Iterable
 
 import sympy
 
+from .expression_walks import distinct_nodes, fold_shared
+
 __all__ = ["Intermediate", "Namer", "definitions", "has_intermediates", "local_assignments", "xreplace_all",
            "expand", "flat_size", "substitute"]
 
@@ -273,18 +275,15 @@ def definitions(exprs: Iterable[sympy.Basic]):
 def _outermost(exprs):
     """The intermediates *exprs* refer to directly, each shared subexpression visited once
     (sympy's ``atoms`` visits a subexpression once per occurrence)."""
-    seen, found = set(), []
-    stack = list(exprs)
-    while stack:
-        node = stack.pop()
-        if node in seen:
-            continue
-        seen.add(node)
-        if isinstance(node, Intermediate):
-            found.append(node)
-        else:
-            stack.extend(node.args)
-    return found
+    return [node for node in distinct_nodes(exprs, _stop_at_intermediates) if isinstance(node, Intermediate)]
+
+
+def _stop_at_intermediates(node):
+    return () if isinstance(node, Intermediate) else node.args
+
+
+def _through_definitions(node):
+    return (node.definition,) if isinstance(node, Intermediate) else node.args
 
 
 def has_intermediates(exprs: Iterable[sympy.Basic]) -> bool:
@@ -378,23 +377,14 @@ def flat_size(exprs, *, most=None):
     >>> flat_size([w * w]), flat_size([(x + 1) * (x + 1)])
     (5, 5)
     """
-    sizes = {}
+    sizes: dict[sympy.Basic, int] = {}
     total = 0
+
+    def size(node, parts):
+        return (0 if isinstance(node, Intermediate) else 1) + sum(parts)
+
     for expr in exprs:
-        stack = [expr]
-        while stack:
-            node = stack[-1]
-            if node in sizes:
-                stack.pop()
-                continue
-            children = (node.definition,) if isinstance(node, Intermediate) else node.args
-            pending = [a for a in children if a not in sizes]
-            if pending:
-                stack.extend(pending)
-                continue
-            stack.pop()
-            own = 0 if isinstance(node, Intermediate) else 1
-            sizes[node] = own + sum(sizes[a] for a in children)
+        fold_shared(expr, size, _through_definitions, sizes)
         total += sizes[expr]
         if most is not None and total > most:
             return total

@@ -32,12 +32,22 @@ import random
 import sympy
 
 from .exceptions import LawInversionError
+from .expression_walks import fold_shared
 from .intermediates import Intermediate
 
 __all__ = ["linear_coefficients", "Residues", "solve_sparse_linear"]
 
 #: The modulus of the zero test (a Mersenne prime).
 PRIME = 2**61 - 1
+
+
+def _residue_parts(node):
+    # the nodes whose residues a node's residue is computed from (Residues._evaluate)
+    if isinstance(node, Intermediate):
+        return (node.definition,)
+    if node.is_Add or node.is_Mul or (node.is_Pow and node.exp.is_Integer):
+        return node.args
+    return ()
 
 
 class Residues:
@@ -66,25 +76,7 @@ class Residues:
 
     def of(self, expr):
         """The residue of *expr* (an int in [0, PRIME), or None)."""
-        memo = self._memo
-        stack = [expr]
-        while stack:
-            node = stack[-1]
-            if node in memo:
-                stack.pop()
-                continue
-            if isinstance(node, Intermediate):
-                if node.definition not in memo:
-                    stack.append(node.definition)
-                    continue
-            elif node.is_Add or node.is_Mul or (node.is_Pow and node.exp.is_Integer):
-                pending = [a for a in node.args if a not in memo]
-                if pending:
-                    stack.extend(pending)
-                    continue
-            stack.pop()
-            memo[node] = self._evaluate(node)
-        return memo[expr]
+        return fold_shared(expr, lambda node, _: self._evaluate(node), _residue_parts, self._memo)
 
     def _evaluate(self, node):
         memo = self._memo
@@ -143,23 +135,8 @@ def linear_coefficients(exprs, unknowns):
     mentions = {}
 
     def mentions_unknown(node):
-        stack = [node]
-        while stack:
-            n = stack[-1]
-            if n in mentions:
-                stack.pop()
-                continue
-            if n in unknowns:
-                mentions[n] = True
-                stack.pop()
-                continue
-            pending = [a for a in n.args if a not in mentions]
-            if pending:
-                stack.extend(pending)
-                continue
-            stack.pop()
-            mentions[n] = any(mentions[a] for a in n.args)
-        return mentions[node]
+        return fold_shared(node, lambda n, inside: n in unknowns or any(inside),
+                           lambda n: () if n in unknowns else n.args, mentions)
 
     parts = {}
 
