@@ -37,7 +37,7 @@ if TYPE_CHECKING:
 
     from .paths import CausalGraph, PathSet
 
-__all__ = ["BicausalModel", "output_function", "bicausal_assignment", "signal_slopes"]
+__all__ = ["BicausalModel", "output_function", "bicausal_assignment", "regular_assignment", "signal_slopes"]
 
 
 def output_function(name: str) -> sympy.Expr:
@@ -192,6 +192,124 @@ def bicausal_assignment(causal_graph: CausalGraph, path_set: PathSet) -> Bicausa
         raise NotInvertibleError(f"the bicausal assignment is ill-posed: {exc}") from None
     pairing = {p.output: p.input for p in path_set.paths}
     return BicausalModel(bg, ca, pairing, bicausal, sources, signals)
+
+
+#: most alternative path sets tried when an assignment closes a singular loop
+_MOST_ALTERNATIVES = 12
+
+
+def regular_assignment(causal_graph: CausalGraph, inputs, outputs, path_set: PathSet | None = None,
+                       *, where: str = "inverse"):
+    """A bicausal assignment whose algebraic loops are all regular.
+
+    The least-order paths may close a loop of the junction structure whose
+    Jacobian in its variables is singular (a cycle of junctions whose
+    strokes all go one way round, so the loop's gain is exactly 1): that
+    loop cannot be solved although another assignment may give the
+    inverse.  The paths are then drawn again avoiding, in turn, the path
+    bonds of the loop (alone, then together, cumulatively), until an
+    assignment leaves no loop implicit.  A *path_set* given by the caller is
+    kept as it is.
+
+    Parameters
+    ----------
+    causal_graph : CausalGraph
+    inputs, outputs : list of str
+    path_set : PathSet, optional
+        Use these paths and no others.
+    where : str
+        Used in error messages.
+
+    Returns
+    -------
+    tuple (BicausalModel, CausalModel, PathSet)
+
+    Raises
+    ------
+    NotInvertibleError
+        No complete set of paths, an ill-posed assignment, or a singular loop
+        that constrains the outputs by themselves (and the known inputs):
+        they are not independent.
+    InversionError
+        Every assignment tried leaves a singular loop that is no verdict on
+        invertibility (a limitation of the toolkit).
+
+    Examples
+    --------
+    >>> from bondgraph import BondGraph, Se, I, R, OneJunction, Df
+    >>> from inversion.paths import CausalGraph
+    >>> bg = BondGraph("m"); bg.add(Se("F"), OneJunction("J"), I("m"), R("b"), Df("v"))
+    >>> _ = bg.connect("F", "J")
+    >>> for x in ["m", "b", "v"]: _ = bg.connect("J", x)
+    >>> bi, model, ps = regular_assignment(CausalGraph(bg), ["F"], ["v"])
+    >>> model.derivation.unresolved, [p.output for p in ps.paths]
+    ([], ['v'])
+    """
+    from bondgraph.causal_model import CausalModel
+
+    first_ps = path_set if path_set is not None else causal_graph.disjoint_paths(inputs, outputs)
+    bi = bicausal_assignment(causal_graph, first_ps)
+    model = CausalModel(bi.causality)
+    if not model.derivation.unresolved or path_set is not None:
+        return bi, model, first_ps
+    first = (bi, model, first_ps)
+    tried, queue = set(), [frozenset()]
+    previous = {frozenset(): first}
+    while queue and len(tried) < _MOST_ALTERNATIVES:
+        avoid = queue.pop(0)
+        _, m, ps = previous[avoid]
+        loop_bonds = {m.bond_of[eq.lhs] for eq in m.derivation.unresolved if eq.lhs in m.bond_of}
+        path_bonds = {m.bond_of[n] for p in ps.paths for n in p.nodes if n in m.bond_of}
+        on_paths = sorted(loop_bonds & path_bonds)
+        for choice in [avoid | {b} for b in on_paths] + [avoid | set(on_paths)]:
+            choice = frozenset(choice)
+            if choice in tried or choice == avoid or len(tried) >= _MOST_ALTERNATIVES:
+                continue
+            tried.add(choice)
+            alt_ps = causal_graph.disjoint_paths(inputs, outputs, avoid_bonds=choice)
+            if not alt_ps.complete:
+                continue
+            try:
+                alt_bi = bicausal_assignment(causal_graph, alt_ps)
+            except NotInvertibleError:
+                continue
+            alt_model = CausalModel(alt_bi.causality)
+            if not alt_model.derivation.unresolved:
+                return alt_bi, alt_model, alt_ps
+            previous[choice] = (alt_bi, alt_model, alt_ps)
+            queue.append(choice)
+    _refuse_singular_loop(first[1], where)
+    return first  # not reached
+
+
+def _refuse_singular_loop(model, where):
+    """Raise the error an unsolvable loop of *model* calls for: a verdict only when it is one."""
+    loop = list(model.derivation.unresolved)
+    variables = [eq.lhs for eq in loop]
+    residues = sympy.Matrix([eq.lhs - eq.rhs for eq in loop])
+    jacobian = residues.jacobian(variables)
+    listed = ", ".join(map(str, variables))
+    limitation = (f"{where}: algebraic loop in {listed} left implicit by every bicausal assignment tried; "
+                  "this is a limitation of the toolkit, not a verdict on invertibility")
+    if any(entry.has(*variables) for entry in jacobian) or any(
+            d.has(*variables) for d in residues.atoms(Dt)):
+        raise InversionError(limitation + " (the loop is not linear in its variables)")
+    left_null = jacobian.T.nullspace()
+    if not left_null:
+        raise InversionError(limitation)
+    signals = set(model.inputs) | {sympy.Symbol(p) for p in model.graph.parameters} | {t}
+    for w in left_null:
+        constraint = (w.T * residues)[0]
+        constraint = sympy.expand(constraint.xreplace({d: 0 for d in constraint.atoms(Dt) if not d.free_symbols}))
+        if constraint == 0:
+            continue
+        varying = {s for s in constraint.free_symbols if s not in signals}
+        if not varying:  # only the outputs, known inputs and parameters: a relation among the outputs
+            raise NotInvertibleError(
+                f"{where}: the outputs are not independent: the algebraic loop in {listed} is singular "
+                f"and constrains them, whatever the inputs, by {constraint} = 0"
+            )
+    raise InversionError(limitation + " (the loop is singular: its Jacobian in its variables vanishes)")
 
 
 def signal_slopes(bicausal_model, causal_model):

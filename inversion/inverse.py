@@ -45,7 +45,7 @@ from bondgraph.freshness import FreshAttribute
 from bondgraph.relations import solve_one
 from bondgraph.signal_table import SignalTable
 
-from .bicausal import bicausal_assignment, output_function, signal_slopes
+from .bicausal import output_function, regular_assignment, signal_slopes
 from .notation import format_expression, latex_expression
 from .paths import CausalGraph
 
@@ -899,10 +899,8 @@ def invert(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
     if cg.bg is not bg:
         raise InversionError("causal_graph belongs to another model")
     cg.model.check_fresh()
-    ps = path_set if path_set is not None else cg.disjoint_paths(inputs, outputs)
-    bi = bicausal_assignment(cg, ps)
     where = f"inverse of {bg.name!r}"
-    model = CausalModel(bi.causality)
+    bi, model, ps = regular_assignment(cg, inputs, outputs, path_set, where=where)
     derivation = model.derivation
     slopes = signal_slopes(bi, model)  # refuses a signal that cancels, before any loop left implicit
     if derivation.unresolved:

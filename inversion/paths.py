@@ -298,8 +298,16 @@ class CausalGraph:
         inputs, outputs = name_list(inputs, "inputs", "all_pairs"), name_list(outputs, "outputs", "all_pairs")
         return {(i, o): self.shortest_path(i, o) for i in inputs for o in outputs}
 
-    def disjoint_paths(self, inputs: Sequence[str], outputs: Sequence[str]) -> PathSet:
+    def disjoint_paths(self, inputs: Sequence[str], outputs: Sequence[str], *,
+                       avoid_bonds: Iterable[str] = ()) -> PathSet:
         """A set of disjoint paths of least total order (min-cost flow).
+
+        Parameters
+        ----------
+        inputs, outputs : list of str
+        avoid_bonds : iterable of str, optional
+            Bonds whose variables the paths must not go through (used to
+            look for another assignment when one closes a singular loop).
 
         Returns
         -------
@@ -308,6 +316,9 @@ class CausalGraph:
         inputs = name_list(inputs, "inputs", "disjoint_paths")
         outputs = name_list(outputs, "outputs", "disjoint_paths")
         g = self.graph
+        avoid_bonds = set(avoid_bonds)
+        if avoid_bonds:
+            g = nx.restricted_view(g, [v for v, b in self.bond_of.items() if b in avoid_bonds and v in g], [])
         if len(inputs) == 1 and len(outputs) == 1:
             # one path: the least-order path itself (Bellman-Ford, linear in the graph for
             # chains), unless a cycle of negative order makes walks unbounded (then the flow)
