@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import sympy
 
 from bondgraph.causality import assign_causality
-from bondgraph.elements import MGY, MR, MTF, DeDf, Detector, Junction, RField, SeSf, SignalDetector, Source, t
+from bondgraph.elements import MGY, MR, MTF, DeDf, Detector, Junction, R, RField, SeSf, SignalDetector, Source, Storage, t
 from bondgraph.exceptions import CausalConflict, InversionError, LawInversionError, NotInvertibleError
 from bondgraph.relations import Dt
 
@@ -121,7 +121,8 @@ def _free_fields_on_paths(bg, bicausal):
         bg.replace(name, field.replace(bicausal_ports=tuple(sorted(set(ports) | set(field.bicausal_ports)))))
 
 
-def bicausal_assignment(causal_graph: CausalGraph, path_set: PathSet) -> BicausalModel:
+def bicausal_assignment(causal_graph: CausalGraph, path_set: PathSet, *,
+                        fixed: dict[str, str] | None = None) -> BicausalModel:
     """Build the bicausal graph along *path_set* and complete it by MSCAPI.
 
     Parameters
@@ -130,6 +131,9 @@ def bicausal_assignment(causal_graph: CausalGraph, path_set: PathSet) -> Bicausa
         The model's causal graph in integral causality.
     path_set : PathSet
         A complete set of disjoint paths whose outputs are detectors.
+    fixed : mapping bond name -> element name, optional
+        Ordinary strokes to impose in the completion (the element each
+        bond's effort goes to), in place of SCAP's free choices.
 
     Returns
     -------
@@ -187,7 +191,7 @@ def bicausal_assignment(causal_graph: CausalGraph, path_set: PathSet) -> Bicausa
                 bicausal[bond] = (end, end) if isinstance(bg.element(end), DeDf) else (other, other)
     _free_fields_on_paths(bg, bicausal)
     try:
-        ca = assign_causality(bg, bicausal=bicausal, validate=False)
+        ca = assign_causality(bg, bicausal=bicausal, fixed=fixed, validate=False)
     except CausalConflict as exc:
         raise NotInvertibleError(f"the bicausal assignment is ill-posed: {exc}") from None
     pairing = {p.output: p.input for p in path_set.paths}
@@ -252,37 +256,126 @@ def regular_assignment(causal_graph: CausalGraph, inputs, outputs, path_set: Pat
     model = CausalModel(bi.causality)
     if not model.derivation.unresolved or path_set is not None:
         return bi, model, first_ps
+    signal_slopes(bi, model)  # a signal that cancels, or a loop through a signal, is its own verdict
     first = (bi, model, first_ps)
-    tried, queue = set(), [frozenset()]
-    previous = {frozenset(): first}
+    # a candidate: bonds the paths avoid, strokes fixed in the completion
+    start = (frozenset(), frozenset())
+    tried, queue, found = {start}, [start], {start: first}
     while queue and len(tried) < _MOST_ALTERNATIVES:
-        avoid = queue.pop(0)
-        _, m, ps = previous[avoid]
-        loop_bonds = {m.bond_of[eq.lhs] for eq in m.derivation.unresolved if eq.lhs in m.bond_of}
-        path_bonds = {m.bond_of[n] for p in ps.paths for n in p.nodes if n in m.bond_of}
-        on_paths = sorted(loop_bonds & path_bonds)
-        for choice in [avoid | {b} for b in on_paths] + [avoid | set(on_paths)]:
-            choice = frozenset(choice)
-            if choice in tried or choice == avoid or len(tried) >= _MOST_ALTERNATIVES:
+        state = queue.pop(0)
+        for candidate in _alternatives(state, *found[state]):
+            if candidate in tried or len(tried) >= _MOST_ALTERNATIVES:
                 continue
-            tried.add(choice)
-            alt_ps = causal_graph.disjoint_paths(inputs, outputs, avoid_bonds=choice)
+            tried.add(candidate)
+            avoid, strokes = candidate
+            alt_ps = causal_graph.disjoint_paths(inputs, outputs, avoid_bonds=avoid) if avoid else first_ps
             if not alt_ps.complete:
                 continue
             try:
-                alt_bi = bicausal_assignment(causal_graph, alt_ps)
-            except NotInvertibleError:
+                alt_bi = bicausal_assignment(causal_graph, alt_ps, fixed=dict(strokes))
+            except (NotInvertibleError, CausalConflict):
                 continue
             alt_model = CausalModel(alt_bi.causality)
             if not alt_model.derivation.unresolved:
                 return alt_bi, alt_model, alt_ps
-            previous[choice] = (alt_bi, alt_model, alt_ps)
-            queue.append(choice)
-    _refuse_singular_loop(first[1], where)
+            found[candidate] = (alt_bi, alt_model, alt_ps)
+            queue.append(candidate)
+    _refuse_singular_loop(first[1], where, causal_graph, inputs, outputs)
     return first  # not reached
 
 
-def _refuse_singular_loop(model, where):
+def _alternatives(state, bi, model, path_set):
+    """The assignments to try next from one that leaves a loop implicit.
+
+    Paths that avoid each path bond of the loop (then all of them), and,
+    for each free choice of the completion on the loop (a bond of the loop,
+    or an R element on one of its junctions) and each storage element in
+    integral causality on its junctions (a singular loop of efforts or flows
+    is often a constraint among those states: one of them is dependent),
+    the other stroke.
+    """
+    avoid, strokes = state
+    loop_bonds = {model.bond_of[eq.lhs] for eq in model.derivation.unresolved if eq.lhs in model.bond_of}
+    path_bonds = {model.bond_of[n] for p in path_set.paths for n in p.nodes if n in model.bond_of}
+    on_paths = sorted(loop_bonds & path_bonds)
+    out = [(avoid | {b}, frozenset()) for b in on_paths]
+    if len(on_paths) > 1:
+        out.append((avoid | set(on_paths), frozenset()))
+    graph = bi.graph
+    loop_junctions = {end for b in loop_bonds for end in (graph.bond(b).tail, graph.bond(b).head)
+                      if isinstance(graph.element(end), Junction)}
+    fixed_bonds = {b for b, _ in strokes}
+    flips = [b for b in bi.causality.free_choices if b in loop_bonds]
+    for junction in sorted(loop_junctions):  # the one-ports on the loop: R (a free choice), storage (integral)
+        for bond in graph.bonds_of(junction):
+            element = graph.element(bond.other(junction))
+            if isinstance(element, R) and element.name in bi.causality.free_choices or (
+                    isinstance(element, Storage) and element.name in bi.causality.integral):
+                flips.append(bond.name)
+    for bond in flips:
+        if bond in fixed_bonds or graph.bond(bond).is_bicausal or bond in bi.bicausal_bonds:
+            continue
+        effort_to = bi.causality.effort_to(bond)
+        out.append((avoid, strokes | {(bond, graph.bond(bond).other(effort_to))}))
+    return out
+
+
+def _forward_rank_deficient(causal_graph, inputs, outputs, *, seed=15, trials=2):
+    """Whether the forward transfer matrix from *inputs* to *outputs* is singular at random points.
+
+    The forward state equations are linearised at a random point (random
+    parameter values, states and other inputs), input derivatives taken as
+    powers of ``s``, and ``G(s) = C (sI - A)^-1 B(s) + D(s)`` is evaluated at
+    random complex ``s``.  None when the forward equations are not explicit.
+    """
+    import random
+
+    import numpy as np
+
+    from bondgraph.equations import state_equations
+
+    eqs = state_equations(causal_graph.bg)
+    if not eqs.explicit or any(o not in eqs.outputs for o in outputs):
+        return None
+    rng = random.Random(seed)
+    by_name = {u.name: u for u in eqs.inputs}
+    signals = [by_name.get(str(causal_graph.input_node(name))) for name in inputs]
+    if any(u is None for u in signals):
+        return None
+    states = list(eqs.states)
+    rows = list(eqs.rhs) + [eqs.outputs[o] for o in outputs]
+    columns, orders = list(states) + list(signals), [0] * len(signals)
+    for row in rows:
+        for d in row.atoms(sympy.Derivative):
+            if d.expr.func.__name__ in by_name and by_name[d.expr.func.__name__] in signals and d not in columns:
+                columns.append(d)
+                orders.append(d.derivative_count)
+    jac = sympy.Matrix(rows).jacobian(columns)
+    free = set().union(*(e.free_symbols for e in rows)) | {d for e in rows for d in e.atoms(sympy.Derivative)}
+    point = {x: sympy.Rational(rng.randint(5, 20), 10) for x in free if x not in columns}
+    point.update({x: sympy.Rational(rng.randint(5, 20), 10) for x in columns})
+    try:
+        numeric = np.array(jac.xreplace(point).evalf(), dtype=complex)
+    except (TypeError, ValueError):
+        return None
+    n, m = len(states), len(signals)
+    A, C = numeric[:n, :n], numeric[n:, :n]
+    for _ in range(trials):
+        s = complex(rng.uniform(0.3, 1.5), rng.uniform(-1.5, 1.5))
+        B = numeric[:n, n:n + m].copy()
+        D = numeric[n:, n:n + m].copy()
+        for j, (d, k) in enumerate(zip(columns[n + m:], orders)):
+            col = signals.index(by_name[d.expr.func.__name__])
+            B[:, col] += s**k * numeric[:n, n + m + j]
+            D[:, col] += s**k * numeric[n:, n + m + j]
+        G = D + (C @ np.linalg.solve(s * np.eye(n) - A, B) if n else 0)
+        sv = np.linalg.svd(G, compute_uv=False)
+        if sv.min() > 1e-9 * max(1.0, sv.max()):
+            return False
+    return True
+
+
+def _refuse_singular_loop(model, where, causal_graph, inputs, outputs):
     """Raise the error an unsolvable loop of *model* calls for: a verdict only when it is one."""
     loop = list(model.derivation.unresolved)
     variables = [eq.lhs for eq in loop]
@@ -309,6 +402,13 @@ def _refuse_singular_loop(model, where):
                 f"{where}: the outputs are not independent: the algebraic loop in {listed} is singular "
                 f"and constrains them, whatever the inputs, by {constraint} = 0"
             )
+        if _forward_rank_deficient(causal_graph, inputs, outputs):
+            raise NotInvertibleError(
+                f"{where}: the outputs are not independent: the algebraic loop in {listed} is singular and "
+                f"constrains them by {constraint} = 0, and the forward transfer matrix from "
+                f"{', '.join(inputs)} to {', '.join(outputs)} is singular at random points"
+            )
+        break
     raise InversionError(limitation + " (the loop is singular: its Jacobian in its variables vanishes)")
 
 

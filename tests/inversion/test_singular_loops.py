@@ -7,14 +7,17 @@ found and the inverse matches G(s)^-1; when the loop constrains the outputs
 by themselves, the verdict is NotInvertibleError.
 """
 
+import itertools
+import random
+
 import numpy as np
 import pytest
 
 import inversion
-from bondgraph import BondGraph, make_element
-from bondgraph.exceptions import NotInvertibleError
+from bondgraph import BondGraph, assign_causality, make_element
+from bondgraph.exceptions import BondGraphError, InversionError, NotInvertibleError
 
-from ..oracle import linear_formulation
+from ..oracle import OracleError, linear_formulation
 from ..test_inverse_oracle import assert_inverse_agrees
 
 
@@ -58,3 +61,57 @@ def test_outputs_fixed_by_a_singular_loop_are_not_invertible():
     assert abs(np.linalg.det(G)) < 1e-12  # the oracle's verdict: Df1 does not depend on Se1
     with pytest.raises(NotInvertibleError, match="not independent.*Df1"):
         inversion.invert(bg, ["Se1"], ["Df1"])
+
+
+def random_model(rng):
+    """A random linear bond graph with junction cycles and parallel bonds (the search of issue 15)."""
+    nj = rng.randint(3, 6)
+    junctions = [f"{'Z' if k == '0' else 'J'}{i}" for i, k in enumerate(rng.choice("01") for _ in range(nj))]
+    elements = [(("0" if j[0] == "Z" else "1"), j) for j in junctions]
+    params, bonds, counter = {}, [], itertools.count(1)
+    edges = [(rng.randrange(i), i) for i in range(1, nj)]
+    edges += [tuple(rng.sample(range(nj), 2)) for _ in range(rng.randint(0, 2))]
+    for a, b in edges:
+        bonds.append((junctions[a], junctions[b]) if rng.random() < 0.5 else (junctions[b], junctions[a]))
+    for j in junctions:
+        for _ in range(rng.choice([0, 1, 1, 2])):
+            kind = rng.choice("CCIIR")
+            name = f"{kind}{next(counter)}"
+            elements.append((kind, name)); params[name] = round(rng.uniform(0.5, 2.0), 3)
+            bonds.append((j, name))
+    source, detector = rng.choice(["Se", "Sf"]), rng.choice(["De", "Df"])
+    elements += [(source, "u"), (detector, "y")]
+    bonds += [("u", rng.choice(junctions)), (rng.choice(junctions), "y")]
+    bg = build(elements, bonds, params)
+    assign_causality(bg)
+    return bg
+
+
+#: seeds of :func:`random_model` checked; they draw singular loops both ways
+#: (121 and 137: outputs not independent through a loop)
+SEEDS = range(100, 160)
+
+
+def test_random_singular_loops_get_the_oracles_verdict():
+    verdicts = {"inverse": 0, "not invertible": 0, "singular loop": 0}
+    for seed in SEEDS:
+        try:
+            bg = random_model(random.Random(seed))
+            G = linear_formulation(bg).transfer(0.7 + 0.4j, ["u"], ["y"])
+        except (BondGraphError, OracleError):
+            continue
+        det = abs(np.linalg.det(G))
+        try:
+            inv = inversion.invert(bg, ["u"], ["y"])
+        except NotInvertibleError as exc:
+            assert det < 1e-9, f"seed {seed}: NotInvertibleError where det G = {det:.3g}: {exc}"
+            verdicts["not invertible"] += 1
+            verdicts["singular loop"] += "not independent" in str(exc)
+            continue
+        except InversionError as exc:
+            assert "loop" not in str(exc), f"seed {seed}: det G = {det:.3g}, refused: {exc}"
+            continue
+        assert det > 1e-9, f"seed {seed}: an inverse where det G = {det:.3g}"
+        assert_inverse_agrees(inv, ["u"])
+        verdicts["inverse"] += 1
+    assert verdicts["inverse"] > 10 and verdicts["singular loop"] >= 2, verdicts
