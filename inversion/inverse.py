@@ -883,9 +883,14 @@ def invert(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
     Raises
     ------
     NotInvertibleError
-        No complete set of disjoint paths, or an ill-posed bicausal graph.
+        No complete set of disjoint paths, an ill-posed bicausal graph, or
+        outputs that a singular algebraic loop shows not to be independent.
     LawInversionError
         A constitutive law the bicausal graph needs inverted cannot be.
+    InversionError
+        Every bicausal assignment tried leaves an algebraic loop implicit
+        while the outputs may be independent (a limitation, not a verdict;
+        see :func:`inversion.bicausal.regular_assignment`).
     """
     from bondgraph.arguments import require_graph
 
