@@ -42,11 +42,12 @@ import sympy
 
 from .elements import t
 from .exceptions import EquationError, LawInversionError
+from .intermediates import Intermediate, Namer, definitions, flat_size, substitute
 from .relations import Dt, solve_linear
 from .sparse_linear import Residues, solve_sparse_linear
 
 __all__ = ["Derivation", "derive", "substitute_in_order", "expand_time_derivatives", "input_rates",
-           "refuses_deep_nesting"]
+           "refuses_deep_nesting", "partial_derivative"]
 
 
 _Function = TypeVar("_Function", bound=Callable[..., Any])
@@ -55,8 +56,9 @@ _Function = TypeVar("_Function", bound=Callable[..., Any])
 def refuses_deep_nesting(what: str) -> Callable[[_Function], _Function]:
     """Decorator: a result nested deeper than sympy can traverse is a clear :class:`EquationError`.
 
-    Exact explicit solutions of long algebraic chains (a resistive ladder of
-    some hundreds of cells) nest a few levels per element; sympy walks
+    Exact explicit results of long chains of substitutions nest a few levels
+    per element (the solutions of long algebraic loops do not: they keep
+    named intermediates, :mod:`bondgraph.intermediates`); sympy walks
     expressions recursively and stops with a ``RecursionError`` from deep
     inside.  The decorated entry point reports it once, naming the model
     (its first argument) and the limitation, instead.
@@ -83,8 +85,8 @@ def refuses_deep_nesting(what: str) -> Callable[[_Function], _Function]:
                 name = getattr(model, "name", getattr(getattr(model, "graph", None), "name", "?"))
                 raise EquationError(
                     f"{what} of {name!r}: the expressions nest deeper than sympy can traverse (Python's "
-                    "recursion limit); a limitation of the toolkit on very long algebraic chains (a resistive "
-                    "ladder of about 150 cells or more), not of the model"
+                    "recursion limit); a limitation of the toolkit on very long chains of substitutions (the "
+                    "inverse of a long ladder), not of the model"
                 ) from None
 
         return guarded
@@ -145,6 +147,7 @@ def substitute_in_order(rels, *, where="model"):
     differential = []
     unresolved = []
     residues = Residues()
+    namer = Namer(visible=(Dt,))
     cond = nx.condensation(graph)
     for comp_id in nx.topological_sort(cond):
         members = cond.nodes[comp_id]["members"]
@@ -167,7 +170,7 @@ def substitute_in_order(rels, *, where="model"):
                 values[v] = v
             continue
         solved = _solve_loop({v: alg[v].expr.xreplace(values) for v in members},
-                             f"{where}: algebraic loop through {name_variables(members)}", residues)
+                             f"{where}: algebraic loop through {name_variables(members)}", residues, namer)
         if solved is None:
             implicit_loops.append(members)
             unresolved.extend(sympy.Eq(v, alg[v].expr.xreplace(values)) for v in members)
@@ -175,8 +178,11 @@ def substitute_in_order(rels, *, where="model"):
                 values[v] = v
             continue
         loops.append(members)
-        for v in members:
-            values[v] = tidy(solved[v], rational_only=True, limit=60)
+        solution = [solved[v] for v in members]
+        if flat_size(solution, most=FLAT_LIMIT) <= FLAT_LIMIT:
+            # small written flat: flat, as any other value (the intermediates were only a means)
+            solution = [tidy(e, rational_only=True, limit=60) for e in substitute(solution, {})]
+        values.update(zip(members, solution))
     return values, loops, implicit_loops, unresolved, differential
 
 
@@ -201,7 +207,12 @@ def _smaller_than(expr, limit):
     return True
 
 
-def _solve_loop(assignments, where, residues=None):
+#: A loop's solution is written flat when it has at most this many tree nodes
+#: flat; a larger one keeps its named intermediates (:mod:`bondgraph.intermediates`).
+FLAT_LIMIT = 2000
+
+
+def _solve_loop(assignments, where, residues=None, namer=None):
     """Solve the equations ``v = expr_v`` of one algebraic loop.
 
     A loop affine in its variables (any loop of linear laws, whatever its
@@ -217,7 +228,7 @@ def _solve_loop(assignments, where, residues=None):
     members = list(assignments)
     try:
         solved = solve_sparse_linear([v - e for v, e in assignments.items()], members, where,
-                                     residues=residues)
+                                     residues=residues, namer=namer)
     except LawInversionError:
         return None
     if solved is not None:
@@ -269,12 +280,46 @@ def _tree_derivative(arg, rates):
             if rate is not None and s in real:
                 total += sympy.diff(a, real[s]) * rate
         return total.xreplace(back)
-    total = sympy.diff(arg, t)
-    for s in arg.free_symbols:
+    free = arg.free_symbols
+    total = sympy.diff(arg, t) if t in free else sympy.S.Zero
+    for s in free:
         rate = rates.get(s)
         if rate is not None:
-            total += sympy.diff(arg, s) * rate
+            total += partial_derivative(arg, s) * rate
     return total
+
+
+def partial_derivative(expr, s):
+    """``d expr / d s``, differentiating only the parts of *expr* that contain *s*.
+
+    Sums term by term, products by the product rule over the factors that
+    contain *s* (each other factor is left as it is), integer powers by the
+    power rule; anything else by ``sympy.diff``.  sympy's own product rule
+    differentiates every factor of a product: the product of the ratios of
+    a chain of thousands of transformers is quadratic to differentiate that
+    way, linear here.
+
+    Examples
+    --------
+    >>> x, y = sympy.symbols("x y")
+    >>> partial_derivative(3*x**2*y + y - 2/x, x)
+    6*x*y + 2/x**2
+    >>> partial_derivative(y*(x + 1)**3*sympy.sin(x*y), x)
+    y**2*(x + 1)**3*cos(x*y) + 3*y*(x + 1)**2*sin(x*y)
+    """
+    if s not in expr.free_symbols:
+        return sympy.S.Zero
+    if expr == s:
+        return sympy.S.One
+    if expr.is_Add:
+        return sympy.Add(*[partial_derivative(term, s) for term in expr.args])
+    if expr.is_Mul:
+        args = expr.args
+        return sympy.Add(*[sympy.Mul(*args[:i], *args[i + 1:]) * partial_derivative(f, s)
+                           for i, f in enumerate(args) if s in f.free_symbols])
+    if expr.is_Pow and expr.exp.is_Integer:
+        return expr.exp * expr.base ** (expr.exp - 1) * partial_derivative(expr.base, s)
+    return sympy.diff(expr, s)
 
 
 def _total_derivative(arg, rates):
@@ -316,9 +361,9 @@ def _total_derivative(arg, rates):
                     else sympy.Integer(0)
         elif node.is_Number:
             memo[node] = sympy.Integer(0)
-        elif node.is_Symbol:
+        elif node.is_Symbol and not isinstance(node, Intermediate):
             memo[node] = sympy.Integer(1) if node == t else rates.get(node, sympy.Integer(0))
-        else:
+        else:  # any other function, and a named intermediate (through its definition)
             memo[node] = _tree_derivative(node, rates)
         stack.pop()
     return memo[arg]
@@ -377,7 +422,9 @@ def _symbols_of(expr):
         if node in seen:
             continue
         seen.add(node)
-        if node.is_Symbol:
+        if isinstance(node, Intermediate):
+            found |= node.free_symbols
+        elif node.is_Symbol:
             found.add(node)
         stack.extend(node.args)
     return found
@@ -394,6 +441,10 @@ def _replace_shared(expr, mapping):
             continue
         if node in mapping:
             memo[node] = mapping[node]
+            stack.pop()
+            continue
+        if isinstance(node, Intermediate):  # substituted into its definition (bondgraph.intermediates)
+            memo[node] = node.xreplace(mapping)
             stack.pop()
             continue
         pending = [a for a in node.args if a not in memo]
@@ -738,6 +789,8 @@ class Derivation:
         solved, those left implicit, their equations, the loops through a
         time derivative.
     notes : list of str
+    intermediates : list of (symbol, expression)
+        Named intermediate values the results refer to (large loop solutions).
     """
 
     def __init__(self, *, values, raw_rates, rates, input_rates, loops, unresolved, differential, notes,
@@ -752,6 +805,15 @@ class Derivation:
         self.differential = differential
         self.notes = notes
         self._derivatives = {}  # every Dt taken by expand (through the fixed rates)
+
+    @property
+    def intermediates(self):
+        """``(intermediate, definition)`` pairs the values and rates refer to, in causal order.
+
+        Empty unless an algebraic loop's solution was too large to write flat
+        (:data:`FLAT_LIMIT`); see :mod:`bondgraph.intermediates`.
+        """
+        return definitions(list(self.values.values()) + list((self.rates or {}).values()))
 
     @property
     def explicit(self):
