@@ -166,7 +166,7 @@ def substitute_in_order(rels, *, where="model"):
             # a loop through a time derivative (derivative causality closing on
             # itself): an implicit DAE, not an algebraic loop to solve
             differential.append(members)
-            unresolved.extend(sympy.Eq(v, alg[v].expr.xreplace(values)) for v in members)
+            unresolved.extend(sympy.Eq(v, alg[v].expr.xreplace(values), evaluate=False) for v in members)
             for v in members:
                 values[v] = v
             continue
@@ -174,7 +174,7 @@ def substitute_in_order(rels, *, where="model"):
                              f"{where}: algebraic loop through {name_variables(members)}", residues, namer)
         if solved is None:
             implicit_loops.append(members)
-            unresolved.extend(sympy.Eq(v, alg[v].expr.xreplace(values)) for v in members)
+            unresolved.extend(sympy.Eq(v, alg[v].expr.xreplace(values), evaluate=False) for v in members)
             for v in members:
                 values[v] = v
             continue

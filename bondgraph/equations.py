@@ -512,7 +512,7 @@ def state_equations(model: BondGraph | CausalAssignment | CausalModel, *,
     if is_dae:
         implicit = [sympy.Eq(sympy.Derivative(sympy.Function(s.name)(t), t), implicit_form(e))
                     for s, e in zip(states, raw)]
-        implicit.extend(sympy.Eq(eq.lhs, implicit_form(eq.rhs)) for eq in unresolved)
+        implicit.extend(sympy.Eq(eq.lhs, implicit_form(eq.rhs), evaluate=False) for eq in unresolved)
     if derivation.rates is not None:
         rhs = [derivation.rates[s] for s in states]
         expand = derivation.expand
