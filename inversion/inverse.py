@@ -42,6 +42,7 @@ from bondgraph.exceptions import (
 from bondgraph.arguments import name_list, name_mapping
 from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
 from bondgraph.freshness import FreshAttribute
+from bondgraph.intermediates import flat_size
 from bondgraph.relations import solve_one
 from bondgraph.signal_table import SignalTable
 
@@ -850,6 +851,40 @@ class InverseEvaluation(SignalTable):
         return out
 
 
+#: The inverse model's values are written flat (each input, port variable and state an
+#: expression of the outputs, their derivatives and the parameters); a value whose flat tree
+#: would have more nodes than this is refused.  A chain of substitutions that uses each
+#: value twice doubles the flat size at each step (the inverse of a resistive ladder with a
+#: capacitor at its end grows about 2.6 times per cell: 12 cells already write 2.6 million
+#: nodes), and every consumer (the report, the evaluation, the generated code) would walk it.
+INVERSE_FLAT_LIMIT = 1_000_000
+
+
+def _refuse_unbounded(where, exprs):
+    """Raise :class:`InversionError` when *exprs* written flat exceed :data:`INVERSE_FLAT_LIMIT`.
+
+    Counted on the shared structure (linear in its distinct subexpressions), so the refusal
+    comes before anything is written flat.
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> deep = x
+    >>> for _ in range(25):
+    ...     deep = deep * (deep + 1)
+    >>> _refuse_unbounded("inverse of 'demo'", [deep])
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.InversionError: inverse of 'demo': its values would have at least ... tree nodes written flat, over the limit of 1000000 (INVERSE_FLAT_LIMIT): ...
+    """
+    size = flat_size(exprs, most=INVERSE_FLAT_LIMIT)
+    if size > INVERSE_FLAT_LIMIT:
+        raise InversionError(
+            f"{where}: its values would have at least {size} tree nodes written flat, over the limit of "
+            f"{INVERSE_FLAT_LIMIT} (INVERSE_FLAT_LIMIT): a chain of substitutions that multiplies its size at "
+            f"each step (such as a long resistive ladder); invert a shorter chain")
+
+
 @refuses_deep_nesting("inversion")
 def invert(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
            path_set: PathSet | None = None,
@@ -913,6 +948,7 @@ def invert(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
     if derivation.rates is None:
         raise InversionError(f"{where}: " + "; ".join(derivation.notes))
     rates = dict(derivation.rates)
+    _refuse_unbounded(where, list(derivation.values.values()) + list(rates.values()))
     variables = {k: derivation.expand(v) for k, v in derivation.values.items()}
     funcs = {o: output_function(o) for o in outputs}
     inputs_out, ports, conditions = {}, {}, {}

@@ -297,3 +297,42 @@ def test_rates_behind_a_long_loop_drive_every_numeric_consumer():
     assert ss.B[0, 0] == pytest.approx(nodal_rate(0.0, 1.0), rel=1e-9)
     system = to_control(eqs)
     assert float(system.updfcn(0.0, [0.3], [1.0], {})[0]) == pytest.approx(nodal_rate(0.3, 1.0), rel=1e-9)
+
+
+# ---------------------------------------------------------------- the inverse of a ladder
+
+
+def _ladder_source_voltage(series, shunt, capacitance, y, dy):
+    """The source voltage that gives the capacitor voltage *y* and its rate *dy*, walking the ladder
+    back from its end (Kirchhoff's laws, shared with nothing in the toolkit)."""
+    volts, current = y, capacitance * dy
+    for k in reversed(range(len(series))):
+        current += volts / shunt[k]  # the shunt resistor at node k+1
+        volts += series[k] * current  # back across the series resistor into node k
+    return volts
+
+
+@pytest.mark.parametrize("n", [2, 4])
+def test_the_inverse_of_a_short_ladder_gives_the_source_voltage_of_kirchhoffs_laws(n):
+    import inversion
+
+    inverse = inversion.invert(_rc_terminated_ladder(n), ["u"], ["y"])
+    y = inverse.output_functions["y"]
+    series = [1.0 + 0.37 * k for k in range(1, n + 1)]
+    shunt = [2.0 + 0.61 * k for k in range(1, n + 1)]
+    values = {sympy.Symbol(k): v for k, v in _rc_terminated_ladder(n).parameters.items()}
+    for level, rate in [(0.3, 1.0), (-1.2, 0.25)]:
+        got = inverse.inputs["u"].xreplace(values).subs(sympy.Derivative(y, "t"), rate).subs(y, level)
+        assert float(got) == pytest.approx(_ladder_source_voltage(series, shunt, 0.8, level, rate), rel=1e-12)
+
+
+def test_the_inverse_of_a_long_ladder_is_refused_before_it_is_written_flat():
+    """Each cell of the inverse ladder uses the value of the next one twice: written flat it grows
+    about 2.6 times per cell.  The refusal names the model and the limit, counted on the shared
+    structure (bounded work), instead of a report or an evaluation that never ends."""
+    import inversion
+    from bondgraph.exceptions import InversionError
+    from inversion.inverse import INVERSE_FLAT_LIMIT
+
+    with pytest.raises(InversionError, match=rf"inverse of 'resistive_ladder_40'.*limit of {INVERSE_FLAT_LIMIT}"):
+        inversion.invert(_rc_terminated_ladder(40), ["u"], ["y"])
