@@ -13,10 +13,11 @@ than the budget.
 
 Usage::
 
-    PYTHONPATH=. python benchmarks/nested_derivative_causality.py [--max-n 16] [--budget 60]
+    PYTHONPATH=. python benchmarks/nested_derivative_causality.py [--max-n 16] [--budget 60] [--json FILE]
 """
 
 import argparse
+import json
 import sys
 import time
 
@@ -24,6 +25,7 @@ from sympy.core.cache import clear_cache
 
 import inversion
 from bondgraph import C, BondGraph, Df, I, OneJunction, Se, ZeroJunction
+from bondgraph.expression_walks import distinct_nodes
 
 
 def looped_chain(n):
@@ -53,13 +55,7 @@ def looped_chain(n):
 
 def shared_size(exprs):
     """Distinct subexpressions of *exprs* (each counted once however often it is shared)."""
-    seen, stack = set(), list(exprs)
-    while stack:
-        node = stack.pop()
-        if node not in seen:
-            seen.add(node)
-            stack.extend(node.args)
-    return len(seen)
+    return sum(1 for _ in distinct_nodes(exprs))
 
 
 def measure(max_n, budget, out=sys.stdout):
@@ -86,12 +82,19 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--max-n", type=int, default=16, help="most links (default 16)")
     parser.add_argument("--budget", type=float, default=60.0, help="stop after a run longer than this (s)")
+    parser.add_argument("--json", metavar="FILE", help="write the figures as JSON to FILE")
     args = parser.parse_args(argv)
     if not 1 <= args.max_n <= 64:
         parser.error("--max-n must be between 1 and 64")
     if not 0 < args.budget <= 3600:
         parser.error("--budget must be in (0, 3600] seconds")
-    measure(args.max_n, args.budget)
+    from bondgraph.files import check_output_option, write_atomic
+
+    check_output_option(parser, args.json)  # before the work (the project's output policy)
+    rows = measure(args.max_n, args.budget)
+    if args.json:
+        write_atomic(args.json, json.dumps({"runs": rows}, indent=2) + "\n")
+        print(f"results written to {args.json}")
     return 0
 
 

@@ -16,6 +16,7 @@ monte_carlo.py         50 plants x 2 laws, fig8, 2 workers        2 plants
 voltage_inverse.py     derivations (3) and 1e5 samples            1 derivation, 5e3 samples
 operating_points.py    3 repeats, stable inverses on 2001 points  1 repeat, 201 points
 algebraic_loops.py     sizes doubling to 5000, 60 s budget each   up to 25, 10 s budget
+nested_deriv..._.py    chains up to 16 links, 60 s budget        up to 2 links
 bondgraphtools_...py   N = 4 to 32, then doubling within budget  N = 2, 4
 =====================  =========================================  ==============================
 
@@ -88,12 +89,14 @@ BENCHMARKS = {
                          ["--repeat", "1", "--samples", "201"]),
     "algebraic_loops": ("algebraic_loops.py", ["--max-n", "5000", "--budget", "60"],
                         ["--max-n", "25", "--budget", "10"]),
+    "nested_derivative_causality": ("nested_derivative_causality.py", ["--max-n", "16", "--budget", "60"],
+                                    ["--max-n", "2", "--budget", "10"]),
     "bondgraphtools_ladder": ("bondgraphtools_ladder.py", ["--sizes", "4,8,16,32"],
                               ["--sizes", "2,4", "--budget", "1"]),
 }
 ORDER = ("case_study", "ladder", "causality_scale", "codegen_speed", "closed_loop_speed", "c_latency",
          "sizing_speed", "monte_carlo", "voltage_inverse", "operating_points", "algebraic_loops",
-         "bondgraphtools_ladder")
+         "nested_derivative_causality", "bondgraphtools_ladder")
 #: The scripts run first, the inline part last: Linux counts the parent's resident set at the
 #: time of the fork in a child's ``ru_maxrss``, so the parent stays small while it starts them.
 RUN_ORDER = ORDER[1:] + ORDER[:1]
@@ -359,6 +362,23 @@ def _section_flat(data, prefix=""):
     return _table(["figure", "value"], rows)
 
 
+def _section_runs(data):
+    """One table per list of runs in *data* (a family name to its runs, or ``{"runs": [...]}``)."""
+    families = data if all(isinstance(v, dict) for v in data.values()) else {"": data}
+    lines = []
+    for family, result in families.items():
+        runs = result.get("runs") or []
+        if family:
+            lines += [f"`{family}`" + (f" ({result['unit']})" if result.get("unit") else "") + ":", ""]
+        if runs:
+            keys = list(runs[0])
+            lines += _table(keys, [[r[k] if isinstance(r[k], str) else _f(r[k]) for k in keys] for r in runs])
+        if result.get("not_run"):
+            lines += ["", f"not run (after a run past the budget): {', '.join(str(n) for n in result['not_run'])}"]
+        lines.append("")
+    return lines[:-1]
+
+
 def _section_c_latency(data):
     lines = [f"Per call, median of {data['rounds']} rounds; `C, loop in C`: a generated C driver times "
              f"{data['calls']:,} calls with `clock_gettime` (no ctypes overhead); the vectorised numpy figure "
@@ -417,7 +437,9 @@ _SECTIONS = {
     "operating_points": ("Operating points and stable inverses (`operating_points.py`)",
                          lambda d: _section_flat(d)),
     "algebraic_loops": ("Algebraic loops and coupled derivatives as sparse linear systems (`algebraic_loops.py`)",
-                        lambda d: _section_flat(d)),
+                        _section_runs),
+    "nested_derivative_causality": ("Nested derivative causality in a loop (`nested_derivative_causality.py`)",
+                                    _section_runs),
     "bondgraphtools_ladder": ("BondGraphTools 0.4.6 comparison (`bondgraphtools_ladder.py`)", _section_bgt),
 }
 
