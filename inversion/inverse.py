@@ -29,7 +29,7 @@ import numpy as np
 import sympy
 
 from bondgraph.causal_model import CausalModel
-from bondgraph.derivation import refuses_deep_nesting
+from bondgraph.derivation import name_variables, refuses_deep_nesting
 from bondgraph.elements import DeDf, t, to_expression
 from bondgraph.exceptions import (
     EquationError,
@@ -974,8 +974,9 @@ def invert(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
         if sym in variables:
             states[sym.name] = variables[sym]
     notes = []
-    if derivation.loops:
-        notes.append("algebraic loop(s) solved jointly in the inverse model")
+    for loop in derivation.loops:
+        notes.append(f"algebraic loop through {name_variables(loop)} solved in the inverse model "
+                     f"({len(loop)} variables together)")
     # the signals the bicausal graph still takes from outside are the known
     # inputs: one representation, d(t), wherever they appear (the derivation
     # already wrote their derivatives as Derivative(d(t), t))

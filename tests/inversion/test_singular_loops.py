@@ -93,7 +93,7 @@ SEEDS = range(100, 160)
 
 
 def test_random_singular_loops_get_the_oracles_verdict():
-    verdicts = {"inverse": 0, "not invertible": 0, "singular loop": 0}
+    verdicts = {"inverse": 0, "not invertible": 0, "singular loop": 0, "loops": 0, "loops named": 0}
     for seed in SEEDS:
         try:
             bg = random_model(random.Random(seed))
@@ -114,4 +114,9 @@ def test_random_singular_loops_get_the_oracles_verdict():
         assert det > 1e-9, f"seed {seed}: an inverse where det G = {det:.3g}"
         assert_inverse_agrees(inv, ["u"])
         verdicts["inverse"] += 1
+        for loop in inv.causal_model.derivation.loops:  # the notes name each loop solved (issue 15, section 6)
+            verdicts["loops named"] += any(str(loop[0]) in n and f"({len(loop)} variables together)" in n
+                                           for n in inv.notes)
+            verdicts["loops"] += 1
     assert verdicts["inverse"] > 10 and verdicts["singular loop"] >= 2, verdicts
+    assert verdicts["loops"] >= 1 and verdicts["loops named"] == verdicts["loops"], verdicts
