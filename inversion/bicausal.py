@@ -259,7 +259,7 @@ def regular_assignment(causal_graph: CausalGraph, inputs, outputs, path_set: Pat
     signal_slopes(bi, model)  # a signal that cancels, or a loop through a signal, is its own verdict
     first = (bi, model, first_ps)
     # a candidate: bonds the paths avoid, strokes fixed in the completion
-    start = (frozenset(), frozenset())
+    start: tuple[frozenset, frozenset] = (frozenset(), frozenset())
     tried, queue, found = {start}, [start], {start: first}
     while queue and len(tried) < _MOST_ALTERNATIVES:
         state = queue.pop(0)
