@@ -43,7 +43,7 @@ import sympy
 from .elements import t
 from .exceptions import EquationError, LawInversionError
 from .expression_walks import distinct_nodes, fold_shared
-from .intermediates import Intermediate, Namer, definitions, flat_size, substitute
+from .intermediates import Intermediate, Namer, definitions, flat_size, partial_derivative, substitute
 from .relations import Dt, solve_linear
 from .sparse_linear import Residues, solve_sparse_linear
 
@@ -149,13 +149,14 @@ def substitute_in_order(rels, *, where="model"):
     unresolved = []
     residues = Residues()
     namer = Namer(visible=(Dt,))
+    chain = Namer(prefix="v", limit=CHAIN_NAME_FROM, visible=(Dt,))
     cond = nx.condensation(graph)
     for comp_id in nx.topological_sort(cond):
         members = cond.nodes[comp_id]["members"]
         if len(members) == 1:
             (v,) = members
             if not graph.has_edge(v, v):
-                values[v] = alg[v].expr.xreplace(values)
+                values[v] = chain.name(alg[v].expr.xreplace(values))
                 continue
         members = sorted(members, key=str)
         inside_dt = set()
@@ -184,7 +185,28 @@ def substitute_in_order(rels, *, where="model"):
             # small written flat: flat, as any other value (the intermediates were only a means)
             solution = [tidy(e, rational_only=True, limit=60) for e in substitute(solution, {})]
         values.update(zip(members, solution))
+    if chain.count:
+        values = _flat_chains(values, chain)
     return values, loops, implicit_loops, unresolved, differential
+
+
+#: A value of a chain of substitutions with more tree nodes than this is named
+#: (:class:`bondgraph.intermediates.Intermediate`) while the values are derived ...
+CHAIN_NAME_FROM = 24
+
+#: ... and the names are written out again when all the values together have at most this many
+#: tree nodes flat: only long chains (thousands of transformers) keep them.
+CHAIN_FLAT_LIMIT = 100_000
+
+
+def _flat_chains(values, chain):
+    """*values* with the chain's named values written flat, when all of them together are small."""
+    if flat_size(list(values.values()), most=CHAIN_FLAT_LIMIT) > CHAIN_FLAT_LIMIT:
+        return values
+    flat: dict[sympy.Basic, sympy.Basic] = {}
+    for w in chain.named:  # in the order made: each definition uses only those before it
+        flat[w] = w.definition.xreplace(flat)
+    return {k: e.xreplace(flat) for k, e in values.items()}
 
 
 def name_variables(symbols, most=8):
@@ -288,39 +310,6 @@ def _tree_derivative(arg, rates):
         if rate is not None:
             total += partial_derivative(arg, s) * rate
     return total
-
-
-def partial_derivative(expr, s):
-    """``d expr / d s``, differentiating only the parts of *expr* that contain *s*.
-
-    Sums term by term, products by the product rule over the factors that
-    contain *s* (each other factor is left as it is), integer powers by the
-    power rule; anything else by ``sympy.diff``.  sympy's own product rule
-    differentiates every factor of a product: the product of the ratios of
-    a chain of thousands of transformers is quadratic to differentiate that
-    way, linear here.
-
-    Examples
-    --------
-    >>> x, y = sympy.symbols("x y")
-    >>> partial_derivative(3*x**2*y + y - 2/x, x)
-    6*x*y + 2/x**2
-    >>> partial_derivative(y*(x + 1)**3*sympy.sin(x*y), x)
-    y**2*(x + 1)**3*cos(x*y) + 3*y*(x + 1)**2*sin(x*y)
-    """
-    if s not in expr.free_symbols:
-        return sympy.S.Zero
-    if expr == s:
-        return sympy.S.One
-    if expr.is_Add:
-        return sympy.Add(*[partial_derivative(term, s) for term in expr.args])
-    if expr.is_Mul:
-        args = expr.args
-        return sympy.Add(*[sympy.Mul(*args[:i], *args[i + 1:]) * partial_derivative(f, s)
-                           for i, f in enumerate(args) if s in f.free_symbols])
-    if expr.is_Pow and expr.exp.is_Integer:
-        return expr.exp * expr.base ** (expr.exp - 1) * partial_derivative(expr.base, s)
-    return sympy.diff(expr, s)
 
 
 def _total_derivative(arg, rates):

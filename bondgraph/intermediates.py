@@ -51,7 +51,7 @@ import sympy
 from .expression_walks import distinct_nodes, fold_shared
 
 __all__ = ["Intermediate", "Namer", "definitions", "has_intermediates", "local_assignments", "xreplace_all",
-           "expand", "flat_size", "substitute"]
+           "expand", "flat_size", "partial_derivative", "substitute", "atoms_within", "contains"]
 
 #: Expressions with more tree nodes than this are named by :class:`Namer`.
 NAME_FROM = 12
@@ -133,7 +133,9 @@ class Intermediate(sympy.Dummy):
     def _xreplace(self, rule):
         if self in rule:
             return rule[self], True
-        if not rule:
+        if not rule or not isinstance(rule, dict):
+            # an empty rule; or a rule that cannot list its keys (sympy's Transform, a filter
+            # that simplify uses on whole expressions): the intermediate is left as a symbol
             return self, False
         memos = getattr(_active, "memos", None)
         if memos is None:
@@ -176,7 +178,7 @@ class Intermediate(sympy.Dummy):
             return self._derivatives[s]
         for w in self.closure():
             if s not in w._derivatives:
-                d = sympy.diff(w.definition, s) if s in w._free else sympy.S.Zero
+                d = partial_derivative(w.definition, s) if s in w._free else sympy.S.Zero
                 w._derivatives[s] = _renamed(d, f"{w.name}_d")
         return self._derivatives[s]
 
@@ -246,13 +248,16 @@ class Namer:
         self.limit = limit
         self.visible = tuple(visible)
         self.count = 0
+        self.named: list[Intermediate] = []  # every intermediate made, in order
 
     def name(self, expr):
         """*expr* itself when it has at most ``limit`` tree nodes, else a new :class:`Intermediate`."""
         if expr.is_Atom or _smaller_than(expr, self.limit) or (self.visible and expr.has(*self.visible)):
             return expr
         self.count += 1
-        return Intermediate(expr, f"{self.prefix}{self.count}")
+        named = Intermediate(expr, f"{self.prefix}{self.count}")
+        self.named.append(named)
+        return named
 
 
 def definitions(exprs: Iterable[sympy.Basic]):
@@ -296,6 +301,53 @@ def has_intermediates(exprs: Iterable[sympy.Basic]) -> bool:
     (False, True)
     """
     return bool(_outermost(exprs))
+
+
+def atoms_within(exprs: Iterable[sympy.Basic], *types: type) -> set[sympy.Basic]:
+    """The subexpressions of *exprs* of the given *types*, the definitions of intermediates included.
+
+    ``expr.atoms(sympy.Derivative)`` stops at a named intermediate (a symbol
+    to sympy) and walks a shared subexpression once per occurrence; this
+    looks through every intermediate into its definition and visits each
+    distinct node once.  Without *types*, the atoms (symbols, numbers) are
+    returned, intermediates excepted.
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x"); f = sympy.Function("f")(x)
+    >>> w = Intermediate(f.diff(x) + x**2 + 1, "w")
+    >>> (2 * w).atoms(sympy.Derivative), atoms_within([2 * w], sympy.Derivative)
+    (set(), {Derivative(f(x), x)})
+    """
+    found = set()
+    for node in distinct_nodes(exprs, _through_definitions):
+        if types:
+            if isinstance(node, types):
+                found.add(node)
+        elif node.is_Atom and not isinstance(node, Intermediate):
+            found.add(node)
+    return found
+
+
+def contains(exprs: Iterable[sympy.Basic], *patterns: sympy.Basic | type) -> bool:
+    """Whether any of *exprs* contains one of *patterns* (subexpressions or types), through intermediates.
+
+    ``expr.has`` for expressions that may refer to named intermediates: it
+    looks into their definitions, each distinct node once.
+
+    Examples
+    --------
+    >>> x, u = sympy.symbols("x u")
+    >>> w = Intermediate(u * x**2 + x + 1, "w")
+    >>> (w + 1).has(u), contains([w + 1], u), contains([w], sympy.Pow)
+    (False, True, True)
+    """
+    types = tuple(p for p in patterns if isinstance(p, type))
+    wanted = {p for p in patterns if not isinstance(p, type)}
+    for node in distinct_nodes(exprs, _through_definitions):
+        if node in wanted or (types and isinstance(node, types)):
+            return True
+    return False
 
 
 def xreplace_all(exprs, rule):
@@ -389,3 +441,36 @@ def flat_size(exprs, *, most=None):
         if most is not None and total > most:
             return total
     return total
+
+
+def partial_derivative(expr, s):
+    """``d expr / d s``, differentiating only the parts of *expr* that contain *s*.
+
+    Sums term by term, products by the product rule over the factors that
+    contain *s* (each other factor is left as it is), integer powers by the
+    power rule; anything else by ``sympy.diff``.  sympy's own product rule
+    differentiates every factor of a product: the product of the ratios of
+    a chain of thousands of transformers is quadratic to differentiate that
+    way, linear here.
+
+    Examples
+    --------
+    >>> x, y = sympy.symbols("x y")
+    >>> partial_derivative(3*x**2*y + y - 2/x, x)
+    6*x*y + 2/x**2
+    >>> partial_derivative(y*(x + 1)**3*sympy.sin(x*y), x)
+    y**2*(x + 1)**3*cos(x*y) + 3*y*(x + 1)**2*sin(x*y)
+    """
+    if s not in expr.free_symbols:
+        return sympy.S.Zero
+    if expr == s:
+        return sympy.S.One
+    if expr.is_Add:
+        return sympy.Add(*[partial_derivative(term, s) for term in expr.args])
+    if expr.is_Mul:
+        args = expr.args
+        return sympy.Add(*[sympy.Mul(*args[:i], *args[i + 1:]) * partial_derivative(f, s)
+                           for i, f in enumerate(args) if s in f.free_symbols])
+    if expr.is_Pow and expr.exp.is_Integer:
+        return expr.exp * expr.base ** (expr.exp - 1) * partial_derivative(expr.base, s)
+    return sympy.diff(expr, s)

@@ -161,7 +161,7 @@ def bicausal_assignment(causal_graph: CausalGraph, path_set: PathSet, *,
                                           signal=None if signal is None else signal.name))
         else:  # a modulated element: its signal becomes the unknown
             bg.replace(element.name, SignalDetector(element.name, original=element, signal=signal.name))
-        det = bg.element(path.output) if path.output in bg.elements else None
+        det = bg.element(path.output) if path.output in bg.graph else None
         if not isinstance(det, Detector):
             raise NotInvertibleError(
                 f"output '{path.output}' is not a detector: the bicausal graph needs a power-variable "
@@ -179,7 +179,7 @@ def bicausal_assignment(causal_graph: CausalGraph, path_set: PathSet, *,
             if len(nodes) > 1:
                 continue  # the path enters and leaves a one-port here: not bicausal
             owner = causal_graph.owner[nodes[0]]
-            if owner not in bg.elements:
+            if owner not in bg.graph:
                 continue
             bicausal[bond] = (owner, owner)
     # bonds at SeSf and DeDf are bicausal by nature, oriented by the elements

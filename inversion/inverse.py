@@ -42,7 +42,7 @@ from bondgraph.exceptions import (
 from bondgraph.arguments import name_list, name_mapping
 from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
 from bondgraph.freshness import FreshAttribute
-from bondgraph.intermediates import flat_size
+from bondgraph.intermediates import definitions, flat_size
 from bondgraph.relations import solve_one
 from bondgraph.signal_table import SignalTable
 
@@ -250,6 +250,18 @@ class InverseModel:
     def _all_expressions(self):
         """Everything the inverse computes: inputs, port variables, fixed states, zero-dynamics rates."""
         return list(self.expressions().values()) + list(self.zero_dynamics.values())
+
+    @property
+    def intermediates(self) -> list[tuple[sympy.Symbol, sympy.Expr]]:
+        """``(intermediate, definition)`` of the named values the expressions refer to, in causal order.
+
+        Empty unless the inverse of a long chain of substitutions (thousands of
+        transformers) or of a large algebraic loop was too large to write flat;
+        an intermediate behaves as its definition under ``free_symbols``,
+        ``diff``, ``xreplace`` and ``subs`` (see :mod:`bondgraph.intermediates`).
+        """
+        return definitions(self._all_expressions() + list(self.variables.values())
+                           + list(self.conditions.values()))
 
     @property
     def orders(self) -> dict[str, int]:
