@@ -125,6 +125,54 @@ class CausalModel:
         """The causal model of *bg* under SCAP (options go to :func:`assign_causality`)."""
         return cls(assign_causality(bg, **options))
 
+    @classmethod
+    def regular(cls, bg: BondGraph, *, most: int = 12) -> CausalModel:
+        """The causal model of *bg* under SCAP, or one whose algebraic loops are all solved.
+
+        SCAP's integral preference can close a loop of the junction structure
+        whose gain is exactly 1 (a pair of bonds between two junctions whose
+        contributions cancel): the derivation leaves it implicit although
+        another causality (a storage element on the loop in derivative
+        causality, a free stroke on it turned round) gives explicit
+        equations.  The assignments are tried breadth first, each adding one
+        stroke of :func:`~bondgraph.causality.loop_stroke_flips` to those
+        before it, up to *most* in all; the first with no loop left implicit
+        is returned, else SCAP's own.
+
+        Examples
+        --------
+        >>> from bondgraph import BondGraph, Se, R, C, OneJunction
+        >>> bg = BondGraph("rc"); bg.add(Se("u"), OneJunction("J"), R("R1"), C("C1"))
+        >>> for a, b in [("u", "J"), ("J", "R1"), ("J", "C1")]: _ = bg.connect(a, b)
+        >>> CausalModel.regular(bg).derivation.explicit
+        True
+        """
+        from .causality import loop_stroke_flips
+        from .exceptions import BondGraphError
+
+        first = cls(assign_causality(bg))
+        if not first.derivation.unresolved or not _linear_in_its_variables(first.derivation.unresolved):
+            return first  # a nonlinear loop left implicit is no singular junction structure
+        tried: set[frozenset] = {frozenset()}
+        queue = [(frozenset(), first)]
+        while queue and len(tried) < most:
+            strokes, model = queue.pop(0)
+            loop_bonds = {model.bond_of[eq.lhs] for eq in model.derivation.unresolved if eq.lhs in model.bond_of}
+            fixed_bonds = {b for b, _ in strokes}
+            for bond, effort_to in loop_stroke_flips(model.causality, loop_bonds):
+                candidate = strokes | {(bond, effort_to)}
+                if bond in fixed_bonds or candidate in tried or len(tried) >= most:
+                    continue
+                tried.add(candidate)
+                try:
+                    alternative = cls(assign_causality(bg, fixed=dict(candidate), validate=False))
+                    if not alternative.derivation.unresolved:
+                        return alternative
+                except BondGraphError:  # a conflict, a law that cannot be solved that way round
+                    continue
+                queue.append((candidate, alternative))
+        return first
+
     # ----------------------------------------------------------- freshness
     def check_fresh(self) -> CausalModel:
         """Raise :class:`StaleResultError` if the graph changed since the model was built."""
@@ -186,3 +234,16 @@ class CausalModel:
     def __repr__(self):
         return (f"<CausalModel {self.graph.name!r}: {len(self.relations)} relations, "
                 f"{len(self.states)} states, {len(self.dependent_states)} dependent>")
+
+
+def _linear_in_its_variables(equations) -> bool:
+    """Whether the equations ``v = expr`` of the loops left implicit are affine in their variables."""
+    from .relations import Dt
+
+    variables = [eq.lhs for eq in equations]
+    for eq in equations:
+        residue = eq.lhs - eq.rhs
+        residue = residue.xreplace({d: sympy.Dummy() for d in residue.atoms(Dt)})
+        if any(sympy.diff(residue, v).has(*variables) for v in variables if v in residue.free_symbols):
+            return False
+    return True

@@ -16,7 +16,13 @@ propagation through junctions, TF and GY:
 4. any bond still open (a free choice inside the junction structure).
 
 Propagation is driven by per-element counters, so the whole procedure is
-linear in the number of bonds.
+linear in the number of bonds.  A choice of steps 2-4 whose both strokes
+conflict does not make the model ill-posed by itself: an earlier choice
+may have been the wrong one, so the latest choice before it takes its
+other stroke (chronological backtracking, bounded), and a conflict is
+reported only when no choice avoids it.  A loop of bonds joining 0-junctions
+only (1-junctions only) is refused first, naming the loop: the flow (effort)
+circulating round it is not determined by any causality.
 
 Examples
 --------
@@ -43,7 +49,7 @@ from .freshness import FreshAttribute
 if TYPE_CHECKING:
     from .graph import BondGraph
 
-__all__ = ["CausalAssignment", "assign_causality"]
+__all__ = ["CausalAssignment", "assign_causality", "loop_stroke_flips"]
 
 _UNKNOWN = -1
 _TAIL = 0
@@ -51,10 +57,12 @@ _HEAD = 1
 
 
 class _Conflict(Exception):
-    def __init__(self, message, elements):
+    def __init__(self, message, elements, poison=None):
         super().__init__(message)
         self.message = message
         self.elements = elements
+        #: the (element, variable) marked as conflicting by this conflict, if any
+        self.poison = poison
 
 
 class _Engine:
@@ -191,7 +199,7 @@ class _Engine:
             raise _Conflict(
                 f"causal conflict at {label}: {', '.join(sorted(culprits))} all {verb} its {what}"
                 f" (only one may)",
-                tuple(sorted(culprits)) + (self.names[el],),
+                tuple(sorted(culprits)) + (self.names[el],), poison=(el, var),
             )
         if special == 1 and special + other < deg:
             for b in bonds:
@@ -248,17 +256,176 @@ class _Engine:
                     self.set(out_var, b, self.ends[b][1 - self.end_of(b, el)])
 
     # -- guarded steps -----------------------------------------------------
-    def attempt(self, assignments):
-        """Apply assignments [(var, bond, receiver)] and propagate; undo on conflict."""
+    def attempt(self, assignments, *, keep_poison=False):
+        """Apply assignments [(var, bond, receiver)] and propagate; undo on conflict.
+
+        The conflict is undone with its strokes, so the variable it was at is
+        not left marked as conflicting (a later conflict there is a new one),
+        unless *keep_poison* (the greedy pass of ``on_conflict="report"``,
+        which goes on past conflicts).
+        """
         mark = len(self.log)
+        poisoned = len(self.poisoned)
         try:
             for var, b, receiver in assignments:
                 self.set(var, b, receiver)
             self.propagate()
         except _Conflict as exc:
             self.undo_to(mark)
+            if not keep_poison and len(self.poisoned) != poisoned:
+                self.poisoned.discard(exc.poison)
             return exc
         return None
+
+
+#: most strokes tried by the backtracking of SCAP's free choices beyond the first pass
+_MOST_TRIALS = 2_000
+
+
+def _same_kind_junction_cycle(bg):
+    """A loop of bonds joining 0-junctions only (or 1-junctions only), if any: ``(kind, junctions, bonds)``.
+
+    Such a loop shares one effort (one flow) and leaves the flow (effort)
+    circulating round it free: no causal assignment is both complete and
+    regular.  Found by union-find over those bonds, linear in the bonds.
+    """
+    parent: dict[str, str] = {}
+
+    def root(name):
+        while parent.setdefault(name, name) != name:
+            parent[name] = parent[parent[name]]
+            name = parent[name]
+        return name
+
+    tree: dict[str, list[tuple[str, str]]] = {}
+    for bond in bg._bonds.values():
+        tail, head = bg.element(bond.tail), bg.element(bond.head)
+        if not (isinstance(tail, Junction) and isinstance(head, Junction) and tail.kind == head.kind):
+            continue
+        a, b = root(bond.tail), root(bond.head)
+        if a != b:
+            parent[a] = b
+            tree.setdefault(bond.tail, []).append((bond.head, bond.name))
+            tree.setdefault(bond.head, []).append((bond.tail, bond.name))
+            continue
+        # the path between the bond's ends in the spanning forest closes the loop
+        back = {bond.tail: None}
+        queue = deque([bond.tail])
+        while queue:
+            node = queue.popleft()
+            for nxt, via in tree.get(node, ()):
+                if nxt not in back:
+                    back[nxt] = (node, via)
+                    queue.append(nxt)
+        junctions, bonds, node = [bond.head], [bond.name], bond.head
+        while back[node] is not None:
+            node, via = back[node]
+            junctions.append(node)
+            bonds.append(via)
+        return tail.kind, junctions, bonds
+    return None
+
+
+def _choice_points(eng):
+    """SCAP's choices in order: storage bonds, R elements, then every bond (effort, flow)."""
+    points = []
+    for i, element in enumerate(eng.elements):
+        if isinstance(element, Storage):
+            points.extend(("storage", i, b) for b in eng.incident[i])
+    for i, element in enumerate(eng.elements):
+        if isinstance(element, R):
+            points.append(("R", i, eng.incident[i][0]))
+    for b in range(len(eng.bond_names)):
+        points.append(("e", None, b))
+        points.append(("f", None, b))
+    return points
+
+
+def _options(eng, point):
+    """``(free choice name or None, what is assigned, [preferred strokes, other strokes])``, None if decided."""
+    kind, i, b = point
+
+    def other(el):
+        return eng.ends[b][1 - eng.end_of(b, el)]
+
+    if kind == "storage":
+        element = eng.elements[i]
+        in_var = element.input_variable
+        out_var = "e" if in_var == "f" else "f"
+        if (eng.e_to if in_var == "e" else eng.f_to)[b] != _UNKNOWN:
+            return None
+        first = [(in_var, b, i)] + ([(out_var, b, other(i))] if eng.bic[b] else [])
+        second = [(out_var, b, i)] + ([(in_var, b, other(i))] if eng.bic[b] else [])
+        return None, f"{element.kind} '{element.name}'", [first, second]
+    if kind == "R":
+        element = eng.elements[i]
+        if eng.e_to[b] != _UNKNOWN and eng.f_to[b] != _UNKNOWN:
+            return None
+        arg = "f" if element.law[0] == "e" else "e"
+        res = "e" if arg == "f" else "f"
+        first = [(arg, b, i)] + ([(res, b, other(i))] if eng.bic[b] else [])
+        second = [(res, b, i)] + ([(arg, b, other(i))] if eng.bic[b] else [])
+        return element.name, f"R '{element.name}'", [first, second]
+    if (eng.e_to if kind == "e" else eng.f_to)[b] != _UNKNOWN:
+        return None
+    tl, hd = eng.ends[b]
+    name = eng.bond_names[b]
+    ends = (hd, tl) if kind == "e" else (tl, hd)
+    return name, f"bond '{name}'", [[(kind, b, ends[0])], [(kind, b, ends[1])]]
+
+
+def _complete(eng, points, free_choices, *, backtrack, record=None):
+    """Make SCAP's choices at *points*, each the preferred stroke unless it conflicts.
+
+    With *backtrack*, a choice whose both strokes conflict sends the search
+    back to the latest choice made before it, which takes its other stroke
+    (and the choices after it are made again); returns None when every
+    point is decided, else ``(first conflict, what was assigned, whether
+    every choice was tried)``.  Without, a choice whose both strokes
+    conflict is passed to *record* and left open (``on_conflict="report"``).
+    Propagation is undone step by step (:meth:`_Engine.undo_to`), so a model
+    that needs no backtracking costs one pass, linear in the bonds.
+    """
+    decisions = []  # (point index, option taken, log mark before it, free choices before it)
+    named = set(free_choices)
+    first_failure = None
+    trials = 0
+    k, option = 0, 0
+    while k < len(points):
+        got = _options(eng, points[k])
+        if got is None:
+            k, option = k + 1, 0
+            continue
+        name, what, strokes = got
+        mark = len(eng.log)
+        exc = None
+        for j in range(option, len(strokes)):
+            trials += 1
+            exc = eng.attempt(strokes[j], keep_poison=not backtrack)
+            if exc is None:
+                break
+        if exc is None:
+            decisions.append((k, j, mark, len(free_choices)))
+            if name is not None and name not in named:
+                named.add(name)
+                free_choices.append(name)
+            k, option = k + 1, 0
+            continue
+        if not backtrack:
+            record(exc, what)
+            k, option = k + 1, 0
+            continue
+        if first_failure is None:
+            first_failure = (exc, what)
+        if not decisions or trials > _MOST_TRIALS:
+            return first_failure + (not decisions,)
+        k, j, mark, n_free = decisions.pop()
+        eng.undo_to(mark)
+        for gone in free_choices[n_free:]:
+            named.discard(gone)
+        del free_choices[n_free:]
+        option = j + 1
+    return None
 
 
 class CausalAssignment:
@@ -501,6 +668,16 @@ def assign_causality(bg: BondGraph, *, fixed: Mapping[str, str] | None = None,
     def other(b, el):
         return eng.ends[b][1 - eng.end_of(b, el)]
 
+    cycle = _same_kind_junction_cycle(bg)
+    if cycle is not None:
+        kind, junctions, bonds = cycle
+        common, other_variable = ("effort", "flow") if kind == "0" else ("flow", "effort")
+        record(_Conflict(
+            f"causal conflict: {kind}-junctions {', '.join(junctions)} form a loop of bonds "
+            f"({', '.join(bonds)}) with no element on it: they share one {common}, so the {other_variable} "
+            f"circulating round the loop is not determined by the model", tuple(junctions)),
+            "the junction structure")
+
     # 1. fixed causalities
     for b, bond in enumerate(bg._bonds.values()):
         if bond.name in bicausal:
@@ -543,53 +720,23 @@ def assign_causality(bg: BondGraph, *, fixed: Mapping[str, str] | None = None,
         except _Conflict as exc:
             record(exc, "the fixed causalities")
 
-    # 2. storage elements, integral causality preferred
-    for i, element in enumerate(eng.elements):
-        if not isinstance(element, Storage):
-            continue
-        in_var = element.input_variable
-        out_var = "e" if in_var == "f" else "f"
-        arr_in = eng.e_to if in_var == "e" else eng.f_to
-        for b in eng.incident[i]:
-            if arr_in[b] != _UNKNOWN:
-                continue
-            todo = [(in_var, b, i)]
-            if eng.bic[b]:
-                todo.append((out_var, b, other(b, i)))
-            if eng.attempt(todo) is None:
-                continue
-            back: list[tuple[str | None, int, int]] = [(out_var, b, i)]
-            if eng.bic[b]:
-                back.append((in_var, b, other(b, i)))
-            run(back, f"{element.kind} '{element.name}'")
-
-    # 3. R elements
-    for i, element in enumerate(eng.elements):
-        if not isinstance(element, R):
-            continue
-        b = eng.incident[i][0]
-        if eng.e_to[b] != _UNKNOWN and eng.f_to[b] != _UNKNOWN:
-            continue
-        arg = "f" if element.law[0] == "e" else "e"
-        res = "e" if arg == "f" else "f"
-        first = [(arg, b, i)] + ([(res, b, other(b, i))] if eng.bic[b] else [])
-        second = [(res, b, i)] + ([(arg, b, other(b, i))] if eng.bic[b] else [])
-        free_choices.append(element.name)
-        if eng.attempt(first) is not None:
-            run(second, f"R '{element.name}'")
-
-    # 4. anything left open
-    for b, name in enumerate(eng.bond_names):
-        tl, hd = eng.ends[b]
-        if eng.e_to[b] == _UNKNOWN:
-            free_choices.append(name)
-            if eng.attempt([("e", b, hd)]) is not None:
-                run([("e", b, tl)], f"bond '{name}'")
-        if eng.f_to[b] == _UNKNOWN:
-            if name not in free_choices:
-                free_choices.append(name)
-            if eng.attempt([("f", b, tl)]) is not None:
-                run([("f", b, hd)], f"bond '{name}'")
+    # 2-4. storage (integral preferred), R elements (their law's natural form), any bond left
+    # open: each a choice between two strokes, the preferred first; a choice whose both strokes
+    # conflict undoes the latest choice before it and takes its other stroke (chronological
+    # backtracking), so a causality is found whenever one exists
+    points = _choice_points(eng)
+    start = len(eng.log)
+    failure = _complete(eng, points, free_choices, backtrack=True)
+    if failure is not None and on_conflict == "report":
+        # no assignment without conflict: every conflict of the preferred strokes, recorded
+        eng.undo_to(start)
+        free_choices.clear()
+        _complete(eng, points, free_choices, backtrack=False, record=record)
+    elif failure is not None:
+        exc, what, exhausted = failure
+        why = ("no causality of the storage elements, R elements and free bonds avoids a conflict"
+               if exhausted else f"no causality without a conflict found in {_MOST_TRIALS} trials of its free strokes")
+        raise CausalConflict(f"{exc.message} [while assigning {what}; {why}]", exc.elements)
 
     bond_causality = {}
     for b, name in enumerate(eng.bond_names):
@@ -600,3 +747,60 @@ def assign_causality(bg: BondGraph, *, fixed: Mapping[str, str] | None = None,
             eng.names[eng.ends[b][fto]] if fto != _UNKNOWN else None,
         )
     return CausalAssignment(bg, bond_causality, conflicts, free_choices)
+
+
+def loop_stroke_flips(causality: CausalAssignment, loop_bonds) -> list[tuple[str, str]]:
+    """The strokes to try in place of SCAP's at a singular algebraic loop: ``(bond, effort_to)`` pairs.
+
+    A loop of the junction structure whose gain is exactly 1 (a pair of
+    bonds whose contributions cancel, a cycle of junctions whose strokes
+    all go one way round) has no solution in its variables, although
+    another causality may have one.  The candidates are the free choices on
+    the loop's bonds, the R elements on its junctions whose causality was
+    free, and the storage elements in integral causality on its junctions
+    (a singular loop of efforts or flows is often a constraint among those
+    states: one of them is dependent), each with its effort stroke turned
+    round.  Bicausal bonds are never flipped.
+
+    Parameters
+    ----------
+    causality : CausalAssignment
+    loop_bonds : iterable of str
+        The bonds whose variables the loop left implicit.
+
+    Returns
+    -------
+    list of (str, str)
+        Each bond and the element its effort would be imposed on, in the
+        order to try them.
+
+    Examples
+    --------
+    ``L1`` (integral) on ``J`` and the free choice ``R1`` on ``Z``, at a loop through bond b3:
+
+    >>> from bondgraph import BondGraph, Se, I, R, OneJunction, ZeroJunction
+    >>> bg = BondGraph("rl"); bg.add(Se("u"), OneJunction("J"), I("L1"), ZeroJunction("Z"), R("R1"), R("R2"))
+    >>> for a, b in [("u", "J"), ("J", "L1"), ("J", "Z"), ("Z", "R1"), ("Z", "R2")]: _ = bg.connect(a, b)
+    >>> loop_stroke_flips(assign_causality(bg), ["b3"])   # L1 in derivative causality; R1 takes Z's effort
+    [('b2', 'J'), ('b4', 'R1')]
+    """
+    graph = causality.graph
+    loop_bonds = set(loop_bonds)
+    junctions = {end for b in sorted(loop_bonds) for end in (graph.bond(b).tail, graph.bond(b).head)
+                 if isinstance(graph.element(end), Junction)}
+    free = set(causality.free_choices)
+    flips = [b for b in causality.free_choices if b in loop_bonds]
+    for junction in sorted(junctions):
+        for bond in graph.bonds_of(junction):
+            element = graph.element(bond.other(junction))
+            if isinstance(element, R) and element.name in free or (
+                    isinstance(element, Storage) and element.name in causality.integral):
+                flips.append(bond.name)
+    out = []
+    for bond in dict.fromkeys(flips):
+        if causality.is_bicausal(bond) or graph.bond(bond).is_bicausal:
+            continue
+        effort_to = causality.effort_to(bond)
+        if effort_to is not None:
+            out.append((bond, graph.bond(bond).other(effort_to)))
+    return out

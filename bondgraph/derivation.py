@@ -159,36 +159,139 @@ def substitute_in_order(rels, *, where="model"):
                 values[v] = chain.name(alg[v].expr.xreplace(values))
                 continue
         members = sorted(members, key=str)
-        inside_dt = set()
-        for v in members:
-            for d in alg[v].expr.atoms(Dt):
-                inside_dt |= d.args[0].free_symbols
-        if inside_dt & set(members):
-            # a loop through a time derivative (derivative causality closing on
-            # itself): an implicit DAE, not an algebraic loop to solve
-            differential.append(members)
-            unresolved.extend(sympy.Eq(v, alg[v].expr.xreplace(values), evaluate=False) for v in members)
-            for v in members:
-                values[v] = v
+        exprs = {v: alg[v].expr.xreplace(values) for v in members}
+        outcome = _resolve_loop(exprs, where, residues, namer)
+        parts = [(members, _flat_if_small(outcome, members), True)] if isinstance(outcome, dict) else None
+        if parts is None:
+            # the dependencies may cancel once the loop's variables are substituted into each
+            # other (a pair of bonds whose contributions cancel): then it falls apart into
+            # smaller loops and single values, taken only when every one of them is solved
+            parts = _resolve_parts(_split_cancelled(exprs, residues), where, residues, namer)
+        if parts is None:
+            (differential if outcome == "differential" else implicit_loops).append(members)
+            unresolved.extend(sympy.Eq(v, exprs[v], evaluate=False) for v in members)
+            values.update({v: v for v in members})
             continue
-        solved = _solve_loop({v: alg[v].expr.xreplace(values) for v in members},
-                             f"{where}: algebraic loop through {name_variables(members)}", residues, namer)
-        if solved is None:
-            implicit_loops.append(members)
-            unresolved.extend(sympy.Eq(v, alg[v].expr.xreplace(values), evaluate=False) for v in members)
-            for v in members:
-                values[v] = v
-            continue
-        loops.append(members)
-        solution = [solved[v] for v in members]
-        if flat_size(solution, most=FLAT_LIMIT) <= FLAT_LIMIT:
-            # small written flat: flat, as any other value (the intermediates were only a means)
-            solution = [tidy(e, rational_only=True, limit=60) for e in substitute(solution, {})]
-        values.update(zip(members, solution))
+        for names, solved, is_loop in parts:
+            if is_loop:
+                loops.append(names)
+            values.update(solved)
     if chain.count:
         values = _flat_chains(values, chain)
     return values, loops, implicit_loops, unresolved, differential
 
+
+def _flat_if_small(solved, names):
+    """A loop's solution written flat when small (the intermediates were only a means), else as it is."""
+    solution = [solved[v] for v in names]
+    if flat_size(solution, most=FLAT_LIMIT) <= FLAT_LIMIT:
+        solution = [tidy(e, rational_only=True, limit=60) for e in substitute(solution, {})]
+    return dict(zip(names, solution))
+
+
+def _resolve_loop(exprs, where, residues, namer):
+    """The solution of one loop ``v = exprs[v]``, or why it stays implicit: "differential" or "implicit"."""
+    members = set(exprs)
+    inside_dt = set()
+    for e in exprs.values():
+        for d in e.atoms(Dt):
+            inside_dt |= d.args[0].free_symbols
+    if inside_dt & members:
+        # a loop through a time derivative (derivative causality closing on
+        # itself): an implicit DAE, not an algebraic loop to solve
+        return "differential"
+    solved = _solve_loop(exprs, f"{where}: algebraic loop through {name_variables(sorted(exprs, key=str))}",
+                         residues, namer)
+    return "implicit" if solved is None else solved
+
+
+def _depends(expr, v, residues):
+    """Whether *expr* depends on *v*: it holds *v* and its derivative in *v* is not identically 0.
+
+    A ``Dt(g)`` depends on *v* when ``g`` does.  Zero is tested exactly,
+    modulo a prime at a random point (:class:`~bondgraph.sparse_linear.Residues`).
+    """
+    if v not in expr.free_symbols:
+        return False
+    derivatives = {d: sympy.Dummy() for d in expr.atoms(Dt)}
+    outside = expr.xreplace(derivatives)
+    if v in outside.free_symbols and residues.of(sympy.diff(outside, v)) != 0:
+        return True
+    return any(_depends(d.args[0], v, residues) for d in derivatives)
+
+
+#: loops with more variables than this, or expressions larger than :data:`FLAT_LIMIT`, are not split
+_MOST_SPLIT = 200
+
+
+def _split_cancelled(exprs, residues):
+    """The loop ``v = exprs[v]`` as smaller loops and single values, once its variables are substituted.
+
+    Every variable whose expression does not depend on itself is
+    substituted into the others (as a loop is torn); dependencies that
+    cancel in the sums (two bonds of a pair whose contributions cancel,
+    ``f_b3 - f_b2`` with both copies of one flow) drop out, and what is
+    left may no longer be one loop.  Returns the groups in causal order,
+    each ``(names, expressions)`` in the variables of the groups before it,
+    or None when the loop stays whole (or is too large to try).
+    """
+    if len(exprs) > _MOST_SPLIT:
+        return None
+    eqs = dict(exprs)
+    eliminated = []
+    changed = True
+    while changed:
+        changed = False
+        for v in sorted(eqs, key=str):
+            e = eqs[v]
+            if v in e.free_symbols:
+                if _depends(e, v, residues):
+                    continue  # a tear
+                e = e.xreplace({v: 0})
+            del eqs[v]
+            for w in eqs:
+                if v in eqs[w].free_symbols:
+                    eqs[w] = eqs[w].xreplace({v: e})
+                    if not _smaller_than(eqs[w], FLAT_LIMIT):
+                        return None
+            eliminated.append((v, e))
+            changed = True
+    graph = nx.DiGraph()
+    graph.add_nodes_from(eqs)
+    for r, e in eqs.items():
+        for w in e.free_symbols & set(eqs):
+            if _depends(e, w, residues):
+                graph.add_edge(w, r)
+    cond = nx.condensation(graph)
+    if len(cond) == 1 and len(eqs) == len(exprs):
+        return None
+    groups = []
+    for comp in nx.topological_sort(cond):
+        names = sorted(cond.nodes[comp]["members"], key=str)
+        groups.append((names, {r: eqs[r] for r in names}))
+    groups.extend(([v], {v: e}) for v, e in reversed(eliminated))
+    return groups
+
+
+def _resolve_parts(groups, where, residues, namer):
+    """``[(names, solution, whether a loop)]`` of each group of :func:`_split_cancelled`, or None if one stays implicit."""
+    if groups is None:
+        return None
+    known: dict[sympy.Basic, sympy.Basic] = {}
+    parts = []
+    for names, group in groups:
+        group = {v: e.xreplace(known) for v, e in group.items()}
+        is_loop = len(names) > 1 or _depends(group[names[0]], names[0], residues)
+        if is_loop:
+            solved = _resolve_loop(group, where, residues, namer)
+            if not isinstance(solved, dict):
+                return None
+            solved = _flat_if_small(solved, names)
+        else:
+            solved = {names[0]: group[names[0]].xreplace({names[0]: 0})}
+        known.update(solved)
+        parts.append((names, solved, is_loop))
+    return parts
 
 #: A value of a chain of substitutions with more tree nodes than this is named
 #: (:class:`bondgraph.intermediates.Intermediate`) while the values are derived ...

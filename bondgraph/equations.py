@@ -27,7 +27,7 @@ import numpy as np
 import sympy
 
 from .causal_model import CausalModel
-from .causality import CausalAssignment, assign_causality
+from .causality import CausalAssignment
 from .derivation import expand_time_derivatives, refuses_deep_nesting, substitute_in_order
 from .elements import Detector, t
 from .exceptions import EquationError, ModelError
@@ -482,7 +482,7 @@ def state_equations(model: BondGraph | CausalAssignment | CausalModel, *,
         from .arguments import require_graph
 
         require_graph(model, "state_equations: model")
-        cm = CausalModel(assign_causality(model))
+        cm = CausalModel.regular(model)  # SCAP's, or one whose algebraic loops are regular
     if parameters is not None:  # never used: refused rather than silently ignored
         raise ModelError("state_equations: parameters= is not used (the equations are symbolic); give values "
                          "to StateEquations.rhs_function, simulate or to_control")

@@ -25,8 +25,8 @@ from typing import TYPE_CHECKING
 
 import sympy
 
-from bondgraph.causality import assign_causality
-from bondgraph.elements import MGY, MR, MTF, DeDf, Detector, Junction, R, RField, SeSf, SignalDetector, Source, Storage, t
+from bondgraph.causality import assign_causality, loop_stroke_flips
+from bondgraph.elements import MGY, MR, MTF, DeDf, Detector, RField, SeSf, SignalDetector, Source, t
 from bondgraph.exceptions import CausalConflict, InversionError, LawInversionError, NotInvertibleError
 from bondgraph.relations import Dt
 
@@ -301,22 +301,11 @@ def _alternatives(state, bi, model, path_set):
     out = [(avoid | {b}, frozenset()) for b in on_paths]
     if len(on_paths) > 1:
         out.append((avoid | set(on_paths), frozenset()))
-    graph = bi.graph
-    loop_junctions = {end for b in loop_bonds for end in (graph.bond(b).tail, graph.bond(b).head)
-                      if isinstance(graph.element(end), Junction)}
     fixed_bonds = {b for b, _ in strokes}
-    flips = [b for b in bi.causality.free_choices if b in loop_bonds]
-    for junction in sorted(loop_junctions):  # the one-ports on the loop: R (a free choice), storage (integral)
-        for bond in graph.bonds_of(junction):
-            element = graph.element(bond.other(junction))
-            if isinstance(element, R) and element.name in bi.causality.free_choices or (
-                    isinstance(element, Storage) and element.name in bi.causality.integral):
-                flips.append(bond.name)
-    for bond in flips:
-        if bond in fixed_bonds or graph.bond(bond).is_bicausal or bond in bi.bicausal_bonds:
+    for bond, effort_to in loop_stroke_flips(bi.causality, loop_bonds):
+        if bond in fixed_bonds or bond in bi.bicausal_bonds:
             continue
-        effort_to = bi.causality.effort_to(bond)
-        out.append((avoid, strokes | {(bond, graph.bond(bond).other(effort_to))}))
+        out.append((avoid, strokes | {(bond, effort_to)}))
     return out
 
 
@@ -376,20 +365,35 @@ def _forward_rank_deficient(causal_graph, inputs, outputs, *, seed=15, trials=2)
 
 
 def _refuse_singular_loop(model, where, causal_graph, inputs, outputs):
-    """Raise the error an unsolvable loop of *model* calls for: a verdict only when it is one."""
-    loop = list(model.derivation.unresolved)
+    """Raise the error an unsolvable loop of *model* calls for: a verdict only when it is one.
+
+    Each loop left implicit is looked at by itself: one singular linear loop
+    that constrains the outputs is a verdict whatever the other loops are.
+    """
+    derivation = model.derivation
+    unresolved = list(derivation.unresolved)
+    listed = ", ".join(str(eq.lhs) for eq in unresolved)
+    limitation = (f"{where}: algebraic loop in {listed} left implicit by every bicausal assignment tried; "
+                  "this is a limitation of the toolkit, not a verdict on invertibility")
+    groups = [set(g) for g in list(derivation.implicit_loops) + list(derivation.differential)]
+    loops = [[eq for eq in unresolved if eq.lhs in group] for group in groups]
+    loops = [loop for loop in loops if loop] or [unresolved]
+    reasons = [_singular_loop_verdict(loop, model, where, causal_graph, inputs, outputs) for loop in loops]
+    raise InversionError(limitation + reasons[0])
+
+
+def _singular_loop_verdict(loop, model, where, causal_graph, inputs, outputs):
+    """NotInvertibleError when the loop constrains the outputs by themselves, else why it is no verdict."""
     variables = [eq.lhs for eq in loop]
     residues = sympy.Matrix([eq.lhs - eq.rhs for eq in loop])
     jacobian = residues.jacobian(variables)
     listed = ", ".join(map(str, variables))
-    limitation = (f"{where}: algebraic loop in {listed} left implicit by every bicausal assignment tried; "
-                  "this is a limitation of the toolkit, not a verdict on invertibility")
     if any(entry.has(*variables) for entry in jacobian) or any(
             d.has(*variables) for d in residues.atoms(Dt)):
-        raise InversionError(limitation + " (the loop is not linear in its variables)")
+        return " (the loop is not linear in its variables)"
     left_null = jacobian.T.nullspace()
     if not left_null:
-        raise InversionError(limitation)
+        return ""
     signals = set(model.inputs) | {sympy.Symbol(p) for p in model.graph.parameters} | {t}
     for w in left_null:
         constraint = (w.T * residues)[0]
@@ -409,7 +413,7 @@ def _refuse_singular_loop(model, where, causal_graph, inputs, outputs):
                 f"{', '.join(inputs)} to {', '.join(outputs)} is singular at random points"
             )
         break
-    raise InversionError(limitation + " (the loop is singular: its Jacobian in its variables vanishes)")
+    return " (the loop is singular: its Jacobian in its variables vanishes)"
 
 
 def signal_slopes(bicausal_model, causal_model):

@@ -30,7 +30,7 @@ def _too_deep(*args, **kwargs):
 
 
 @pytest.mark.parametrize("entry, target", [
-    (lambda bg: state_equations(bg), (bondgraph.equations, "assign_causality", _too_deep)),
+    (lambda bg: state_equations(bg), (bondgraph.causal_model.CausalModel, "regular", classmethod(_too_deep))),
     (lambda bg: inversion.invert(bg, ["F"], ["v"]),
      (bondgraph.causal_model.CausalModel, "of", classmethod(_too_deep))),
     (lambda bg: inversion.analyze(bg, ["F"], ["v"]),

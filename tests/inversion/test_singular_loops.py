@@ -65,6 +65,13 @@ def test_outputs_fixed_by_a_singular_loop_are_not_invertible():
 
 def random_model(rng):
     """A random linear bond graph with junction cycles and parallel bonds (the search of issue 15)."""
+    bg = random_graph(rng)
+    assign_causality(bg)
+    return bg
+
+
+def random_graph(rng):
+    """The graph of :func:`random_model`, not validated and with no causality assigned."""
     nj = rng.randint(3, 6)
     junctions = [f"{'Z' if k == '0' else 'J'}{i}" for i, k in enumerate(rng.choice("01") for _ in range(nj))]
     elements = [(("0" if j[0] == "Z" else "1"), j) for j in junctions]
@@ -82,9 +89,7 @@ def random_model(rng):
     source, detector = rng.choice(["Se", "Sf"]), rng.choice(["De", "Df"])
     elements += [(source, "u"), (detector, "y")]
     bonds += [("u", rng.choice(junctions)), (rng.choice(junctions), "y")]
-    bg = build(elements, bonds, params)
-    assign_causality(bg)
-    return bg
+    return build(elements, bonds, params)
 
 
 #: seeds of :func:`random_model` checked; they draw singular loops both ways
