@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import sympy
+from sympy.core.function import AppliedUndef
 
 from bondgraph.causal_model import CausalModel
 from bondgraph.derivation import name_variables, refuses_deep_nesting
@@ -42,12 +43,13 @@ from bondgraph.exceptions import (
 from bondgraph.arguments import name_list, name_mapping
 from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
 from bondgraph.freshness import FreshAttribute
-from bondgraph.intermediates import definitions, flat_size
+from bondgraph.expression_walks import distinct_nodes
+from bondgraph.intermediates import Intermediate, atoms_within, contains, definitions, expand, flat_size, xreplace_all
 from bondgraph.relations import solve_one
 from bondgraph.signal_table import SignalTable
 
 from .bicausal import output_function, regular_assignment, signal_slopes
-from .notation import format_expression, latex_expression
+from .notation import IntermediateNames, format_expression, latex_expression, where_lines
 from .paths import CausalGraph
 
 if TYPE_CHECKING:
@@ -66,12 +68,14 @@ if TYPE_CHECKING:
 
         def __call__(self, *args: Any) -> dict[str, Any]: ...
 
-__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order",
+__all__ = ["InverseModel", "InverseEvaluation", "invert", "derivative_order", "signal_derivatives",
            "differentiability", "condition_text"]
 
 
 def derivative_order(expr, func):
     """Highest derivative of *func* (a function of t) in *expr* (-1 if absent).
+
+    Named intermediate values are looked through (their definitions count).
 
     Examples
     --------
@@ -79,11 +83,38 @@ def derivative_order(expr, func):
     >>> derivative_order(y.diff(t, 3) + y, y)
     3
     """
-    best = 0 if expr.has(func) else -1
-    for d in expr.atoms(sympy.Derivative):
-        if d.expr == func:
-            best = max(best, int(sum(c for v, c in d.variable_count if v == t)))
-    return best
+    return max(signal_derivatives([expr]).get(func, ()), default=-1)
+
+
+def signal_derivatives(exprs) -> dict[sympy.Basic, set[int]]:
+    """Each function of t in *exprs* -> the orders of its derivatives that appear (0: itself).
+
+    One walk over the distinct subexpressions, through the definitions of
+    named intermediate values (sympy's ``atoms`` and ``has`` stop at them).
+
+    Examples
+    --------
+    >>> from bondgraph.intermediates import Intermediate
+    >>> y, d = sympy.Function("y")(t), sympy.Function("d")(t)
+    >>> w = Intermediate(y.diff(t, 2) + y.diff(t) * d.diff(t) + sympy.Symbol("x"), "w")
+    >>> sorted((str(f), sorted(k)) for f, k in signal_derivatives([3 * w]).items())
+    [('d(t)', [1]), ('y(t)', [1, 2])]
+    """
+    used: dict[sympy.Basic, set[int]] = {}
+
+    def children(node):
+        if isinstance(node, Intermediate):
+            return (node.definition,)
+        if isinstance(node, sympy.Derivative) and isinstance(node.expr, AppliedUndef):
+            return ()
+        return node.args
+
+    for node in distinct_nodes(exprs, children):
+        if isinstance(node, sympy.Derivative) and isinstance(node.expr, AppliedUndef):
+            used.setdefault(node.expr, set()).add(int(sum(c for v, c in node.variable_count if v == t)))
+        elif isinstance(node, AppliedUndef):
+            used.setdefault(node, set()).add(0)
+    return used
 
 
 def differentiability(name, order, *, known=False):
@@ -110,15 +141,6 @@ def differentiability(name, order, *, known=False):
     if order == 0:
         return f"{label} is used without derivatives"
     return f"{label} must be differentiable {order} time{'s' if order > 1 else ''}"
-
-
-def _used_orders(expr, func):
-    """The orders of the derivatives of *func* (0: itself) that appear in *expr*."""
-    derivs = [d for d in expr.atoms(sympy.Derivative) if d.expr == func]
-    used = {int(sum(c for v, c in d.variable_count if v == t)) for d in derivs}
-    if expr.xreplace({d: sympy.Dummy() for d in derivs}).has(func):
-        used.add(0)
-    return used
 
 
 class InverseModel:
@@ -263,19 +285,28 @@ class InverseModel:
         return definitions(self._all_expressions() + list(self.variables.values())
                            + list(self.conditions.values()))
 
+    def _signal_derivatives(self) -> dict[sympy.Basic, set[int]]:
+        """:func:`signal_derivatives` of everything the inverse computes (one walk, kept while the
+        expressions are the same objects)."""
+        exprs = tuple(self._all_expressions())
+        key = tuple(map(id, exprs))
+        cached = self.__dict__.get("_signal_derivatives_of")
+        if cached is None or cached[0] != key:
+            cached = (key, exprs, signal_derivatives(exprs))  # exprs kept: their ids stay theirs
+            self.__dict__["_signal_derivatives_of"] = cached
+        return cached[2]
+
     @property
     def orders(self) -> dict[str, int]:
         """Highest derivative of each output the inverse needs (zero dynamics included)."""
-        exprs = self._all_expressions()
-        return {name: max([derivative_order(e, func) for e in exprs] + [0])
-                for name, func in self.output_functions.items()}
+        used = self._signal_derivatives()
+        return {name: max(used.get(func, ()), default=0) for name, func in self.output_functions.items()}
 
     @property
     def known_input_orders(self) -> dict[str, int]:
         """Highest derivative of each known input the inverse needs (-1: not needed at all)."""
-        exprs = self._all_expressions()
-        return {name: max([derivative_order(e, func) for e in exprs] + [-1])
-                for name, func in self.known_inputs.items()}
+        used = self._signal_derivatives()
+        return {name: max(used.get(func, ()), default=-1) for name, func in self.known_inputs.items()}
 
     def signal_function(self, name: str) -> sympy.Expr:
         """The function of ``t`` standing for output or known input *name* (``y(t)``, ``d(t)``)."""
@@ -361,8 +392,12 @@ class InverseModel:
         old_f = self.output_functions[old]
         new_f = output_function(new)
         dummy = sympy.Dummy(old)
-        if any(d.expr == old_f for d in h.atoms(sympy.Derivative)):
+        if max(signal_derivatives([h]).get(old_f, ()), default=0) > 0:
             raise InversionError(f"output '{new}' depends on derivatives of '{old}': not an algebraic change")
+        if flat_size([h], most=INVERSE_FLAT_LIMIT) > INVERSE_FLAT_LIMIT:
+            raise InversionError(f"output '{new}' written in the outputs has more than {INVERSE_FLAT_LIMIT} tree "
+                                 f"nodes flat (INVERSE_FLAT_LIMIT): too large to solve for '{old}'")
+        h = expand(h)  # solved written flat (an intermediate is a symbol to sympy's solvers)
         eq = h.xreplace({old_f: dummy}) - new_f
         try:
             g = solve_one(eq, dummy, f"output '{new}' solved for '{old}'")
@@ -370,31 +405,62 @@ class InverseModel:
             raise InversionError(str(exc)) from None
         g = sympy.factor_terms(sympy.together(g))  # rational: no simplify needed (it took 0.9 s here)
 
-        def swap(expr):
-            derivs = sorted((d for d in expr.atoms(sympy.Derivative) if d.expr == old_f),
-                            key=lambda d: -derivative_order(d, old_f))
-            rep = {d: sympy.diff(g, t, derivative_order(d, old_f)) for d in derivs}
-            return expr.xreplace(rep).xreplace({old_f: g})
+        # old_f and each of its derivatives replaced in one rule (a derivative is matched whole before
+        # the function inside it), in every expression together: the named intermediate values
+        # they share are substituted once and stay shared
+        groups = {"inputs": self.inputs, "states": self.states, "zero_dynamics": self.zero_dynamics,
+                  "variables": self.variables, "conditions": self.conditions,
+                  **{("port", name): pv for name, pv in self.port_variables.items()}}
+        keys = [(group, k) for group, values in groups.items() for k in values]
+        exprs = [groups[group][k] for group, k in keys]
+        rep = {old_f: g}
+        for k in sorted(signal_derivatives(exprs).get(old_f, ())):
+            if k:
+                rep[old_f.diff(t, k)] = sympy.diff(g, t, k)
+        swapped: dict[Any, dict[Any, sympy.Basic]] = {group: {} for group in groups}
+        for (group, k), value in zip(keys, xreplace_all(exprs, rep)):
+            swapped[group][k] = value
 
         outputs = [new if o == old else o for o in self.outputs]
         funcs = {(new if k == old else k): (new_f if k == old else v) for k, v in self.output_functions.items()}
-        states = {k: swap(v) for k, v in self.states.items()}
+        states = swapped["states"]
         states[old] = g
         return self._replace(
             outputs=outputs, output_functions=funcs,
-            inputs={k: swap(v) for k, v in self.inputs.items()},
-            port_variables={s: {k: swap(v) for k, v in pv.items()} for s, pv in self.port_variables.items()},
+            inputs=swapped["inputs"],
+            port_variables={name: swapped[("port", name)] for name in self.port_variables},
             states=states,
-            zero_dynamics={k: swap(v) for k, v in self.zero_dynamics.items()},
-            variables={k: swap(v) for k, v in self.variables.items()},
-            conditions={k: swap(v) for k, v in self.conditions.items()},
+            zero_dynamics=swapped["zero_dynamics"],
+            variables=swapped["variables"],
+            conditions=swapped["conditions"],
             notes=self.notes + [f"output '{old}' replaced by '{new}' = {expression}"],
         )
 
     def simplified(self) -> InverseModel:
-        """A copy with every expression simplified (slower to build, faster to read)."""
-        def s(e):
-            return sympy.simplify(e)
+        """A copy with every expression simplified (slower to build, faster to read).
+
+        Named intermediate values are simplified one by one (each definition
+        with the intermediates it uses as symbols; those over
+        :data:`SIMPLIFY_MOST` tree nodes are left as they are), and the
+        expressions with them as symbols: nothing is written flat.
+        """
+        exprs = (list(self.inputs.values()) + [v for pv in self.port_variables.values() for v in pv.values()]
+                 + list(self.states.values()) + list(self.zero_dynamics.values()))
+        pairs = definitions(exprs)
+        if not pairs:
+            def s(e):
+                return sympy.simplify(e)
+        else:
+            opaque = {w: sympy.Dummy(w.name) for w, _ in pairs}  # what simplify sees of each
+            simplified = {}
+            for w, definition in pairs:  # causal order: the ones it uses are done
+                plain = definition.xreplace(opaque)
+                if _smaller_than(plain, SIMPLIFY_MOST):
+                    plain = sympy.simplify(plain)
+                simplified[opaque[w]] = Intermediate(plain.xreplace(simplified), w.name)
+
+            def s(e):
+                return sympy.simplify(e.xreplace(opaque)).xreplace(simplified)
 
         return self._replace(
             inputs={k: s(v) for k, v in self.inputs.items()},
@@ -448,9 +514,10 @@ class InverseModel:
         for (name, k), sym in sorted(dsyms.items(), key=lambda kv: -kv[0][1]):
             f = self.signal_function(name)
             rep[f.diff(t, k) if k else f] = sym
-        derivs = [d for d in expr.atoms(sympy.Derivative)]
-        first = {d: rep[d] for d in derivs if d in rep}
-        return expr.xreplace(first).xreplace({f: rep[f] for f in rep if not isinstance(f, sympy.Derivative)})
+        # one rule: xreplace matches a whole derivative before the function inside it; through
+        # named intermediates too, each shared one substituted once
+        (plain,) = xreplace_all([expr], rep)
+        return plain
 
     def parameter_values(self, parameters: Mapping[str, float] | None = None,
                          ) -> dict[sympy.Symbol, float]:
@@ -676,11 +743,11 @@ class InverseModel:
             [names in generated code]}``; order -1 and empty lists for a
             known input the inverse does not depend on.
         """
-        exprs = self._all_expressions()
+        orders, usage = self.known_input_orders, self._signal_derivatives()
         out = {}
         for name, func in self.known_inputs.items():
-            order = self.known_input_orders[name]
-            used = sorted(set().union(*[_used_orders(e, func) for e in exprs]))
+            order = orders[name]
+            used = sorted(usage.get(func, ()))
             out[name] = {"order": order, "derivatives": used,
                          "arguments": [name if k == 0 else f"{name}_d{k}" for k in range(order + 1)]}
         return out
@@ -693,71 +760,135 @@ class InverseModel:
         ``E``, ``I`` or ``N`` would otherwise be sympy objects):
         ``sympy.parse_expr(text, {n: sympy.Symbol(n) for n in names["symbols"]}
         | {f: sympy.Function(f) for f in names["functions"]})``.
+
+        ``intermediates`` lists ``[name, definition]`` of the named intermediate
+        values the strings refer to (a chain of thousands of transformers), in
+        causal order; empty for ordinary models.  Parse each definition with
+        those names, then add it to them under its name: each definition uses
+        only the intermediates listed before it, and the expressions parsed
+        with all of them are the inverse's values.
+
+        Examples
+        --------
+        >>> from bondgraph import BondGraph, Se, I, R, OneJunction, Df
+        >>> bg = BondGraph("m"); bg.add(Se("F"), OneJunction("J"), I("m"), R("b"), Df("v"))
+        >>> for a, b in [("F", "J"), ("J", "m"), ("J", "b"), ("J", "v")]: _ = bg.connect(a, b)
+        >>> d = invert(bg, ["F"], ["v"]).as_dict()
+        >>> names = {n: sympy.Symbol(n) for n in d["names"]["symbols"]}
+        >>> names |= {f: sympy.Function(f) for f in d["names"]["functions"]}
+        >>> for name, text in d["intermediates"]:
+        ...     names[name] = sympy.parse_expr(text, names)
+        >>> sympy.parse_expr(d["inputs"]["F"], names)
+        b*v(t) + m*Derivative(v(t), t)
         """
-        exprs = (list(self.inputs.values()) + [v for pv in self.port_variables.values() for v in pv.values()]
-                 + list(self.states.values()) + list(self.zero_dynamics.values()))
-        symbols, functions = set(), set()
+        exprs = self._printed_expressions()
+        symbols = set()
         for e in exprs:
             symbols |= {s.name for s in e.free_symbols}
-            functions |= {type(f).__name__ for f in e.atoms(sympy.core.function.AppliedUndef)}
+        functions = {type(f).__name__ for f in atoms_within(exprs, AppliedUndef)}
         symbols |= {z.name for z in self.zero_dynamics}
+        named = self.intermediate_names()
+
+        def text(e):
+            return sympy.sstr(named.show(e))
+
         return {
             "outputs": self.outputs,
             "orders": self.orders,
             "known_inputs": self.known_inputs_description(),
-            "inputs": {k: sympy.sstr(v) for k, v in self.inputs.items()},
-            "port_variables": {s: {k: sympy.sstr(v) for k, v in pv.items()} for s, pv in self.port_variables.items()},
-            "states": {k: sympy.sstr(v) for k, v in self.states.items()},
-            "zero_dynamics": {str(k): sympy.sstr(v) for k, v in self.zero_dynamics.items()},
+            "inputs": {k: text(v) for k, v in self.inputs.items()},
+            "port_variables": {s: {k: text(v) for k, v in pv.items()} for s, pv in self.port_variables.items()},
+            "states": {k: text(v) for k, v in self.states.items()},
+            "zero_dynamics": {str(k): text(v) for k, v in self.zero_dynamics.items()},
             "zero_dynamics_states": [z.name for z in self.zero_dynamics],
-            "conditions": {k: condition_text(v) for k, v in self.conditions.items()},
+            "conditions": {k: condition_text(named.show(v)) for k, v in self.conditions.items()},
             "names": {"symbols": sorted(symbols), "functions": sorted(functions)},
             "flat": self.is_flat,
             "notes": self.notes,
+            "intermediates": named.text(sympy.sstr),
         }
 
+    def _printed_expressions(self) -> list[sympy.Basic]:
+        """What :meth:`as_dict`, ``str`` and the report write: inputs, port variables, states,
+        zero-dynamics rates, conditions."""
+        return (list(self.inputs.values()) + [v for pv in self.port_variables.values() for v in pv.values()]
+                + list(self.states.values()) + list(self.zero_dynamics.values()) + list(self.conditions.values()))
+
+    def intermediate_names(self) -> IntermediateNames:
+        """The named intermediate values the printed expressions refer to, each under its own name.
+
+        What ``str``, the notebook displays, :meth:`as_dict` and the report
+        print (:class:`inversion.notation.IntermediateNames`: ``show(expr)``,
+        the "where" lines in causal order).  Empty for ordinary models.
+        """
+        exprs = tuple(self._printed_expressions())
+        key = tuple(map(id, exprs))
+        cached = self.__dict__.get("_intermediate_names_of")
+        if cached is None or cached[0] != key:
+            cached = (key, exprs, IntermediateNames(exprs, taken=[z.name for z in self.zero_dynamics]))
+            self.__dict__["_intermediate_names_of"] = cached
+        return cached[2]
+
     def __str__(self):
+        named = self.intermediate_names()
+
+        def show(e):
+            return format_expression(named.show(e))
+
         lines = [f"Inverse model of {self.graph.name!r}: outputs {', '.join(self.outputs)}"]
         for name, order in self.orders.items():
             lines.append(f"  {differentiability(name, order)}")
         for name, order in self.known_input_orders.items():
             lines.append(f"  {differentiability(name, order, known=True)}")
         for k, v in self.inputs.items():
-            lines.append(f"  {k} = {format_expression(v)}")
+            lines.append(f"  {k} = {show(v)}")
         for k, v in self.states.items():
-            lines.append(f"  (state) {k} = {format_expression(v)}")
+            lines.append(f"  (state) {k} = {show(v)}")
         if self.zero_dynamics:
             lines.append(f"  zero dynamics ({len(self.zero_dynamics)} states):")
             for k, v in self.zero_dynamics.items():
-                lines.append(f"    d{k}/dt = {format_expression(v)}")
+                lines.append(f"    d{k}/dt = {show(v)}")
         else:
             lines.append("  no zero dynamics: the outputs are flat")
+        lines += where_lines(named, [*self.inputs.values(), *self.states.values(), *self.zero_dynamics.values()])
         return "\n".join(lines)
 
     def _repr_latex_(self):
         """Notebook display: inputs, fixed states and zero dynamics as aligned equations.
 
         Derivatives follow :func:`inversion.notation.set_derivative_notation`
-        (dots or primes; sympy's own form by default).
+        (dots or primes; sympy's own form by default); the named intermediate
+        values they refer to follow, in causal order.
         """
         from sympy.printing.latex import latex
+
+        named = self.intermediate_names()
+        names = named.latex_names()
 
         def name(text):
             return latex(sympy.Symbol(text))
 
-        rows = [f"{name(k)} &= {latex_expression(v)}" for k, v in self.inputs.items()]
-        rows += [f"{name(k)} &= {latex_expression(v)}" for k, v in self.states.items()]
-        rows += [rf"\frac{{d{name(str(k))}}}{{dt}} &= {latex_expression(v)}" for k, v in self.zero_dynamics.items()]
+        def show(e):
+            return latex_expression(named.show(e), names=names)
+
+        rows = [f"{name(k)} &= {show(v)}" for k, v in self.inputs.items()]
+        rows += [f"{name(k)} &= {show(v)}" for k, v in self.states.items()]
+        rows += [rf"\frac{{d{name(str(k))}}}{{dt}} &= {show(v)}" for k, v in self.zero_dynamics.items()]
+        shown = [*self.inputs.values(), *self.states.values(), *self.zero_dynamics.values()]
+        rows += [f"{names[symbol]} &= {latex_expression(definition, names=names)}"
+                 for symbol, definition in named.lines_for(shown)]
         return "$\\begin{aligned}" + r" \\ ".join(rows) + "\\end{aligned}$"
 
     def _repr_html_(self):
         """Notebook display as HTML: the equations (MathJax) under a one-line summary."""
         import html
 
+        named = self.intermediate_names()
         summary = (f"Inverse model of {html.escape(repr(self.graph.name))}: outputs "
                    f"{html.escape(', '.join(self.outputs))}; orders "
                    f"{html.escape(', '.join(f'{k} {v}' for k, v in self.orders.items()))}; "
-                   + ("flat" if self.is_flat else f"{len(self.zero_dynamics)} zero-dynamics state(s)"))
+                   + ("flat" if self.is_flat else f"{len(self.zero_dynamics)} zero-dynamics state(s)")
+                   + (f"; {len(named.lines)} named intermediate values" if named else ""))
         return f"<p>{summary}</p>{self._repr_latex_()}"
 
     def __repr__(self):
@@ -861,6 +992,18 @@ class InverseEvaluation(SignalTable):
                     "fraction": float(idx.size / vals.size),
                 })
         return out
+
+
+#: :meth:`InverseModel.simplified` leaves a named intermediate value whose definition has more
+#: tree nodes than this as it is (``sympy.simplify`` is slow on large expressions).
+SIMPLIFY_MOST = 400
+
+
+def _smaller_than(expr, most):
+    for count, _ in enumerate(sympy.preorder_traversal(expr)):
+        if count >= most:
+            return False
+    return True
 
 
 #: The inverse model's values are written flat (each input, port variable and state an

@@ -8,6 +8,11 @@ in the notation asked for, and :func:`set_derivative_notation` chooses the
 one that ``str()`` and the notebook display of inverse models and reports
 use (``"sympy"``, the default, keeps the text parsable by sympy).
 
+Results of long chains refer to named intermediate values
+(:mod:`bondgraph.intermediates`); :class:`IntermediateNames` gives each one
+a printable name that nothing else in the text has, and the definitions to
+print after the results ("where" lines), in causal order.
+
 Examples
 --------
 >>> import sympy
@@ -27,9 +32,10 @@ import sympy
 
 from bondgraph.elements import t
 from bondgraph.exceptions import ModelError
+from bondgraph.intermediates import atoms_within, definitions
 
 __all__ = ["NOTATIONS", "set_derivative_notation", "derivative_notation", "get_derivative_notation",
-           "format_expression", "latex_expression"]
+           "format_expression", "latex_expression", "IntermediateNames", "where_lines"]
 
 #: the notations :func:`format_expression` knows
 NOTATIONS = ("sympy", "prime", "dot")
@@ -140,22 +146,133 @@ def format_expression(expr, notation=None):
     return str(_named(expr, notation, _derivative_name))
 
 
-def latex_expression(expr, notation=None):
-    """LaTeX of *expr* with output derivatives as dots (``\\dot{y}``) or primes (``y'``)."""
+def latex_expression(expr, notation=None, names=None):
+    """LaTeX of *expr* with output derivatives as dots (``\\dot{y}``) or primes (``y'``).
+
+    *names* maps symbols to the LaTeX they print as (see :meth:`IntermediateNames.latex_names`).
+    """
     from sympy.printing.latex import latex
 
     notation = _check(notation or get_derivative_notation())
     if notation == "sympy":
-        return latex(sympy.sympify(expr))
+        return latex(sympy.sympify(expr), symbol_names=dict(names or {}))
     expr = sympy.sympify(expr)
     mapping = {}
     for d in expr.atoms(sympy.Derivative):
         if isinstance(d.expr, sympy.core.function.AppliedUndef) and d.expr.args == (t,):
             mapping[d] = sympy.Symbol(f"_bgi_latex_{len(mapping)}")
-    names = {sym: _latex_name(d.expr.func.__name__, _order(d), notation) for d, sym in mapping.items()}
+    names = {**(names or {}),
+             **{sym: _latex_name(d.expr.func.__name__, _order(d), notation) for d, sym in mapping.items()}}
     replaced = expr.xreplace(mapping)
     for f in _time_functions(replaced):
         sym = sympy.Symbol(f"_bgi_latex_{len(names)}")
         names[sym] = _latex_name(f.func.__name__, 0, notation)
         replaced = replaced.xreplace({f: sym})
     return latex(replaced, symbol_names=names)
+
+
+class IntermediateNames:
+    """The named intermediate values *exprs* refer to, each under a name of its own, for printing.
+
+    An :class:`~bondgraph.intermediates.Intermediate` prints as its name
+    (``_v12``), and two of them may share one (a value substituted again
+    keeps its name), or share it with a model symbol.  Here each gets a
+    plain symbol whose name no other intermediate and no symbol or function
+    of *exprs* has (``_v12``, else ``_v12_2``, ...); :meth:`show` writes an
+    expression with those symbols, and :attr:`lines` are the definitions
+    written the same way, in causal order (each uses only names listed
+    before it): the "where" lines of a report, or what a program parses back
+    one by one before the expressions.  Empty (and false) for expressions
+    without intermediates: :meth:`show` then returns each one unchanged.
+
+    Parameters
+    ----------
+    exprs : iterable of sympy.Basic
+    taken : iterable of str
+        Further names the printed text uses (zero-dynamics states...).
+
+    Examples
+    --------
+    >>> from bondgraph.intermediates import Intermediate
+    >>> x, y = sympy.symbols("x y")
+    >>> w = Intermediate(x**2 + y, "v1")
+    >>> e = 2 * Intermediate(w + x, "v1") + 1
+    >>> named = IntermediateNames([e])
+    >>> [(str(name), definition) for name, definition in named.lines]
+    [('_v1', x**2 + y), ('_v1_2', _v1 + x)]
+    >>> named.show(e), named.text()
+    (2*_v1_2 + 1, [['_v1', 'x**2 + y'], ['_v1_2', '_v1 + x']])
+    >>> bool(IntermediateNames([x + 1])), IntermediateNames([x + 1]).show(x + 1)
+    (False, x + 1)
+    """
+
+    def __init__(self, exprs, taken=()):
+        exprs = list(exprs)
+        pairs = definitions(exprs)
+        #: intermediate -> the plain symbol it prints as
+        self.symbols: dict[sympy.Basic, sympy.Symbol] = {}
+        #: ``(symbol, definition written with the symbols)``, in causal order
+        self.lines: list[tuple[sympy.Symbol, sympy.Basic]] = []
+        self._order = [w for w, _ in pairs]
+        if not pairs:
+            return
+        used = set(taken)
+        for e in exprs:
+            used |= {s.name for s in e.free_symbols}
+        used |= {type(f).__name__ for f in atoms_within(exprs, sympy.core.function.AppliedUndef)}
+        for w, _ in pairs:
+            base = str(w)
+            name, k = base, 1
+            while name in used:
+                k += 1
+                name = f"{base}_{k}"
+            used.add(name)
+            self.symbols[w] = sympy.Symbol(name)
+        self.lines = [(self.symbols[w], definition.xreplace(self.symbols)) for w, definition in pairs]
+
+    def __bool__(self):
+        return bool(self.symbols)
+
+    def show(self, expr):
+        """*expr* with each intermediate replaced by its printable symbol."""
+        return expr.xreplace(self.symbols) if self.symbols else expr
+
+    def lines_for(self, exprs):
+        """The :attr:`lines` of the intermediates *exprs* (some of those named here) refer to."""
+        if not self.symbols:
+            return []
+        needed = {w for w, _ in definitions(exprs)}
+        return [line for w, line in zip(self._order, self.lines) if w in needed]
+
+    def text(self, show=str):
+        """``[[name, definition text], ...]`` in causal order (the JSON form; *show* writes the text)."""
+        return [[str(symbol), show(definition)] for symbol, definition in self.lines]
+
+    def latex_names(self):
+        """symbol -> LaTeX name (``\\mathtt{\\_v12}``), for :func:`latex_expression`."""
+        return {symbol: r"\mathtt{" + symbol.name.replace("_", r"\_") + "}" for symbol, _ in self.lines}
+
+
+def where_lines(named, exprs, indent="  "):
+    """The "where" lines of a text that prints *exprs* through *named* (none when they need no intermediate).
+
+    Parameters
+    ----------
+    named : IntermediateNames
+    exprs : iterable of sympy.Basic
+        The expressions printed (their intermediates among those of *named*).
+    indent : str
+
+    Examples
+    --------
+    >>> from bondgraph.intermediates import Intermediate
+    >>> x = sympy.Symbol("x")
+    >>> e = 2 * Intermediate(x**3 + x + 1, "v1")
+    >>> where_lines(IntermediateNames([e]), [e])
+    ['  where (in this order)', '    _v1 = x**3 + x + 1']
+    """
+    lines = named.lines_for(exprs)
+    if not lines:
+        return []
+    return [f"{indent}where (in this order)"] + [f"{indent}  {symbol} = {format_expression(definition)}"
+                                                 for symbol, definition in lines]
