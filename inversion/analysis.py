@@ -35,7 +35,7 @@ from bondgraph.exceptions import BondGraphError, InversionError, NotInvertibleEr
 
 from .flatness import lie_analysis
 from .inverse import condition_text, differentiability
-from .notation import format_expression
+from .notation import IntermediateNames, format_expression, where_lines
 from .paths import CausalGraph
 
 if TYPE_CHECKING:
@@ -60,6 +60,12 @@ class StructuralReport:
     path_set : PathSet
     invertible : bool
     total_order : int or None
+        Of :attr:`path_set`: the paths the inverse model uses when it was
+        derived (when the least-order paths close a singular algebraic loop,
+        :func:`inversion.bicausal.regular_assignment` takes others), the
+        least-order paths otherwise.
+    least_total_order : int or None
+        The least total order of a complete set of disjoint paths.
     flat : bool
     zero_dynamics_dimension : int or None
     zero_dynamics_storage : list of str
@@ -94,6 +100,7 @@ class StructuralReport:
     path_set: PathSet
     invertible: bool
     total_order: int | None
+    least_total_order: int | None
     flat: bool
     zero_dynamics_dimension: int | None
     zero_dynamics_storage: list[str]
@@ -118,7 +125,19 @@ class StructuralReport:
         return f"{name} [{unit}]" if unit else name
 
     def as_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary."""
+        """JSON-ready dictionary.
+
+        The expressions are sympy-parsable strings; ``intermediates`` lists
+        the named intermediate values they refer to, as
+        :meth:`InverseModel.as_dict <inversion.inverse.InverseModel.as_dict>`
+        does (empty for ordinary models).
+        """
+        named = self.inverse.intermediate_names() if self.inverse is not None else IntermediateNames([])
+        inverse_model = self.inverse.as_dict() if self.inverse is not None else None
+
+        def text(e):
+            return sympy.sstr(named.show(e))
+
         d = {
             "model": self.model,
             "n_states": self.n_states,
@@ -132,6 +151,7 @@ class StructuralReport:
                 for (i, o), p in self.pair_paths.items()
             ],
             "total_order": self.total_order,
+            "least_total_order": getattr(self, "least_total_order", self.total_order),
             "invertible": self.invertible,
             "flat": self.flat,
             "zero_dynamics_dimension": self.zero_dynamics_dimension,
@@ -139,18 +159,21 @@ class StructuralReport:
             "pairings": self.pairings,
             "reason": self.reason,
             "lie": self.lie.as_dict() if self.lie is not None else None,
-            "inverse": {k: sympy.sstr(v) for k, v in self.inverse.inputs.items()} if self.inverse else None,
-            "inverse_model": self.inverse.as_dict() if self.inverse else None,
-            "zero_dynamics": ({str(z): sympy.sstr(r) for z, r in self.inverse.zero_dynamics.items()}
+            "inverse": {k: text(v) for k, v in self.inverse.inputs.items()} if self.inverse else None,
+            "inverse_model": inverse_model,
+            "zero_dynamics": ({str(z): text(r) for z, r in self.inverse.zero_dynamics.items()}
                               if self.inverse else None),
             "actuators": dict(self.actuators),
-            "conditions": ({k: condition_text(v) for k, v in self.inverse.conditions.items()}
+            "conditions": ({k: condition_text(named.show(v)) for k, v in self.inverse.conditions.items()}
                            if self.inverse else {}),
             "orders": dict(self.orders),
             "known_inputs": {name: {**entry, "unit": self.units[name]} if name in self.units else entry
                              for name, entry in self.known_inputs_description().items()},
             "notes": self.notes,
             "units": dict(self.units),
+            # the named intermediate values "inverse", "zero_dynamics" and "conditions" refer to
+            # (those of "inverse_model"), [name, definition] in causal order
+            "intermediates": inverse_model["intermediates"] if inverse_model else [],
         }
         point = getattr(self, "operating_point", None)
         d["operating_point"] = point.as_dict() if point is not None else None
@@ -199,7 +222,10 @@ class StructuralReport:
         for (i, o), p in self.pair_paths.items():
             lines.append(f"    {i} -> {o}: " + (f"order {p.order} via {' - '.join(p.elements)}" if p else "no path"))
         if self.invertible:
-            lines.append(f"  disjoint paths of least total order ({self.total_order}):")
+            least = getattr(self, "least_total_order", self.total_order)
+            lines.append(f"  disjoint paths of least total order ({self.total_order}):" if least == self.total_order
+                         else f"  disjoint paths the inverse uses (total order {self.total_order}; the least is "
+                              f"{least}):")
             for p in self.path_set.paths:
                 lines.append(f"    {p.input} -> {p.output}: order {p.order}")
             lines.append("  structurally invertible: yes")
@@ -229,18 +255,26 @@ class StructuralReport:
             lines.append(f"  relative degrees (Lie derivatives): {dict(zip(self.outputs, self.lie.relative_degrees))}, "
                          f"decoupling rank {self.lie.decoupling_rank}")
         if self.inverse is not None:
+            inverse = self.inverse
+            named = inverse.intermediate_names()
+
+            def show(e):
+                return format_expression(named.show(e))
+
             lines.append("  inverse model:")
-            for k, v in self.inverse.inputs.items():
-                lines.append(f"    {k} = {format_expression(v)}")
-                if k in self.inverse.conditions:
-                    lines.append(f"      (exists where {condition_text(self.inverse.conditions[k], format_expression)})")
-            for k, v in self.inverse.conditions.items():
-                if k not in self.inverse.inputs:
-                    lines.append(f"    (the {k} holds where {condition_text(v, format_expression)})")
-            if self.inverse.zero_dynamics:
+            for k, v in inverse.inputs.items():
+                lines.append(f"    {k} = {show(v)}")
+                if k in inverse.conditions:
+                    lines.append(f"      (exists where {condition_text(named.show(inverse.conditions[k]), show)})")
+            for k, v in inverse.conditions.items():
+                if k not in inverse.inputs:
+                    lines.append(f"    (the {k} holds where {condition_text(named.show(v), show)})")
+            if inverse.zero_dynamics:
                 lines.append("  zero dynamics:")
-                for z, rate in self.inverse.zero_dynamics.items():
-                    lines.append(f"    d{z}/dt = {format_expression(rate)}")
+                for z, rate in inverse.zero_dynamics.items():
+                    lines.append(f"    d{z}/dt = {show(rate)}")
+            lines += where_lines(named, [*inverse.inputs.values(), *inverse.conditions.values(),
+                                         *inverse.zero_dynamics.values()])
         for n in self.notes:
             lines.append(f"  note: {n}")
         for point in [p for p in [getattr(self, "operating_point", None)] if p is not None] + list(
@@ -272,6 +306,11 @@ class StructuralReport:
         if self.inverse is None:
             return None
         return self.inverse._repr_latex_()
+
+
+def _path_signature(path_set):
+    """What identifies a path set: each path's input, output, order and nodes."""
+    return [(p.input, p.output, p.order, [str(n) for n in p.nodes]) for p in path_set.paths]
 
 
 def _paired_paths(cg, pairing):
@@ -398,6 +437,7 @@ def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
                           f"shares {', '.join(ps.bottleneck_elements) or 'a variable'}"
                           + (f" (variables {'; '.join(described)})" if described else ""))
     total = ps.total_order if invertible else None
+    least_total = total
     zdim = n - total if invertible else None  # type: ignore[operator]  # invertible: a complete path set, an int order
     flat = invertible and zdim == 0
     pairings = []
@@ -423,13 +463,9 @@ def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
                 us = [cg.input_signal(i) for i in inputs]
                 if all(u is not None for u in us):
                     lie_result = lie_analysis(eqs.states, eqs.rhs, us, hs)
-                    if invertible and lie_result.relative_degrees != [orders.get(o) for o in outputs]:
-                        notes.append(
-                            "path orders and Lie relative degrees differ: "
-                            f"{[orders.get(o) for o in outputs]} vs {lie_result.relative_degrees}"
-                        )
         except BondGraphError as exc:
             notes.append(f"Lie analysis skipped: {exc}")
+    lie_note_at, structurally_invertible = len(notes), invertible
     inverse = None
     carriers = []
     if invertible:
@@ -437,7 +473,17 @@ def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
             from .inverse import invert
 
             try:
-                inverse = invert(bg, inputs, outputs, path_set=ps, causal_graph=cg)
+                # the paths are chosen again by invert: when the least-order ones close a singular
+                # loop it takes another set (inversion.bicausal.regular_assignment)
+                inverse = invert(bg, inputs, outputs, causal_graph=cg)
+                if _path_signature(inverse.path_set) != _path_signature(ps):
+                    notes.append("the inverse uses other disjoint paths than the least-order ones (which "
+                                 "close a singular algebraic loop): the paths, orders and zero dynamics "
+                                 "quoted are those of the inverse")
+                    ps = inverse.path_set
+                    total = ps.total_order
+                    zdim = n - total  # type: ignore[operator]  # a complete path set: an int order
+                    flat = zdim == 0
                 carriers = [name for name in inverse.bicausal.causality.integral]
                 carriers += [name for name in inverse.bicausal.causality.derivative
                              if name not in carriers and any(
@@ -458,6 +504,11 @@ def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
                     carriers.append(owners.get(st, st))
             if off:
                 notes.append("zero dynamics estimated as the states off the chosen paths: " + ", ".join(off))
+    if lie_result is not None and structurally_invertible:
+        path_orders = {p.output: p.order for p in ps.paths}
+        if lie_result.relative_degrees != [path_orders.get(o) for o in outputs]:
+            notes.insert(lie_note_at, "path orders and Lie relative degrees differ: "
+                         f"{[path_orders.get(o) for o in outputs]} vs {lie_result.relative_degrees}")
     inverted = set(inputs)
     for name in inputs:
         try:
@@ -480,5 +531,5 @@ def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
         pair_paths=pair_paths, path_set=ps, invertible=invertible, total_order=total,
         flat=flat, zero_dynamics_dimension=zdim, zero_dynamics_storage=carriers,
         pairings=pairings, lie=lie_result, inverse=inverse, reason=reason, notes=notes,
-        orders=orders, actuators=actuators,
+        orders=orders, actuators=actuators, least_total_order=least_total if invertible else None,
     )

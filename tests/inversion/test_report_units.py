@@ -119,7 +119,7 @@ KEYS = {"model", "n_states", "states", "inputs", "outputs", "paths", "pair_paths
 
 def test_json_adds_units_and_keeps_every_key(report):
     d = report.as_dict()
-    assert set(d) == KEYS | {"units"}
+    assert set(d) == KEYS | {"units", "intermediates", "least_total_order"}  # added since, none renamed
     assert d["units"] == {"p_mass": "kg*m/s", "F": "N", "v": "m/s", "d": "N", "m": "kg", "b": "N*s/m"}
     assert d["known_inputs"]["d"] == {**report.known_inputs_description()["d"], "unit": "N"}
     assert d["states"] == ["p_mass"] and d["inputs"] == ["F"] and d["outputs"] == ["v"]
