@@ -32,7 +32,7 @@ import sympy
 
 from bondgraph.elements import t
 from bondgraph.exceptions import ModelError
-from bondgraph.intermediates import atoms_within, definitions
+from bondgraph.intermediates import Intermediate, atoms_within, definitions
 
 __all__ = ["NOTATIONS", "set_derivative_notation", "derivative_notation", "get_derivative_notation",
            "format_expression", "latex_expression", "IntermediateNames", "where_lines"]
@@ -121,9 +121,19 @@ def _time_functions(expr):
     return [f for f in expr.atoms(sympy.core.function.AppliedUndef) if f.args == (t,)]
 
 
+def _opaque(expr):
+    """*expr* with each intermediate it refers to replaced by a plain symbol of the same name, and that
+    mapping (the replacements below then never look into a definition)."""
+    found = expr.atoms(Intermediate)  # the outermost ones: sympy does not look into them
+    if not found:
+        return expr, {}
+    plain = {w: sympy.Symbol(str(w)) for w in found}
+    return expr.xreplace(plain), plain
+
+
 def _named(expr, notation, namer):
     """*expr* with every ``y(t)`` and derivative replaced by a symbol named by *namer*."""
-    expr = sympy.sympify(expr)
+    expr, _ = _opaque(sympy.sympify(expr))
     mapping = {}
     for d in expr.atoms(sympy.Derivative):
         if isinstance(d.expr, sympy.core.function.AppliedUndef) and d.expr.args == (t,):
@@ -156,12 +166,13 @@ def latex_expression(expr, notation=None, names=None):
     notation = _check(notation or get_derivative_notation())
     if notation == "sympy":
         return latex(sympy.sympify(expr), symbol_names=dict(names or {}))
-    expr = sympy.sympify(expr)
+    expr, plain = _opaque(sympy.sympify(expr))
+    names = {plain.get(k, k): v for k, v in (names or {}).items()}
     mapping = {}
     for d in expr.atoms(sympy.Derivative):
         if isinstance(d.expr, sympy.core.function.AppliedUndef) and d.expr.args == (t,):
             mapping[d] = sympy.Symbol(f"_bgi_latex_{len(mapping)}")
-    names = {**(names or {}),
+    names = {**names,
              **{sym: _latex_name(d.expr.func.__name__, _order(d), notation) for d, sym in mapping.items()}}
     replaced = expr.xreplace(mapping)
     for f in _time_functions(replaced):
@@ -176,14 +187,15 @@ class IntermediateNames:
 
     An :class:`~bondgraph.intermediates.Intermediate` prints as its name
     (``_v12``), and two of them may share one (a value substituted again
-    keeps its name), or share it with a model symbol.  Here each gets a
-    plain symbol whose name no other intermediate and no symbol or function
-    of *exprs* has (``_v12``, else ``_v12_2``, ...); :meth:`show` writes an
-    expression with those symbols, and :attr:`lines` are the definitions
-    written the same way, in causal order (each uses only names listed
-    before it): the "where" lines of a report, or what a program parses back
-    one by one before the expressions.  Empty (and false) for expressions
-    without intermediates: :meth:`show` then returns each one unchanged.
+    keeps its name), or share it with a model symbol.  When none does, each
+    prints as itself; otherwise each is given a plain symbol whose name no
+    other intermediate and no symbol or function of *exprs* has (``_v12``,
+    else ``_v12_2``, ...).  :meth:`show` writes an expression that way, and
+    :attr:`lines` are the definitions written the same way, in causal order
+    (each uses only names listed before it): the "where" lines of a report,
+    or what a program parses back one by one before the expressions.  Empty
+    (and false) for expressions without intermediates; :meth:`show` then
+    returns each one unchanged.
 
     Parameters
     ----------
@@ -209,17 +221,19 @@ class IntermediateNames:
     def __init__(self, exprs, taken=()):
         exprs = list(exprs)
         pairs = definitions(exprs)
-        #: intermediate -> the plain symbol it prints as
+        #: intermediate -> what it prints as (itself, or a plain symbol when names clash)
         self.symbols: dict[sympy.Basic, sympy.Symbol] = {}
-        #: ``(symbol, definition written with the symbols)``, in causal order
+        #: ``(what it prints as, definition written so)``, in causal order
         self.lines: list[tuple[sympy.Symbol, sympy.Basic]] = []
         self._order = [w for w, _ in pairs]
+        self._replace: dict[sympy.Basic, sympy.Symbol] = {}
         if not pairs:
             return
         used = set(taken)
         for e in exprs:
             used |= {s.name for s in e.free_symbols}
         used |= {type(f).__name__ for f in atoms_within(exprs, sympy.core.function.AppliedUndef)}
+        names = []
         for w, _ in pairs:
             base = str(w)
             name, k = base, 1
@@ -227,15 +241,23 @@ class IntermediateNames:
                 k += 1
                 name = f"{base}_{k}"
             used.add(name)
-            self.symbols[w] = sympy.Symbol(name)
-        self.lines = [(self.symbols[w], definition.xreplace(self.symbols)) for w, definition in pairs]
+            names.append(name)
+        if all(name == str(w) for name, (w, _) in zip(names, pairs)):
+            self.symbols = {w: w for w, _ in pairs}  # each prints as itself: nothing to replace
+            self.lines = list(pairs)
+            return
+        # a clash: every intermediate replaced by a plain symbol (all of them, so that replacing
+        # never looks into a definition)
+        self._replace = {w: sympy.Symbol(name) for name, (w, _) in zip(names, pairs)}
+        self.symbols = dict(self._replace)
+        self.lines = [(self._replace[w], definition.xreplace(self._replace)) for w, definition in pairs]
 
     def __bool__(self):
         return bool(self.symbols)
 
     def show(self, expr):
-        """*expr* with each intermediate replaced by its printable symbol."""
-        return expr.xreplace(self.symbols) if self.symbols else expr
+        """*expr* with each intermediate written as it prints here."""
+        return expr.xreplace(self._replace) if self._replace else expr
 
     def lines_for(self, exprs):
         """The :attr:`lines` of the intermediates *exprs* (some of those named here) refer to."""
@@ -244,13 +266,13 @@ class IntermediateNames:
         needed = {w for w, _ in definitions(exprs)}
         return [line for w, line in zip(self._order, self.lines) if w in needed]
 
-    def text(self, show=str):
+    def text(self, show=sympy.sstr):
         """``[[name, definition text], ...]`` in causal order (the JSON form; *show* writes the text)."""
         return [[str(symbol), show(definition)] for symbol, definition in self.lines]
 
     def latex_names(self):
-        """symbol -> LaTeX name (``\\mathtt{\\_v12}``), for :func:`latex_expression`."""
-        return {symbol: r"\mathtt{" + symbol.name.replace("_", r"\_") + "}" for symbol, _ in self.lines}
+        """What each intermediate prints as -> its LaTeX (``\\mathtt{\\_v12}``), for :func:`latex_expression`."""
+        return {symbol: r"\mathtt{" + str(symbol).replace("_", r"\_") + "}" for symbol, _ in self.lines}
 
 
 def where_lines(named, exprs, indent="  "):
