@@ -336,7 +336,9 @@ def build_parser():
     report.add_argument("--json", action="store_true",
                         help="print the report as a JSON object (keys n_states, inputs, outputs, "
                              "paths, total_order, invertible, flat, zero_dynamics_dimension, "
-                             "zero_dynamics_storage, pairings, reason, lie, inverse, units (name -> unit), ...)")
+                             "zero_dynamics_storage, pairings, reason, lie, inverse, units (name -> unit), "
+                             "intermediates ([name, definition] of the named values the expressions "
+                             "use, in causal order; empty for most models), ...)")
     report.add_argument("--output-expr", action="append", default=[], metavar="[DETECTOR:]NAME=EXPR",
                         help=_OUTPUT_EXPR_HELP)
     report.add_argument("--at", action="append", default=[], metavar="NAME=VALUE",

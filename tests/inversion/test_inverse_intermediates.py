@@ -363,3 +363,24 @@ def test_chain_of_400_reports_through_its_intermediates():
     d = report.as_dict()
     (u,) = parse_back(d["inverse_model"], [d["inverse"]["u"]])
     assert same(u, closed_form(400)["u"])
+
+
+# ------------------------------------------------------------------ the command line
+
+
+def test_report_command_text_and_json(tmp_path, monkeypatch, capsys):
+    import json
+
+    from inversion.cli import main
+
+    path = tmp_path / "chain.toml"
+    transformer_chain(30).save(path)
+    monkeypatch.setattr(bondgraph.derivation, "CHAIN_FLAT_LIMIT", KEEP)
+    assert main(["report", str(path), "--inputs", "u", "--outputs", "v"]) == 0
+    text = capsys.readouterr().out
+    assert "v must be differentiable 1 time" in text and "where (in this order)" in text
+    assert main(["report", str(path), "--inputs", "u", "--outputs", "v", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["orders"] == {"v": 1} and d["intermediates"]
+    (u,) = parse_back(d["inverse_model"], [d["inverse"]["u"]])
+    assert same(u, closed_form(30)["u"])
