@@ -268,7 +268,17 @@ class IntermediateNames:
 
     def text(self, show=sympy.sstr):
         """``[[name, definition text], ...]`` in causal order (the JSON form; *show* writes the text)."""
+        if show is sympy.sstr:
+            return [[str(symbol), self.sstr(symbol, definition)] for symbol, definition in self.lines]
         return [[str(symbol), show(definition)] for symbol, definition in self.lines]
+
+    def sstr(self, symbol, definition):
+        """``sympy.sstr(definition)`` of one of :attr:`lines`, written once (the text and the JSON share it)."""
+        texts = self.__dict__.setdefault("_texts", {})
+        text = texts.get(symbol)
+        if text is None:
+            text = texts[symbol] = sympy.sstr(definition)
+        return text
 
     def latex_names(self):
         """What each intermediate prints as -> its LaTeX (``\\mathtt{\\_v12}``), for :func:`latex_expression`."""
@@ -296,5 +306,11 @@ def where_lines(named, exprs, indent="  "):
     lines = named.lines_for(exprs)
     if not lines:
         return []
-    return [f"{indent}where (in this order)"] + [f"{indent}  {symbol} = {format_expression(definition)}"
+    if get_derivative_notation() == "sympy":  # str(expr): the text the JSON has too, written once
+        def show(symbol, definition):
+            return named.sstr(symbol, definition)
+    else:
+        def show(symbol, definition):
+            return format_expression(definition)
+    return [f"{indent}where (in this order)"] + [f"{indent}  {symbol} = {show(symbol, definition)}"
                                                  for symbol, definition in lines]
