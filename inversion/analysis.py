@@ -482,7 +482,7 @@ def analyze(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
                                  "quoted are those of the inverse")
                     ps = inverse.path_set
                     total = ps.total_order
-                    zdim = n - total  # type: ignore[operator]  # a complete path set: an int order
+                    zdim = n - total
                     flat = zdim == 0
                 carriers = [name for name in inverse.bicausal.causality.integral]
                 carriers += [name for name in inverse.bicausal.causality.derivative

@@ -408,9 +408,10 @@ class InverseModel:
         # old_f and each of its derivatives replaced in one rule (a derivative is matched whole before
         # the function inside it), in every expression together: the named intermediate values
         # they share are substituted once and stay shared
-        groups = {"inputs": self.inputs, "states": self.states, "zero_dynamics": self.zero_dynamics,
-                  "variables": self.variables, "conditions": self.conditions,
-                  **{("port", name): pv for name, pv in self.port_variables.items()}}
+        groups: dict[Any, Mapping[Any, sympy.Basic]] = {
+            "inputs": self.inputs, "states": self.states, "zero_dynamics": self.zero_dynamics,
+            "variables": self.variables, "conditions": self.conditions,
+            **{("port", name): pv for name, pv in self.port_variables.items()}}
         keys = [(group, k) for group, values in groups.items() for k in values]
         exprs = [groups[group][k] for group, k in keys]
         rep = {old_f: g}
@@ -452,7 +453,7 @@ class InverseModel:
                 return sympy.simplify(e)
         else:
             opaque = {w: sympy.Dummy(w.name) for w, _ in pairs}  # what simplify sees of each
-            simplified = {}
+            simplified: dict[sympy.Basic, Intermediate] = {}
             for w, definition in pairs:  # causal order: the ones it uses are done
                 plain = definition.xreplace(opaque)
                 if _smaller_than(plain, SIMPLIFY_MOST):
