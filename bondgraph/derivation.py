@@ -43,7 +43,8 @@ import sympy
 from .elements import t
 from .exceptions import EquationError, LawInversionError
 from .expression_walks import distinct_nodes, fold_shared
-from .intermediates import Intermediate, Namer, definitions, flat_size, partial_derivative, substitute
+from .intermediates import (Intermediate, Namer, _renamed, atoms_within, contains, definitions, flat_size,
+                            partial_derivative, substitute)
 from .relations import Dt, solve_linear
 from .sparse_linear import Residues, solve_sparse_linear
 
@@ -149,7 +150,7 @@ def substitute_in_order(rels, *, where="model"):
     unresolved = []
     residues = Residues()
     namer = Namer(visible=(Dt,))
-    chain = Namer(prefix="v", limit=CHAIN_NAME_FROM, visible=(Dt,))
+    chain = Namer(prefix="v", limit=CHAIN_NAME_FROM)
     cond = nx.condensation(graph)
     for comp_id in nx.topological_sort(cond):
         members = cond.nodes[comp_id]["members"]
@@ -160,9 +161,8 @@ def substitute_in_order(rels, *, where="model"):
                 continue
         members = sorted(members, key=str)
         inside_dt = set()
-        for v in members:
-            for d in alg[v].expr.atoms(Dt):
-                inside_dt |= d.args[0].free_symbols
+        for d in atoms_within([alg[v].expr for v in members], Dt):
+            inside_dt |= d.args[0].free_symbols
         if inside_dt & set(members):
             # a loop through a time derivative (derivative causality closing on
             # itself): an implicit DAE, not an algebraic loop to solve
@@ -186,7 +186,7 @@ def substitute_in_order(rels, *, where="model"):
             solution = [tidy(e, rational_only=True, limit=60) for e in substitute(solution, {})]
         values.update(zip(members, solution))
     if chain.count:
-        values = _flat_chains(values, chain)
+        values, unresolved = _flat_chains(values, unresolved, chain)
     return values, loops, implicit_loops, unresolved, differential
 
 
@@ -199,14 +199,16 @@ CHAIN_NAME_FROM = 24
 CHAIN_FLAT_LIMIT = 100_000
 
 
-def _flat_chains(values, chain):
-    """*values* with the chain's named values written flat, when all of them together are small."""
+def _flat_chains(values, unresolved, chain):
+    """*values* and the *unresolved* equations with the chain's named values written flat, when all
+    the values together are small."""
     if flat_size(list(values.values()), most=CHAIN_FLAT_LIMIT) > CHAIN_FLAT_LIMIT:
-        return values
+        return values, unresolved
     flat: dict[sympy.Basic, sympy.Basic] = {}
     for w in chain.named:  # in the order made: each definition uses only those before it
         flat[w] = w.definition.xreplace(flat)
-    return {k: e.xreplace(flat) for k, e in values.items()}
+    return ({k: e.xreplace(flat) for k, e in values.items()},
+            [sympy.Eq(eq.lhs, eq.rhs.xreplace(flat), evaluate=False) for eq in unresolved])
 
 
 def name_variables(symbols, most=8):
@@ -288,11 +290,11 @@ _COMPLEX_SENSITIVE = (sympy.Abs, sympy.sign, sympy.re, sympy.im, sympy.conjugate
 
 
 def _tree_derivative(arg, rates):
-    if arg.has(*_COMPLEX_SENSITIVE):
+    if contains([arg], *_COMPLEX_SENSITIVE):
         # every model variable is real: differentiate with real stand-ins, so
         # that d|x|/dt is sign(x) x' and not an expression in re(x), im(x)
         real = {s: sympy.Dummy(s.name, real=True) for s in arg.free_symbols if s != t}
-        for f in arg.atoms(sympy.core.function.AppliedUndef):
+        for f in atoms_within([arg], sympy.core.function.AppliedUndef):
             if f.args == (t,):
                 real[f] = sympy.Function(type(f).__name__, real=True)(t)
         back = {v: k for k, v in real.items()}
@@ -359,12 +361,18 @@ def _total_derivative(arg, rates):
     return memo[arg]
 
 
+def _through_definitions(node):
+    """The children of *node* for the walks that look for ``Dt``: a named intermediate's definition."""
+    return (node.definition,) if isinstance(node, Intermediate) else node.args
+
+
 def _innermost_derivatives(expr):
     """The ``Dt`` nodes of *expr* with no ``Dt`` inside, each distinct node visited once.
 
     ``expr.atoms`` and ``has`` walk the tree an expression prints as, which
     for the shared subexpressions of nested derivatives is far larger than
-    the expression itself.
+    the expression itself, and stop at named intermediates (symbols to
+    sympy); this walk looks through them into their definitions.
     """
     found = set()
 
@@ -375,13 +383,13 @@ def _innermost_derivatives(expr):
             return True
         return any(inside)
 
-    fold_shared(expr, has_dt)
+    fold_shared(expr, has_dt, _through_definitions)
     return found
 
 
 def _derivative_nodes(expr):
-    """Every ``Dt`` node of *expr* (each distinct node visited once)."""
-    return {node for node in distinct_nodes([expr]) if isinstance(node, Dt)}
+    """Every ``Dt`` node of *expr*, through named intermediates (each distinct node visited once)."""
+    return atoms_within([expr], Dt)
 
 
 def _symbols_of(expr):
@@ -395,21 +403,32 @@ def _symbols_of(expr):
     return found
 
 
+def _rebuilt(node, args):
+    """*node* with its children replaced by *args* (itself when none changed); a named intermediate
+    whose definition changed is named again (see :func:`_replace_shared`)."""
+    if isinstance(node, Intermediate):
+        (definition,) = args
+        return node if definition is node.definition else _renamed(definition, node.name)
+    return node.func(*args) if any(x is not a for x, a in zip(args, node.args)) else node
+
+
 def _replace_shared(expr, mapping):
-    """``expr.xreplace(mapping)``, each distinct node rebuilt once."""
+    """``expr.xreplace(mapping)``, each distinct node rebuilt once, named intermediates included.
+
+    The walk looks through every intermediate into its definition (the
+    nodes replaced may be inside); an intermediate whose definition changes
+    is a new intermediate of the same name (or the new definition itself,
+    when small), as :meth:`Intermediate.xreplace <bondgraph.intermediates.Intermediate.xreplace>`
+    makes, but each shared one once for the whole expression.
+    """
 
     def children(node):
-        # a replaced node and a named intermediate (substituted into its definition) are valued alone
-        return () if node in mapping or isinstance(node, Intermediate) else node.args
+        return () if node in mapping else _through_definitions(node)
 
-    def rebuilt(node, args):
-        if node in mapping:
-            return mapping[node]
-        if isinstance(node, Intermediate):
-            return node.xreplace(mapping)
-        return node.func(*args) if any(x is not a for x, a in zip(args, node.args)) else node
+    def replaced(node, args):
+        return mapping[node] if node in mapping else _rebuilt(node, args)
 
-    return fold_shared(expr, rebuilt, children)
+    return fold_shared(expr, replaced, children)
 
 
 def expand_time_derivatives(expr, rates, memo=None):
@@ -421,9 +440,13 @@ def expand_time_derivatives(expr, rates, memo=None):
     time-varying symbol (states, inputs).  Nested derivatives are expanded
     from the inside out, each through the same *rates*, so the rates must
     be explicit (free of ``Dt``) for higher derivatives to be right.
-    *memo* (a dict, optional) keeps each derivative taken, for the next
-    expressions expanded through the same *rates*: the values of a model
-    share most of their derivatives.
+    Named intermediates are looked through: one whose definition holds a
+    ``Dt`` becomes a new intermediate of the expanded definition.  *memo*
+    (a dict, optional) keeps every subexpression expanded (each derivative
+    taken, each intermediate rewritten), for the next expressions expanded
+    through the same *rates*: the values of a model share most of their
+    derivatives, and a chain of values shares its intermediates, so that
+    expanding every value of the chain is linear in its length.
 
     Examples
     --------
@@ -432,14 +455,14 @@ def expand_time_derivatives(expr, rates, memo=None):
     2*dx*x
     """
     memo = {} if memo is None else memo
-    while True:
-        inner = _innermost_derivatives(expr)
-        if not inner:
-            return expr
-        for d in inner:
-            if d not in memo:
-                memo[d] = _total_derivative(d.args[0], rates)
-        expr = _replace_shared(expr, {d: memo[d] for d in inner})
+
+    def expanded(node, args):
+        # children first: the argument of a Dt is already free of Dt (innermost first)
+        if isinstance(node, Dt):
+            return _total_derivative(args[0], rates)
+        return _rebuilt(node, args)
+
+    return fold_shared(expr, expanded, _through_definitions, memo)
 
 
 def input_rates(inputs):
@@ -510,6 +533,28 @@ def _is_nested(expr):
     return len(_derivative_nodes(expr)) > len(_innermost_derivatives(expr))
 
 
+def _opened(exprs, unknowns):
+    """*exprs* with the named intermediates that hold one of *unknowns* written flat.
+
+    For the dense solver (:func:`bondgraph.relations.solve_linear`), to
+    which an intermediate is a symbol: the unknowns inside must be seen.
+    """
+    unknowns = set(unknowns)
+
+    def children(node):
+        if isinstance(node, Intermediate):
+            return () if node._free.isdisjoint(unknowns) else (node.definition,)
+        return node.args
+
+    def flat(node, args):
+        if isinstance(node, Intermediate):
+            return args[0] if args else node
+        return _rebuilt(node, args)
+
+    memo: dict[sympy.Basic, sympy.Basic] = {}
+    return [fold_shared(e, flat, children, memo) for e in exprs]
+
+
 def _solve_first_order(rates, inputs_rates, where):
     """Rates whose ``Dt`` terms are all first derivatives: the sparse system they form, solved."""
     atoms = sorted({d for e in rates.values() for d in _derivative_nodes(e)}, key=sympy.default_sort_key)
@@ -530,7 +575,7 @@ def _solve_first_order(rates, inputs_rates, where):
     if solution is None:  # not linear in the derivatives: the general solver, on the dense form
         known.update({s: rates_d[s] for s in coupled})
         equations = [u - _total_derivative(d.args[0], known) for d, u in zip(atoms, unknowns)]
-        solution = solve_linear(equations, unknowns, where)
+        solution = solve_linear(_opened(equations, unknowns), unknowns, where)
     solution = {u: tidy(v) for u, v in solution.items()}
     return {s: tidy(e.xreplace(solution)) for s, e in rates_d.items()}
 
@@ -602,7 +647,7 @@ def _solve_nested_block(block, explicit, inputs_rates, where, elements):
     try:
         solution = solve_sparse_linear(equations, first, label)
         if solution is None:
-            solution = solve_linear(equations, first, label)
+            solution = solve_linear(_opened(equations, first), first, label)
     except LawInversionError:
         raise LawInversionError(f"{label}: singular in their first derivatives") from None
     residues = Residues()
@@ -817,7 +862,7 @@ def derive(rels, *, inputs=(), where="model", derivative_elements=()):
     except LawInversionError as exc:
         rates = None
         notes.append(f"left implicit: {exc}")
-    if any(e.has(Dt) for e in raw.values()) and rates is not None:
+    if rates is not None and contains(list(raw.values()), Dt):
         if derivative_elements:
             notes.append("derivative causality (" + ", ".join(derivative_elements)
                          + ") solved: the derivatives of the dependent states form a small linear system")

@@ -33,7 +33,7 @@ import sympy
 
 from .exceptions import LawInversionError
 from .expression_walks import fold_shared
-from .intermediates import Intermediate
+from .intermediates import Intermediate, _renamed
 
 __all__ = ["linear_coefficients", "Residues", "solve_sparse_linear"]
 
@@ -123,6 +123,11 @@ def linear_coefficients(exprs, unknowns):
     -------
     list of (dict unknown -> coefficient, constant), or None
 
+    A named intermediate (:class:`bondgraph.intermediates.Intermediate`)
+    whose definition mentions an unknown is split through its definition
+    (each once; its large coefficients named again), so that an unknown
+    inside a chain of intermediates is found.
+
     Examples
     --------
     >>> x, y, a = sympy.symbols("x y a")
@@ -130,13 +135,21 @@ def linear_coefficients(exprs, unknowns):
     [({x: a, y: 2*a}, 3)]
     >>> linear_coefficients([x*y], [x, y]) is None
     True
+    >>> linear_coefficients([a * Intermediate(x + 2, "w")], [x])
+    [({x: a}, 2*a)]
     """
     unknowns = set(unknowns)
     mentions = {}
 
+    def below(n):
+        if n in unknowns:
+            return ()
+        if isinstance(n, Intermediate):  # through its definition only when it mentions an unknown
+            return () if n._free.isdisjoint(unknowns) else (n.definition,)
+        return n.args
+
     def mentions_unknown(node):
-        return fold_shared(node, lambda n, inside: n in unknowns or any(inside),
-                           lambda n: () if n in unknowns else n.args, mentions)
+        return fold_shared(node, lambda n, inside: n in unknowns or any(inside), below, mentions)
 
     parts = {}
 
@@ -155,6 +168,14 @@ def linear_coefficients(exprs, unknowns):
             if n in unknowns:
                 parts[n] = ({n: sympy.S.One}, sympy.S.Zero)
                 stack.pop()
+                continue
+            if isinstance(n, Intermediate):
+                if n.definition not in parts:
+                    stack.append(n.definition)
+                    continue
+                stack.pop()
+                coefficients, c = parts[n.definition]
+                parts[n] = ({u: _renamed(k, n.name) for u, k in coefficients.items()}, _renamed(c, n.name))
                 continue
             if not (n.is_Add or n.is_Mul):
                 return None
