@@ -149,7 +149,7 @@ def substitute_in_order(rels, *, where="model"):
     differential = []
     unresolved = []
     residues = Residues()
-    namer = Namer(visible=(Dt,))
+    namer = Namer()
     chain = Namer(prefix="v", limit=CHAIN_NAME_FROM)
     cond = nx.condensation(graph)
     for comp_id in nx.topological_sort(cond):
