@@ -230,7 +230,7 @@ def test_every_value_behind_derivative_causality_stays_small(named, build):
     bg = build(n)
     d = state_equations(bg).causal_model.derivation
     carrying = [v for v in d.values.values() if atoms_within([v], Dt)]
-    assert len(carrying) > 2 * n  # an effort and a flow of every link carry it
+    assert len(carrying) > 2 * n  # both bonds of every link carry it (their efforts, or flows)
     assert max(_tree_size(v) for v in d.values.values()) <= 3 * derivation.CHAIN_NAME_FROM
     # every value expanded through the rates: the expanded chain shares its names (one rewrite each)
     expanded = [d.expand(v) for v in d.values.values()]
