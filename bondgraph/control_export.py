@@ -36,7 +36,9 @@ import sympy
 from .elements import t, to_expression
 from .equations import StateEquations, state_equations
 from .exceptions import BondGraphError, EquationError, ModelError
+from .expression_walks import fold_shared
 from .graph import BondGraph
+from .intermediates import Intermediate, atoms_within
 
 if TYPE_CHECKING:
     import control  # optional: imported at run time only when called
@@ -222,13 +224,14 @@ def model_functions(exprs, functions, where):
     from sympy.core.function import AppliedUndef
 
     called = {}
-    for expr in exprs:
-        for derivative in expr.atoms(sympy.Derivative):
-            if derivative.expr.atoms(AppliedUndef):
-                raise ModelError(f"{where}: the equations need the derivative {derivative} of a model function: "
-                                 "no callable computes it")
-        for call in expr.atoms(AppliedUndef):
-            called[call.func.__name__] = call.func
+    # through named intermediates: a model function inside a loop's or a chain's named value counts too
+    found = atoms_within(exprs, sympy.Derivative, AppliedUndef)
+    for derivative in sorted((d for d in found if isinstance(d, sympy.Derivative)), key=str):
+        if atoms_within([derivative.expr], AppliedUndef):
+            raise ModelError(f"{where}: the equations need the derivative {derivative} of a model function: "
+                             "no callable computes it")
+    for call in sorted((c for c in found if isinstance(c, AppliedUndef)), key=str):
+        called[call.func.__name__] = call.func
     given = {} if functions is None else functions
     if not hasattr(given, "items"):
         raise ModelError(f"{where}: functions must be a mapping name -> callable (got {type(given).__name__})")
@@ -268,7 +271,7 @@ def vector_function(exprs, args, where, functions=None):
     if functions:
         private = {func: sympy.Function(f"_bg_function_{k}") for k, func in enumerate(functions)}
         namespace = {private[func].__name__: callable_ for func, callable_ in functions.items()}
-        exprs = [e.replace(lambda x: x.func in private, lambda x: private[x.func](*x.args)) for e in exprs]
+        exprs = _calls_renamed(exprs, private)
     from .intermediates import has_intermediates, local_assignments, xreplace_all
 
     dummify = True
@@ -300,10 +303,37 @@ def _prepared(model, outputs, parameters, where):
     return eqs, chosen, bound_parameters(eqs.graph, used, parameters, where)
 
 
+def _calls_renamed(exprs: list[sympy.Expr], private: dict) -> list[sympy.Expr]:
+    """*exprs* with each call ``f(...)`` of a function of *private* made a call of ``private[f]``.
+
+    Through named intermediates (each rewritten once, in causal order, under
+    its own name), each shared subexpression once: sympy's ``replace`` stops
+    at an intermediate, so a model function inside a loop's named value
+    would keep its model name in the generated function.
+    """
+    memo: dict[sympy.Basic, sympy.Basic] = {}
+
+    def value(node, parts):
+        if isinstance(node, Intermediate):
+            (definition,) = parts
+            return node if definition is node.definition else Intermediate(definition, node.name)
+        if node.func in private:
+            return private[node.func](*parts)
+        if all(new is old for new, old in zip(parts, node.args)):
+            return node
+        return node.func(*parts)
+
+    return [fold_shared(e, value, _through_definitions, memo) for e in exprs]
+
+
+def _through_definitions(node):
+    return (node.definition,) if isinstance(node, Intermediate) else node.args
+
+
 def _model_calls(exprs):
     from sympy.core.function import AppliedUndef
 
-    return sorted({call.func.__name__ for e in exprs for call in e.atoms(AppliedUndef)})
+    return sorted({call.func.__name__ for call in atoms_within(exprs, AppliedUndef)})
 
 
 def to_control(model: BondGraph | StateEquations, *, parameters: Mapping[str, float] | None = None,
@@ -455,7 +485,7 @@ def _kink(expr, point):
     and ``Max`` where two arguments are equal, ``floor`` and ``ceiling`` at
     an integer.
     """
-    for term in sorted(expr.atoms(*_NON_SMOOTH), key=sympy.default_sort_key):
+    for term in sorted(atoms_within([expr], *_NON_SMOOTH), key=sympy.default_sort_key):
         values = [_number(a.xreplace(point)) for a in term.args[:1 if not isinstance(term, (sympy.Min, sympy.Max))
                                                                  else None]]
         if any(v is None for v in values):
@@ -500,7 +530,9 @@ def _derivative(expr, var):
             return sympy.DiracDelta(arg) * darg
         return sympy.S.Zero  # floor, ceiling: flat between their jumps
 
-    return result.replace(lambda e: isinstance(e, sympy.Derivative), rule)
+    # the derivatives left unevaluated, inside named intermediates too (``replace`` stops at them)
+    found = atoms_within([result], sympy.Derivative)
+    return result.xreplace({d: rule(d) for d in found}) if found else result
 
 
 def _side_values(expr, var, at, step):

@@ -189,13 +189,17 @@ def substitute_parameters(exprs, values, bg, where):
     """
     import sympy
 
+    from .intermediates import contains
+
     items = list(exprs.items()) if isinstance(exprs, dict) else list(enumerate(exprs))
     out = []
     bad_atoms = (sympy.zoo, sympy.nan, sympy.oo, -sympy.oo)
     for key, expr in items:
         value = expr.xreplace(values)
-        if any(value.has(a) for a in bad_atoms):
-            zeros = sorted((p for p, v in values.items() if v == 0 and expr.has(p)), key=str)
+        # through named intermediates (``has`` stops at them): an infinite value or a parameter
+        # inside a loop's or a chain's named value counts too
+        if contains([value], *bad_atoms):
+            zeros = sorted((p for p, v in values.items() if v == 0 and contains([expr], p)), key=str)
             if not zeros:
                 raise ModelError(f"{where}: a result is infinite for these parameter values")
             p = zeros[0]
