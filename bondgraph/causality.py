@@ -757,10 +757,11 @@ def loop_stroke_flips(causality: CausalAssignment, loop_bonds) -> list[tuple[str
     all go one way round) has no solution in its variables, although
     another causality may have one.  The candidates are the free choices on
     the loop's bonds, the R elements on its junctions whose causality was
-    free, and the storage elements in integral causality on its junctions
-    (a singular loop of efforts or flows is often a constraint among those
-    states: one of them is dependent), each with its effort stroke turned
-    round.  Bicausal bonds are never flipped.
+    free, and the storage elements on its junctions (a singular loop of
+    efforts or flows is often a constraint among those states: one in
+    integral causality is dependent, or one SCAP put in derivative causality
+    is free), each with its effort stroke turned round.  Bicausal bonds and
+    strokes fixed by hand are never flipped.
 
     Parameters
     ----------
@@ -793,13 +794,13 @@ def loop_stroke_flips(causality: CausalAssignment, loop_bonds) -> list[tuple[str
     for junction in sorted(junctions):
         for bond in graph.bonds_of(junction):
             element = graph.element(bond.other(junction))
-            if isinstance(element, R) and element.name in free or (
-                    isinstance(element, Storage) and element.name in causality.integral):
+            if isinstance(element, R) and element.name in free or isinstance(element, Storage):
                 flips.append(bond.name)
     out = []
     for bond in dict.fromkeys(flips):
-        if causality.is_bicausal(bond) or graph.bond(bond).is_bicausal:
-            continue
+        b = graph.bond(bond)
+        if causality.is_bicausal(bond) or b.is_bicausal or b.effort_to is not None or b.flow_to is not None:
+            continue  # bicausal, or a stroke fixed by hand: kept
         effort_to = causality.effort_to(bond)
         if effort_to is not None:
             out.append((bond, graph.bond(bond).other(effort_to)))

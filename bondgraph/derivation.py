@@ -208,7 +208,8 @@ def _resolve_loop(exprs, where, residues, namer):
 def _depends(expr, v, residues):
     """Whether *expr* depends on *v*: it holds *v* and its derivative in *v* is not identically 0.
 
-    A ``Dt(g)`` depends on *v* when ``g`` does.  Zero is tested exactly,
+    Through a ``Dt(g)`` when ``g`` depends on *v* and the derivative of
+    *expr* in that ``Dt(g)`` is not identically 0.  Zero is tested exactly,
     modulo a prime at a random point (:class:`~bondgraph.sparse_linear.Residues`).
     """
     if v not in expr.free_symbols:
@@ -217,7 +218,8 @@ def _depends(expr, v, residues):
     outside = expr.xreplace(derivatives)
     if v in outside.free_symbols and residues.of(sympy.diff(outside, v)) != 0:
         return True
-    return any(_depends(d.args[0], v, residues) for d in derivatives)
+    return any(_depends(d.args[0], v, residues) and residues.of(sympy.diff(outside, stand_in)) != 0
+               for d, stand_in in derivatives.items())
 
 
 #: loops with more variables than this, or expressions larger than :data:`FLAT_LIMIT`, are not split

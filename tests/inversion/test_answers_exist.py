@@ -220,3 +220,35 @@ def test_a_singular_loop_beside_a_nonlinear_looking_one_is_still_a_verdict():
     assert_forward_agrees(bg, ["u"], ["y"])
     with pytest.raises(NotInvertibleError, match=r"not independent: the algebraic loop in f_b1, f_b3 .* 2\*y\(t\) = 0"):
         inversion.invert(bg, ["u"], ["y"])
+
+
+def pair_beside_a_derivative_inertia():
+    """A cancelling pair J2 = Z0: SCAP puts I2 (on J2) in derivative causality, I1 (behind Z0) integral.
+
+    The answer is the other way round: I2 integral (its effort is the
+    source's), I1 dependent (its flow is zero).
+    """
+    elements = [("0", "Z0"), ("0", "Z1"), ("1", "J2"), ("I", "I1"), ("I", "I2"), ("Se", "u"), ("Df", "y")]
+    bonds = [("Z1", "Z0"), ("J2", "Z0"), ("Z0", "J2"), ("Z1", "I1"), ("J2", "I2"), ("u", "J2"), ("J2", "y")]
+    return build(elements, bonds, {"I1": 0.9, "I2": 1.6})
+
+
+def gyrator_loop_with_a_derivative_inertia():
+    """A loop J0-GY1-Z1-Z5-Z4-J0 whose flows cancel through the gyrator: I7 on Z4 in derivative causality."""
+    elements = [("1", "J0"), ("0", "Z1"), ("0", "Z2"), ("1", "J3"), ("0", "Z4"), ("0", "Z5"), ("GY", "GY1"),
+                ("GY", "GY2"), ("C", "C3"), ("I", "I4"), ("C", "C5"), ("I", "I6"), ("I", "I7"), ("Sf", "u"),
+                ("De", "y")]
+    bonds = [("J0", "GY1"), ("GY1", "Z1"), ("J0", "Z2"), ("Z2", "GY2"), ("GY2", "J3"), ("Z4", "J0"),
+             ("Z1", "Z5"), ("Z5", "Z4"), ("J0", "C3"), ("Z2", "I4"), ("J3", "C5"), ("Z4", "I6"), ("Z4", "I7"),
+             ("u", "J3"), ("Z2", "y")]
+    params = {"GY1": 1.3, "GY2": 0.7, "C3": 1.1, "I4": 0.6, "C5": 1.8, "I6": 1.2, "I7": 0.9}
+    return build(elements, bonds, params)
+
+
+@pytest.mark.parametrize("model", [pair_beside_a_derivative_inertia, gyrator_loop_with_a_derivative_inertia])
+def test_forward_and_inverse_where_scap_puts_the_wrong_inertia_in_derivative_causality(model):
+    bg = model()
+    assert state_equations(bg).explicit
+    assert_forward_agrees(bg, ["u"], ["y"])
+    assert abs(np.linalg.det(linear_formulation(bg).transfer(0.7 + 0.4j, ["u"], ["y"]))) > 1e-3
+    assert_inverse_agrees(inversion.invert(bg, ["u"], ["y"]), ["u"])
