@@ -154,7 +154,7 @@ class CausalModel:
         if not first.derivation.unresolved or not _linear_in_its_variables(first.derivation.unresolved):
             return first  # a nonlinear loop left implicit is no singular junction structure
         tried: set[frozenset] = {frozenset()}
-        queue = [(frozenset(), first)]
+        queue: list[tuple[frozenset, CausalModel]] = [(frozenset(), first)]
         while queue and len(tried) < most:
             strokes, model = queue.pop(0)
             loop_bonds = {model.bond_of[eq.lhs] for eq in model.derivation.unresolved if eq.lhs in model.bond_of}

@@ -651,7 +651,7 @@ def assign_causality(bg: BondGraph, *, fixed: Mapping[str, str] | None = None,
     eng = _Engine(bg, bic_names)
     idx = eng.index
     conflicts = []
-    free_choices = []
+    free_choices: list[str] = []
 
     def record(exc, what):
         conflict = CausalConflict(f"{exc.message} [while assigning {what}]", exc.elements)
@@ -733,10 +733,10 @@ def assign_causality(bg: BondGraph, *, fixed: Mapping[str, str] | None = None,
         free_choices.clear()
         _complete(eng, points, free_choices, backtrack=False, record=record)
     elif failure is not None:
-        exc, what, exhausted = failure
+        first_conflict, what, exhausted = failure
         why = ("no causality of the storage elements, R elements and free bonds avoids a conflict"
                if exhausted else f"no causality without a conflict found in {_MOST_TRIALS} trials of its free strokes")
-        raise CausalConflict(f"{exc.message} [while assigning {what}; {why}]", exc.elements)
+        raise CausalConflict(f"{first_conflict.message} [while assigning {what}; {why}]", first_conflict.elements)
 
     bond_causality = {}
     for b, name in enumerate(eng.bond_names):
