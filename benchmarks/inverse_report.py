@@ -52,6 +52,7 @@ def measure(n):
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     return {"n": n, "analyze_s": analyzed - start, "str_s": printed - analyzed, "as_dict_s": dumped - printed,
             "inverse_derived": report.inverse is not None, "orders": report.orders,
+            "lie_relative_degrees": report.lie.relative_degrees if report.lie is not None else None,
             "text_chars": len(text), "json_chars": len(data), "where_lines": where_lines, "load_average": load}
 
 
@@ -87,7 +88,7 @@ def main(argv=None):
         load = row["load_average"]
         print(f"{n} transformers: analyze {row['analyze_s']:.2f} s, str {row['str_s']:.2f} s, "
               f"as_dict+json {row['as_dict_s']:.2f} s; inverse {'derived' if row['inverse_derived'] else 'not derived'}"
-              f", orders {row['orders']}, {row['where_lines']} where lines, {row['text_chars']} chars"
+              f", orders {row['orders']}, Lie {row['lie_relative_degrees']}, {row['where_lines']} where lines, {row['text_chars']} chars"
               + (f" (load average {load:.1f})" if load is not None else ""), flush=True)
     if args.json:
         from bondgraph.files import write_atomic
