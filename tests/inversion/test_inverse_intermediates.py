@@ -30,7 +30,7 @@ from hypothesis import strategies as st
 
 import bondgraph.derivation
 import inversion
-from bondgraph import C, BondGraph, Df, I, OneJunction, R, Se, Sf, TF, ZeroJunction, t
+from bondgraph import MTF, C, BondGraph, Df, I, OneJunction, R, Se, Sf, TF, ZeroJunction, t
 from bondgraph.intermediates import Intermediate, atoms_within, expand, has_intermediates
 from inversion.notation import derivative_notation
 
@@ -243,6 +243,44 @@ def test_known_input_inside_intermediates_is_needed():
     assert kept.signal_orders() == [("v", 1), ("d", 0)]
     P = ratio_product(30)
     assert same(expand(kept.inputs["u"]), closed_form(30)["u"] - P * sympy.Function("d")(t))
+
+
+def lever_chain(n):
+    """``Se E -> MTF M (ratio r, the input) -> 1 J0 (I m0) -> TF T1 -> ... -> 1 Jn (R Rl, Df v)``."""
+    bg = BondGraph(f"lever_chain_{n}", parameters={"m0": 1.0, "Rl": 1.0})
+    bg.add(Se("E"), MTF("M", parameter="r", inputs=["r"]), OneJunction("J0"), I("m0"))
+    for a, b in [("E", "M"), ("M", "J0"), ("J0", "m0")]:
+        bg.connect(a, b)
+    previous = "J0"
+    for k in range(1, n + 1):
+        bg.add(TF(f"T{k}"), OneJunction(f"J{k}"))
+        bg.add_parameter(f"T{k}", 1.1)
+        bg.connect(previous, f"T{k}")
+        bg.connect(f"T{k}", f"J{k}")
+        previous = f"J{k}"
+    bg.add(R("Rl"), Df("v"))
+    bg.connect(previous, "Rl")
+    bg.connect(previous, "v")
+    return bg
+
+
+def test_conditions_through_intermediates():
+    # E = r e_J0 with e_J0 the chain's u (module docstring): r = E/u, where u != 0
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(bondgraph.derivation, "CHAIN_FLAT_LIMIT", KEEP)
+        report = inversion.analyze(lever_chain(30), ["r"], ["v"])
+    inverse, u, E = report.inverse, closed_form(30)["u"], sympy.Function("E")(t)
+    assert has_intermediates([inverse.conditions["r"]])
+    assert same(expand(inverse.inputs["r"]), E / u) and same(expand(inverse.conditions["r"]), -u)
+    text = str(report)
+    condition_line = next(line for line in text.splitlines() if "(exists where" in line)
+    where = text.splitlines().index("  where (in this order)")
+    defined = [line.split(" = ")[0].strip() for line in text.splitlines()[where + 1:] if line.startswith("    _")]
+    assert {str(s) for s in sympy.sympify(condition_line.split("where ")[1].split(" != 0")[0]).free_symbols
+            if str(s).startswith("_")} <= set(defined)
+    d = report.as_dict()
+    (slope,) = parse_back(d["inverse_model"], [d["conditions"]["r"].removesuffix(" != 0")])
+    assert same(slope, -u)
 
 
 # ------------------------------------------------------------------ random chains: JSON round trip, oracle
