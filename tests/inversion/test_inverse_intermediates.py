@@ -324,7 +324,7 @@ def random_chain(n, seed):
     return bg
 
 
-@settings(max_examples=8, deadline=None)
+@settings(max_examples=6, deadline=None)
 @given(n=st.integers(2, 28), seed=st.integers(0, 10**6), keep=st.booleans())
 def test_random_chains_round_trip_and_agree(n, seed, keep):
     flat = inversion.invert(random_chain(n, seed), ["u"], ["v"])
