@@ -33,7 +33,7 @@ from .elements import Detector, t
 from .exceptions import EquationError, ModelError
 from .expression_walks import distinct_nodes
 from .freshness import FreshAttribute
-from .intermediates import Intermediate, definitions, local_assignments
+from .intermediates import Intermediate, atoms_within, definitions, local_assignments
 from .relations import Dt
 from .signal_table import SignalTable
 
@@ -53,7 +53,7 @@ def _dt_as_derivative(expr, bg):
     """Replace the internal ``Dt(g)`` by ``d/dt g`` with variables as functions of t."""
     params = set(bg.parameters)
     rep = {}
-    for d in expr.atoms(Dt):
+    for d in atoms_within([expr], Dt):  # inside named values too (they may hold a Dt)
         arg = d.args[0]
         funcs = {s: sympy.Function(s.name)(t) for s in arg.free_symbols if s.name not in params and s != t}
         rep[d] = sympy.Derivative(arg.xreplace(funcs), t)
