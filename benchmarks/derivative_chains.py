@@ -7,7 +7,7 @@ carries the time derivative ``Dt`` of that element's state:
 * ``inertia_chain(n)``: ``Se u -> 1 J0 (I m0) -> TF T1 -> 1 J1 -> ... -> TF Tn
   -> 1 Jn (I mn, R Rl, Df v)``.  Forward (``state_equations``), ``m0`` is
   integral and ``mn`` in derivative causality; inverted for ``v`` by ``u``
-  (``inversion.invert``, ``inversion.analyze``), both inertias are.
+  (``inversion.invert``; ``inversion.analyze`` then ``str``), both inertias are.
 * ``capacitor_chain(n)``: the dual, ``Sf u -> 0 J0 (C c0) -> TF ... -> 0 Jn
   (C cn, R Rl, De y)``; ``law`` gives ``cn`` a nonlinear law (the tests use a
   cubic ``q = kc e**3``, written ``e = (q/kc)**(1/3)``).
@@ -100,10 +100,12 @@ def run_inertia_inverse(n):
     return shared_size(inversion.invert(inertia_chain(n), inputs=["u"], outputs=["v"]).inputs.values())
 
 
-def run_inertia_analyze(n):
+def run_inertia_report(n):
+    """``inversion.analyze`` then ``str`` (what ``python -m inversion report`` does)."""
     report = inversion.analyze(inertia_chain(n), inputs=["u"], outputs=["v"])
     if report.inverse is None:
         raise RuntimeError(f"no inverse in the report: {report.reason}")
+    str(report)
     return shared_size(report.inverse.inputs.values())
 
 
@@ -119,7 +121,7 @@ SIZES = (100, 500, 1000, 5000)
 FAMILIES = {
     "inertia_chain_state_equations": run_inertia_forward,
     "inertia_chain_invert": run_inertia_inverse,
-    "inertia_chain_analyze": run_inertia_analyze,
+    "inertia_chain_report": run_inertia_report,
     "capacitor_chain_state_equations": run_capacitor_forward,
     "capacitor_chain_invert": run_capacitor_inverse,
 }

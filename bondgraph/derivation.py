@@ -811,7 +811,9 @@ class Derivation:
         """``(intermediate, definition)`` pairs the values and rates refer to, in causal order.
 
         Empty unless an algebraic loop's solution was too large to write flat
-        (:data:`FLAT_LIMIT`); see :mod:`bondgraph.intermediates`.
+        (:data:`FLAT_LIMIT`) or the values of a chain of substitutions were
+        (:data:`CHAIN_FLAT_LIMIT`), time derivatives ``Dt`` included; see
+        :mod:`bondgraph.intermediates`.
         """
         return definitions(list(self.values.values()) + list((self.rates or {}).values()))
 
