@@ -804,7 +804,7 @@ class Derivation:
         self.unresolved = unresolved
         self.differential = differential
         self.notes = notes
-        self._derivatives = {}  # every Dt taken by expand (through the fixed rates)
+        self._derivatives = {}  # every subexpression expanded by expand (through the fixed rates)
 
     @property
     def intermediates(self):
