@@ -51,7 +51,7 @@ import sympy
 from .expression_walks import distinct_nodes, fold_shared
 
 __all__ = ["Intermediate", "Namer", "definitions", "has_intermediates", "local_assignments", "xreplace_all",
-           "expand", "flat_size", "partial_derivative", "substitute", "atoms_within", "contains"]
+           "expand", "flat_size", "partial_derivative", "substitute", "atoms_within", "contains", "name_shared"]
 
 #: Expressions with more tree nodes than this are named by :class:`Namer`.
 NAME_FROM = 12
@@ -386,6 +386,74 @@ def local_assignments(exprs, default=False):
     if not has_intermediates(exprs):
         return default
     return lambda given: (definitions(given), list(given))
+
+
+def name_shared(exprs, *, prefix="s", limit=NAME_FROM):
+    """*exprs* with every large subexpression they share named (an :class:`Intermediate`).
+
+    A chain of substitutions that uses each value more than once (the inverse
+    of a resistive ladder: each cell's current uses the next cell's voltage
+    twice) builds expressions whose shared structure is linear in the chain
+    but whose trees, as sympy walks and prints them, double at each step.
+    Each distinct subexpression that more than one parent (or expression)
+    refers to and that has more than *limit* tree nodes (its named parts
+    counted as one) becomes an intermediate, children first, so that the
+    result written with its intermediates (:func:`definitions`) is linear in
+    the shared structure.  Existing intermediates, applied functions of time
+    (``y(t)``) and their derivatives are kept as they are.  Each distinct
+    node is visited once.
+
+    Parameters
+    ----------
+    exprs : iterable of sympy.Basic
+    prefix : str
+        The intermediates print as ``_<prefix>1``, ``_<prefix>2``, ...
+    limit : int
+
+    Returns
+    -------
+    list of sympy.Basic
+
+    Examples
+    --------
+    >>> x, y = sympy.symbols("x y")
+    >>> e = x
+    >>> for k in range(30):
+    ...     e = (e + k) * (e - y)
+    >>> (named,) = name_shared([e])
+    >>> flat_size([e], most=10**6) > 10**6, len(definitions([named])) < 30
+    (True, True)
+    >>> expand(named) == e
+    True
+    """
+    exprs = list(exprs)
+    stop = (Intermediate, sympy.Derivative, sympy.core.function.AppliedUndef)
+
+    def below(node):
+        return () if isinstance(node, stop) else node.args
+
+    parents: dict[sympy.Basic, int] = {}
+    for node in distinct_nodes(exprs, below):
+        for arg in set(below(node)):
+            parents[arg] = parents.get(arg, 0) + 1
+    for expr in exprs:
+        parents[expr] = parents.get(expr, 0) + 1
+    count = 0
+    memo: dict[sympy.Basic, tuple[sympy.Basic, int]] = {}
+
+    def rebuilt(node, parts):
+        nonlocal count
+        if isinstance(node, stop) or not parts:
+            return node, (0 if isinstance(node, Intermediate) else 1)
+        args = [p for p, _ in parts]
+        new = node.func(*args) if any(a is not b for a, b in zip(args, node.args)) else node
+        size = 1 + sum(s for _, s in parts)
+        if size > limit and parents.get(node, 0) > 1 and not new.is_Atom:
+            count += 1
+            return Intermediate(new, f"{prefix}{count}"), 1
+        return new, size
+
+    return [fold_shared(expr, rebuilt, below, memo)[0] for expr in exprs]
 
 
 def expand(expr):

@@ -29,6 +29,7 @@ import numpy as np
 import sympy
 
 from bondgraph.causal_model import CausalModel
+import bondgraph.derivation as causal_derivation
 from bondgraph.derivation import name_variables, refuses_deep_nesting
 from bondgraph.elements import DeDf, t, to_expression
 from bondgraph.exceptions import (
@@ -42,7 +43,8 @@ from bondgraph.exceptions import (
 from bondgraph.arguments import name_list, name_mapping
 from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
 from bondgraph.freshness import FreshAttribute
-from bondgraph.intermediates import definitions, flat_size
+from bondgraph.intermediates import (atoms_within, contains, definitions, flat_size, local_assignments,
+                                     name_shared, xreplace_all)
 from bondgraph.relations import solve_one
 from bondgraph.signal_table import SignalTable
 
@@ -79,8 +81,8 @@ def derivative_order(expr, func):
     >>> derivative_order(y.diff(t, 3) + y, y)
     3
     """
-    best = 0 if expr.has(func) else -1
-    for d in expr.atoms(sympy.Derivative):
+    best = 0 if contains([expr], func) else -1
+    for d in atoms_within([expr], sympy.Derivative):
         if d.expr == func:
             best = max(best, int(sum(c for v, c in d.variable_count if v == t)))
     return best
@@ -443,14 +445,23 @@ class InverseModel:
         >>> inv.to_plain(inv.inputs["F"])
         _v*b + _v_d1*m
         """
+        return expr.xreplace(self._plain_rule(symbols))
+
+    def _plain_rule(self, symbols=None):
+        """``{y(t): y, Derivative(y(t), t): y_d1, ...}``: one rule, applied top down (a derivative is
+        replaced whole before the function inside it is reached), through intermediates."""
         dsyms = self.derivative_symbols() if symbols is None else symbols
-        rep = {}
-        for (name, k), sym in sorted(dsyms.items(), key=lambda kv: -kv[0][1]):
+        rule = {}
+        for (name, k), sym in dsyms.items():
             f = self.signal_function(name)
-            rep[f.diff(t, k) if k else f] = sym
-        derivs = [d for d in expr.atoms(sympy.Derivative)]
-        first = {d: rep[d] for d in derivs if d in rep}
-        return expr.xreplace(first).xreplace({f: rep[f] for f in rep if not isinstance(f, sympy.Derivative)})
+            rule[f.diff(t, k) if k else f] = sym
+        return rule
+
+    def to_plain_all(self, exprs: Iterable[sympy.Expr],
+                     symbols: Mapping[tuple[str, int], sympy.Symbol] | None = None) -> list[sympy.Expr]:
+        """:meth:`to_plain` of each of *exprs*, their shared intermediates replaced once (the results
+        share them too: see :func:`bondgraph.intermediates.xreplace_all`)."""
+        return xreplace_all(list(exprs), self._plain_rule(symbols))
 
     def parameter_values(self, parameters: Mapping[str, float] | None = None,
                          ) -> dict[sympy.Symbol, float]:
@@ -555,18 +566,23 @@ class InverseModel:
             zvals = self._integrate_zero_dynamics(trajectories, time, dsyms, pvals, z0, rtol, atol)
         results = {}
         args = list(columns) + zsyms
-        for label, expr in self.expressions().items():
-            (plain,) = substitute_parameters([self.to_plain(expr, dsyms)], pvals, self.graph,
-                                             f"inverse of {self.graph.name!r}, '{label}'")
+        labelled = self.expressions()
+        plains = []
+        for label, plain in zip(labelled, self.to_plain_all(labelled.values(), dsyms)):
+            (plain,) = substitute_parameters([plain], pvals, self.graph, f"inverse of {self.graph.name!r}, '{label}'")
             leftover = plain.free_symbols - set(args) - {t}
             check_parameters_bound([plain], self.graph, f"evaluate (inverse of {self.graph.name!r})")
             if leftover:
                 raise ModelError(
                     f"'{label}' needs values for {', '.join(sorted(map(str, leftover)))} (parameters without defaults?)"
                 )
-            f = sympy.lambdify([t] + args, plain, modules="numpy")
-            with np.errstate(all="ignore"):
-                vals = f(time, *[columns[a] for a in columns], *[zvals[z] for z in zsyms])
+            plains.append(plain)
+        # one function for every result: the intermediates they share are its local assignments,
+        # each computed once (never written flat)
+        f = sympy.lambdify([t] + args, plains, modules="numpy", cse=local_assignments(plains))
+        with np.errstate(all="ignore"):
+            every = f(time, *[columns[a] for a in columns], *[zvals[z] for z in zsyms]) if plains else []
+        for label, vals in zip(labelled, every):
             vals = np.broadcast_to(np.asarray(vals, dtype=float), time.shape).copy()
             bad = ~np.isfinite(vals)
             if bad.any():
@@ -593,10 +609,11 @@ class InverseModel:
         from scipy.integrate import solve_ivp
 
         zsyms = list(self.zero_dynamics)
-        exprs = substitute_parameters([self.to_plain(e, dsyms) for e in self.zero_dynamics.values()], pvals,
-                                      self.graph, f"zero dynamics of the inverse of {self.graph.name!r}")
+        where = f"zero dynamics of the inverse of {self.graph.name!r}"
+        exprs = substitute_parameters(self.to_plain_all(self.zero_dynamics.values(), dsyms), pvals, self.graph, where)
         dlist = list(dsyms.items())
-        f = sympy.lambdify([t, zsyms] + [s for _, s in dlist], exprs, modules="numpy")
+        f = sympy.lambdify([t, zsyms] + [s for _, s in dlist], exprs, modules="numpy",
+                           cse=local_assignments(exprs))
         given = dict(z0 or {})
         unknown = set(given) - {str(z) for z in zsyms}
         if unknown:
@@ -863,20 +880,32 @@ class InverseEvaluation(SignalTable):
         return out
 
 
-#: The inverse model's values are written flat (each input, port variable and state an
-#: expression of the outputs, their derivatives and the parameters); a value whose flat tree
-#: would have more nodes than this is refused.  A chain of substitutions that uses each
-#: value twice doubles the flat size at each step (the inverse of a resistive ladder with a
-#: capacitor at its end grows about 2.6 times per cell: 12 cells already write 2.6 million
-#: nodes), and every consumer (the report, the evaluation, the generated code) would walk it.
-INVERSE_FLAT_LIMIT = 1_000_000
+#: An inverse whose values, written with their intermediates (each definition once), would have
+#: more tree nodes than this is refused.  Written flat, a chain of substitutions that uses each
+#: value twice doubles its size at each step (the inverse of a resistive ladder with a capacitor
+#: at its end grows about 2.6 times per cell: 2.2e9 tree nodes at 20 cells); :func:`invert` names
+#: the values such chains share (:func:`bondgraph.intermediates.name_shared`), which makes the
+#: written size linear in the distinct subexpressions the derivation built.  What is left over
+#: the limit is an inverse whose derivation itself built that many distinct subexpressions:
+#: every consumer (the report, the evaluation, the generated code) would walk them all.
+INVERSE_SIZE_LIMIT = 1_000_000
+
+
+def _written_size(exprs, most):
+    """Tree nodes of *exprs* and of the definitions of their intermediates, each definition once
+    (counting stops past *most*)."""
+    total = 0
+    for expr in list(exprs) + [d for _, d in definitions(exprs)]:
+        for _ in sympy.preorder_traversal(expr):  # an intermediate is a leaf here
+            total += 1
+            if total > most:
+                return total
+    return total
 
 
 def _refuse_unbounded(where, exprs):
-    """Raise :class:`InversionError` when *exprs* written flat exceed :data:`INVERSE_FLAT_LIMIT`.
-
-    Counted on the shared structure (linear in its distinct subexpressions), so the refusal
-    comes before anything is written flat.
+    """Raise :class:`InversionError` when *exprs*, written with their intermediates, exceed
+    :data:`INVERSE_SIZE_LIMIT` tree nodes (counting stops at the limit).
 
     Examples
     --------
@@ -887,14 +916,34 @@ def _refuse_unbounded(where, exprs):
     >>> _refuse_unbounded("inverse of 'demo'", [deep])
     Traceback (most recent call last):
     ...
-    bondgraph.exceptions.InversionError: inverse of 'demo': its values would have at least ... tree nodes written flat, over the limit of 1000000 (INVERSE_FLAT_LIMIT): ...
+    bondgraph.exceptions.InversionError: inverse of 'demo': its values would have more than 1000000 tree nodes written with their intermediates (INVERSE_SIZE_LIMIT): ...
+    >>> from bondgraph.intermediates import name_shared
+    >>> _refuse_unbounded("inverse of 'demo'", name_shared([deep]))  # named, it is small
     """
-    size = flat_size(exprs, most=INVERSE_FLAT_LIMIT)
-    if size > INVERSE_FLAT_LIMIT:
+    if _written_size(exprs, INVERSE_SIZE_LIMIT) > INVERSE_SIZE_LIMIT:
         raise InversionError(
-            f"{where}: its values would have at least {size} tree nodes written flat, over the limit of "
-            f"{INVERSE_FLAT_LIMIT} (INVERSE_FLAT_LIMIT): a chain of substitutions that multiplies its size at "
-            f"each step (such as a long resistive ladder); invert a shorter chain")
+            f"{where}: its values would have more than {INVERSE_SIZE_LIMIT} tree nodes written with their "
+            f"intermediates (INVERSE_SIZE_LIMIT): the derivation built that many distinct subexpressions, "
+            f"more than a report, an evaluation or generated code can walk; invert a smaller model")
+
+
+def _named_values(derivation, where):
+    """The derivation's values (every ``Dt`` taken) and rates, with their shared parts named when
+    large written flat.
+
+    Written flat when they have at most :data:`bondgraph.derivation.CHAIN_FLAT_LIMIT` tree nodes
+    flat (every model of a few hundred elements: exactly the expressions of a flat derivation);
+    else the large values they share become intermediates (``_s1``, ...), in time and size
+    linear in their shared structure.  Refused past :data:`INVERSE_SIZE_LIMIT`.
+    """
+    names, rate_names = list(derivation.values), list(derivation.rates)
+    # every value expanded in one walk: the values of a chain share most of their nodes
+    expanded = derivation.expand(sympy.Tuple(*derivation.values.values())).args if names else ()
+    exprs = list(expanded) + list(derivation.rates.values())
+    if flat_size(exprs, most=causal_derivation.CHAIN_FLAT_LIMIT) > causal_derivation.CHAIN_FLAT_LIMIT:
+        exprs = name_shared(exprs, prefix="s", limit=causal_derivation.CHAIN_NAME_FROM)
+    _refuse_unbounded(where, exprs)
+    return dict(zip(names, exprs[:len(names)])), dict(zip(rate_names, exprs[len(names):]))
 
 
 @refuses_deep_nesting("inversion")
@@ -959,9 +1008,7 @@ def invert(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
         raise InversionError(f"{where}: algebraic loop left implicit: {derivation.unresolved}")
     if derivation.rates is None:
         raise InversionError(f"{where}: " + "; ".join(derivation.notes))
-    rates = dict(derivation.rates)
-    _refuse_unbounded(where, list(derivation.values.values()) + list(rates.values()))
-    variables = {k: derivation.expand(v) for k, v in derivation.values.items()}
+    variables, rates = _named_values(derivation, where)
     funcs = {o: output_function(o) for o in outputs}
     inputs_out, ports, conditions = {}, {}, {}
     for element in bi.graph:
@@ -997,18 +1044,15 @@ def invert(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
     if clash:
         raise InversionError(f"{where}: {', '.join(clash)} is both an output and a known input signal")
     as_functions = {sympy.Symbol(name): f for name, f in known.items()}
-
-    def functions_of_t(expr):
-        return expr.xreplace(as_functions) if as_functions else expr
-
     if as_functions:
         notes.append("known inputs (not inverted, functions of t): " + ", ".join(known))
+    # one substitution over everything, so that the results share their intermediates
+    groups = [inputs_out, *ports.values(), states, rates, variables, conditions]
+    if as_functions:
+        keys = [(group, key) for group in groups for key in group]
+        for (group, key), value in zip(keys, xreplace_all([group[key] for group, key in keys], as_functions)):
+            group[key] = value
     return InverseModel(graph=bg, bicausal=bi, outputs=outputs, output_functions=funcs,
-                        inputs={k: functions_of_t(v) for k, v in inputs_out.items()},
-                        port_variables={s: {k: functions_of_t(v) for k, v in pv.items()} for s, pv in ports.items()},
-                        states={k: functions_of_t(v) for k, v in states.items()},
-                        zero_dynamics={z: functions_of_t(r) for z, r in rates.items()},
-                        variables={k: functions_of_t(v) for k, v in variables.items()},
-                        path_set=ps, notes=notes, causal_model=model,
-                        conditions={k: functions_of_t(v) for k, v in conditions.items()},
-                        known_inputs=known)
+                        inputs=inputs_out, port_variables=ports, states=states, zero_dynamics=rates,
+                        variables=variables, path_set=ps, notes=notes, causal_model=model,
+                        conditions=conditions, known_inputs=known)

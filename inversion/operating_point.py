@@ -45,9 +45,10 @@ import sympy
 
 from bondgraph.exceptions import BondGraphError, ExpressionError, InversionError, ModelError
 from bondgraph.expressions import check_expression_size
+from bondgraph.intermediates import has_intermediates
 from bondgraph.numeric_checks import substitute_parameters
 
-from .signal_values import constant_signal_values, known_input_names, plain, signal_symbols
+from .signal_values import constant_signal_values, known_input_names, plain_all, signal_symbols
 from .zero_dynamics import NumericZeroDynamics, phase_verdict
 
 if TYPE_CHECKING:
@@ -208,8 +209,13 @@ def _symbolic_solutions(rates, zsyms, where):
 
     Each solution is a dict over the states it determines; a state absent
     from it is free (it enters no remaining equation, or the solution
-    leaves it as a parameter).
+    leaves it as a parameter).  Rates that refer to named intermediates
+    (:mod:`bondgraph.intermediates`: too large to write flat) are left to the
+    numeric route, which evaluates them through their definitions: sympy's
+    solvers would take each intermediate for an independent symbol.
     """
+    if has_intermediates(rates):
+        return None
     try:
         for r in rates:
             check_expression_size(r, where)
@@ -438,7 +444,7 @@ def _complete(inverse, zd, z, constants, overrides, where):
     values.update({s: float(v) for s, v in zip(zd.states, z)})
     results = {}
     for group, exprs in (("inputs", inverse.inputs), ("states", inverse.states)):
-        plain_exprs = [plain(inverse, e, zd.signals) for e in exprs.values()]
+        plain_exprs = plain_all(inverse, exprs.values(), zd.signals)
         numeric = substitute_parameters(plain_exprs, zd.parameter_values, inverse.graph, where)
         out = {}
         for name, expr in zip(exprs, numeric):

@@ -38,9 +38,10 @@ import sympy
 
 from bondgraph.elements import t
 from bondgraph.exceptions import EquationError, InversionError, ModelError
+from bondgraph.intermediates import local_assignments
 from bondgraph.numeric_checks import BoundedRhs, check_parameters_bound, finite_vector, missing_parameters_error, substitute_parameters
 
-from .signal_values import plain, signal_symbols, signal_values
+from .signal_values import plain_all, signal_symbols, signal_values
 from .zero_dynamics import SparseJacobian
 
 __all__ = ["partial_derivatives", "input_sensitivities", "rank_parameters", "describe_ranking"]
@@ -75,7 +76,7 @@ def partial_derivatives(inverse, parameters):
 
 
 def _lambdify(args, exprs):
-    f = sympy.lambdify(args, exprs, modules="numpy")
+    f = sympy.lambdify(args, exprs, modules="numpy", cse=local_assignments(exprs))
 
     def call(*values):
         with np.errstate(all="ignore"):
@@ -118,7 +119,7 @@ def input_sensitivities(inverse, trajectories, time, names, *, parameters=None, 
     at = [values[p] for p in psyms]
 
     def numeric(exprs):
-        return substitute_parameters([plain(inverse, e, symbols) for e in exprs], others, inverse.graph, where)
+        return substitute_parameters(plain_all(inverse, exprs, symbols), others, inverse.graph, where)
 
     inputs = numeric(inverse.inputs.values())
     rates = numeric(inverse.zero_dynamics.values())

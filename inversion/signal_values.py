@@ -30,7 +30,7 @@ import numpy as np
 
 from bondgraph.exceptions import TrajectoryError
 
-__all__ = ["known_input_names", "signal_symbols", "plain", "signal_values", "constant_signal_values"]
+__all__ = ["known_input_names", "signal_symbols", "plain", "plain_all", "signal_values", "constant_signal_values"]
 
 
 def known_input_names(inverse):
@@ -63,6 +63,22 @@ def signal_symbols(inverse):
 def plain(inverse, expr, symbols):
     """*expr* with every signal of time replaced by its symbol (:meth:`InverseModel.to_plain`)."""
     return inverse.to_plain(expr, symbols)
+
+
+def plain_all(inverse, exprs, symbols):
+    """:func:`plain` of each of *exprs*, the intermediates they share replaced once (and still shared).
+
+    Examples
+    --------
+    >>> from bondgraph import BondGraph, Se, I, R, OneJunction, Df
+    >>> import inversion
+    >>> bg = BondGraph("m"); bg.add(Se("F"), OneJunction("J"), I("m"), R("b"), Df("v"))
+    >>> for a, b in [("F", "J"), ("J", "m"), ("J", "b"), ("J", "v")]: _ = bg.connect(a, b)
+    >>> inv = inversion.invert(bg, ["F"], ["v"])
+    >>> plain_all(inv, [inv.inputs["F"], inv.port_variables["F"]["flow"]], signal_symbols(inv))
+    [_v*b + _v_d1*m, _v]
+    """
+    return inverse.to_plain_all(exprs, symbols)
 
 
 def _check_names(inverse, values, symbols):

@@ -25,9 +25,10 @@ import sympy
 
 from bondgraph.elements import t
 from bondgraph.exceptions import InversionError, ModelError
+from bondgraph.intermediates import local_assignments
 from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
 
-from .signal_values import plain, signal_symbols
+from .signal_values import plain_all, signal_symbols
 
 __all__ = ["NumericZeroDynamics", "SparseJacobian", "PhaseVerdict", "phase_verdict", "feedforward_verdict",
            "participation"]
@@ -78,7 +79,7 @@ class NumericZeroDynamics:
         self.signals = signal_symbols(inverse)
         self.parameter_values = inverse.parameter_values(parameters)
         where = f"zero dynamics of the inverse of {inverse.graph.name!r}"
-        exprs = [plain(inverse, e, self.signals) for e in inverse.zero_dynamics.values()]
+        exprs = plain_all(inverse, inverse.zero_dynamics.values(), self.signals)
         self.rates = substitute_parameters(exprs, self.parameter_values, inverse.graph, where)
         allowed = set(self.states) | set(self.signals.values()) | {t}
         check_parameters_bound(self.rates, inverse.graph, where)
@@ -88,7 +89,8 @@ class NumericZeroDynamics:
                              "(parameters without defaults?)")
         self._keys = list(self.signals)
         args = [t, self.states] + [self.signals[k] for k in self._keys]
-        self._rate = sympy.lambdify(args, self.rates, modules="numpy")
+        # named intermediates (a long chain) are the function's local assignments, never written flat
+        self._rate = sympy.lambdify(args, self.rates, modules="numpy", cse=local_assignments(self.rates))
         self.jacobian = SparseJacobian(self.rates, self.states, args)
 
     def names(self):
@@ -159,7 +161,8 @@ class SparseJacobian:
                     d = sympy.diff(expr, v)
                     if d != 0:
                         self.entries[(i, j)] = d
-        self._compiled = sympy.lambdify(args, list(self.entries.values()), modules="numpy")
+        entries = list(self.entries.values())
+        self._compiled = sympy.lambdify(args, entries, modules="numpy", cse=local_assignments(entries))
 
     def __call__(self, *values, points=1):
         with np.errstate(all="ignore"):
