@@ -82,7 +82,7 @@ def derivative_order(expr, func):
     3
     """
     best = 0 if contains([expr], func) else -1
-    for d in atoms_within([expr], sympy.Derivative):
+    for d in atoms_within([expr], sympy.Derivative):  # the definitions of named intermediates included
         if d.expr == func:
             best = max(best, int(sum(c for v, c in d.variable_count if v == t)))
     return best
@@ -445,23 +445,32 @@ class InverseModel:
         >>> inv.to_plain(inv.inputs["F"])
         _v*b + _v_d1*m
         """
-        return expr.xreplace(self._plain_rule(symbols))
-
-    def _plain_rule(self, symbols=None):
-        """``{y(t): y, Derivative(y(t), t): y_d1, ...}``: one rule, applied top down (a derivative is
-        replaced whole before the function inside it is reached), through intermediates."""
-        dsyms = self.derivative_symbols() if symbols is None else symbols
-        rule = {}
-        for (name, k), sym in dsyms.items():
-            f = self.signal_function(name)
-            rule[f.diff(t, k) if k else f] = sym
-        return rule
+        return self.to_plain_all([expr], symbols)[0]
 
     def to_plain_all(self, exprs: Iterable[sympy.Expr],
                      symbols: Mapping[tuple[str, int], sympy.Symbol] | None = None) -> list[sympy.Expr]:
-        """:meth:`to_plain` of each of *exprs*, their shared intermediates replaced once (the results
-        share them too: see :func:`bondgraph.intermediates.xreplace_all`)."""
-        return xreplace_all(list(exprs), self._plain_rule(symbols))
+        """:meth:`to_plain` of each of *exprs*, the named intermediates they share substituted once.
+
+        The derivatives inside the definitions of named intermediates are
+        replaced too, and the results share the substituted intermediates
+        (one pass: separate calls would copy each shared one per expression).
+
+        Examples
+        --------
+        >>> from bondgraph import BondGraph, Se, I, R, OneJunction, Df
+        >>> bg = BondGraph("m"); bg.add(Se("F"), OneJunction("J"), I("m"), R("b"), Df("v"))
+        >>> for a, b in [("F", "J"), ("J", "m"), ("J", "b"), ("J", "v")]: _ = bg.connect(a, b)
+        >>> inv = invert(bg, ["F"], ["v"])
+        >>> inv.to_plain_all([inv.inputs["F"], inv.states["p_m"]])
+        [_v*b + _v_d1*m, _v*m]
+        """
+        dsyms = self.derivative_symbols() if symbols is None else symbols
+        rep = {}
+        for (name, k), sym in dsyms.items():
+            f = self.signal_function(name)
+            rep[f.diff(t, k) if k else f] = sym
+        # one rule: xreplace matches from the top, so y'(t) is replaced before the y(t) inside it
+        return xreplace_all(list(exprs), rep)
 
     def parameter_values(self, parameters: Mapping[str, float] | None = None,
                          ) -> dict[sympy.Symbol, float]:

@@ -326,13 +326,23 @@ def test_the_inverse_of_a_short_ladder_gives_the_source_voltage_of_kirchhoffs_la
         assert float(got) == pytest.approx(_ladder_source_voltage(series, shunt, 0.8, level, rate), rel=1e-12)
 
 
-def test_the_inverse_of_a_long_ladder_is_refused_before_it_is_written_flat():
+def test_the_inverse_of_a_long_ladder_keeps_its_shared_values_named():
     """Each cell of the inverse ladder uses the value of the next one twice: written flat it grows
-    about 2.6 times per cell.  The refusal names the model and the limit, counted on the shared
-    structure (bounded work), instead of a report or an evaluation that never ends."""
+    about 2.6 times per cell (over a million tree nodes well before 40 cells).  The inverse keeps
+    the values they share as intermediates, linear in the cells, and its evaluation gives the
+    source voltage of Kirchhoff's laws walked back from the capacitor."""
     import inversion
-    from bondgraph.exceptions import InversionError
-    from inversion.inverse import INVERSE_FLAT_LIMIT
+    from bondgraph.intermediates import flat_size
 
-    with pytest.raises(InversionError, match=rf"inverse of 'resistive_ladder_40'.*limit of {INVERSE_FLAT_LIMIT}"):
-        inversion.invert(_rc_terminated_ladder(40), ["u"], ["y"])
+    n = 40
+    inverse = inversion.invert(_rc_terminated_ladder(n), ["u"], ["y"])
+    assert flat_size(list(inverse.inputs.values()), most=10**6) > 10**6
+    written = [inverse.inputs["u"]] + [d for _, d in inverse.intermediates]
+    assert sum(sum(1 for _ in sympy.preorder_traversal(e)) for e in written) < 10 * n * n
+    series = [1.0 + 0.37 * k for k in range(1, n + 1)]
+    shunt = [2.0 + 0.61 * k for k in range(1, n + 1)]
+    time = np.array([0.0, 0.5, 1.0])
+    y = {"y": lambda tt, derivative=0: np.cos(tt + derivative * np.pi / 2)}
+    got = inverse.evaluate(y, time)["u"]
+    want = [_ladder_source_voltage(series, shunt, 0.8, np.cos(x), -np.sin(x)) for x in time]
+    assert got == pytest.approx(want, rel=1e-9)
