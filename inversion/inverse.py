@@ -41,10 +41,10 @@ from bondgraph.exceptions import (
     TrajectoryError,
 )
 from bondgraph.arguments import name_list, name_mapping
-from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
+from bondgraph.numeric_checks import check_parameters_bound
 from bondgraph.freshness import FreshAttribute
-from bondgraph.intermediates import (atoms_within, contains, definitions, flat_size, local_assignments,
-                                     name_shared, xreplace_all)
+from bondgraph.intermediates import (Intermediate, atoms_within, contains, definitions, flat_size, name_shared,
+                                     xreplace_all)
 from bondgraph.relations import solve_one
 from bondgraph.signal_table import SignalTable
 
@@ -576,9 +576,11 @@ class InverseModel:
         results = {}
         args = list(columns) + zsyms
         labelled = self.expressions()
+        from .signal_values import bind_parameters, compile_numeric
+
         plains = []
-        for label, plain in zip(labelled, self.to_plain_all(labelled.values(), dsyms)):
-            (plain,) = substitute_parameters([plain], pvals, self.graph, f"inverse of {self.graph.name!r}, '{label}'")
+        for label, plain in zip(labelled, bind_parameters(self, self.to_plain_all(labelled.values(), dsyms), pvals,
+                                                          f"inverse of {self.graph.name!r}")):
             leftover = plain.free_symbols - set(args) - {t}
             check_parameters_bound([plain], self.graph, f"evaluate (inverse of {self.graph.name!r})")
             if leftover:
@@ -588,7 +590,7 @@ class InverseModel:
             plains.append(plain)
         # one function for every result: the intermediates they share are its local assignments,
         # each computed once (never written flat)
-        f = sympy.lambdify([t] + args, plains, modules="numpy", cse=local_assignments(plains))
+        f = compile_numeric([t] + args, plains)
         with np.errstate(all="ignore"):
             every = f(time, *[columns[a] for a in columns], *[zvals[z] for z in zsyms]) if plains else []
         for label, vals in zip(labelled, every):
@@ -619,10 +621,11 @@ class InverseModel:
 
         zsyms = list(self.zero_dynamics)
         where = f"zero dynamics of the inverse of {self.graph.name!r}"
-        exprs = substitute_parameters(self.to_plain_all(self.zero_dynamics.values(), dsyms), pvals, self.graph, where)
+        from .signal_values import bind_parameters, compile_numeric
+
+        exprs = bind_parameters(self, self.to_plain_all(self.zero_dynamics.values(), dsyms), pvals, where)
         dlist = list(dsyms.items())
-        f = sympy.lambdify([t, zsyms] + [s for _, s in dlist], exprs, modules="numpy",
-                           cse=local_assignments(exprs))
+        f = compile_numeric([t, zsyms] + [s for _, s in dlist], exprs)
         given = dict(z0 or {})
         unknown = set(given) - {str(z) for z in zsyms}
         if unknown:
@@ -903,12 +906,15 @@ INVERSE_SIZE_LIMIT = 1_000_000
 def _written_size(exprs, most):
     """Tree nodes of *exprs* and of the definitions of their intermediates, each definition once
     (counting stops past *most*)."""
+    from bondgraph.expression_walks import fold_shared
+
+    sizes: dict[sympy.Basic, int] = {}
     total = 0
     for expr in list(exprs) + [d for _, d in definitions(exprs)]:
-        for _ in sympy.preorder_traversal(expr):  # an intermediate is a leaf here
-            total += 1
-            if total > most:
-                return total
+        total += fold_shared(expr, lambda node, parts: 1 + sum(parts),
+                             lambda node: () if isinstance(node, Intermediate) else node.args, sizes)
+        if total > most:
+            return total
     return total
 
 

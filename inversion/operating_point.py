@@ -46,9 +46,8 @@ import sympy
 from bondgraph.exceptions import BondGraphError, ExpressionError, InversionError, ModelError
 from bondgraph.expressions import check_expression_size
 from bondgraph.intermediates import has_intermediates
-from bondgraph.numeric_checks import substitute_parameters
 
-from .signal_values import constant_signal_values, known_input_names, plain_all, signal_symbols
+from .signal_values import bind_parameters, constant_signal_values, known_input_names, plain_all, signal_symbols
 from .zero_dynamics import NumericZeroDynamics, phase_verdict
 
 if TYPE_CHECKING:
@@ -445,7 +444,7 @@ def _complete(inverse, zd, z, constants, overrides, where):
     results = {}
     for group, exprs in (("inputs", inverse.inputs), ("states", inverse.states)):
         plain_exprs = plain_all(inverse, exprs.values(), zd.signals)
-        numeric = substitute_parameters(plain_exprs, zd.parameter_values, inverse.graph, where)
+        numeric = bind_parameters(inverse, plain_exprs, zd.parameter_values, where)
         out = {}
         for name, expr in zip(exprs, numeric):
             value = sympy.sympify(sympy.sympify(expr).xreplace(values))

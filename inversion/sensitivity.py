@@ -38,10 +38,9 @@ import sympy
 
 from bondgraph.elements import t
 from bondgraph.exceptions import EquationError, InversionError, ModelError
-from bondgraph.intermediates import local_assignments
-from bondgraph.numeric_checks import BoundedRhs, check_parameters_bound, finite_vector, missing_parameters_error, substitute_parameters
+from bondgraph.numeric_checks import BoundedRhs, check_parameters_bound, finite_vector, missing_parameters_error
 
-from .signal_values import plain_all, signal_symbols, signal_values
+from .signal_values import bind_parameters, compile_numeric, plain_all, signal_symbols, signal_values
 from .zero_dynamics import SparseJacobian
 
 __all__ = ["partial_derivatives", "input_sensitivities", "rank_parameters", "describe_ranking"]
@@ -76,7 +75,7 @@ def partial_derivatives(inverse, parameters):
 
 
 def _lambdify(args, exprs):
-    f = sympy.lambdify(args, exprs, modules="numpy", cse=local_assignments(exprs))
+    f = compile_numeric(args, exprs)
 
     def call(*values):
         with np.errstate(all="ignore"):
@@ -119,7 +118,7 @@ def input_sensitivities(inverse, trajectories, time, names, *, parameters=None, 
     at = [values[p] for p in psyms]
 
     def numeric(exprs):
-        return substitute_parameters(plain_all(inverse, exprs, symbols), others, inverse.graph, where)
+        return bind_parameters(inverse, plain_all(inverse, exprs, symbols), others, where)
 
     inputs = numeric(inverse.inputs.values())
     rates = numeric(inverse.zero_dynamics.values())

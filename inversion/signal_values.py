@@ -27,10 +27,13 @@ _v*b + _v_d1*m + q_spring/k
 """
 
 import numpy as np
+import sympy
 
-from bondgraph.exceptions import TrajectoryError
+from bondgraph.exceptions import ModelError, TrajectoryError
+from bondgraph.intermediates import contains, has_intermediates, local_assignments, xreplace_all
+from bondgraph.numeric_checks import substitute_parameters
 
-__all__ = ["known_input_names", "signal_symbols", "plain", "plain_all", "signal_values", "constant_signal_values"]
+__all__ = ["known_input_names", "signal_symbols", "plain", "plain_all", "bind_parameters", "compile_numeric", "signal_values", "constant_signal_values"]
 
 
 def known_input_names(inverse):
@@ -79,6 +82,83 @@ def plain_all(inverse, exprs, symbols):
     [_v*b + _v_d1*m, _v]
     """
     return inverse.to_plain_all(exprs, symbols)
+
+
+#: What a division by a parameter of value 0 leaves in an expression.
+_NOT_FINITE = (sympy.zoo, sympy.nan, sympy.oo, -sympy.oo)
+
+
+def bind_parameters(inverse, exprs, values, where):
+    """*exprs* with the numeric parameter *values* put in, in one pass (shared intermediates once).
+
+    As :func:`bondgraph.numeric_checks.substitute_parameters` (which it
+    calls to name the parameter at fault), but the expressions keep sharing
+    their named intermediates, each substituted once, and an infinite result
+    is seen inside their definitions too.
+
+    Examples
+    --------
+    >>> from bondgraph import BondGraph
+    >>> e, r = sympy.symbols("e r")
+    >>> class Model: graph = BondGraph("m")
+    >>> bind_parameters(Model(), [e / r, 2 * r], {r: 2.0}, "test")
+    [0.5*e, 4.00000000000000]
+    >>> bind_parameters(Model(), [e / r], {r: 0.0}, "test")
+    Traceback (most recent call last):
+    ...
+    bondgraph.exceptions.ModelError: test: parameter 'r' = 0 makes a result infinite (a law divides by it)
+    """
+    exprs = list(exprs)
+    bound = xreplace_all(exprs, values)
+    for before, after in zip(exprs, bound):
+        if contains([after], *_NOT_FINITE):
+            substitute_parameters([before], values, inverse.graph, where)  # names the parameter when it can
+            raise ModelError(f"{where}: a result is infinite for these parameter values")
+    return bound
+
+
+def compile_numeric(args, exprs):
+    """``sympy.lambdify(args, exprs, modules="numpy")``, computing named intermediates once each.
+
+    The intermediates the expressions share become the generated function's
+    local assignments (:func:`bondgraph.intermediates.local_assignments`),
+    in causal order: never written flat.  sympy renames the arguments when
+    any is a :class:`sympy.Dummy` (the inverse's signal symbols are), one
+    expression at a time, which would give each expression its own copy of
+    the intermediates, no longer the ones assigned; so the arguments are
+    first renamed here, in one pass over all the expressions.
+
+    Parameters
+    ----------
+    args : list of symbols or of lists of symbols
+    exprs : list of sympy.Expr
+
+    Examples
+    --------
+    >>> from bondgraph.intermediates import Intermediate
+    >>> x, y = sympy.Dummy("x"), sympy.Symbol("y")
+    >>> w = Intermediate(x**2 + y, "w")
+    >>> compile_numeric([x, [y]], [w + 1, w * x])(2.0, [1.0])
+    [6.0, 10.0]
+    """
+    exprs = list(exprs)
+    if not has_intermediates(exprs):
+        return sympy.lambdify(args, exprs, modules="numpy")
+    taken = {s.name for e in exprs for s in e.free_symbols}
+    rename = {}
+
+    def renamed(arg):
+        if isinstance(arg, (list, tuple)):
+            return [renamed(a) for a in arg]
+        name = f"_a{len(rename)}"
+        while name in taken:
+            name = "_" + name
+        rename[arg] = sympy.Symbol(name)
+        return rename[arg]
+
+    args = [renamed(a) for a in args]
+    exprs = xreplace_all(exprs, rename)
+    return sympy.lambdify(args, exprs, modules="numpy", cse=local_assignments(exprs))
 
 
 def _check_names(inverse, values, symbols):

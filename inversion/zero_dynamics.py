@@ -25,10 +25,9 @@ import sympy
 
 from bondgraph.elements import t
 from bondgraph.exceptions import InversionError, ModelError
-from bondgraph.intermediates import local_assignments
-from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
+from bondgraph.numeric_checks import check_parameters_bound
 
-from .signal_values import plain_all, signal_symbols
+from .signal_values import bind_parameters, compile_numeric, plain_all, signal_symbols
 
 __all__ = ["NumericZeroDynamics", "SparseJacobian", "PhaseVerdict", "phase_verdict", "feedforward_verdict",
            "participation"]
@@ -80,7 +79,7 @@ class NumericZeroDynamics:
         self.parameter_values = inverse.parameter_values(parameters)
         where = f"zero dynamics of the inverse of {inverse.graph.name!r}"
         exprs = plain_all(inverse, inverse.zero_dynamics.values(), self.signals)
-        self.rates = substitute_parameters(exprs, self.parameter_values, inverse.graph, where)
+        self.rates = bind_parameters(inverse, exprs, self.parameter_values, where)
         allowed = set(self.states) | set(self.signals.values()) | {t}
         check_parameters_bound(self.rates, inverse.graph, where)
         leftover = set().union(*(e.free_symbols for e in self.rates)) - allowed if self.rates else set()
@@ -90,7 +89,7 @@ class NumericZeroDynamics:
         self._keys = list(self.signals)
         args = [t, self.states] + [self.signals[k] for k in self._keys]
         # named intermediates (a long chain) are the function's local assignments, never written flat
-        self._rate = sympy.lambdify(args, self.rates, modules="numpy", cse=local_assignments(self.rates))
+        self._rate = compile_numeric(args, self.rates)
         self.jacobian = SparseJacobian(self.rates, self.states, args)
 
     def names(self):
@@ -162,7 +161,7 @@ class SparseJacobian:
                     if d != 0:
                         self.entries[(i, j)] = d
         entries = list(self.entries.values())
-        self._compiled = sympy.lambdify(args, entries, modules="numpy", cse=local_assignments(entries))
+        self._compiled = compile_numeric(args, entries)
 
     def __call__(self, *values, points=1):
         with np.errstate(all="ignore"):

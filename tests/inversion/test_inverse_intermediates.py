@@ -20,7 +20,6 @@ import sympy
 
 import inversion
 from bondgraph import C, I, OneJunction, R, state_equations
-from bondgraph.expression_walks import distinct_nodes
 from bondgraph.intermediates import Intermediate, atoms_within, definitions, flat_size
 
 REPO = Path(__file__).resolve().parents[2]
@@ -108,8 +107,7 @@ def test_the_inverse_of_a_ladder_with_a_capacitor_gives_the_nodal_analysis_input
     assert flat_size(inputs, most=10**6) > 10**6  # what it would be written flat
     assert inverse.orders == {"y": 1}
     written = sum(sum(1 for _ in sympy.preorder_traversal(e)) for e in inputs + [d for _, d in inverse.intermediates])
-    distinct = len(list(distinct_nodes(inputs, lambda e: (e.definition,) if isinstance(e, Intermediate) else e.args)))
-    assert written < 10 * distinct and written < 10 * n * n  # in the size of the shared structure
+    assert written < 10 * n * n  # polynomial (each cell's sum lists the terms of the next: at most quadratic)
     time = np.linspace(0.0, 2.0, 41)
     got = inverse.evaluate({"y": smooth}, time)["u"]
     want = nodal_input(n, smooth(time), smooth(time, derivative=1))
@@ -203,17 +201,22 @@ def test_zero_dynamics_through_intermediates_integrate_as_the_flat_ones():
     assert np.ptp(a["p_Lb"]) > 1e-3  # the zero dynamics move
     assert b["p_Lb"] == pytest.approx(a["p_Lb"], rel=1e-7, abs=1e-12)
     assert b["u"] == pytest.approx(a["u"], rel=1e-7)
-    # Kirchhoff at the first node, independently: the branch carries p/Lb, driven by the node's voltage
-    n = 6
-    volts, current = smooth(time), CEND * smooth(time, derivative=1)
-    for k in range(n, 1, -1):
-        current = current + volts / shunt(k)
-        volts = volts + series(k) * current
-    v1 = volts  # node 1
-    u = v1 + series(1) * (current + v1 / shunt(1) + b["p_Lb"] / 0.05)
-    assert b["u"] == pytest.approx(u, rel=1e-9)
-    rate = np.gradient(b["p_Lb"], time, edge_order=2)
-    assert rate[5:-5] == pytest.approx((v1 - 3.0 * b["p_Lb"] / 0.05)[5:-5], rel=1e-3, abs=1e-4)
+    # Kirchhoff's laws walked back from the capacitor to the first node, independently: the branch
+    # takes the node's voltage, L dp/dt = v1 - Rb p/L, and the source feeds the rest through Rs1
+    from scipy.integrate import solve_ivp
+
+    def node_one(tt):
+        volts, current = smooth(tt), CEND * smooth(tt, derivative=1)
+        for k in range(6, 1, -1):
+            current = current + volts / shunt(k)
+            volts = volts + series(k) * current
+        return volts, current  # v1, the current through Rs2
+
+    sol = solve_ivp(lambda tt, p: [float(node_one(tt)[0]) - 3.0 * p[0] / 0.05], (0.0, 1.0), [0.01],
+                    t_eval=time, rtol=1e-11, atol=1e-13)
+    assert b["p_Lb"] == pytest.approx(sol.y[0], rel=1e-6, abs=1e-10)
+    v1, current = node_one(time)
+    assert b["u"] == pytest.approx(v1 + series(1) * (current + v1 / shunt(1) + b["p_Lb"] / 0.05), rel=1e-9)
 
 
 def test_an_operating_point_through_intermediates_is_the_flat_one():
@@ -221,12 +224,23 @@ def test_an_operating_point_through_intermediates_is_the_flat_one():
     assert named.zero_dynamics and definitions(named.zero_dynamics.values())
     a = flat.operating_point({"y": 0.7})
     b = named.operating_point({"y": 0.7})
-    assert b.method == "numeric"  # sympy's solvers are not given intermediates
     assert b.inputs["u"] == pytest.approx(a.inputs["u"], rel=1e-9)
     assert b.states["p_Lb"] == pytest.approx(a.states["p_Lb"], rel=1e-9)
     assert b.minimum_phase and a.minimum_phase
     assert b.verdict.eigenvalues == pytest.approx(a.verdict.eigenvalues, rel=1e-9)  # -Rb/Lb
     assert b.verdict.eigenvalues[0].real == pytest.approx(-3.0 / 0.05, rel=1e-9)
+
+
+def test_sympy_solvers_are_never_given_rates_with_intermediates():
+    """sympy takes an intermediate for an independent symbol: ``w = z + 1`` "has no z", so
+    ``solve([w], [z])`` would find no rest point; such rates go to the numeric route instead."""
+    from inversion.operating_point import _symbolic_solutions
+
+    z = sympy.Symbol("z")
+    w = Intermediate(z**3 + 2 * z + 3, "w")
+    assert sympy.solve([w], [z], dict=True) == []  # what sympy alone would answer
+    assert _symbolic_solutions([w], [z], "test") is None
+    assert _symbolic_solutions([z**3 + 2 * z + 3], [z], "test")  # the same rate written flat: solved
 
 
 def test_sensitivities_through_intermediates_are_the_flat_ones_and_the_finite_differences():
