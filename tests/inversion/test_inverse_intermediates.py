@@ -181,6 +181,7 @@ def branch_inverses(n=6):
         named = inversion.invert(ladder_with_a_branch(n), ["u"], ["y"])
     finally:
         derivation.CHAIN_FLAT_LIMIT = saved
+    assert named.intermediates and definitions(named.zero_dynamics.values())  # what every test here is about
     return flat, named
 
 
