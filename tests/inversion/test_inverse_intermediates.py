@@ -217,6 +217,10 @@ def test_zero_dynamics_through_intermediates_integrate_as_the_flat_ones():
                     t_eval=time, rtol=1e-11, atol=1e-13)
     assert b["p_Lb"] == pytest.approx(sol.y[0], rel=1e-6, abs=1e-10)
     v1, current = node_one(time)
+    # the stable (non-causal) solution, bounded between the rest points at the ends, likewise
+    stable = named.evaluate({"y": smooth}, time, zero_dynamics="stable")
+    assert stable["p_Lb"] == pytest.approx(flat.evaluate({"y": smooth}, time, zero_dynamics="stable")["p_Lb"],
+                                           rel=1e-6, abs=1e-9)
     assert b["u"] == pytest.approx(v1 + series(1) * (current + v1 / shunt(1) + b["p_Lb"] / 0.05), rel=1e-9)
 
 
