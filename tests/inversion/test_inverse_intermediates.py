@@ -1,28 +1,45 @@
-"""Inverse models that keep named intermediate values, evaluated without ever being written flat.
+"""The inverse model and the report of a chain whose values keep named intermediates (issue 20).
 
-The inverse of a resistive ladder ending in a capacitor uses each cell's value twice in the next
-one (2.2e9 tree nodes flat at 20 cells), and the inverse of a chain of hundreds of transformers
-carries the chain's named products: :func:`inversion.invert` keeps the values they share as
-intermediates, and every numeric consumer (evaluation, zero dynamics, operating points,
-sensitivities) computes through them.  Checked by routes that share no code with the
-derivation: nodal analysis of the ladder in the s-domain with numpy, a simulation of the forward
-state equations driven by the inverse's input, the closed form of the transformer chain derived
-by hand, and the same model derived flat (the default limits) where it is small enough.
+Above ``bondgraph.derivation.CHAIN_FLAT_LIMIT`` (a chain of some 300+
+transformers) the inverse's expressions refer to named intermediate values;
+here the limit is lowered so that chains of a few tens of links keep them.
+Every consumer must see through them: the orders (``v`` needs ``dv/dt``), the
+known inputs, the "where" lines of the text, the JSON (which must parse back),
+``with_output``, ``simplified``, ``to_plain``.
+
+Three routes that share no code with what is checked: the closed form of a
+pure chain (derived by hand below), the acausal linear oracle's G(s)^-1, and
+the same model derived flat (the default limit).
+
+The pure chain ``Se u -> 1 J0 (I m0) -> TF T1 -> 1 J1 -> ... -> TF Tn -> 1 Jn
+(R Rl, Df v)``, with TF ``e1 = T e2, f2 = T f1`` (port 1 towards u): the flow
+grows by each ratio towards v, so the mass's flow is ``v/P`` with ``P = T1
+... Tn``, ``p_m0 = m0 v / P``; the effort at Jn is ``Rl v`` and grows by each
+ratio towards u, so ``u = m0 d(v/P)/dt + P Rl v = m0 v'/P + P Rl v``.
 """
 
-import functools
+import random
 import sys
+import types
 from pathlib import Path
 
-import numpy as np
 import pytest
 import sympy
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+import bondgraph.derivation
 import inversion
-from bondgraph import C, I, OneJunction, R, state_equations
-from bondgraph.intermediates import Intermediate, atoms_within, definitions, flat_size
+from bondgraph import C, BondGraph, Df, I, OneJunction, R, Se, Sf, TF, ZeroJunction, t
+from bondgraph.intermediates import Intermediate, atoms_within, expand, has_intermediates
+from inversion.notation import derivative_notation
+
+from ..test_inverse_oracle import assert_inverse_agrees
 
 REPO = Path(__file__).resolve().parents[2]
+
+#: a limit that makes a chain of a few tens of links keep its named values
+KEEP = 10
 
 
 def _benchmark_builders():
@@ -34,240 +51,336 @@ def _benchmark_builders():
     return algebraic_loops
 
 
-BUILDERS = _benchmark_builders()
+transformer_chain = _benchmark_builders().transformer_chain
+
+v = sympy.Function("v")(t)
+Rl, m0 = sympy.symbols("Rl m0")
 
 
-def series(k):
-    return 0.2 + 0.01 * (k % 7)
+def ratio_product(n):
+    return sympy.Mul(*sympy.symbols(f"T1:{n + 1}"))
 
 
-def shunt(k):
-    return 20.0 + 0.5 * (k % 5)
+def closed_form(n):
+    """u, p_m0 and the flow of u of the pure chain, by hand (module docstring)."""
+    P = ratio_product(n)
+    return {"u": m0 * v.diff(t) / P + P * Rl * v, "p_m0": m0 * v / P, "u.flow": v / P}
 
 
-CEND = 0.8
+def same(a, b):
+    return sympy.cancel(sympy.expand(a - b)) == 0
 
 
-def ladder_with_capacitor(n):
-    """``Se u -> 1 S1 (R Rs1) -> 0 P1 (R Rp1) -> ... -> 0 Pn (R Rpn, C Cend, De y)``."""
-    bg = BUILDERS.resistive_ladder(n, series=series, shunt=shunt)
-    bg.add(C("Cend"))
-    bg.add_parameter("Cend", CEND)
-    bg.connect(f"P{n}", "Cend")
+def keeping(n=30, build=transformer_chain):
+    """*build(n)* inverted with the chain's values kept named, and the same model inverted flat."""
+    flat = inversion.invert(build(n), ["u"], ["v"])
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(bondgraph.derivation, "CHAIN_FLAT_LIMIT", KEEP)
+        kept = inversion.invert(build(n), ["u"], ["v"])
+    return kept, flat
+
+
+def parse_back(d, texts):
+    """*texts* of the JSON *d* parsed as a program would: names, then the intermediates in order."""
+    names = {n: sympy.Symbol(n) for n in d["names"]["symbols"]}
+    names |= {f: sympy.Function(f) for f in d["names"]["functions"]}
+    for name, text in d["intermediates"]:
+        assert name not in names, f"{name} shadows a name of the model"
+        names[name] = sympy.parse_expr(text, names)
+    return [sympy.parse_expr(text, names) for text in texts]
+
+
+def json_expressions(d):
+    """(key, text) of every expression string of an inverse model's JSON."""
+    out = [(("inputs", k), x) for k, x in d["inputs"].items()]
+    out += [(("port", s, k), x) for s, pv in d["port_variables"].items() for k, x in pv.items()]
+    out += [(("states", k), x) for k, x in d["states"].items()]
+    out += [(("zero_dynamics", k), x) for k, x in d["zero_dynamics"].items()]
+    return out
+
+
+def model_expressions(inv):
+    out = {("inputs", k): e for k, e in inv.inputs.items()}
+    out |= {("port", s, k): e for s, pv in inv.port_variables.items() for k, e in pv.items()}
+    out |= {("states", k): e for k, e in inv.states.items()}
+    out |= {("zero_dynamics", str(z)): e for z, e in inv.zero_dynamics.items()}
+    return out
+
+
+# ------------------------------------------------------------------ the pure chain
+
+
+@pytest.fixture(scope="module")
+def chain30():
+    return keeping(30)
+
+
+def test_kept_chain_is_the_closed_form(chain30):
+    kept, _ = chain30
+    assert has_intermediates(list(kept.inputs.values()))  # what this file is about
+    want = closed_form(30)
+    assert same(expand(kept.inputs["u"]), want["u"])
+    assert same(expand(kept.states["p_m0"]), want["p_m0"])
+    assert same(expand(kept.port_variables["u"]["flow"]), want["u.flow"])
+
+
+def test_orders_see_through_intermediates(chain30):
+    kept, flat = chain30
+    assert kept.orders == flat.orders == {"v": 1}
+    assert kept.signal_orders() == [("v", 1)]
+    assert [k for k, _ in kept.ordered_derivative_symbols()] == [("v", 0), ("v", 1)]
+    assert inversion.inverse.derivative_order(kept.inputs["u"], v) == 1
+    text = str(kept)
+    assert "v must be differentiable 1 time" in text and "without derivatives" not in text
+
+
+def test_text_lists_each_intermediate_it_uses_before_use(chain30):
+    kept, _ = chain30
+    lines = str(kept).splitlines()
+    at = lines.index("  where (in this order)")
+    defined = {}
+    names = {str(s): s for s in kept.inputs["u"].free_symbols} | {"v": sympy.Function("v")}
+    for line in lines[at + 1:]:
+        name, text = line.strip().split(" = ", 1)
+        defined[name] = names[name] = sympy.parse_expr(text, names)  # uses only names before it
+    u_text = next(line for line in lines if line.startswith("  u = ")).split(" = ", 1)[1]
+    assert same(sympy.parse_expr(u_text, names), closed_form(30)["u"])
+    p_text = next(line for line in lines if line.startswith("  (state) p_m0 = ")).split(" = ", 1)[1]
+    assert same(sympy.parse_expr(p_text, names), closed_form(30)["p_m0"])
+
+
+def test_flat_models_print_as_before(chain30):
+    _, flat = chain30
+    assert "where" not in str(flat)
+    d = flat.as_dict()
+    assert d["intermediates"] == [] and d["inputs"]["u"] == sympy.sstr(flat.inputs["u"])
+
+
+def test_json_parses_back_to_the_values(chain30):
+    kept, flat = chain30
+    d = kept.as_dict()
+    assert d["intermediates"] and d["names"]["functions"] == ["v"]
+    keys, texts = zip(*json_expressions(d))
+    for key, parsed in zip(keys, parse_back(d, texts)):
+        assert same(parsed, model_expressions(flat)[key]), key
+
+
+def test_report_is_right_through_intermediates(chain30):
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(bondgraph.derivation, "CHAIN_FLAT_LIMIT", KEEP)
+        report = inversion.analyze(transformer_chain(30), inputs=["u"], outputs=["v"])
+    assert has_intermediates([report.inverse.inputs["u"]])
+    text = str(report)
+    assert "v must be differentiable 1 time" in text and "where (in this order)" in text
+    assert report.orders == {"v": 1} and report.lie.relative_degrees == [1]
+    d = report.as_dict()
+    assert d["intermediates"] == d["inverse_model"]["intermediates"] != []
+    (u,) = parse_back(d["inverse_model"] | {"intermediates": d["intermediates"]}, [d["inverse"]["u"]])
+    assert same(u, closed_form(30)["u"])
+
+
+def test_latex_and_html_define_the_intermediates(chain30):
+    kept, _ = chain30
+    latex = kept._repr_latex_()
+    named = kept.intermediate_names()
+    used = named.lines_for([kept.inputs["u"], kept.states["p_m0"]])
+    assert used and all(named.latex_names()[symbol] + " &=" in latex for symbol, _ in used)
+    assert "named intermediate values" in kept._repr_html_()
+
+
+def test_prime_notation_reaches_the_definitions(chain30):
+    kept, _ = chain30
+    with derivative_notation("prime"):
+        text = str(kept)
+    assert "Derivative" not in text and "v'" in text
+
+
+def test_to_plain_replaces_derivatives_inside_intermediates(chain30):
+    kept, _ = chain30
+    symbols = kept.derivative_symbols()
+    plain = expand(kept.to_plain(kept.inputs["u"]))
+    assert not atoms_within([plain], sympy.Derivative, sympy.core.function.AppliedUndef)
+    want = closed_form(30)["u"].xreplace({v.diff(t): symbols[("v", 1)]}).xreplace({v: symbols[("v", 0)]})
+    assert same(plain, want)
+
+
+def test_with_output_through_intermediates(chain30):
+    kept, flat = chain30
+    changed = kept.with_output("v", "p_m0/m0", "w")  # w = v/P: then u = m0 w' + P^2 Rl w
+    w = sympy.Function("w")(t)
+    P = ratio_product(30)
+    assert changed.orders == {"w": 1}
+    assert same(expand(changed.inputs["u"]), m0 * w.diff(t) + P**2 * Rl * w)
+    reference = flat.with_output("v", "p_m0/m0", "w")
+    for key, e in model_expressions(changed).items():
+        assert same(expand(e), model_expressions(reference)[key]), key
+
+
+def test_simplified_keeps_intermediates_and_values(chain30):
+    kept, _ = chain30
+    simpler = kept.simplified()
+    assert has_intermediates([simpler.inputs["u"]])
+    assert same(expand(simpler.inputs["u"]), closed_form(30)["u"])
+    assert simpler.orders == {"v": 1}
+
+
+# ------------------------------------------------------------------ known inputs inside intermediates
+
+
+def chain_with_load_at_the_end(n):
+    bg = transformer_chain(n)
+    bg.add(Se("d"))
+    bg.connect("d", f"J{n}")
     return bg
 
 
-@functools.lru_cache(maxsize=None)
-def ladder_inverse(n):
-    bg = ladder_with_capacitor(n)
-    return bg, inversion.invert(bg, ["u"], ["y"])
+def test_known_input_inside_intermediates_is_needed():
+    kept, flat = keeping(30, chain_with_load_at_the_end)
+    assert not any(e.has(sympy.Function("d")(t)) for e in kept.inputs.values())  # only inside one
+    assert kept.known_input_orders == flat.known_input_orders == {"d": 0}
+    assert kept.known_inputs_description() == flat.known_inputs_description()
+    assert "known input d is used without derivatives" in str(kept)
+    assert kept.signal_orders() == [("v", 1), ("d", 0)]
+    P = ratio_product(30)
+    assert same(expand(kept.inputs["u"]), closed_form(30)["u"] - P * sympy.Function("d")(t))
 
 
-def smooth(t, derivative=0):
-    """``y = 0.4 + 0.3 sin(3t) + 0.1 cos(t)`` and its derivatives."""
-    t = np.asarray(t, dtype=float)
-    k = derivative
-    shift = k * np.pi / 2
-    value = 0.3 * 3.0 ** k * np.sin(3 * t + shift) + 0.1 * np.cos(t + shift)
-    return value + (0.4 if k == 0 else 0.0)
+# ------------------------------------------------------------------ random chains: JSON round trip, oracle
 
 
-def nodal_transfer(n, s):
-    """``Y(s)/U(s)`` of the ladder: Kirchhoff's current law at each node, solved by numpy."""
-    G = np.zeros((n, n), dtype=complex)
-    b = np.zeros(n, dtype=complex)
+def random_chain(n, seed):
+    """A chain of *n* transformers with, at random junctions, a damper, a load (known effort) or an
+    inertia on a 0-junction fed by a known flow (its derivative then enters the inverse)."""
+    rng = random.Random(seed)
+    bg = BondGraph(f"chain_{n}_{seed}", parameters={"m0": 1.0, "Rl": 1.5})
+    bg.add(Se("u"), OneJunction("J0"), I("m0"))
+    bg.connect("u", "J0")
+    bg.connect("J0", "m0")
+    previous = "J0"
     for k in range(1, n + 1):
-        i = k - 1
-        G[i, i] += 1 / series(k) + 1 / shunt(k)
-        if k > 1:
-            G[i, i - 1] -= 1 / series(k)
-        else:
-            b[0] = 1 / series(1)  # the source, u = 1, through Rs1
-        if k < n:
-            G[i, i] += 1 / series(k + 1)
-            G[i, i + 1] -= 1 / series(k + 1)
-    G[n - 1, n - 1] += s * CEND
-    return np.linalg.solve(G, b)[-1]
-
-
-def nodal_input(n, y, dy):
-    """The source voltage for the capacitor voltage *y* (rate *dy*): ``U(s) = Y(s) / H(s)``, where
-    ``1/H(s)`` is affine in s (one storage element, no zero): read at s = 0 and s = 1, checked at s = 2j."""
-    a = 1 / nodal_transfer(n, 0.0)
-    b = 1 / nodal_transfer(n, 1.0) - a
-    assert 1 / nodal_transfer(n, 2j) == pytest.approx(a + 2j * b, rel=1e-10)
-    return a.real * y + b.real * dy
-
-
-@pytest.mark.parametrize("n", [20, 50, 100])
-def test_the_inverse_of_a_ladder_with_a_capacitor_gives_the_nodal_analysis_input(n):
-    bg, inverse = ladder_inverse(n)
-    inputs = list(inverse.inputs.values())
-    assert inverse.intermediates and isinstance(inverse.inputs["u"], (Intermediate, sympy.Expr))
-    assert flat_size(inputs, most=10**6) > 10**6  # what it would be written flat
-    assert inverse.orders == {"y": 1}
-    written = sum(sum(1 for _ in sympy.preorder_traversal(e)) for e in inputs + [d for _, d in inverse.intermediates])
-    assert written < 10 * n * n  # polynomial (each cell's sum lists the terms of the next: at most quadratic)
-    time = np.linspace(0.0, 2.0, 41)
-    got = inverse.evaluate({"y": smooth}, time)["u"]
-    want = nodal_input(n, smooth(time), smooth(time, derivative=1))
-    assert got == pytest.approx(want, rel=1e-9)
-
-
-@pytest.mark.parametrize("n", [20, 50, 100])
-def test_the_forward_model_driven_by_the_inverse_input_follows_the_output(n):
-    from scipy.integrate import solve_ivp
-    from scipy.interpolate import CubicSpline
-
-    bg, inverse = ladder_inverse(n)
-    grid = np.linspace(0.0, 2.0, 2001)
-    u = CubicSpline(grid, inverse.evaluate({"y": smooth}, grid)["u"])
-    eqs = state_equations(bg)
-    assert [s.name for s in eqs.states] == ["q_Cend"]
-    f = eqs.rhs_function()
-    sol = solve_ivp(lambda tt, q: f(tt, q, [float(u(tt))]), (0.0, 2.0), [CEND * float(smooth(0.0))],
-                    t_eval=grid[::100], rtol=1e-10, atol=1e-12, method="LSODA")
-    assert sol.success
-    assert sol.y[0] / CEND == pytest.approx(smooth(sol.t), abs=1e-6)
-
-
-def test_a_transformer_chain_inverse_with_intermediates_is_its_closed_form():
-    """``u = m0 v'/P + P Rl v`` with ``P`` the product of the ratios: each TF has ``e1 = m e2`` and
-    ``f2 = m f1``, so the flow at J0 is ``v/P`` and the effort the chain takes from J0 is ``P Rl v``."""
-    n = 420
-    bg = BUILDERS.transformer_chain(n)
-    inverse = inversion.invert(bg, ["u"], ["v"])
-    assert inverse.intermediates
-    assert atoms_within(inverse.inputs.values(), sympy.Derivative) and not inverse.inputs["u"].atoms(sympy.Derivative)
-    assert inverse.orders == {"v": 1}
-    ratios = np.array([1.0 + (k % 3) / 10 for k in range(1, n + 1)])
-    P = np.prod(ratios)
-    time = np.linspace(0.0, 1.5, 31)
-    ev = inverse.evaluate({"v": smooth}, time)
-    m0, Rl = bg.parameters["m0"], bg.parameters["Rl"]
-    assert ev["u"] == pytest.approx(m0 * smooth(time, derivative=1) / P + P * Rl * smooth(time), rel=1e-10)
-    assert ev["u.flow"] == pytest.approx(smooth(time) / P, rel=1e-10)
-    # at other parameter values (no new derivation): every ratio 1.05, m0 = 2
-    values = {f"T{k}": 1.05 for k in range(1, n + 1)} | {"m0": 2.0}
-    ev = inverse.evaluate({"v": smooth}, time, parameters=values)
-    P = 1.05 ** n
-    assert ev["u"] == pytest.approx(2.0 * smooth(time, derivative=1) / P + P * smooth(time), rel=1e-9)
-
-
-# ---------------------------------------------------------------- zero dynamics, operating points, sensitivities
-
-
-def ladder_with_a_branch(n):
-    """The ladder with a capacitor, and a branch ``1 B (I Lb, R Rb)`` on its first node: the
-    inductor is off the path from u to y, in integral causality (the inverse's zero dynamics)."""
-    bg = ladder_with_capacitor(n)
-    bg.add(OneJunction("B"), I("Lb"), R("Rb"))
-    bg.add_parameter("Lb", 0.05)
-    bg.add_parameter("Rb", 3.0)
-    for a, b in [("P1", "B"), ("B", "Lb"), ("B", "Rb")]:
-        bg.connect(a, b)
+        bg.add(TF(f"T{k}"), OneJunction(f"J{k}"))
+        bg.add_parameter(f"T{k}", round(rng.uniform(0.5, 2.0), 3))
+        bg.connect(previous, f"T{k}")
+        bg.connect(f"T{k}", f"J{k}")
+        previous = f"J{k}"
+        kind = rng.choice(["", "", "R", "Se", "I", "C"])
+        if kind == "R":
+            bg.add(R(f"R{k}"))
+            bg.add_parameter(f"R{k}", round(rng.uniform(0.5, 2.0), 3))
+            bg.connect(f"J{k}", f"R{k}")
+        elif kind == "Se":
+            bg.add(Se(f"d{k}"))
+            bg.connect(f"d{k}", f"J{k}")
+        elif kind == "I":
+            bg.add(ZeroJunction(f"Z{k}"), I(f"L{k}"), Sf(f"s{k}"))
+            bg.add_parameter(f"L{k}", round(rng.uniform(0.5, 2.0), 3))
+            for a, b in [(f"J{k}", f"Z{k}"), (f"Z{k}", f"L{k}"), (f"s{k}", f"Z{k}")]:
+                bg.connect(a, b)
+        elif kind == "C":  # a spring in series: zero dynamics
+            bg.add(C(f"K{k}"))
+            bg.add_parameter(f"K{k}", round(rng.uniform(0.5, 2.0), 3))
+            bg.connect(f"J{k}", f"K{k}")
+    bg.add(R("Rl"), Df("v"))
+    bg.connect(previous, "Rl")
+    bg.connect(previous, "v")
     return bg
 
 
-@functools.lru_cache(maxsize=None)
-def branch_inverses(n=6):
-    """The same model inverted flat (the default limits) and with intermediates (limits lowered)."""
-    import bondgraph.derivation as derivation
-
-    flat = inversion.invert(ladder_with_a_branch(n), ["u"], ["y"])
-    saved = derivation.CHAIN_FLAT_LIMIT
-    derivation.CHAIN_FLAT_LIMIT = 50
-    try:
-        named = inversion.invert(ladder_with_a_branch(n), ["u"], ["y"])
-    finally:
-        derivation.CHAIN_FLAT_LIMIT = saved
-    assert named.intermediates and definitions(named.zero_dynamics.values())  # what every test here is about
-    return flat, named
-
-
-def test_the_branch_model_keeps_intermediates_only_when_the_limit_is_lowered():
-    flat, named = branch_inverses()
-    assert not flat.intermediates and named.intermediates
-    assert [z.name for z in named.zero_dynamics] == ["p_Lb"] == [z.name for z in flat.zero_dynamics]
-    assert any(isinstance(w, Intermediate) for w in named.inputs["u"].atoms(Intermediate))
-    assert named.orders == flat.orders == {"y": 1}
-
-
-def test_zero_dynamics_through_intermediates_integrate_as_the_flat_ones():
-    flat, named = branch_inverses()
-    time = np.linspace(0.0, 1.0, 51)
-    z0 = {"p_Lb": 0.01}
-    a = flat.evaluate({"y": smooth}, time, z0=z0)
-    b = named.evaluate({"y": smooth}, time, z0=z0)
-    assert np.ptp(a["p_Lb"]) > 1e-3  # the zero dynamics move
-    assert b["p_Lb"] == pytest.approx(a["p_Lb"], rel=1e-7, abs=1e-12)
-    assert b["u"] == pytest.approx(a["u"], rel=1e-7)
-    # Kirchhoff's laws walked back from the capacitor to the first node, independently: the branch
-    # takes the node's voltage, L dp/dt = v1 - Rb p/L, and the source feeds the rest through Rs1
-    from scipy.integrate import solve_ivp
-
-    def node_one(tt):
-        volts, current = smooth(tt), CEND * smooth(tt, derivative=1)
-        for k in range(6, 1, -1):
-            current = current + volts / shunt(k)
-            volts = volts + series(k) * current
-        return volts, current  # v1, the current through Rs2
-
-    sol = solve_ivp(lambda tt, p: [float(node_one(tt)[0]) - 3.0 * p[0] / 0.05], (0.0, 1.0), [0.01],
-                    t_eval=time, rtol=1e-11, atol=1e-13)
-    assert b["p_Lb"] == pytest.approx(sol.y[0], rel=1e-6, abs=1e-10)
-    v1, current = node_one(time)
-    # the stable (non-causal) solution, bounded between the rest points at the ends, likewise
-    stable = named.evaluate({"y": smooth}, time, zero_dynamics="stable")
-    assert stable["p_Lb"] == pytest.approx(flat.evaluate({"y": smooth}, time, zero_dynamics="stable")["p_Lb"],
-                                           rel=1e-6, abs=1e-9)
-    assert b["u"] == pytest.approx(v1 + series(1) * (current + v1 / shunt(1) + b["p_Lb"] / 0.05), rel=1e-9)
+@settings(max_examples=8, deadline=None)
+@given(n=st.integers(2, 28), seed=st.integers(0, 10**6), keep=st.booleans())
+def test_random_chains_round_trip_and_agree(n, seed, keep):
+    flat = inversion.invert(random_chain(n, seed), ["u"], ["v"])
+    if keep:
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(bondgraph.derivation, "CHAIN_FLAT_LIMIT", KEEP)
+            inv = inversion.invert(random_chain(n, seed), ["u"], ["v"])
+    else:
+        inv = flat
+    # the same facts as the flat derivation
+    assert inv.orders == flat.orders
+    assert inv.known_input_orders == flat.known_input_orders
+    assert inv.known_inputs_description() == flat.known_inputs_description()
+    # the JSON parses back to the values (each intermediate in order, then the expressions)
+    d = inv.as_dict()
+    assert bool(d["intermediates"]) == has_intermediates(list(model_expressions(inv).values()))
+    keys, texts = zip(*json_expressions(d))
+    reference = model_expressions(flat)
+    for key, parsed in zip(keys, parse_back(d, texts)):
+        assert same(parsed, reference[key]), key
+    # the acausal oracle: the expanded inverse is G(s)^-1, known inputs held at zero
+    expanded = types.SimpleNamespace(graph=inv.graph, outputs=inv.outputs, output_functions=inv.output_functions,
+                                     inputs={k: expand(e) for k, e in inv.inputs.items()},
+                                     zero_dynamics={z: expand(e) for z, e in inv.zero_dynamics.items()})
+    assert_inverse_agrees(expanded, ["u"], others=list(inv.known_inputs), seed=seed % 97)
 
 
-def test_an_operating_point_through_intermediates_is_the_flat_one():
-    flat, named = branch_inverses()
-    assert named.zero_dynamics and definitions(named.zero_dynamics.values())
-    a = flat.operating_point({"y": 0.7})
-    b = named.operating_point({"y": 0.7})
-    assert b.inputs["u"] == pytest.approx(a.inputs["u"], rel=1e-9)
-    assert b.states["p_Lb"] == pytest.approx(a.states["p_Lb"], rel=1e-9)
-    assert b.minimum_phase and a.minimum_phase
-    assert b.verdict.eigenvalues == pytest.approx(a.verdict.eigenvalues, rel=1e-9)  # -Rb/Lb
-    assert b.verdict.eigenvalues[0].real == pytest.approx(-3.0 / 0.05, rel=1e-9)
+# ------------------------------------------------------------------ names of their own
 
 
-def test_sympy_solvers_are_never_given_rates_with_intermediates():
-    """sympy takes an intermediate for an independent symbol: ``w = z + 1`` "has no z", so
-    ``solve([w], [z])`` would find no rest point; such rates go to the numeric route instead."""
-    from inversion.operating_point import _symbolic_solutions
+def test_intermediates_sharing_a_name_print_under_names_of_their_own():
+    from inversion.notation import IntermediateNames
 
-    z = sympy.Symbol("z")
-    w = Intermediate(z**3 + 2 * z + 3, "w")
-    assert sympy.solve([w], [z], dict=True) == []  # what sympy alone would answer
-    assert _symbolic_solutions([w], [z], "test") is None
-    assert _symbolic_solutions([z**3 + 2 * z + 3], [z], "test")  # the same rate written flat: solved
-
-
-def test_sensitivities_through_intermediates_are_the_flat_ones_and_the_finite_differences():
-    flat, named = branch_inverses()
-    time = np.linspace(0.0, 1.0, 21)
-    z0 = {"p_Lb": 0.01}
-    a = flat.evaluate({"y": smooth}, time, z0=z0, sensitivities=["Rs1", "Rp3", "Lb"])
-    b = named.evaluate({"y": smooth}, time, z0=z0, sensitivities=["Rs1", "Rp3", "Lb"])
-    values = named.graph.parameters
-    for p in ["Rs1", "Rp3", "Lb"]:
-        assert b.sensitivities["u"][p] == pytest.approx(a.sensitivities["u"][p], rel=1e-6, abs=1e-9)
-        h = 1e-6 * values[p]
-        up = named.evaluate({"y": smooth}, time, z0=z0, parameters={p: values[p] + h}, rtol=1e-12, atol=1e-14)
-        down = named.evaluate({"y": smooth}, time, z0=z0, parameters={p: values[p] - h}, rtol=1e-12, atol=1e-14)
-        assert b.sensitivities["u"][p] == pytest.approx((up["u"] - down["u"]) / (2 * h), rel=1e-4, abs=1e-6)
+    x, y = sympy.symbols("x y")
+    clash = sympy.Symbol("_v1")  # a model may name a parameter so
+    inner = Intermediate(x**3 + x + clash, "v1")
+    outer = Intermediate(inner**2 + inner + y, "v1")
+    e = 2 * outer + clash
+    named = IntermediateNames([e])
+    assert [str(s) for s, _ in named.lines] == ["_v1_2", "_v1_3"]
+    names = {"x": x, "y": y, "_v1": clash}
+    for symbol, definition in named.lines:
+        names[str(symbol)] = sympy.parse_expr(sympy.sstr(definition), names)
+    assert same(sympy.parse_expr(sympy.sstr(named.show(e)), names), expand(e))
 
 
-def test_the_numeric_zero_dynamics_compile_through_intermediates():
-    from inversion.zero_dynamics import NumericZeroDynamics
+# ------------------------------------------------------------------ the report quotes the paths the inverse uses
 
-    flat, named = branch_inverses()
-    zf, zn = NumericZeroDynamics(flat), NumericZeroDynamics(named)
-    signals = {("y", 0): 0.3, ("y", 1): -0.2}
-    assert zn.rate_at([0.02], signals)[0] == pytest.approx(float(zf.rate_at([0.02], signals)[0]), rel=1e-10)
-    assert zn.jacobian_at([0.02], signals) == pytest.approx(zf.jacobian_at([0.02], signals), rel=1e-10)
+
+def test_report_quotes_the_path_set_the_inverse_used():
+    from .test_singular_loops import junction_cycle
+
+    bg = junction_cycle()  # the least-order path closes a singular loop: invert takes another
+    report = inversion.analyze(bg, ["Sf"], ["De"])
+    inverse = inversion.invert(bg, ["Sf"], ["De"])
+    assert report.inverse is not None
+    assert [p.elements for p in report.path_set.paths] == [p.elements for p in inverse.path_set.paths]
+    assert report.as_dict()["paths"][0]["elements"] == inverse.path_set.paths[0].elements
+    assert report.zero_dynamics_dimension == len(report.inverse.zero_dynamics) == 2
+    assert report.orders == inverse.orders
+    assert any("other disjoint paths" in note for note in report.notes)
+    assert "inverse model:" in str(report)
+
+
+# ------------------------------------------------------------------ one long chain, default limits
+
+
+def test_chain_of_400_reports_through_its_intermediates():
+    report = inversion.analyze(transformer_chain(400), inputs=["u"], outputs=["v"])
+    inverse = report.inverse
+    assert inverse is not None and has_intermediates([inverse.inputs["u"]])
+    text = str(report)
+    assert "v must be differentiable 1 time" in text and "where (in this order)" in text
+    d = report.as_dict()
+    (u,) = parse_back(d["inverse_model"], [d["inverse"]["u"]])
+    assert same(u, closed_form(400)["u"])
+
+
+# ------------------------------------------------------------------ the command line
+
+
+def test_report_command_text_and_json(tmp_path, monkeypatch, capsys):
+    import json
+
+    from inversion.cli import main
+
+    path = tmp_path / "chain.toml"
+    transformer_chain(30).save(path)
+    monkeypatch.setattr(bondgraph.derivation, "CHAIN_FLAT_LIMIT", KEEP)
+    assert main(["report", str(path), "--inputs", "u", "--outputs", "v"]) == 0
+    text = capsys.readouterr().out
+    assert "v must be differentiable 1 time" in text and "where (in this order)" in text
+    assert main(["report", str(path), "--inputs", "u", "--outputs", "v", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["orders"] == {"v": 1} and d["intermediates"]
+    (u,) = parse_back(d["inverse_model"], [d["inverse"]["u"]])
+    assert same(u, closed_form(30)["u"])
