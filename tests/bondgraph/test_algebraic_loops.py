@@ -338,7 +338,7 @@ def test_the_inverse_of_a_long_ladder_keeps_its_shared_values_named():
     inverse = inversion.invert(_rc_terminated_ladder(n), ["u"], ["y"])
     assert flat_size(list(inverse.inputs.values()), most=10**6) > 10**6
     written = [inverse.inputs["u"]] + [d for _, d in inverse.intermediates]
-    assert sum(sum(1 for _ in sympy.preorder_traversal(e)) for e in written) < 10 * n * n
+    assert sum(sum(1 for _ in sympy.preorder_traversal(e)) for e in written) < 60 * n
     series = [1.0 + 0.37 * k for k in range(1, n + 1)]
     shunt = [2.0 + 0.61 * k for k in range(1, n + 1)]
     time = np.array([0.0, 0.5, 1.0])

@@ -107,7 +107,7 @@ def test_the_inverse_of_a_ladder_with_a_capacitor_gives_the_nodal_analysis_input
     assert flat_size(inputs, most=10**6) > 10**6  # what it would be written flat
     assert inverse.orders == {"y": 1}
     written = sum(sum(1 for _ in sympy.preorder_traversal(e)) for e in inputs + [d for _, d in inverse.intermediates])
-    assert written < 10 * n * n  # polynomial (each cell's sum lists the terms of the next: at most quadratic)
+    assert written < 60 * n  # linear in the cells (flat: 2.6 times more per cell)
     time = np.linspace(0.0, 2.0, 41)
     got = inverse.evaluate({"y": smooth}, time)["u"]
     want = nodal_input(n, smooth(time), smooth(time, derivative=1))
@@ -271,3 +271,33 @@ def test_the_numeric_zero_dynamics_compile_through_intermediates():
     signals = {("y", 0): 0.3, ("y", 1): -0.2}
     assert zn.rate_at([0.02], signals)[0] == pytest.approx(float(zf.rate_at([0.02], signals)[0]), rel=1e-10)
     assert zn.jacobian_at([0.02], signals) == pytest.approx(zf.jacobian_at([0.02], signals), rel=1e-10)
+
+
+def test_nested_derivative_causality_keeps_its_shared_derivatives_named_and_evaluates_as_flat():
+    """The derivatives that nested derivative causality takes share their subexpressions (the
+    derivation's namer leaves them to ``invert``): with the limit lowered, ``invert`` names them
+    (``name_shared``) and the input (7th derivative of y) and the five zero-dynamics states
+    evaluate as those of the flat derivation."""
+    import bondgraph.derivation as derivation
+
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    try:
+        from nested_derivative_causality import looped_chain
+    finally:
+        sys.path.remove(str(REPO / "benchmarks"))
+    flat = inversion.invert(looped_chain(3), ["F"], ["y"])
+    saved = derivation.CHAIN_FLAT_LIMIT
+    derivation.CHAIN_FLAT_LIMIT = 2000
+    try:
+        named = inversion.invert(looped_chain(3), ["F"], ["y"])
+    finally:
+        derivation.CHAIN_FLAT_LIMIT = saved
+    assert not flat.intermediates
+    assert any(str(w).startswith("_s") for w, _ in named.intermediates)  # named by invert, not the derivation
+    assert named.orders == flat.orders == {"y": 7} and len(named.zero_dynamics) == 5
+    time = np.linspace(0.0, 1.0, 21)
+    z0 = {"p_w1": 0.1, "q_k0b": -0.05}
+    a, b = flat.evaluate({"y": smooth}, time, z0=z0), named.evaluate({"y": smooth}, time, z0=z0)
+    assert b["F"] == pytest.approx(a["F"], rel=1e-8)
+    for z in flat.zero_dynamics:
+        assert b[str(z)] == pytest.approx(a[str(z)], rel=1e-7, abs=1e-10)
