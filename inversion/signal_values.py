@@ -30,7 +30,7 @@ import numpy as np
 import sympy
 
 from bondgraph.exceptions import ModelError, TrajectoryError
-from bondgraph.intermediates import contains, has_intermediates, local_assignments, xreplace_all
+from bondgraph.intermediates import contains, local_assignments, xreplace_all
 from bondgraph.numeric_checks import substitute_parameters
 
 __all__ = ["known_input_names", "signal_symbols", "plain", "plain_all", "bind_parameters", "compile_numeric", "signal_values", "constant_signal_values"]
@@ -142,8 +142,9 @@ def compile_numeric(args, exprs):
     [6.0, 10.0]
     """
     exprs = list(exprs)
-    if not has_intermediates(exprs):
-        return sympy.lambdify(args, exprs, modules="numpy")
+    # renamed always, to fixed names: sympy would name Dummy arguments after its global counter,
+    # and the order it prints a sum's terms in (so the rounding of the result) would depend on
+    # how many dummies were made before (Dummy_99 sorts after Dummy_100 as text)
     taken = {s.name for e in exprs for s in e.free_symbols}
     rename = {}
 

@@ -499,3 +499,19 @@ def test_causal_zero_dynamics_stop_at_a_singularity_naming_the_time(monkeypatch)
     assert "'boost'" in message and "p_coil = " in message, message
     reported = float(message.split("at t = ")[1].split(" ")[0])
     assert reported == pytest.approx(t_zero, rel=1e-3), message
+
+
+def test_evaluate_does_not_depend_on_how_many_dummies_sympy_made_before():
+    """The same expression (Q and Q.flow) evaluates bit for bit the same whatever sympy's global
+    Dummy counter: lambdify named Dummy arguments after it, and the printed order of a sum's terms
+    (so the rounding) changed where the names crossed a power of ten (why
+    test_evaluate_columns_and_states passed or failed with the tests run before it)."""
+    inv = invert(load("two_tanks_h2"), ["Q"], ["h2"])
+    traj = rest_to_rest(0.0, 2.0, 0.2, 0.6, smoothness=2)
+    time = np.linspace(-0.5, 2.5, 61)
+    first = inv.evaluate({"h2": traj}, time)
+    for offset in range(1, 41):
+        # only ever increased (a lower counter could repeat a dummy): just below the next power of ten
+        sympy.Dummy._count = 10 ** (len(str(sympy.Dummy._count)) + 1) - offset
+        ev = inv.evaluate({"h2": traj}, time)
+        assert np.array_equal(ev["Q"], ev["Q.flow"]) and np.array_equal(ev["Q"], first["Q"]), offset
