@@ -909,14 +909,16 @@ class Derivation:
         self.unresolved = unresolved
         self.differential = differential
         self.notes = notes
-        self._derivatives = {}  # every Dt taken by expand (through the fixed rates)
+        self._derivatives = {}  # every subexpression expanded by expand (through the fixed rates)
 
     @property
     def intermediates(self):
         """``(intermediate, definition)`` pairs the values and rates refer to, in causal order.
 
         Empty unless an algebraic loop's solution was too large to write flat
-        (:data:`FLAT_LIMIT`); see :mod:`bondgraph.intermediates`.
+        (:data:`FLAT_LIMIT`) or the values of a chain of substitutions were
+        (:data:`CHAIN_FLAT_LIMIT`), time derivatives ``Dt`` included; see
+        :mod:`bondgraph.intermediates`.
         """
         return definitions(list(self.values.values()) + list((self.rates or {}).values()))
 
