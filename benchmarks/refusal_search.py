@@ -20,6 +20,13 @@ every case that disagrees are printed.
 Usage::
 
     PYTHONPATH=. python benchmarks/refusal_search.py [--generator singular|wide] [--start 0] [--count 1500]
+
+Measured (seeds 0-1499, shared 2-core machine): ``singular`` 490 s, 674 forward and
+606 inverses agreeing with the oracle, 68 verdicts "not invertible" where det G = 0,
+no disagreement (before: seeds 68, 195, 237, 455, 587, 1265 refused); ``wide`` 447 s,
+740 forward, 940 inverses, 306 verdicts, one disagreement: seed 742 (Sf12 -> Df13,
+det G = 0.068), a singular loop J0-Z1-J2 on the only causal path, whose storage
+strokes the path fixes, still refused as a limitation.
 """
 
 import argparse
