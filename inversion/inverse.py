@@ -1197,8 +1197,8 @@ def invert(bg: BondGraph, inputs: Sequence[str], outputs: Sequence[str], *,
             states[sym.name] = variables[sym]
     notes = []
     for loop in derivation.loops:
-        notes.append(f"algebraic loop through {name_variables(loop)} solved in the inverse model "
-                     f"({len(loop)} variables together)")
+        size = f"{len(loop)} variables together" if len(loop) > 1 else "one variable that depends on itself"
+        notes.append(f"algebraic loop through {name_variables(loop)} solved in the inverse model ({size})")
     # the signals the bicausal graph still takes from outside are the known
     # inputs: one representation, d(t), wherever they appear (the derivation
     # already wrote their derivatives as Derivative(d(t), t))

@@ -120,8 +120,8 @@ def test_random_singular_loops_get_the_oracles_verdict():
         assert_inverse_agrees(inv, ["u"])
         verdicts["inverse"] += 1
         for loop in inv.causal_model.derivation.loops:  # the notes name each loop solved (issue 15, section 6)
-            verdicts["loops named"] += any(str(loop[0]) in n and f"({len(loop)} variables together)" in n
-                                           for n in inv.notes)
+            size = f"({len(loop)} variables together)" if len(loop) > 1 else "(one variable that depends on itself)"
+            verdicts["loops named"] += any(str(loop[0]) in n and size in n for n in inv.notes)
             verdicts["loops"] += 1
     assert verdicts["inverse"] > 10 and verdicts["singular loop"] >= 2, verdicts
     assert verdicts["loops"] >= 1 and verdicts["loops named"] == verdicts["loops"], verdicts
