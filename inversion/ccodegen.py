@@ -370,9 +370,11 @@ class CModule:
 # ---------------------------------------------------------------- the inverse model
 
 
-def _plain(inverse, expr, dsyms):
-    """*expr* with each output, known input and their derivatives replaced by its symbol."""
-    return inverse.to_plain(sympy.sympify(expr), dsyms)
+def _plain(inverse, exprs, dsyms):
+    """*exprs* (label -> expression) with each output, known input and their derivatives replaced by
+    its symbol, the named intermediates they share substituted once (so the results share them)."""
+    plain = inverse.to_plain_all([sympy.sympify(e) for e in exprs.values()], dsyms)
+    return dict(zip(exprs, plain))
 
 
 def _ordered_derivative_symbols(inverse):
@@ -661,10 +663,10 @@ def inverse_to_c(inverse: InverseModel, *, prefix: str | None = None, parameters
     dsyms, ordered = _ordered_derivative_symbols(inverse)
     args = [(_derivative_label(inverse, name, k), sym) for (name, k), sym in ordered]
     args += [(f"zero-dynamics state {z}", z) for z in inverse.zero_dynamics]
-    exprs = {label: _plain(inverse, e, dsyms) for label, e in inverse.expressions().items()}
+    exprs = _plain(inverse, inverse.expressions(), dsyms)
     gen.add("inverse", args, exprs, argument_key="inverse_arguments")
     if inverse.zero_dynamics:
-        rates = {str(z): _plain(inverse, e, dsyms) for z, e in inverse.zero_dynamics.items()}
+        rates = _plain(inverse, {str(z): e for z, e in inverse.zero_dynamics.items()}, dsyms)
         gen.add("zero_dynamics", args, rates, result_hint=lambda label: f"d_{label}",
                 argument_key="inverse_arguments")
     if include_forward:

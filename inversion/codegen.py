@@ -290,13 +290,18 @@ def _check_size(exprs, where):
         raise CodegenError(f"{where}: an expression is nested too deeply for code generation") from None
 
 
-def _integral_floats(expr):
-    """Floats with integral values as integers (``1.0*x`` becomes ``x``: one array op less)."""
+def _integral_floats(expr, keep=None):
+    """Floats with integral values as integers (``1.0*x`` becomes ``x``: one array op less).
+
+    *keep* maps each named intermediate to itself: the rewriting stops at
+    them (their definitions are rewritten on their own), so the result
+    refers to the same intermediates.
+    """
     rep = {f: sympy.Integer(int(f)) for f in expr.atoms(sympy.Float) if f == int(f) and abs(f) < 2**53}
-    return expr.xreplace(rep) if rep else expr
+    return expr.xreplace({**rep, **(keep or {})}) if rep else expr
 
 
-def _user_calls(exprs, where):
+def _user_calls(exprs, where, keep=None):
     """Calls of undefined functions and of their derivatives, as calls of callables.
 
     Returns the rewritten expressions and a list of ``(function class,
@@ -304,6 +309,7 @@ def _user_calls(exprs, where):
     function.  ``Derivative(phi(x), (x, k))`` and the ``Subs`` form sympy
     uses for ``phi'(g(x))`` become calls of a derivative callable
     ``phi_dk``; derivatives of functions of several arguments are refused.
+    *keep* is as for :func:`_integral_floats`.
     """
     derived = {}  # (name, order) -> function class
 
@@ -336,7 +342,7 @@ def _user_calls(exprs, where):
                                    "argument are supported)")
             else:
                 raise CodegenError(f"{where}: an unevaluated derivative is left ({_clip(der, 80)})")
-        return expr.xreplace(rep) if rep else expr
+        return expr.xreplace({**rep, **(keep or {})}) if rep else expr
 
     out = []
     for expr in exprs:
@@ -437,15 +443,17 @@ class _ModuleWriter:
                 raise CodegenError(f"{where}: arguments must be sympy symbols (got {_clip(a, 80)!r})")
         if len(set(args)) != len(args):
             raise CodegenError(f"{where}: an argument is given twice")
-        _check_size(exprs, where)
-        exprs = [_integral_floats(e) for e in exprs]
+        # named intermediate values (long algebraic loops, chains): local assignments first, in causal
+        # order; every rewriting below stops at them (*keep*), so all refer to the same ones
+        named = definitions(exprs)
+        keep = {w: w for w, _ in named}
+        _check_size(exprs + [d for _, d in named], where)
+        exprs = [_integral_floats(e, keep) for e in exprs]
         extra = set().union(*[e.free_symbols for e in exprs]) - set(args) if exprs else set()
         if extra:
             raise CodegenError(f"{where}: no argument for {', '.join(sorted(_clip(s, 80) for s in extra))}")
         arg_names = [self.table.name(a) for a in args]
-        # named intermediate values (long algebraic loops): local assignments first, in causal order
-        named = definitions(exprs)
-        values, calls = _user_calls([_integral_floats(d) for _, d in named] + exprs, where)
+        values, calls = _user_calls([_integral_floats(d, keep) for _, d in named] + exprs, where, keep)
         named = list(zip([w for w, _ in named], values[:len(named)]))
         exprs = values[len(named):]
         call_names = [self.table.name(func, hint) for func, hint, _ in calls]
@@ -770,17 +778,21 @@ def _inverse_parts(inverse, parameters, bind_parameters):
     """
     keys = [key for key, _ in inverse.ordered_derivative_symbols()]
     dsyms = {(name, k): sympy.Dummy(name if k == 0 else f"{name}_d{k}") for name, k in keys}
-    exprs = {k: inverse.to_plain(v, dsyms) for k, v in inverse.expressions().items()}
-    rates = {str(z): inverse.to_plain(r, dsyms) for z, r in inverse.zero_dynamics.items()}
+    results = inverse.expressions()
+    everything = inverse.to_plain_all(list(results.values()) + list(inverse.zero_dynamics.values()), dsyms)
     args = [dsyms[k] for k in keys] + list(inverse.zero_dynamics)
-    everything = list(exprs.values()) + list(rates.values())
     if bind_parameters:
+        from bondgraph.intermediates import xreplace_all
         from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
 
         pvals = inverse.parameter_values(parameters)
         where = f"inverse of {inverse.graph.name!r}"
-        exprs = substitute_parameters(exprs, pvals, inverse.graph, where)
-        rates = substitute_parameters(rates, pvals, inverse.graph, where)
+        # substituted in one pass, so the results keep sharing their named intermediates; the second
+        # substitution (of values already in) only checks for a division by a parameter equal to 0
+        everything = substitute_parameters(xreplace_all(everything, pvals), pvals, inverse.graph, where)
+    exprs = dict(zip(results, everything))
+    rates = dict(zip(map(str, inverse.zero_dynamics), everything[len(results):]))
+    if bind_parameters:
         check_parameters_bound(list(exprs.values()) + list(rates.values()), inverse.graph, where,
                                error=CodegenError,
                                alternative="bind_parameters=False to take them as arguments of the function")

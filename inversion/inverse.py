@@ -42,7 +42,7 @@ from bondgraph.exceptions import (
 from bondgraph.arguments import name_list, name_mapping
 from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
 from bondgraph.freshness import FreshAttribute
-from bondgraph.intermediates import definitions, flat_size
+from bondgraph.intermediates import atoms_within, contains, definitions, flat_size, xreplace_all
 from bondgraph.relations import solve_one
 from bondgraph.signal_table import SignalTable
 
@@ -79,8 +79,8 @@ def derivative_order(expr, func):
     >>> derivative_order(y.diff(t, 3) + y, y)
     3
     """
-    best = 0 if expr.has(func) else -1
-    for d in expr.atoms(sympy.Derivative):
+    best = 0 if contains([expr], func) else -1
+    for d in atoms_within([expr], sympy.Derivative):  # the definitions of named intermediates included
         if d.expr == func:
             best = max(best, int(sum(c for v, c in d.variable_count if v == t)))
     return best
@@ -443,14 +443,32 @@ class InverseModel:
         >>> inv.to_plain(inv.inputs["F"])
         _v*b + _v_d1*m
         """
+        return self.to_plain_all([expr], symbols)[0]
+
+    def to_plain_all(self, exprs: Iterable[sympy.Expr],
+                     symbols: Mapping[tuple[str, int], sympy.Symbol] | None = None) -> list[sympy.Expr]:
+        """:meth:`to_plain` of each of *exprs*, the named intermediates they share substituted once.
+
+        The derivatives inside the definitions of named intermediates are
+        replaced too, and the results share the substituted intermediates
+        (one pass: separate calls would copy each shared one per expression).
+
+        Examples
+        --------
+        >>> from bondgraph import BondGraph, Se, I, R, OneJunction, Df
+        >>> bg = BondGraph("m"); bg.add(Se("F"), OneJunction("J"), I("m"), R("b"), Df("v"))
+        >>> for a, b in [("F", "J"), ("J", "m"), ("J", "b"), ("J", "v")]: _ = bg.connect(a, b)
+        >>> inv = invert(bg, ["F"], ["v"])
+        >>> inv.to_plain_all([inv.inputs["F"], inv.states["p_m"]])
+        [_v*b + _v_d1*m, _v*m]
+        """
         dsyms = self.derivative_symbols() if symbols is None else symbols
         rep = {}
-        for (name, k), sym in sorted(dsyms.items(), key=lambda kv: -kv[0][1]):
+        for (name, k), sym in dsyms.items():
             f = self.signal_function(name)
             rep[f.diff(t, k) if k else f] = sym
-        derivs = [d for d in expr.atoms(sympy.Derivative)]
-        first = {d: rep[d] for d in derivs if d in rep}
-        return expr.xreplace(first).xreplace({f: rep[f] for f in rep if not isinstance(f, sympy.Derivative)})
+        # one rule: xreplace matches from the top, so y'(t) is replaced before the y(t) inside it
+        return xreplace_all(list(exprs), rep)
 
     def parameter_values(self, parameters: Mapping[str, float] | None = None,
                          ) -> dict[sympy.Symbol, float]:
