@@ -460,7 +460,7 @@ def signal_slopes(bicausal_model, causal_model):
     import networkx as nx
     from bondgraph.relations import ports_of
 
-    from .flatness import _is_zero
+    from .flatness import is_identically_zero
 
     derivation = causal_model.derivation
     unresolved = {eq.lhs for eq in derivation.unresolved}
@@ -480,7 +480,7 @@ def signal_slopes(bicausal_model, causal_model):
         else:
             slope = sympy.diff(residual, u)
         probe = slope.xreplace({d: sympy.Dummy() for d in slope.atoms(Dt)})
-        if _is_zero(probe, []):
+        if is_identically_zero(probe):
             raise NotInvertibleError(
                 f"signal '{u}' cancels from the relation it is solved from (the laws of {', '.join(laws)}): "
                 f"its coefficient there is identically 0"

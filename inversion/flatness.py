@@ -22,11 +22,15 @@ from typing import Any
 import numpy as np
 import sympy
 
+from sympy.core.function import AppliedUndef
+
 from bondgraph.derivation import partial_derivative
 from bondgraph.elements import to_expression
 from bondgraph.exceptions import InversionError
+from bondgraph.expression_walks import fold_shared
+from bondgraph.intermediates import Intermediate, atoms_within, contains, expand, flat_size, has_intermediates
 
-__all__ = ["LieAnalysis", "lie_derivative", "lie_analysis", "linearising_law"]
+__all__ = ["LieAnalysis", "lie_derivative", "lie_analysis", "linearising_law", "is_identically_zero"]
 
 
 def lie_derivative(expr: sympy.Expr, states: Sequence[sympy.Symbol],
@@ -45,7 +49,7 @@ def lie_derivative(expr: sympy.Expr, states: Sequence[sympy.Symbol],
 def _generic_point(exprs, rng, *, exact=False):
     """Random values for every symbol of *exprs* (an expression or a sequence of them), and for
     the values and derivatives of their undefined functions (``phi(P)``, ``Derivative(phi(P), P)``)
-    taken as generic numbers.
+    taken as generic numbers, the definitions of named intermediates included.
 
     Every entry counts on its own: a symbol that cancels in a sum of the
     entries still gets a value.  With *exact*, the values are rationals in
@@ -58,30 +62,219 @@ def _generic_point(exprs, rng, *, exact=False):
             return sympy.Rational(rng.randint(500, 2000), 1000)
         return sympy.Float(rng.uniform(0.5, 2.0))
 
-    symbols, atoms = set(), set()
+    symbols = set()
     for e in exprs:
         symbols |= e.free_symbols
-        atoms |= e.atoms(sympy.Derivative, sympy.Subs) | e.atoms(sympy.core.function.AppliedUndef)
+    atoms = atoms_within(exprs, sympy.Derivative, sympy.Subs, AppliedUndef)
     point = {s: draw() for s in sorted(symbols, key=str)}
     for a in sorted(atoms, key=sympy.default_sort_key):
         point[a] = draw()
     return point
 
 
-def _is_zero(expr, symbols, *, trials=4, seed=0):
-    """Numeric-then-exact test that an expression vanishes identically."""
+#: Expressions other than rational ones, of at most this many tree nodes written flat, are decided by
+#: ``sympy.simplify`` after a numeric screen; larger ones at random points only.
+SIMPLIFY_UP_TO = 2000
+
+#: The prime of the modular test of :func:`is_identically_zero` (2**61 - 1, a Mersenne prime).
+PRIME = 2**61 - 1
+
+#: Each answer "identically zero" given at random points is wrong with probability below this.
+ZERO_TEST_ERROR = 1e-20
+
+
+class _NotRational(Exception):
+    """An expression with a function other than integer powers: no modular evaluation."""
+
+
+class _Singular(Exception):
+    """A random point where a denominator of the expression vanishes."""
+
+
+def _inputs_of(node, point):
+    if node in point:
+        return ()
+    return (node.definition,) if isinstance(node, Intermediate) else node.args
+
+
+def _modular_value(expr, point):
+    """*expr* at *point* (residues mod :data:`PRIME`), through the intermediates, each node once."""
+
+    def value(node, parts):
+        if node in point:
+            return point[node]
+        if isinstance(node, Intermediate):
+            return parts[0]
+        if node.is_Rational or node.is_Float:
+            q = sympy.Rational(node)  # a float is the binary fraction it stands for, exactly
+            if q.q % PRIME == 0:
+                raise _Singular
+            return q.p * pow(q.q, -1, PRIME) % PRIME
+        if node.is_Add:
+            return sum(parts) % PRIME
+        if node.is_Mul:
+            out = 1
+            for v in parts:
+                out = out * v % PRIME
+            return out
+        if node.is_Pow and node.exp.is_Integer:
+            base, k = parts[0], int(node.exp)
+            if k < 0:
+                if base == 0:
+                    raise _Singular
+                base, k = pow(base, -1, PRIME), -k
+            return pow(base, k, PRIME)
+        raise _NotRational
+
+    return fold_shared(expr, value, lambda node: _inputs_of(node, point))
+
+
+def _degree_bound(expr, atoms):
+    """Degrees ``(numerator, denominator)`` of *expr* as the quotient of polynomials its tree
+    builds (sums over a common denominator, products, integer powers), each node once."""
+
+    def value(node, parts):
+        if node in atoms:
+            return 1, 0
+        if isinstance(node, Intermediate):
+            return parts[0]
+        if node.is_Number:
+            return 0, 0
+        if node.is_Add:
+            den = sum(d for _, d in parts)
+            return max(n + den - d for n, d in parts), den
+        if node.is_Mul:
+            return sum(n for n, _ in parts), sum(d for _, d in parts)
+        if not (node.is_Pow and node.exp.is_Integer):
+            raise _NotRational
+        k = int(node.exp)
+        n, d = parts[0]
+        return (k * n, k * d) if k >= 0 else (-k * d, -k * n)
+
+    return fold_shared(expr, value, lambda node: _inputs_of(node, atoms))
+
+
+def _float_value(expr, point):
+    """*expr* at *point* in 50-digit floats, and the largest magnitude of a term summed on the way."""
+    scale = [sympy.Float(0, 50)]
+
+    def value(node, parts):
+        if node in point:
+            return point[node]
+        if isinstance(node, Intermediate):
+            return parts[0]
+        if node.is_Number:
+            return sympy.Float(node, 50)
+        if node.is_Add:  # magnitudes as sympy floats: their exponents do not overflow
+            scale[0] = max([scale[0]] + [abs(p) for p in parts])
+        return node.func(*parts)
+
+    result = fold_shared(expr, value, lambda node: _inputs_of(node, point))
+    if not (result.is_number and abs(result).is_finite and scale[0].is_finite):
+        raise ValueError("not a finite number")
+    return abs(result), scale[0]
+
+
+def is_identically_zero(expr: sympy.Expr, symbols: Sequence[sympy.Symbol] = (), *, trials: int = 4,
+                        seed: int = 0) -> bool:
+    """Whether *expr* vanishes for every value of its symbols (and of the model functions in it).
+
+    The expression is first evaluated at random points, through named
+    intermediate values (:mod:`bondgraph.intermediates`), each distinct
+    node once, never written flat; a nonzero value proves it nonzero.
+
+    * Rational expressions (sums, products, integer powers: every linear
+      model, ladders, chains of transformers) are evaluated exactly modulo
+      the prime ``p =`` :data:`PRIME`, at points drawn uniformly from
+      ``F_p``.  The expression is a quotient ``N/D`` of polynomials of
+      degrees bounded by the structure (:func:`_degree_bound`); if it is not
+      identically zero, ``N`` is a nonzero polynomial of degree at most
+      ``d`` and vanishes at a uniform random point with probability at most
+      ``d / p`` (Schwartz-Zippel lemma).  Independent points are drawn until
+      that bound, to the power of the number of points, is below
+      :data:`ZERO_TEST_ERROR`; a point where a denominator vanishes is drawn
+      again.  "Not zero" is always right (a nonzero value is a proof).
+    * Other expressions (square roots, exponentials, model functions) are
+      evaluated in 50-digit floats at *trials* points in [0.5, 2] and
+      called zero when every value is below ``1e-30`` times the largest
+      term summed on the way (a numeric judgement, not a proof).
+
+    A small expression of the second kind (at most :data:`SIMPLIFY_UP_TO`
+    tree nodes written flat) found zero at the points is then decided by
+    ``sympy.simplify`` (one simplify cannot reduce to 0 counts as
+    nonzero).  A rational one is not: the modular test is cheaper than
+    ``sympy.cancel`` (minutes on a sum of 40 fractions) and, unlike
+    ``simplify``, never misses a zero.
+
+    *symbols* is accepted for compatibility and not needed (every symbol
+    of the expression gets a value).
+
+    Examples
+    --------
+    >>> from bondgraph.intermediates import Intermediate
+    >>> x, y = sympy.symbols("x y")
+    >>> w = Intermediate(sum(x**k / (y + k) for k in range(40)), "w")
+    >>> is_identically_zero(w * (x + 1) - w * x - w), is_identically_zero(w - x)
+    (True, False)
+    >>> is_identically_zero(sympy.sin(x)**2 + sympy.cos(x)**2 - 1)
+    True
+    """
     if expr == 0:
         return True
     rng = random.Random(seed)
-    for _ in range(trials):
-        point = _generic_point(expr, rng)
+    atoms = set(_generic_point(expr, rng))
+    rational = True
+    try:
+        numerator, denominator = _degree_bound(expr, atoms)
+        rational = max(numerator, denominator) < PRIME // 4
+    except _NotRational:
+        rational = False
+    if rational:
+        return _zero_modulo_prime(expr, atoms, numerator, rng)
+    if not _zero_in_floats(expr, rng, trials):
+        return False
+    if flat_size([expr], most=SIMPLIFY_UP_TO) <= SIMPLIFY_UP_TO:
+        return sympy.simplify(expand(expr) if has_intermediates([expr]) else expr) == 0
+    return True
+
+
+def _zero_modulo_prime(expr, atoms, degree, rng):
+    """Whether *expr* is 0 at independent uniform points of ``F_p`` (enough of them for
+    :data:`ZERO_TEST_ERROR`: see :func:`is_identically_zero`)."""
+    per_point = max(degree, 1) / PRIME
+    needed = max(1, int(np.ceil(np.log(ZERO_TEST_ERROR) / np.log(per_point))))
+    found, singular = 0, 0
+    ordered = sorted(atoms, key=sympy.default_sort_key)
+    while found < needed:
+        point = {a: rng.randrange(PRIME) for a in ordered}
         try:
-            val = complex(expr.xreplace(point).evalf())
-        except (TypeError, ValueError):
+            if _modular_value(expr, point):
+                return False
+            found += 1
+        except _Singular:
+            singular += 1
+            if singular > 20 + 4 * needed:
+                raise InversionError(f"an expression of {len(atoms)} symbols is singular at every random "
+                                     "point tried: it cannot be tested for zero") from None
+    return True
+
+
+def _zero_in_floats(expr, rng, trials):
+    """Whether *expr* is 0, to 50-digit rounding, at *trials* random points in [0.5, 2]."""
+    evaluated = 0
+    for _ in range(trials):
+        point = {a: sympy.Float(v, 50) for a, v in _generic_point(expr, rng).items()}
+        try:
+            magnitude, scale = _float_value(expr, point)
+        except (TypeError, ValueError, ZeroDivisionError, OverflowError):
             continue
-        if abs(val) > 1e-9 * (1 + abs(val)):
+        evaluated += 1
+        if magnitude > sympy.Float("1e-30", 50) * max(scale, magnitude):
             return False
-    return sympy.simplify(expr) == 0
+    if not evaluated:
+        raise InversionError(f"an expression of {len(expr.free_symbols)} symbols cannot be evaluated at any "
+                             f"of {trials} random points: it cannot be tested for zero")
+    return True
 
 
 class LieAnalysis:
@@ -162,14 +355,15 @@ def lie_analysis(states: Sequence[sympy.Symbol], rhs: Sequence[sympy.Expr],
         seq = [h]
         degree = None
         current = h
-        if any(current.has(u) for u in inputs):
+        if contains([current], *inputs):  # through named intermediates (sympy's has stops at them)
             degree = 0
         k = 0
         while degree is None and k < max_order:
             k += 1
             current = lie_derivative(current, states, rhs)
             seq.append(current)
-            if any(not _is_zero(partial_derivative(current, u), states + inputs) for u in inputs if current.has(u)):
+            if any(not is_identically_zero(partial_derivative(current, u)) for u in inputs
+                   if contains([current], u)):
                 degree = k
         degrees.append(degree)
         derivs.append(seq)
@@ -285,7 +479,7 @@ def linearising_law(analysis: LieAnalysis, new_inputs: Sequence[sympy.Symbol] | 
     for seq in analysis.derivatives:
         top = seq[-1]
         for u in analysis.inputs:
-            if not _is_zero(sympy.diff(top, u, 2), analysis.states + analysis.inputs):
+            if not is_identically_zero(partial_derivative(partial_derivative(top, u), u)):
                 raise InversionError(f"output derivative {top} is not affine in {u}")
         b.append(top.xreplace(zero))
     if new_inputs is None:

@@ -46,7 +46,9 @@ from bondgraph.arguments import name_mapping
 from bondgraph.elements import t
 from bondgraph.exceptions import InversionError
 
-from .flatness import lie_derivative
+from bondgraph.intermediates import atoms_within, contains, partial_derivative, xreplace_all
+
+from .flatness import is_identically_zero, lie_derivative
 from .inverse import InverseModel, derivative_order
 
 if TYPE_CHECKING:
@@ -72,10 +74,12 @@ def _flag_symbols(inverse, exprs):
     return flags, substitution
 
 
-def _in_flag(expr, inverse, flags, substitution):
-    """*expr* with the outputs and their derivatives replaced by flag symbols."""
-    expr = expr.xreplace(substitution)
-    return expr.xreplace({inverse.output_functions[n]: flags[n][0] for n in inverse.outputs})
+def _in_flag(exprs, inverse, flags, substitution):
+    """*exprs* with the outputs and their derivatives replaced by flag symbols, in one pass (the
+    results share the named intermediates they share, each substituted once).  One rule: xreplace
+    matches from the top, so ``y'(t)`` is replaced before the ``y(t)`` inside it."""
+    rule = {**substitution, **{inverse.output_functions[n]: flags[n][0] for n in inverse.outputs}}
+    return xreplace_all(list(exprs), rule)
 
 
 def _state_values(inverse, eqs):
@@ -104,7 +108,8 @@ def _forward_flag(eqs, inverse, outputs, lengths, where, inputs):
         seq = [current]
         for _ in range(1, lengths[name]):
             for u in inputs:
-                if current.has(u) and sympy.simplify(sympy.diff(current, u)) != 0:
+                # through named intermediates, never written flat (sympy's has stops at them)
+                if contains([current], u) and not is_identically_zero(partial_derivative(current, u)):
                     raise InversionError(
                         f"{where}: derivative {len(seq) - 1} of output '{name}' already depends on "
                         f"input '{u}' but the inverse needs {lengths[name] - 1} derivatives: the flat "
@@ -151,8 +156,8 @@ def _split_known_inputs(inverse, eqs, parameters, where):
 def _held_constant(expr, inverse, values):
     """*expr* with each known input ``d(t)`` the symbol ``d`` and its derivatives 0."""
     functions = {inverse.known_inputs[u.name]: u for u in values if u.name in inverse.known_inputs}
-    derivs = {d: sympy.S.Zero for d in expr.atoms(sympy.Derivative) if d.expr in functions}
-    return expr.xreplace(derivs).xreplace(functions)
+    derivs = {d: sympy.S.Zero for d in atoms_within([expr], sympy.Derivative) if d.expr in functions}
+    return expr.xreplace({**derivs, **functions})  # one rule: a derivative is matched before its function
 
 
 def to_flatsys(inverse: InverseModel, *, parameters: Mapping[str, float] | None = None,
@@ -252,7 +257,7 @@ def to_flatsys(inverse: InverseModel, *, parameters: Mapping[str, float] | None 
     state_exprs = [_held_constant(e, inverse, held) for e in _state_values(inverse, eqs)]
     input_exprs = [_held_constant(inverse.inputs[u.name], inverse, held) for u in inverted]
     flags, substitution = _flag_symbols(inverse, state_exprs + input_exprs)
-    reverse_exprs = [_in_flag(e, inverse, flags, substitution) for e in state_exprs + input_exprs]
+    reverse_exprs = _in_flag(state_exprs + input_exprs, inverse, flags, substitution)
     lengths = {n: len(z) for n, z in flags.items()}
     forward_seq = _forward_flag(eqs, inverse, outputs, lengths, where, inverted)
     forward_exprs = [e for n in inverse.outputs for e in forward_seq[n]]
