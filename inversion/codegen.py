@@ -62,6 +62,12 @@ from bondgraph.expressions import PYTHON_COMPILER_LOCK
 from bondgraph.files import write_atomic
 from bondgraph.intermediates import definitions
 
+from .code_printing import MAX_EXPRESSION_NODES, PRINTER_SETTINGS
+from .code_printing import check_expression_size as _check_size
+from .code_printing import clip_text as _clip
+from .code_printing import docstring_literal as _docstring
+from .code_printing import integral_floats as _integral_floats
+from .code_printing import text_lines as _text_lines
 from .constants import check_constant, double_parts
 from .naming import NameTable, NameTablePrinter
 
@@ -81,16 +87,13 @@ __all__ = [
     "inverse_to_numpy",
     "inverse_to_source",
 ]
+# ModuleWriter and ScalarPrinter are public to the other generators (inversion.sampled_law), not
+# part of the user API (__all__)
 
 
 class NonFiniteResult(CodegenError, FloatingPointError):
     """A generated function produced NaN or infinity."""
 
-
-#: Largest expression code is generated for: nodes of the expression trees
-#: of all results together (sympy ``preorder_traversal`` count, shared
-#: subtrees counted each time they appear).
-MAX_EXPRESSION_NODES = 100_000
 
 #: Samples per block in generated vectorised code.
 _BLOCK = 16384
@@ -100,8 +103,6 @@ _TERMS_PER_LINE = 64
 #: Deepest nesting printed in one expression; deeper subexpressions become
 #: temporaries (Python's parser and compiler have nesting limits).
 _MAX_NESTING = 40
-#: User text (names, descriptions, units) quoted in docstrings at most.
-_MAX_TEXT = 300
 
 #: Local names of the generated wrapper functions (private by construction).
 _WRAPPER_LOCALS = ("args", "shape", "flat", "n", "suspect", "res", "s", "part", "r", "p", "k", "v",
@@ -122,43 +123,6 @@ def sanitize_identifier(name: str, taken: Iterable[str] = ()) -> str:
     ('q_P_flow', 'lambda_', 'v2x')
     """
     return NameTable(reserved=set(taken)).name(str(name))
-
-
-# ---------------------------------------------------------------- text safety
-
-
-def _clip(text, limit=_MAX_TEXT):
-    """*text* on one line (every kind of line break becomes a space), at most *limit* characters."""
-    text = " ".join(str(text).splitlines())
-    return text if len(text) <= limit else text[:limit] + "..."
-
-
-def _escape_docstring_line(line):
-    out = []
-    for ch in line:
-        if ch in '\\"':
-            out.append("\\" + ch)
-        elif ch.isprintable() and ch.isascii() or ch.isalnum():
-            out.append(ch)
-        elif ord(ch) < 0x100:
-            out.append(f"\\x{ord(ch):02x}")
-        elif ord(ch) < 0x10000:
-            out.append(f"\\u{ord(ch):04x}")
-        else:
-            out.append(f"\\U{ord(ch):08x}")
-    return "".join(out)
-
-
-def _docstring(lines, indent=""):
-    """A triple-quoted literal of *lines*: quotes, backslashes and non-printables escaped."""
-    escaped = [_escape_docstring_line(line) for line in lines] or [""]
-    text = "\n".join([escaped[0]] + [indent + line if line else "" for line in escaped[1:]])
-    return f'{indent}"""{text}\n{indent}"""'
-
-
-def _text_lines(text):
-    """User text as docstring lines (every kind of line break splits)."""
-    return [_clip(line) for line in str(text).splitlines()] or [""]
 
 
 # ---------------------------------------------------------------- printers
@@ -227,18 +191,11 @@ class _ProductPowers:
         return f"{ident}({', '.join(self._print(a) for a in expr.args)})"
 
 
-#: Settings of both Python printers.  Terms and factors are printed in sympy's own
-#: (deterministic) order of the arguments: sorting them for display ("order" left at its
-#: default) took most of the printing time of long sums and products, for nothing.
-_PRINTER_SETTINGS = {"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False,
-                     "order": "none"}
-
-
 class _VectorPrinter(NameTablePrinter, _ProductPowers, NumPyPrinter):
     """numpy printer for vectorised code."""
 
     def __init__(self, table, captures):
-        super().__init__(_PRINTER_SETTINGS)
+        super().__init__(PRINTER_SETTINGS)
         self._name_table = table
         self._captures = captures
 
@@ -256,13 +213,30 @@ class _VectorPrinter(NameTablePrinter, _ProductPowers, NumPyPrinter):
         return self._fold("maximum", expr.args)
 
 
-class _ScalarPrinter(NameTablePrinter, _ProductPowers, PythonCodePrinter):
-    """``math`` printer for fast scalar code (inner loops of simulations)."""
+class ScalarPrinter(NameTablePrinter, _ProductPowers, PythonCodePrinter):
+    """``math`` printer for fast scalar code (inner loops of simulations).
+
+    Every symbol is printed through *table*; modules and builtins only
+    through the private names recorded in *captures* (``_math``, ...), which
+    :meth:`ModuleWriter.source` binds at the top of the module.
+
+    Parameters
+    ----------
+    table : NameTable
+    captures : dict
+        Private identifier -> ``(kind, name)``, shared with the writer.
+
+    Examples
+    --------
+    >>> writer = ModuleWriter(); x = sympy.Symbol("x"); _ = writer.table.name(x)
+    >>> writer.print_expression(ScalarPrinter(writer.table, writer.captures), sympy.sqrt(x) + x**2, "demo")
+    '_math.sqrt(x) + (x*x)'
+    """
 
     _math_module = "math"
 
     def __init__(self, table, captures):
-        super().__init__(_PRINTER_SETTINGS)
+        super().__init__(PRINTER_SETTINGS)
         self._name_table = table
         self._captures = captures
 
@@ -274,31 +248,6 @@ class _ScalarPrinter(NameTablePrinter, _ProductPowers, PythonCodePrinter):
 
 
 # ---------------------------------------------------------------- expression preparation
-
-
-def _check_size(exprs, where):
-    count = 0
-    try:
-        for expr in exprs:
-            for _ in sympy.preorder_traversal(expr):
-                count += 1
-                if count > MAX_EXPRESSION_NODES:
-                    raise CodegenError(
-                        f"{where}: the expressions are too large for code generation (more than "
-                        f"{MAX_EXPRESSION_NODES} nodes, inversion.codegen.MAX_EXPRESSION_NODES)")
-    except RecursionError:
-        raise CodegenError(f"{where}: an expression is nested too deeply for code generation") from None
-
-
-def _integral_floats(expr, keep=None):
-    """Floats with integral values as integers (``1.0*x`` becomes ``x``: one array op less).
-
-    *keep* maps each named intermediate to itself: the rewriting stops at
-    them (their definitions are rewritten on their own), so the result
-    refers to the same intermediates.
-    """
-    rep = {f: sympy.Integer(int(f)) for f in expr.atoms(sympy.Float) if f == int(f) and abs(f) < 2**53}
-    return expr.xreplace({**rep, **(keep or {})}) if rep else expr
 
 
 def _user_calls(exprs, where, keep=None):
@@ -412,8 +361,28 @@ class _ShapeLimiter:
 # ---------------------------------------------------------------- module writer
 
 
-class _ModuleWriter:
-    """One generated module: one name table, private captures, functions."""
+class ModuleWriter:
+    """One generated Python module: one name table, private captures, functions.
+
+    The generators add functions (:meth:`vector_function`,
+    :meth:`scalar_function`, or blocks of their own printed with
+    :meth:`print_expression`), then take the checked text
+    (:meth:`source`) or compile it (:meth:`compile`).
+
+    Parameters
+    ----------
+    reserved : iterable of str
+        Identifiers no symbol may take.
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> writer = ModuleWriter()
+    >>> name = writer.scalar_function([2 * x], [x], function_name="double")
+    >>> _, namespace = writer.compile()
+    >>> namespace[name](1.5)
+    (3.0,)
+    """
 
     def __init__(self, *, reserved=()):
         self.table = NameTable(reserved=set(reserved) | set(_MODULE_CONSTANTS))
@@ -477,7 +446,8 @@ class _ModuleWriter:
         statements += limiter.statements
         return arg_names, calls, call_names, statements, reduced
 
-    def _print(self, printer, expr, where):
+    def print_expression(self, printer, expr, where):
+        """*expr* printed by *printer* (one of this writer's); errors name *where*."""
         printer._where = where
         try:
             return printer.doprint(expr)
@@ -498,7 +468,7 @@ class _ModuleWriter:
         arg_names, calls, call_names, statements, reduced = self._prepare(values, args, where)
         kernel = self.table.private(f"{func}_block")
         printer = _VectorPrinter(self.table, self.captures)
-        texts = [self._print(printer, e, where) for e in reduced]
+        texts = [self.print_expression(printer, e, where) for e in reduced]
         first_of, alias = {}, {}
         for k, text in zip(keys, texts):
             if text in first_of:
@@ -512,7 +482,7 @@ class _ModuleWriter:
         kernel_args = ", ".join(arg_names + call_names)
         lines = [f"def {kernel}({kernel_args}):"]
         for sym, rhs in statements:
-            lines.append(f"    {self.table[sym]} = {self._print(printer, rhs, where)}")
+            lines.append(f"    {self.table[sym]} = {self.print_expression(printer, rhs, where)}")
         lines.append("    return (")
         for k, text in zip(keys, texts):
             if k not in alias:
@@ -580,12 +550,12 @@ class _ModuleWriter:
         values = [to_expression(e, where) for e in exprs]
         func = self.table.name(("function", function_name), str(function_name))
         arg_names, _, call_names, statements, reduced = self._prepare(values, args, where)
-        printer = _ScalarPrinter(self.table, self.captures)
+        printer = ScalarPrinter(self.table, self.captures)
         kw = (", *, " if arg_names else "*, ") + ", ".join(call_names) if call_names else ""
         lines = [f"def {func}({', '.join(arg_names)}{kw}):"]
         for sym, rhs in statements:
-            lines.append(f"    {self.table[sym]} = {self._print(printer, rhs, where)}")
-        lines.append("    return (" + "".join(f"{self._print(printer, e, where)}, " for e in reduced) + ")")
+            lines.append(f"    {self.table[sym]} = {self.print_expression(printer, rhs, where)}")
+        lines.append("    return (" + "".join(f"{self.print_expression(printer, e, where)}, " for e in reduced) + ")")
         self.blocks.append("\n".join(lines) + "\n")
         return func
 
@@ -674,7 +644,7 @@ def compile_scalar_function(exprs: Sequence[sympy.Expr], args: Sequence[sympy.Sy
     >>> compile_scalar_function([x**2, sympy.sqrt(x)], [x])(4.0)
     (16.0, 2.0)
     """
-    writer = _ModuleWriter()
+    writer = ModuleWriter()
     func = writer.scalar_function(list(exprs), args, function_name=function_name)
     source, namespace = writer.compile()
     function = namespace[func]
@@ -722,7 +692,7 @@ def generate_source(exprs: Mapping[str, sympy.Expr], args: Sequence[sympy.Symbol
     >>> "def evaluate(x):" in generate_source({"y": 2*x}, [x])
     True
     """
-    writer = _ModuleWriter()
+    writer = ModuleWriter()
     writer.vector_function(exprs, args, function_name=function_name, doc=doc, units=units,
                            check_finite=check_finite)
     return writer.source()
@@ -742,7 +712,7 @@ def compile_function(exprs: Mapping[str, sympy.Expr], args: Sequence[sympy.Symbo
     >>> float(compile_function({"y": x**2}, [x])(3.0)["y"])
     9.0
     """
-    writer = _ModuleWriter()
+    writer = ModuleWriter()
     func = writer.vector_function(exprs, args, **options)
     source, namespace = writer.compile()
     return _guarded(namespace[func], source)
@@ -840,7 +810,7 @@ def checked_inverse(inverse, where):
 def _inverse_module(inverse, parameters, bind_parameters, units, check_finite):
     checked_inverse(inverse, "inverse code generation")
     exprs, rates, args = _inverse_parts(inverse, parameters, bind_parameters)
-    writer = _ModuleWriter()
+    writer = ModuleWriter()
     name = str(inverse.graph.name)
     func = writer.vector_function(exprs, args, function_name="inverse_" + name, doc=_inverse_doc(inverse),
                                   units=units, check_finite=check_finite)

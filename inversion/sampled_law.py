@@ -66,11 +66,10 @@ import sympy
 
 from bondgraph.exceptions import CodegenError, ModelError
 
-from .ccodegen import CModule, CPrinter, build_shared_library, comment_text
-from .ccodegen import _literal as _c_literal
-from .ccodegen import _stem
-from .codegen import (_PRINTER_SETTINGS, NonFiniteResult, _check_size, _clip, _docstring, _integral_floats, _ModuleWriter,
-                      _ScalarPrinter)
+from .ccodegen import CModule, CPrinter, build_shared_library, c_stem, comment_text
+from .code_printing import PRINTER_SETTINGS, c_double_literal, check_expression_size, clip_text, docstring_literal
+from .code_printing import integral_floats
+from .codegen import ModuleWriter, NonFiniteResult, ScalarPrinter
 from .naming import NameTable
 
 __all__ = ["InputStruct", "SampledLaw", "PythonStep", "SampledLawModule", "CompiledStep", "sampled_law_to_python",
@@ -109,7 +108,7 @@ class InputStruct:
 
 def _symbol(value, what):
     if not isinstance(value, sympy.Symbol):
-        raise ModelError(f"SampledLaw: {what} must be a sympy Symbol (got {_clip(value, 80)!r})")
+        raise ModelError(f"SampledLaw: {what} must be a sympy Symbol (got {clip_text(value, 80)!r})")
     return value
 
 
@@ -117,9 +116,9 @@ def _expression(value, what):
     try:
         expr = sympy.sympify(value, strict=True)
     except (sympy.SympifyError, TypeError):
-        raise ModelError(f"SampledLaw: {what} is not a sympy expression (got {_clip(value, 80)!r})") from None
+        raise ModelError(f"SampledLaw: {what} is not a sympy expression (got {clip_text(value, 80)!r})") from None
     if not isinstance(expr, sympy.Basic):
-        raise ModelError(f"SampledLaw: {what} is not a sympy expression (got {_clip(value, 80)!r})")
+        raise ModelError(f"SampledLaw: {what} is not a sympy expression (got {clip_text(value, 80)!r})")
     return expr
 
 
@@ -170,15 +169,15 @@ class SampledLaw:
         self.name = str(name)
         self.inputs = tuple(item if isinstance(item, InputStruct) else _symbol(item, "an input") for item in inputs)
         self.parameters = {_symbol(k, "a parameter"): self._value(k, v) for k, v in dict(parameters).items()}
-        self.states = tuple((str(label), _symbol(sym, f"state {_clip(label, 80)!r}"),
-                             _expression(init, f"the initial value of state {_clip(label, 80)!r}"))
+        self.states = tuple((str(label), _symbol(sym, f"state {clip_text(label, 80)!r}"),
+                             _expression(init, f"the initial value of state {clip_text(label, 80)!r}"))
                             for label, sym, init in states)
         self.init_inputs = tuple(_symbol(s, "an init input") for s in init_inputs)
-        self.assignments = tuple((_symbol(s, "an assigned symbol"), _expression(e, f"the value of {_clip(s, 80)}"))
+        self.assignments = tuple((_symbol(s, "an assigned symbol"), _expression(e, f"the value of {clip_text(s, 80)}"))
                                  for s, e in assignments)
-        self.updates = {_symbol(s, "an updated state"): _expression(e, f"the update of {_clip(s, 80)}")
+        self.updates = {_symbol(s, "an updated state"): _expression(e, f"the update of {clip_text(s, 80)}")
                         for s, e in dict(updates).items()}
-        self.outputs = tuple((str(label), _expression(e, f"output {_clip(label, 80)!r}")) for label, e in outputs)
+        self.outputs = tuple((str(label), _expression(e, f"output {clip_text(label, 80)!r}")) for label, e in outputs)
         self._check()
 
     @staticmethod
@@ -188,8 +187,8 @@ class SampledLaw:
         except (TypeError, ValueError):
             number = math.nan
         if not math.isfinite(number):
-            raise ModelError(f"SampledLaw: parameter {_clip(sym, 80)!r} must be a finite number (got "
-                             f"{_clip(value, 80)!r})")
+            raise ModelError(f"SampledLaw: parameter {clip_text(sym, 80)!r} must be a finite number (got "
+                             f"{clip_text(value, 80)!r})")
         return number
 
     @property
@@ -211,34 +210,34 @@ class SampledLaw:
 
         def define(sym, role):
             if sym in roles:
-                raise ModelError(f"SampledLaw {_clip(self.name, 80)!r}: {_clip(sym, 80)!r} is both "
+                raise ModelError(f"SampledLaw {clip_text(self.name, 80)!r}: {clip_text(sym, 80)!r} is both "
                                  f"{roles[sym]} and {role}")
             other = names.get(sym.name)
             if other is not None:
-                raise ModelError(f"SampledLaw {_clip(self.name, 80)!r}: two different symbols are named "
-                                 f"{_clip(sym.name, 80)!r} ({roles[other]} and {role})")
+                raise ModelError(f"SampledLaw {clip_text(self.name, 80)!r}: two different symbols are named "
+                                 f"{clip_text(sym.name, 80)!r} ({roles[other]} and {role})")
             roles[sym] = role
             names[sym.name] = sym
 
         def uses(expr, known, what):
             missing = expr.free_symbols - known
             if missing:
-                raise ModelError(f"SampledLaw {_clip(self.name, 80)!r}: {what} uses "
-                                 f"{', '.join(sorted(_clip(s, 80) for s in missing))}, not defined before it")
+                raise ModelError(f"SampledLaw {clip_text(self.name, 80)!r}: {what} uses "
+                                 f"{', '.join(sorted(clip_text(s, 80) for s in missing))}, not defined before it")
             for f in expr.atoms(sympy.core.function.AppliedUndef):
-                raise ModelError(f"SampledLaw {_clip(self.name, 80)!r}: {what} calls the undefined function "
-                                 f"{_clip(f.func, 80)!r} (write it out as an expression)")
+                raise ModelError(f"SampledLaw {clip_text(self.name, 80)!r}: {what} calls the undefined function "
+                                 f"{clip_text(f.func, 80)!r} (write it out as an expression)")
 
         for label, group in (("input structs", [i.label for i in self.inputs if isinstance(i, InputStruct)]),
                              ("states", [label for label, _, _ in self.states]),
                              ("outputs", [label for label, _ in self.outputs])):
             if len(set(group)) != len(group):
-                raise ModelError(f"SampledLaw {_clip(self.name, 80)!r}: two {label} have the same label")
+                raise ModelError(f"SampledLaw {clip_text(self.name, 80)!r}: two {label} have the same label")
         for item in self.inputs:
             if isinstance(item, InputStruct):
                 labels = [k for k, _ in item.fields]
                 if len(set(labels)) != len(labels):
-                    raise ModelError(f"SampledLaw {_clip(self.name, 80)!r}: input struct {_clip(item.label, 80)!r} "
+                    raise ModelError(f"SampledLaw {clip_text(self.name, 80)!r}: input struct {clip_text(item.label, 80)!r} "
                                      "has two fields with the same label")
         for sym in self.input_symbols:
             define(sym, "an input")
@@ -257,13 +256,13 @@ class SampledLaw:
             known.add(sym)
         for sym, expr in self.updates.items():
             if sym not in self.state_symbols:
-                raise ModelError(f"SampledLaw {_clip(self.name, 80)!r}: {_clip(sym, 80)!r} is updated but is "
+                raise ModelError(f"SampledLaw {clip_text(self.name, 80)!r}: {clip_text(sym, 80)!r} is updated but is "
                                  "not a state")
             uses(expr, known, f"the update of {sym}")
         for label, expr in self.outputs:
             uses(expr, known, f"output {label!r}")
-        _check_size([e for _, e in self.assignments] + list(self.updates.values())
-                    + [e for _, e in self.outputs], f"SampledLaw {_clip(self.name, 80)!r}")
+        check_expression_size([e for _, e in self.assignments] + list(self.updates.values())
+                    + [e for _, e in self.outputs], f"SampledLaw {clip_text(self.name, 80)!r}")
 
     def initial_state(self, init_values: Mapping[sympy.Symbol, float] | None = None) -> dict:
         """The states after ``reset``, by exact substitution: ``{state symbol: float}``."""
@@ -302,9 +301,9 @@ def _plan(law):
             kept.append((sym, expr))
             live |= expr.free_symbols
     assignments = kept[::-1]
-    exprs = [_integral_floats(e) for _, e in assignments]
-    exprs += [_integral_floats(law.updates[s]) for s in updated]
-    exprs += [_integral_floats(e) for _, e in law.outputs]
+    exprs = [integral_floats(e) for _, e in assignments]
+    exprs += [integral_floats(law.updates[s]) for s in updated]
+    exprs += [integral_floats(e) for _, e in law.outputs]
     subs, reduced = sympy.cse(exprs, symbols=sympy.numbered_symbols("t", cls=sympy.Dummy), order="none")
     definition = dict(subs)
     emitted = set()
@@ -331,7 +330,7 @@ def _plan(law):
 # ---------------------------------------------------------------- Python
 
 
-class _LiteralPrinter(_ScalarPrinter):
+class _LiteralPrinter(ScalarPrinter):
     """The scalar printer of :mod:`inversion.codegen`, the parameters printed as literals."""
 
     def __init__(self, table, captures, literals):
@@ -386,26 +385,26 @@ class PythonStep:
     def reset(self, *init_values):
         """Start the states at their initial values (the law's ``init_inputs`` given in order)."""
         if len(init_values) != len(self.law.init_inputs):
-            raise ModelError(f"{_clip(self.law.name, 80)}: reset takes {len(self.law.init_inputs)} values "
+            raise ModelError(f"{clip_text(self.law.name, 80)}: reset takes {len(self.law.init_inputs)} values "
                              f"({len(init_values)} given)")
         self.state = self._initial(*(float(v) for v in init_values))
 
     def step(self, *inputs):
         """One sample: the outputs; the states advance."""
         if self.state is None:
-            raise ModelError(f"{_clip(self.law.name, 80)}: call reset before the first step")
+            raise ModelError(f"{clip_text(self.law.name, 80)}: call reset before the first step")
         try:
             result = self._step(*self.state, *inputs)
         except (ArithmeticError, ValueError) as exc:
-            raise NonFiniteResult(f"{_clip(self.law.name, 80)}: the step fails ({type(exc).__name__}: "
-                                  f"{_clip(exc, 80)})") from None
+            raise NonFiniteResult(f"{clip_text(self.law.name, 80)}: the step fails ({type(exc).__name__}: "
+                                  f"{clip_text(exc, 80)})") from None
         n = self._n
         self.state = result[:n]
         out = result[n:]
         if not math.isfinite(sum(out)):
             for label, value in zip(self._labels, out):
                 if not math.isfinite(value):
-                    raise NonFiniteResult(f"{_clip(self.law.name, 80)}: output {_clip(label, 80)!r} is not finite")
+                    raise NonFiniteResult(f"{clip_text(self.law.name, 80)}: output {clip_text(label, 80)!r} is not finite")
         return out
 
 
@@ -425,9 +424,9 @@ def sampled_law_to_python(law: SampledLaw) -> PythonStep:
     """
     if not isinstance(law, SampledLaw):
         raise CodegenError(f"sampled_law_to_python: expected a SampledLaw (got {type(law).__name__})")
-    where = f"sampled law {_clip(law.name, 80)!r}"
+    where = f"sampled law {clip_text(law.name, 80)!r}"
     statements, updates, outputs = _plan(law)
-    writer = _ModuleWriter()
+    writer = ModuleWriter()
     table = writer.table
     literals = {sym: (repr(v) if v >= 0 else f"({v!r})") for sym, v in law.parameters.items()}
     printer = _LiteralPrinter(table, writer.captures, literals)
@@ -435,26 +434,26 @@ def sampled_law_to_python(law: SampledLaw) -> PythonStep:
     step_func = table.name(("function", "step"), "step")
     init_args = [table.name(s) for s in law.init_inputs]
     lines = [f"def {init_func}({', '.join(init_args)}):"]
-    lines.append(_docstring([f"The initial states of {_clip(law.name)} (generated code)."], "    "))
-    lines.append("    return (" + "".join(f"{writer._print(printer, _integral_floats(init), where)}, "
+    lines.append(docstring_literal([f"The initial states of {clip_text(law.name)} (generated code)."], "    "))
+    lines.append("    return (" + "".join(f"{writer.print_expression(printer, integral_floats(init), where)}, "
                                           for _, _, init in law.states) + ")")
     writer.blocks.append("\n".join(lines) + "\n")
     args = [table.name(s) for s in law.state_symbols] + [table.name(s) for s in law.input_symbols]
     lines = [f"def {step_func}({', '.join(args)}):"]
-    doc = [f"One step of {_clip(law.name)} (generated code): the next states, then the outputs.", "",
-           "Arguments: the states " + _clip(", ".join(label for label, _, _ in law.states) or "(none)")
-           + ", then the inputs.", "Outputs: " + _clip(", ".join(label for label, _ in law.outputs))]
-    lines.append(_docstring(doc, "    "))
+    doc = [f"One step of {clip_text(law.name)} (generated code): the next states, then the outputs.", "",
+           "Arguments: the states " + clip_text(", ".join(label for label, _, _ in law.states) or "(none)")
+           + ", then the inputs.", "Outputs: " + clip_text(", ".join(label for label, _ in law.outputs))]
+    lines.append(docstring_literal(doc, "    "))
     for sym, expr in statements:
         if isinstance(sym, sympy.Dummy):
             table.fresh("t", obj=sym)
-        lines.append(f"    {table.name(sym)} = {writer._print(printer, expr, where)}")
+        lines.append(f"    {table.name(sym)} = {writer.print_expression(printer, expr, where)}")
     after = dict(updates)
-    results = [writer._print(printer, after[s], where) if s in after else table[s] for s in law.state_symbols]
-    results += [writer._print(printer, e, where) for e in outputs]
+    results = [writer.print_expression(printer, after[s], where) if s in after else table[s] for s in law.state_symbols]
+    results += [writer.print_expression(printer, e, where) for e in outputs]
     lines.append("    return (" + "".join(f"{r}, " for r in results) + ")")
     writer.blocks.append("\n".join(lines) + "\n")
-    source, namespace = writer.compile([f"Sampled law {_clip(law.name)}, generated by bondgraph-inversion."])
+    source, namespace = writer.compile([f"Sampled law {clip_text(law.name)}, generated by bondgraph-inversion."])
     return PythonStep(law, source, namespace[init_func], namespace[step_func])
 
 
@@ -470,7 +469,7 @@ class _TernaryPrinter(CPrinter):
 
     def __init__(self, table, texts=None):
         super().__init__(table, texts)
-        self._settings["order"] = _PRINTER_SETTINGS["order"]
+        self._settings["order"] = PRINTER_SETTINGS["order"]
 
     def _print_Piecewise(self, expr):
         if expr.args[-1].cond != True:  # noqa: E712 - sympy's true
@@ -550,8 +549,8 @@ def sampled_law_to_c(law: SampledLaw, *, prefix: str | None = None, title: Itera
     """
     if not isinstance(law, SampledLaw):
         raise CodegenError(f"sampled_law_to_c: expected a SampledLaw (got {type(law).__name__})")
-    where = f"sampled law {_clip(law.name, 80)!r}"
-    stem = _stem(prefix, law.name)
+    where = f"sampled law {clip_text(law.name, 80)!r}"
+    stem = c_stem(prefix, law.name)
     table = NameTable(style="c")
     table.name(("api", "prefix"), stem)
     structs = [item for item in law.inputs if isinstance(item, InputStruct)]
@@ -588,7 +587,7 @@ def sampled_law_to_c(law: SampledLaw, *, prefix: str | None = None, title: Itera
     constants = []  # the parameters the code uses (an unused static const is a warning, -Werror)
     for sym, value in ((s, v) for s, v in law.parameters.items() if s in used):
         texts[sym] = table.private(sym.name)
-        constants.append(f"static const double {texts[sym]} = {_c_literal(value, sym.name)}; "
+        constants.append(f"static const double {texts[sym]} = {c_double_literal(value, sym.name)}; "
                          f"/* {comment_text(sym.name)} */")
     init_texts = dict(texts)
     init_args = [f"struct {api['state']} *{state_arg}"]
@@ -624,7 +623,7 @@ def sampled_law_to_c(law: SampledLaw, *, prefix: str | None = None, title: Itera
     init_printer = _TernaryPrinter(table, init_texts)
     lines = [f"/* {comment_text(law.name)}: generated by bondgraph-inversion. */", "#include <math.h>",
              f'#include "{stem}.h"', "", *constants, "", init_proto, "{"]
-    body = [f"    {texts[sym]} = {init_printer.code(_integral_floats(init), f'{where}, initial {label}')};"
+    body = [f"    {texts[sym]} = {init_printer.code(integral_floats(init), f'{where}, initial {label}')};"
             for label, sym, init in law.states]
     lines += _unused_arguments([state_arg] + [init_texts[s] for s in law.init_inputs], body) + body
     lines += ["}", "", step_proto, "{"]
@@ -641,7 +640,7 @@ def sampled_law_to_c(law: SampledLaw, *, prefix: str | None = None, title: Itera
         stores.append(f"    {texts[sym]} = {name};")
     out_fields = [fields["output"][label] for label, _ in law.outputs]
     for ident, (label, _), expr in zip(out_fields, law.outputs, outputs):
-        lines.append(f"    {out_arg}->{ident} = {printer.code(expr, f'{where}, output {_clip(label, 80)}')};")
+        lines.append(f"    {out_arg}->{ident} = {printer.code(expr, f'{where}, output {clip_text(label, 80)}')};")
     if not law.outputs:
         lines.append(f"    {out_arg}->unused = 0.0;")
     lines += stores
@@ -744,7 +743,7 @@ class CompiledStep:
     def state(self, values):
         values = tuple(float(v) for v in values)
         if len(values) != len(self._state_idents):
-            raise ModelError(f"{_clip(self.law.name, 80)}: the state has {len(self._state_idents)} values "
+            raise ModelError(f"{clip_text(self.law.name, 80)}: the state has {len(self._state_idents)} values "
                              f"({len(values)} given)")
         for ident, value in zip(self._state_idents, values):
             setattr(self._state, ident, value)
@@ -753,7 +752,7 @@ class CompiledStep:
     def reset(self, *init_values):
         """``<prefix>_init`` with the law's ``init_inputs`` in order."""
         if len(init_values) != len(self.law.init_inputs):
-            raise ModelError(f"{_clip(self.law.name, 80)}: reset takes {len(self.law.init_inputs)} values "
+            raise ModelError(f"{clip_text(self.law.name, 80)}: reset takes {len(self.law.init_inputs)} values "
                              f"({len(init_values)} given)")
         self._init(ctypes.byref(self._state), *(float(v) for v in init_values))
         self._started = True
@@ -761,9 +760,9 @@ class CompiledStep:
     def step(self, *inputs):
         """One call of ``<prefix>_step``: the outputs as a tuple of floats."""
         if not self._started:
-            raise ModelError(f"{_clip(self.law.name, 80)}: call reset before the first step")
+            raise ModelError(f"{clip_text(self.law.name, 80)}: call reset before the first step")
         if len(inputs) != self._count:
-            raise ModelError(f"{_clip(self.law.name, 80)}: step takes {self._count} inputs ({len(inputs)} given)")
+            raise ModelError(f"{clip_text(self.law.name, 80)}: step takes {self._count} inputs ({len(inputs)} given)")
         arguments = [self._state_ref]
         for kind, first, last in self._layout:
             arguments.append(inputs[first] if kind is None else ctypes.byref(kind(*inputs[first:last])))
@@ -771,6 +770,6 @@ class CompiledStep:
         status = self._step(*arguments)
         values = tuple(self._out_values)
         if status:
-            raise NonFiniteResult(f"{_clip(self.law.name, 80)}: output {_clip(self._labels[status - 1], 80)!r} "
+            raise NonFiniteResult(f"{clip_text(self.law.name, 80)}: output {clip_text(self._labels[status - 1], 80)!r} "
                                   "is not finite")
         return values
