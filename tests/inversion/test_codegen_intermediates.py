@@ -11,6 +11,7 @@ and the closed form of the chain (products of the ratios).
 
 import math
 import pathlib
+import re
 import sys
 
 import numpy as np
@@ -97,7 +98,7 @@ def test_numpy_equals_flat_inverse_and_closed_form(named30, flat30, bind):
         # the intermediates are local assignments, each once: the source stays linear in the chain
         source = got.source
         assert "Derivative" not in source
-        assignments = [line for line in source.splitlines() if line.strip().startswith("_w")]
+        assignments = [line for line in source.splitlines() if re.match(r"\s+_w\d+ = ", line)]
         assert len(assignments) == len(named30.intermediates)
 
 
