@@ -752,14 +752,17 @@ def _inverse_parts(inverse, parameters, bind_parameters):
     everything = inverse.to_plain_all(list(results.values()) + list(inverse.zero_dynamics.values()), dsyms)
     args = [dsyms[k] for k in keys] + list(inverse.zero_dynamics)
     if bind_parameters:
-        from bondgraph.intermediates import xreplace_all
+        from bondgraph.intermediates import contains, xreplace_all
         from bondgraph.numeric_checks import check_parameters_bound, substitute_parameters
 
         pvals = inverse.parameter_values(parameters)
         where = f"inverse of {inverse.graph.name!r}"
-        # substituted in one pass, so the results keep sharing their named intermediates; the second
-        # substitution (of values already in) only checks for a division by a parameter equal to 0
-        everything = substitute_parameters(xreplace_all(everything, pvals), pvals, inverse.graph, where)
+        # substituted in one pass, so that the results keep sharing their named intermediates; on an
+        # infinite value, substitute_parameters names the parameter equal to 0 that a law divides by
+        bound = xreplace_all(everything, pvals)
+        if contains(bound, sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
+            substitute_parameters(everything, pvals, inverse.graph, where)
+        everything = bound
     exprs = dict(zip(results, everything))
     rates = dict(zip(map(str, inverse.zero_dynamics), everything[len(results):]))
     if bind_parameters:

@@ -168,3 +168,10 @@ def test_cli_codegen_python_and_c(named30, tmp_path, monkeypatch, capsys):
     assert "Derivative" not in source and "v_d1" in source
     assert source == inverse_to_c(named30).source
     capsys.readouterr()
+
+
+def test_a_ratio_of_zero_inside_an_intermediate_is_named(named30):
+    from bondgraph.exceptions import ModelError
+
+    with pytest.raises(ModelError, match=r"parameter 'T25' = 0 makes a result infinite"):
+        inverse_to_numpy(named30, parameters={"T25": 0.0})
