@@ -420,7 +420,7 @@ class _Generator:
         self.parameter_fields = NameTable(style="c")
         self.functions = {}
         self.bodies = []
-        self.used_parameters = []
+        self.used_parameters = {}  # an ordered set: parameter -> None (a list's membership test is linear)
 
     def struct(self, key, hint, members):
         """The struct *key* (created once) of *members*: (label, field key, field hint)."""
@@ -450,8 +450,7 @@ class _Generator:
             raise CodegenError(f"{role} function of {self.title}: no argument or parameter for "
                                f"{', '.join(sorted(map(str, stray)))[:200]}")
         for sym in sorted(used & set(self.values), key=str):
-            if sym not in self.used_parameters:
-                self.used_parameters.append(sym)
+            self.used_parameters.setdefault(sym, None)
         hint = result_hint or (lambda label: label)
         results = self.struct(role + "_results", role + "_results",
                               [(label, label, hint(label)) for label in exprs])
