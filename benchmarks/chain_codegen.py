@@ -46,10 +46,12 @@ def closed_form(n, v, dv):
 
 
 def timed(label, results, func):
-    start = time.perf_counter()
+    """Wall and CPU seconds of *func* (on a loaded machine the CPU time says more)."""
+    start, cpu = time.perf_counter(), time.process_time()
     value = func()
     results[label] = round(time.perf_counter() - start, 3)
-    print(f"{label:>28}: {results[label]:8.3f} s", flush=True)
+    results[label + " (cpu)"] = round(time.process_time() - cpu, 3)
+    print(f"{label:>28}: {results[label]:8.3f} s wall, {results[label + ' (cpu)']:8.3f} s cpu", flush=True)
     return value
 
 

@@ -163,11 +163,14 @@ def _float_value(expr, point):
             return point[node]
         if isinstance(node, Intermediate):
             return parts[0]
-        if node.is_Number:
-            return sympy.Float(node, 50)
+        if node.is_Atom and node.is_number:  # numbers, and constants such as pi and I
+            return node.evalf(50)
         if node.is_Add:  # magnitudes as sympy floats: their exponents do not overflow
             scale[0] = max([scale[0]] + [abs(p) for p in parts])
-        return node.func(*parts)
+        out = node.func(*parts)
+        if isinstance(out, sympy.Expr) and not out.is_Number:
+            out = out.evalf(50)  # exp(2.0*I) stays unevaluated otherwise
+        return out
 
     result = fold_shared(expr, value, lambda node: _inputs_of(node, point))
     if not (result.is_number and abs(result).is_finite and scale[0].is_finite):
@@ -266,10 +269,11 @@ def _zero_in_floats(expr, rng, trials):
         point = {a: sympy.Float(v, 50) for a, v in _generic_point(expr, rng).items()}
         try:
             magnitude, scale = _float_value(expr, point)
+            nonzero = bool(magnitude > sympy.Float("1e-30", 50) * max(scale, magnitude))
         except (TypeError, ValueError, ZeroDivisionError, OverflowError):
-            continue
+            continue  # not a finite number at this point (a singular point, a branch cut)
         evaluated += 1
-        if magnitude > sympy.Float("1e-30", 50) * max(scale, magnitude):
+        if nonzero:
             return False
     if not evaluated:
         raise InversionError(f"an expression of {len(expr.free_symbols)} symbols cannot be evaluated at any "

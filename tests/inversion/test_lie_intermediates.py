@@ -71,6 +71,8 @@ def test_zero_test_of_a_large_expression_with_functions_uses_precise_floats():
     assert is_identically_zero(sympy.sqrt(a + 1) ** 2 - b - 1)
     assert not is_identically_zero(sympy.exp(a) - sympy.exp(nested(12, 1)))
     assert not is_identically_zero(sympy.sqrt(a) - sympy.sqrt(b) + 1e-20)
+    assert is_identically_zero(sympy.sin(sympy.pi * a) - sympy.sin(sympy.pi * b))
+    assert not is_identically_zero(sympy.sin(sympy.pi * a) - sympy.cos(sympy.pi * b))
 
 
 # ---------------------------------------------------------------- relative degrees
