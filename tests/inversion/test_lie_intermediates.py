@@ -20,6 +20,7 @@ from hypothesis import HealthCheck, assume, given, note, settings
 
 import bondgraph.derivation
 import inversion
+import inversion.inverse
 from bondgraph import C, state_equations
 from bondgraph.intermediates import Intermediate, has_intermediates
 from bondgraph.writing import dumps
@@ -102,12 +103,16 @@ def lie_degree(bg, output, source):
     return eqs, lie.relative_degrees[0]
 
 
-def test_ladder_of_20_cells_with_a_capacitor():
+def test_ladder_of_20_cells_with_a_capacitor(monkeypatch):
     eqs, degree = lie_degree(rc_ladder(20), "y", "u")
     assert has_intermediates(list(eqs.rhs))
     assert degree == 1
-    # independent route: the inverse's derivative order, on a ladder short enough to invert
-    assert inversion.invert(rc_ladder(4), ["u"], ["y"]).orders == {"y": 1}
+    # independent route: the bicausal inverse's derivative order (its values, 2e8 nodes written flat,
+    # are refused by default before anything is written flat; the order is read through intermediates)
+    monkeypatch.setattr(inversion.inverse, "INVERSE_FLAT_LIMIT", 10**12)
+    inverse = inversion.invert(rc_ladder(20), ["u"], ["y"])
+    assert inverse.intermediates
+    assert derivative_order(inverse.inputs["u"], inverse.output_functions["y"]) == 1
 
 
 @pytest.mark.parametrize("n, flat_limit", [(30, 10), (400, None)])
