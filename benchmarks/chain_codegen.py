@@ -102,13 +102,18 @@ def main():
                         help="inversion.inverse.INVERSE_FLAT_LIMIT for the run (default 1e12)")
     parser.add_argument("--json", help="write the figures to this file")
     args = parser.parse_args()
+    from bondgraph.files import check_output_option, write_atomic
+
+    check_output_option(parser, args.json)  # before the work (the project's output policy)
+    if args.n < 1:
+        parser.error(f"--n must be at least 1 (got {args.n})")
     import inversion.inverse
 
     inversion.inverse.INVERSE_FLAT_LIMIT = int(args.inverse_flat_limit)
     results = run(args.n)
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as handle:
-            json.dump(results, handle, indent=2)
+        write_atomic(args.json, json.dumps(results, indent=2) + "\n")
+        print(f"results written to {args.json}")
 
 
 if __name__ == "__main__":
