@@ -166,7 +166,8 @@ def test_cli_codegen_python_and_c(named30, tmp_path, monkeypatch, capsys):
     assert main(["codegen", str(model), "--inputs", "u", "--outputs", "v", "--lang", "c", "-o", str(folder)]) == 0
     source = (folder / "transformers_30.c").read_text()
     assert "Derivative" not in source and "v_d1" in source
-    assert source == inverse_to_c(named30).source
+    # the same module as the API writes for the same (fresh) inverse
+    assert source == inverse_to_c(inversion.invert(transformer_chain(30), ["u"], ["v"])).source
     capsys.readouterr()
 
 
