@@ -10,13 +10,9 @@ python-control flat system (``to_flatsys``).  Each result is checked against
 the closed form of the chain (the products of the ratios), and the generated
 sizes are reported (they grow linearly with n).
 
-``--inverse-flat-limit`` raises ``inversion.inverse.INVERSE_FLAT_LIMIT`` for the
-run (as benchmarks/inverse_report.py does): ``invert`` counts the chain's values
-written flat and refuses an inverse of more than about 450 links by default.
-
 Usage::
 
-    PYTHONPATH=. python benchmarks/chain_codegen.py [--n 5000] [--inverse-flat-limit 1e12] [--json FILE]
+    PYTHONPATH=. python benchmarks/chain_codegen.py [--n 5000] [--json FILE]
 """
 
 import argparse
@@ -98,8 +94,6 @@ def run(n):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=5000)
-    parser.add_argument("--inverse-flat-limit", type=float, default=1e12,
-                        help="inversion.inverse.INVERSE_FLAT_LIMIT for the run (default 1e12)")
     parser.add_argument("--json", help="write the figures to this file")
     args = parser.parse_args()
     from bondgraph.files import check_output_option, write_atomic
@@ -107,9 +101,6 @@ def main():
     check_output_option(parser, args.json)  # before the work (the project's output policy)
     if args.n < 1:
         parser.error(f"--n must be at least 1 (got {args.n})")
-    import inversion.inverse
-
-    inversion.inverse.INVERSE_FLAT_LIMIT = int(args.inverse_flat_limit)
     results = run(args.n)
     if args.json:
         write_atomic(args.json, json.dumps(results, indent=2) + "\n")

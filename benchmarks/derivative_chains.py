@@ -19,8 +19,7 @@ budget (the sizes not reached are listed).
 
 Usage::
 
-    PYTHONPATH=. python benchmarks/derivative_chains.py [--max-n 5000] [--budget 60] [--family NAME]
-        [--lift-inverse-limit] [--json FILE]
+    PYTHONPATH=. python benchmarks/derivative_chains.py [--max-n 5000] [--budget 60] [--family NAME] [--json FILE]
 """
 
 import argparse
@@ -161,10 +160,6 @@ def build_parser():
                         help="stop a family after a run longer than this many seconds (default 60)")
     parser.add_argument("--family", choices=sorted(FAMILIES), action="append",
                         help="run only this family (repeatable; default all)")
-    parser.add_argument("--lift-inverse-limit", action="store_true",
-                        help="raise inversion.inverse.INVERSE_FLAT_LIMIT out of reach (it counts every value "
-                             "of the inverse written flat, quadratic in a chain: chains over about 400 links "
-                             "are refused), to time the derivation itself")
     parser.add_argument("--json", metavar="FILE", help="write the figures as JSON to FILE")
     return parser
 
@@ -178,10 +173,6 @@ def main(argv=None):
     from bondgraph.files import check_output_option
 
     check_output_option(build_parser(), args.json)  # before the work (the project's output policy)
-    if args.lift_inverse_limit:
-        import inversion.inverse
-
-        inversion.inverse.INVERSE_FLAT_LIMIT = 10**15
     results = {family: measure(family, args.max_n, args.budget) for family in (args.family or FAMILIES)}
     if args.json:
         from bondgraph.files import write_atomic

@@ -8,15 +8,9 @@ then ``str`` of the report, then ``as_dict`` and ``json.dumps``; and says
 whether the inverse was derived, its orders and how many "where" lines the
 text has.
 
-``--inverse-flat-limit`` raises ``inversion.inverse.INVERSE_FLAT_LIMIT`` for
-the run: at the time of writing ``invert`` counts the values of a long chain
-written flat and refuses an inverse of more than about 450 links, so without
-it the larger runs time a report without an inverse model.
-
 Usage::
 
-    PYTHONPATH=. python benchmarks/inverse_report.py [--sizes 500,1000,2000,5000]
-                                                     [--inverse-flat-limit 1e12] [--json FILE]
+    PYTHONPATH=. python benchmarks/inverse_report.py [--sizes 500,1000,2000,5000] [--json FILE]
 """
 
 import argparse
@@ -29,7 +23,6 @@ from pathlib import Path
 from sympy.core.cache import clear_cache
 
 import inversion
-import inversion.inverse
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from algebraic_loops import transformer_chain  # noqa: E402  (the one builder of the chain)
@@ -59,8 +52,6 @@ def measure(n):
 def build_parser():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--sizes", default="500,1000,2000,5000", help="chain lengths, comma-separated")
-    parser.add_argument("--inverse-flat-limit", type=float, default=None,
-                        help="raise inversion.inverse.INVERSE_FLAT_LIMIT to this for the run")
     parser.add_argument("--json", metavar="FILE", help="write the figures as JSON to FILE")
     return parser
 
@@ -74,10 +65,6 @@ def main(argv=None):
         parser.error(f"--sizes must be comma-separated integers (got {args.sizes!r:.60})")
     if not sizes or any(not 1 <= n <= 20000 for n in sizes):
         parser.error("--sizes must each be between 1 and 20000")
-    if args.inverse_flat_limit is not None:
-        if not 1 <= args.inverse_flat_limit <= 1e15:
-            parser.error("--inverse-flat-limit must be between 1 and 1e15")
-        inversion.inverse.INVERSE_FLAT_LIMIT = int(args.inverse_flat_limit)
     from bondgraph.files import check_output_option
 
     check_output_option(parser, args.json)  # before the work (the project's output policy)
