@@ -27,12 +27,13 @@ import argparse
 import json
 import os
 import sys
-import time
-
-from sympy.core.cache import clear_cache
 
 import inversion
 from bondgraph import C, TF, BondGraph, De, Df, I, OneJunction, R, Se, ZeroJunction, state_equations
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from timing import sizes_within_budget  # noqa: E402
 
 
 def resistive_ladder(n, series=lambda k: 1.0 + k % 3, shunt=lambda k: 2.0 + k % 5):
@@ -126,28 +127,7 @@ FAMILIES = {
 
 def measure(family, max_n, budget, out=sys.stdout):
     unit, run, sizes = FAMILIES[family]
-    rows, skipped = [], []
-    over = False
-    for n in sizes:
-        if n > max_n:
-            break
-        if over:
-            skipped.append(n)
-            continue
-        clear_cache()
-        start = time.perf_counter()
-        try:
-            size = run(n)
-            error = None
-        except RecursionError:
-            size, error = None, "RecursionError (the result nests deeper than Python's recursion limit)"
-        seconds = time.perf_counter() - start
-        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-        rows.append({"n": n, "seconds": seconds, "result_size": size, "error": error, "load_average": load})
-        print(f"{family}: {n} {unit}: {seconds:.2f} s, result size {size}" + (f" ({error})" if error else "")
-              + (f" (load average {load:.1f})" if load is not None else ""), file=out, flush=True)
-        over = seconds > budget or error is not None
-    return {"unit": unit, "runs": rows, "not_run": skipped}
+    return sizes_within_budget(family, unit, run, sizes, max_n=max_n, budget=budget, out=out)
 
 
 def build_parser():

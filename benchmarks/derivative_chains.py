@@ -26,14 +26,15 @@ import argparse
 import json
 import os
 import sys
-import time
-
-from sympy.core.cache import clear_cache
 
 import inversion
 from bondgraph import C, TF, BondGraph, De, Df, I, OneJunction, R, Se, Sf, ZeroJunction, state_equations
 from bondgraph.expression_walks import distinct_nodes
 from bondgraph.intermediates import Intermediate
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from timing import sizes_within_budget  # noqa: E402
 
 
 def ratio(k):
@@ -127,30 +128,9 @@ FAMILIES = {
 
 
 def measure(family, max_n, budget, out=sys.stdout):
-    run = FAMILIES[family]
-    rows, skipped = [], []
-    over = False
-    for n in SIZES:
-        if n > max_n:
-            break
-        if over:
-            skipped.append(n)
-            continue
-        clear_cache()
-        start = time.perf_counter()
-        try:
-            size, error = run(n), None
-        except RecursionError:
-            size, error = None, "RecursionError (the result nests deeper than Python's recursion limit)"
-        except Exception as exc:  # a refusal or a failure is a figure too
-            size, error = None, f"{type(exc).__name__}: {str(exc)[:160]}"
-        seconds = time.perf_counter() - start
-        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-        rows.append({"n": n, "seconds": seconds, "result_size": size, "error": error, "load_average": load})
-        print(f"{family}: {n} transformers: {seconds:.2f} s, result size {size}" + (f" ({error})" if error else "")
-              + (f" (load average {load:.1f})" if load is not None else ""), file=out, flush=True)
-        over = seconds > budget or error is not None
-    return {"unit": "transformers", "runs": rows, "not_run": skipped}
+    # a refusal or a failure is a figure too
+    return sizes_within_budget(family, "transformers", FAMILIES[family], SIZES, max_n=max_n, budget=budget,
+                               out=out, figures_of=(Exception,))
 
 
 def build_parser():
