@@ -302,6 +302,10 @@ def _run_all(argv):
 
 
 def _stop_work(monkeypatch):
+    # the modules that bind inverse_model at their import are imported first, so that they keep the
+    # real one after this test (imported while it is patched, they would keep _no_work for good)
+    import pneumatic_case.bench.simulation  # noqa: F401
+    import pneumatic_case.studies.feasibility  # noqa: F401
     import pneumatic_case.control.c_controller as cc
     import pneumatic_case.cylinder.inversion_study as study
     import pneumatic_case.studies.robustness as robustness
