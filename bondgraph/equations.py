@@ -33,6 +33,7 @@ from .elements import Detector, t
 from .exceptions import EquationError, ModelError
 from .expression_walks import distinct_nodes
 from .freshness import FreshAttribute
+from .intermediate_names import IntermediateNames
 from .intermediates import Intermediate, atoms_within, definitions, local_assignments
 from .relations import Dt
 from .signal_table import SignalTable
@@ -203,22 +204,29 @@ class StateEquations:
         raise ModelError(f"no state named '{name}' (states: {', '.join(map(str, self.states))})")
 
     def as_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (expressions as sympy-parsable strings)."""
+        """JSON-ready dictionary (expressions as sympy-parsable strings).
+
+        The named intermediates the expressions refer to are listed under
+        ``intermediates`` as ``[name, definition]`` in causal order: a program
+        parses them one by one (each uses only those before it), then the
+        expressions.
+        """
+        show = self._names().show
         return {
             "model": self.graph.name,
             "states": [s.name for s in self.states],
             "inputs": [u.name for u in self.inputs],
             "parameters": [p.name for p in self.parameters],
-            "rhs": [sympy.sstr(e) for e in self.rhs],
-            "outputs": {k: sympy.sstr(v) for k, v in self.outputs.items()},
-            "dependent": {k.name: sympy.sstr(v) for k, v in self.dependent.items()},
+            "rhs": [sympy.sstr(show(e)) for e in self.rhs],
+            "outputs": {k: sympy.sstr(show(v)) for k, v in self.outputs.items()},
+            "dependent": {k.name: sympy.sstr(show(v)) for k, v in self.dependent.items()},
             "is_dae": self.is_dae,
             "explicit": self.explicit,
-            "implicit": [sympy.sstr(sympy.Eq(e.lhs, e.rhs)) for e in self.implicit],
+            "implicit": [sympy.sstr(sympy.Eq(show(e.lhs), show(e.rhs))) for e in self.implicit],
             "input_derivatives": [sympy.sstr(d) for d in self.input_derivatives],
             "algebraic_loops": self.causality.algebraic_loops,
             "notes": list(self.notes),
-            "intermediates": [[str(w), sympy.sstr(e)] for w, e in self.intermediates],
+            "intermediates": self._names().text(),
         }
 
     def to_json(self, **kwargs: Any) -> str:
@@ -234,22 +242,39 @@ class StateEquations:
             lines.append(rf"{sympy.latex(sympy.Symbol(k))} &= {sympy.latex(v)}")
         return "\\begin{aligned}\n" + " \\\\\n".join(lines) + "\n\\end{aligned}"
 
+    def _names(self):
+        """Each named intermediate under a name of its own (two may share one: see
+        :class:`bondgraph.intermediate_names.IntermediateNames`), computed once."""
+        named = self.__dict__.get("_intermediate_names")
+        if named is None:
+            exprs = (list(self.rhs) + list(self.outputs.values()) + list(self.dependent.values())
+                     + [eq.lhs - eq.rhs for eq in self.implicit])
+            named = IntermediateNames(exprs, taken=[s.name for s in self.states] + list(self.outputs))
+            object.__setattr__(self, "_intermediate_names", named)
+        return named
+
     def __str__(self):
+        named = self._names()
+        show = named.show
         lines = [f"State equations of {self.graph.name!r} ({len(self.states)} states)"]
         if self.is_dae:
             lines.append("  (derivative causality / algebraic loops: the model is a DAE; "
                          + ("solved explicitly)" if self.explicit else "left implicit)"))
         for s, e in zip(self.states, self.rhs):
-            lines.append(f"  d{s}/dt = {e}")
+            lines.append(f"  d{s}/dt = {show(e)}")
         for k, v in self.outputs.items():
-            lines.append(f"  {k} = {v}")
+            lines.append(f"  {k} = {show(v)}")
         for k, v in self.dependent.items():
-            lines.append(f"  (dependent) {k} = {v}")
+            lines.append(f"  (dependent) {k} = {show(v)}")
         for eq in self.implicit if not self.explicit else []:
-            lines.append(f"  0 = {eq.lhs - eq.rhs}")
-        if self.intermediates:
+            lines.append(f"  0 = {show(eq.lhs - eq.rhs)}")
+        printed = list(self.rhs) + list(self.outputs.values()) + list(self.dependent.values())
+        if not self.explicit:
+            printed += [eq.lhs - eq.rhs for eq in self.implicit]
+        where = named.lines_for(printed)
+        if where:
             lines.append("  where (in this order)")
-            lines.extend(f"    {w} = {e}" for w, e in self.intermediates)
+            lines.extend(f"    {name} = {named.sstr(name, e)}" for name, e in where)
         for note in self.notes:
             lines.append(f"  note: {note}")
         return "\n".join(lines)
