@@ -179,7 +179,7 @@ class Intermediate(sympy.Dummy):
         for w in self.closure():
             if s not in w._derivatives:
                 d = partial_derivative(w.definition, s) if s in w._free else sympy.S.Zero
-                w._derivatives[s] = _renamed(d, f"{w.name}_d")
+                w._derivatives[s] = _renamed(d, f"{w.name}_d{s.name}")  # _v3_dt, _v3_dp_m0: by what
         return self._derivatives[s]
 
     def _eval_derivative_n_times(self, s, n):

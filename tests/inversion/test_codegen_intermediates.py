@@ -3,7 +3,7 @@
 A chain of transformers keeps named intermediates in its inverse above
 ``bondgraph.derivation.CHAIN_FLAT_LIMIT`` (a chain of 400 with the default
 limit, a chain of 30 with the limit lowered); the derivative of the output
-then sits inside the definition of an intermediate (``_v4_d``).  Three
+then sits inside the definition of an intermediate (``_v4_dt``).  Three
 routes that share no code must agree: the generated code, the same chain
 inverted with the default limit (written flat, ordinary code generation),
 and the closed form of the chain (products of the ratios).
