@@ -272,15 +272,13 @@ def vector_function(exprs, args, where, functions=None):
         private = {func: sympy.Function(f"_bg_function_{k}") for k, func in enumerate(functions)}
         namespace = {private[func].__name__: callable_ for func, callable_ in functions.items()}
         exprs = _calls_renamed(exprs, private)
-    from .intermediates import has_intermediates, local_assignments, xreplace_all
+    from .intermediates import has_intermediates, local_assignments, renamed_arguments
 
     dummify = True
     if has_intermediates(exprs):
         # named intermediates become the function's local assignments; the arguments are renamed
-        # here, once for all the expressions (lambdify's own dummify, also forced by a Dummy
-        # argument, would copy the intermediates of each expression separately)
-        dummies = {a: sympy.Symbol(f"_bg_argument_{k}") for k, a in enumerate(args)}
-        exprs, args, dummify = xreplace_all(exprs, dummies), [dummies[a] for a in args], False
+        # here, once for all the expressions (lambdify's own dummify would copy them per expression)
+        (args, exprs), dummify = renamed_arguments(args, exprs), False
     func = sympy.lambdify(args, exprs, modules=[namespace, "math"], cse=local_assignments(exprs, default=True),
                           dummify=dummify)
 

@@ -43,8 +43,8 @@ import sympy
 from .elements import t
 from .exceptions import EquationError, LawInversionError
 from .expression_walks import distinct_nodes, fold_shared
-from .intermediates import (Intermediate, Namer, _renamed, atoms_within, contains, definitions, flat_size,
-                            partial_derivative, substitute)
+from .intermediates import (Intermediate, Namer, atoms_within, contains, definitions, flat_size, renamed,
+                            partial_derivative, smaller_than, substitute)
 from .relations import Dt, solve_linear
 from .sparse_linear import Residues, solve_sparse_linear
 
@@ -254,7 +254,7 @@ def _split_cancelled(exprs, residues):
             for w in eqs:
                 if v in eqs[w].free_symbols:
                     eqs[w] = eqs[w].xreplace({v: e})
-                    if not _smaller_than(eqs[w], FLAT_LIMIT):
+                    if not smaller_than(eqs[w], FLAT_LIMIT):
                         return None
             eliminated.append((v, e))
             changed = True
@@ -327,14 +327,6 @@ def name_variables(symbols, most=8):
     symbols = list(symbols)
     text = ", ".join(map(str, symbols[:most]))
     return text if len(symbols) <= most else f"{text} and {len(symbols) - most} more"
-
-
-def _smaller_than(expr, limit):
-    """Whether the tree of *expr* has fewer than *limit* nodes (stops counting at the limit)."""
-    for count, _ in enumerate(sympy.preorder_traversal(expr)):
-        if count >= limit:
-            return False
-    return True
 
 
 #: A loop's solution is written flat when it has at most this many tree nodes
@@ -430,7 +422,7 @@ def _total_derivative(arg, rates):
     once (sums, products and numeric powers by the chain rule, any other
     function by sympy on that node alone).
     """
-    if _smaller_than(arg, 400):
+    if smaller_than(arg, 400):
         return _tree_derivative(arg, rates)
     memo = {}
     stack = [arg]
@@ -513,7 +505,7 @@ def _rebuilt(node, args):
     whose definition changed is named again (see :func:`_replace_shared`)."""
     if isinstance(node, Intermediate):
         (definition,) = args
-        return node if definition is node.definition else _renamed(definition, node.name)
+        return node if definition is node.definition else renamed(definition, node.name)
     return node.func(*args) if any(x is not a for x, a in zip(args, node.args)) else node
 
 
@@ -600,7 +592,7 @@ def tidy(expr, *, rational_only=False, limit=400):
     >>> tidy(1/a + 1/b)
     (a + b)/(a*b)
     """
-    if _smaller_than(expr, limit) and (not rational_only or expr.is_rational_function()):
+    if smaller_than(expr, limit) and (not rational_only or expr.is_rational_function()):
         return sympy.together(expr)
     return expr
 

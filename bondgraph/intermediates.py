@@ -51,7 +51,8 @@ import sympy
 from .expression_walks import distinct_nodes, fold_shared
 
 __all__ = ["Intermediate", "Namer", "definitions", "has_intermediates", "local_assignments", "xreplace_all",
-           "expand", "flat_size", "partial_derivative", "substitute", "atoms_within", "contains", "name_shared"]
+           "expand", "flat_size", "partial_derivative", "substitute", "atoms_within", "contains", "smaller_than", "renamed", "renamed_arguments",
+           "name_shared"]
 
 #: Expressions with more tree nodes than this are named by :class:`Namer`.
 NAME_FROM = 12
@@ -71,7 +72,17 @@ def _unknown_facts():
 _UNKNOWN_FACTS = _unknown_facts()
 
 
-def _smaller_than(expr, limit):
+def smaller_than(expr, limit):
+    """Whether the tree of *expr* has fewer than *limit* nodes (counting stops at the limit).
+
+    An intermediate counts as one node (its definition is not walked).
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> smaller_than(x + 1, 4), smaller_than(x**2 + x + 1, 4)
+    (True, False)
+    """
     for count, _ in enumerate(sympy.preorder_traversal(expr)):
         if count >= limit:
             return False
@@ -159,7 +170,7 @@ class Intermediate(sympy.Dummy):
                     memo[w] = (w, False)
                 else:
                     value, changed = w.definition._xreplace(rule)
-                    memo[w] = (_renamed(value, w.name), True) if changed else (w, False)
+                    memo[w] = (renamed(value, w.name), True) if changed else (w, False)
             return memo[self]
         finally:
             if outermost:
@@ -179,7 +190,7 @@ class Intermediate(sympy.Dummy):
         for w in self.closure():
             if s not in w._derivatives:
                 d = partial_derivative(w.definition, s) if s in w._free else sympy.S.Zero
-                w._derivatives[s] = _renamed(d, f"{w.name}_d{s.name}")  # _v3_dt, _v3_dp_m0: by what
+                w._derivatives[s] = renamed(d, f"{w.name}_d{s.name}")  # _v3_dt, _v3_dp_m0: by what
         return self._derivatives[s]
 
     def _eval_derivative_n_times(self, s, n):
@@ -213,9 +224,19 @@ def _may_change(w, rule, symbols_only):
     return False
 
 
-def _renamed(expr, name):
-    """*expr* itself when small, else a new intermediate for it."""
-    if isinstance(expr, Intermediate) or _smaller_than(expr, NAME_FROM):
+def renamed(expr, name):
+    """*expr* itself when small (or already an intermediate), else a new intermediate *name* for it.
+
+    What a substitution into a definition gives back: the result keeps the
+    name of the intermediate it came from.
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> renamed(x + 1, "w"), str(renamed(sum(sympy.symbols("a0:12")) * x, "w"))
+    (x + 1, '_w')
+    """
+    if isinstance(expr, Intermediate) or smaller_than(expr, NAME_FROM):
         return expr
     return Intermediate(expr, name)
 
@@ -252,7 +273,7 @@ class Namer:
 
     def name(self, expr):
         """*expr* itself when it has at most ``limit`` tree nodes, else a new :class:`Intermediate`."""
-        if expr.is_Atom or _smaller_than(expr, self.limit) or (self.visible and expr.has(*self.visible)):
+        if expr.is_Atom or smaller_than(expr, self.limit) or (self.visible and expr.has(*self.visible)):
             return expr
         self.count += 1
         named = Intermediate(expr, f"{self.prefix}{self.count}")
@@ -370,6 +391,45 @@ def xreplace_all(exprs, rule):
         return [e.xreplace(rule) for e in exprs]
     finally:
         del memos[id(rule)]
+
+
+def renamed_arguments(args, exprs, prefix="_a"):
+    """*args* and *exprs* with every argument replaced by a plain symbol ``_a0, _a1, ...``, in one pass.
+
+    What ``sympy.lambdify`` needs before it is given intermediates as local
+    assignments: with a :class:`sympy.Dummy` argument it renames the
+    arguments itself, one expression at a time, which gives each expression
+    its own copy of the intermediates (no longer the ones assigned), and
+    names them after sympy's global dummy counter (so the printed order of a
+    sum's terms, hence the rounding, would depend on what ran before).  The
+    new names avoid every symbol name of *exprs*; *args* may nest lists.
+
+    Returns
+    -------
+    (list, list)
+        The renamed arguments (nested as given) and expressions.
+
+    Examples
+    --------
+    >>> x, y = sympy.Dummy("x"), sympy.Symbol("y")
+    >>> renamed_arguments([x, [y]], [x + y])
+    ([_a0, [_a1]], [_a0 + _a1])
+    """
+    exprs = list(exprs)
+    taken = {s.name for e in exprs for s in e.free_symbols}
+    rule = {}
+
+    def rename(arg):
+        if isinstance(arg, (list, tuple)):
+            return [rename(a) for a in arg]
+        name = f"{prefix}{len(rule)}"
+        while name in taken:
+            name = "_" + name
+        rule[arg] = sympy.Symbol(name)
+        return rule[arg]
+
+    args = [rename(a) for a in args]
+    return args, xreplace_all(exprs, rule)
 
 
 def local_assignments(exprs, default=False):

@@ -33,7 +33,7 @@ import sympy
 
 from .exceptions import LawInversionError
 from .expression_walks import fold_shared
-from .intermediates import Intermediate, _renamed
+from .intermediates import Intermediate, renamed
 
 __all__ = ["linear_coefficients", "Residues", "solve_sparse_linear"]
 
@@ -175,7 +175,7 @@ def linear_coefficients(exprs, unknowns):
                     continue
                 stack.pop()
                 coefficients, c = parts[n.definition]
-                parts[n] = ({u: _renamed(k, n.name) for u, k in coefficients.items()}, _renamed(c, n.name))
+                parts[n] = ({u: renamed(k, n.name) for u, k in coefficients.items()}, renamed(c, n.name))
                 continue
             if not (n.is_Add or n.is_Mul):
                 return None

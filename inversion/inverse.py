@@ -46,7 +46,7 @@ from bondgraph.numeric_checks import check_parameters_bound
 from bondgraph.freshness import FreshAttribute
 from bondgraph.expression_walks import distinct_nodes
 from bondgraph.intermediates import (Intermediate, atoms_within, definitions, expand, flat_size,
-                                     name_shared, xreplace_all)
+                                     name_shared, smaller_than, xreplace_all)
 from bondgraph.relations import solve_one
 from bondgraph.signal_table import SignalTable
 
@@ -458,7 +458,7 @@ class InverseModel:
             simplified: dict[sympy.Basic, Intermediate] = {}
             for w, definition in pairs:  # causal order: the ones it uses are done
                 plain = definition.xreplace(opaque)
-                if _smaller_than(plain, SIMPLIFY_MOST):
+                if smaller_than(plain, SIMPLIFY_MOST):
                     plain = sympy.simplify(plain)
                 simplified[opaque[w]] = Intermediate(plain.xreplace(simplified), w.name)
 
@@ -1026,13 +1026,6 @@ class InverseEvaluation(SignalTable):
 #: :meth:`InverseModel.simplified` leaves a named intermediate value whose definition has more
 #: tree nodes than this as it is (``sympy.simplify`` is slow on large expressions).
 SIMPLIFY_MOST = 400
-
-
-def _smaller_than(expr, most):
-    for count, _ in enumerate(sympy.preorder_traversal(expr)):
-        if count >= most:
-            return False
-    return True
 
 
 #: An expression that must be written flat (:meth:`InverseModel.with_output` solves one for an

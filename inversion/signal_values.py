@@ -30,7 +30,7 @@ import numpy as np
 import sympy
 
 from bondgraph.exceptions import ModelError, TrajectoryError
-from bondgraph.intermediates import contains, local_assignments, xreplace_all
+from bondgraph.intermediates import contains, local_assignments, renamed_arguments, xreplace_all
 from bondgraph.numeric_checks import substitute_parameters
 
 __all__ = ["known_input_names", "signal_symbols", "plain", "plain_all", "bind_parameters", "compile_numeric", "signal_values", "constant_signal_values"]
@@ -141,24 +141,9 @@ def compile_numeric(args, exprs):
     >>> compile_numeric([x, [y]], [w + 1, w * x])(2.0, [1.0])
     [6.0, 10.0]
     """
-    exprs = list(exprs)
-    # renamed always, to fixed names: sympy would name Dummy arguments after its global counter,
-    # and the order it prints a sum's terms in (so the rounding of the result) would depend on
-    # how many dummies were made before (Dummy_99 sorts after Dummy_100 as text)
-    taken = {s.name for e in exprs for s in e.free_symbols}
-    rename = {}
-
-    def renamed(arg):
-        if isinstance(arg, (list, tuple)):
-            return [renamed(a) for a in arg]
-        name = f"_a{len(rename)}"
-        while name in taken:
-            name = "_" + name
-        rename[arg] = sympy.Symbol(name)
-        return rename[arg]
-
-    args = [renamed(a) for a in args]
-    exprs = xreplace_all(exprs, rename)
+    # renamed always, to fixed names (:func:`bondgraph.intermediates.renamed_arguments`): the
+    # rounding would otherwise depend on sympy's global dummy counter
+    args, exprs = renamed_arguments(args, exprs)
     return sympy.lambdify(args, exprs, modules="numpy", cse=local_assignments(exprs))
 
 
