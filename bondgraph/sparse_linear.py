@@ -35,7 +35,7 @@ from .exceptions import LawInversionError
 from .expression_walks import fold_shared
 from .intermediates import Intermediate, renamed
 
-__all__ = ["linear_coefficients", "Residues", "solve_sparse_linear"]
+__all__ = ["linear_coefficients", "Residues", "solve_sparse_linear", "residue_of_node", "PRIME"]
 
 #: The modulus of the zero test (a Mersenne prime).
 PRIME = 2**61 - 1
@@ -48,6 +48,43 @@ def _residue_parts(node):
     if node.is_Add or node.is_Mul or (node.is_Pow and node.exp.is_Integer):
         return node.args
     return ()
+
+
+def residue_of_node(node, parts):
+    """The residue modulo :data:`PRIME` of an arithmetic *node* from the residues *parts* of its args.
+
+    Numbers (a float as the binary fraction it stands for, exactly), sums,
+    products and integer powers; ``None`` where the value does not exist (a
+    division by zero, or a part that does not exist); ``NotImplemented`` for
+    any other node (a symbol, a function), which the caller values itself.
+
+    Examples
+    --------
+    >>> x = sympy.Symbol("x")
+    >>> residue_of_node(sympy.Rational(1, 2), []) * 2 % PRIME, residue_of_node(x**-2, [0, -2])
+    (1, None)
+    """
+    if node.is_Rational or node.is_Float:
+        q = sympy.Rational(node)
+        den = int(q.q) % PRIME
+        return None if den == 0 else int(q.p) * pow(den, -1, PRIME) % PRIME
+    if not (node.is_Add or node.is_Mul or (node.is_Pow and node.exp.is_Integer)):
+        return NotImplemented
+    if any(v is None for v in parts):
+        return None
+    if node.is_Add:
+        return sum(parts) % PRIME
+    if node.is_Mul:
+        product = 1
+        for v in parts:
+            product = product * v % PRIME
+        return product
+    base, k = parts[0], int(node.exp)
+    if k < 0:
+        if base == 0:
+            return None
+        base, k = pow(base, -1, PRIME), -k
+    return pow(base, k, PRIME)
 
 
 class Residues:
@@ -84,30 +121,9 @@ class Residues:
             return memo[node.definition]
         if node.is_Symbol:
             return self._symbol(node)
-        if node.is_Rational:
-            q = int(node.q) % PRIME
-            return None if q == 0 else int(node.p) * pow(q, -1, PRIME) % PRIME
-        if node.is_Float:
-            return self._evaluate(sympy.Rational(node))
-        if node.is_Add:
-            total = 0
-            for a in node.args:
-                if memo[a] is None:
-                    return None
-                total += memo[a]
-            return total % PRIME
-        if node.is_Mul:
-            product = 1
-            for a in node.args:
-                if memo[a] is None:
-                    return None
-                product = product * memo[a] % PRIME
-            return product
-        if node.is_Pow and node.exp.is_Integer:
-            base = memo[node.base]
-            if base is None or (base == 0 and node.exp < 0):
-                return None
-            return pow(base, int(node.exp), PRIME)
+        value = residue_of_node(node, [memo[a] for a in _residue_parts(node)])
+        if value is not NotImplemented:
+            return value
         return self._random.randrange(1, PRIME)  # not a rational function: an independent unknown
 
 

@@ -29,6 +29,7 @@ from bondgraph.elements import to_expression
 from bondgraph.exceptions import InversionError
 from bondgraph.expression_walks import fold_shared
 from bondgraph.intermediates import Intermediate, atoms_within, contains, expand, flat_size, has_intermediates
+from bondgraph.sparse_linear import PRIME as SPARSE_PRIME, residue_of_node
 
 __all__ = ["LieAnalysis", "lie_derivative", "lie_analysis", "linearising_law", "is_identically_zero"]
 
@@ -76,8 +77,9 @@ def _generic_point(exprs, rng, *, exact=False):
 #: ``sympy.simplify`` after a numeric screen; larger ones at random points only.
 SIMPLIFY_UP_TO = 2000
 
-#: The prime of the modular test of :func:`is_identically_zero` (2**61 - 1, a Mersenne prime).
-PRIME = 2**61 - 1
+#: The prime of the modular test of :func:`is_identically_zero` (2**61 - 1, a Mersenne prime: the
+#: sparse elimination's, whose node residues it shares).
+PRIME = SPARSE_PRIME
 
 #: Each answer "identically zero" given at random points is wrong with probability below this.
 ZERO_TEST_ERROR = 1e-20
@@ -105,26 +107,12 @@ def _modular_value(expr, point):
             return point[node]
         if isinstance(node, Intermediate):
             return parts[0]
-        if node.is_Rational or node.is_Float:
-            q = sympy.Rational(node)  # a float is the binary fraction it stands for, exactly
-            if q.q % PRIME == 0:
-                raise _Singular
-            return q.p * pow(q.q, -1, PRIME) % PRIME
-        if node.is_Add:
-            return sum(parts) % PRIME
-        if node.is_Mul:
-            out = 1
-            for v in parts:
-                out = out * v % PRIME
-            return out
-        if node.is_Pow and node.exp.is_Integer:
-            base, k = parts[0], int(node.exp)
-            if k < 0:
-                if base == 0:
-                    raise _Singular
-                base, k = pow(base, -1, PRIME), -k
-            return pow(base, k, PRIME)
-        raise _NotRational
+        residue = residue_of_node(node, parts)
+        if residue is None:
+            raise _Singular
+        if residue is NotImplemented:
+            raise _NotRational
+        return residue
 
     return fold_shared(expr, value, lambda node: _inputs_of(node, point))
 
